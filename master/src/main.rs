@@ -1,0 +1,2 @@
+//! rtrt-master binary.
+fn main() {}

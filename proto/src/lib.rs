@@ -1,0 +1,1 @@
+//! `rtrt-proto`: the wire protocol between master and workers.

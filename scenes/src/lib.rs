@@ -1,0 +1,1 @@
+//! `rtrt-scenes`: turns files and names into [`rtrt_core::SceneDesc`]s.

@@ -1,0 +1,2 @@
+//! rtrt-worker binary.
+fn main() {}
