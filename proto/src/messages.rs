@@ -1,0 +1,380 @@
+//! The typed messages: [`WorkerMsg`] (worker → master) and [`MasterMsg`]
+//! (master → worker), plus the plain-data structs they carry.
+//!
+//! Conversation, in order:
+//!
+//! 1. worker [`WorkerMsg::Hello`] → master [`MasterMsg::Challenge`] → worker
+//!    [`WorkerMsg::Proof`] → master [`MasterMsg::Accept`] or [`MasterMsg::Reject`]
+//!    (see [`crate::handshake`]).
+//! 2. master [`MasterMsg::LoadScene`]; a worker without the scene cached
+//!    answers [`WorkerMsg::NeedSceneFiles`] and receives a run of
+//!    [`MasterMsg::SceneFileChunk`]s (see [`crate::scene_files`]); then
+//!    [`WorkerMsg::SceneReady`] or [`WorkerMsg::SceneError`].
+//! 3. per frame: [`MasterMsg::FrameStart`], then any number of
+//!    [`MasterMsg::TileJob`]s, each answered by a [`WorkerMsg::TileResult`]
+//!    (or [`WorkerMsg::JobError`]).
+//! 4. [`MasterMsg::Heartbeat`]/[`WorkerMsg::Heartbeat`] at any time;
+//!    [`MasterMsg::Shutdown`] / [`WorkerMsg::Goodbye`] to leave.
+//!
+//! Compatibility rule: [`WorkerMsg::Hello`] stays variant 0 and
+//! [`WorkerHello::version`] stays its first field in every protocol version,
+//! so a master can always read the version of a worker it cannot otherwise
+//! understand and reject it with a reason.
+
+use serde::{Deserialize, Serialize};
+
+use crate::hash::ContentHash;
+use crate::pixels::Compression;
+
+/// The protocol version spoken by this crate. Peers must match exactly.
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// Messages a worker sends to the master.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum WorkerMsg {
+    /// First message on a connection. Must stay variant 0 (see module docs).
+    Hello(WorkerHello),
+    /// Answer to [`MasterMsg::Challenge`].
+    Proof {
+        /// HMAC-SHA256 over the nonce, see [`crate::auth::prove`].
+        mac: [u8; 32],
+    },
+    /// The worker lacks the files of a scene it was told to load.
+    NeedSceneFiles {
+        /// The [`MasterMsg::LoadScene::scene_id`] being loaded.
+        scene_id: u32,
+    },
+    /// A scene is loaded and its acceleration structure built.
+    SceneReady {
+        /// The [`MasterMsg::LoadScene::scene_id`] now ready.
+        scene_id: u32,
+        /// What was built, for the master's display and logs.
+        stats: BuildStatsMsg,
+    },
+    /// A scene could not be loaded or built.
+    SceneError {
+        /// The [`MasterMsg::LoadScene::scene_id`] that failed.
+        scene_id: u32,
+        /// Human-readable cause.
+        message: String,
+    },
+    /// The pixels of one finished [`MasterMsg::TileJob`].
+    TileResult(TileResult),
+    /// A tile job could not be rendered (e.g. unknown frame or scene).
+    JobError {
+        /// The job's frame.
+        frame_id: u64,
+        /// The job that failed.
+        job_id: u64,
+        /// Human-readable cause.
+        message: String,
+    },
+    /// Liveness signal; also answers a [`MasterMsg::Heartbeat`].
+    Heartbeat {
+        /// Echo of the master's last heartbeat `seq` (0 if none yet), for round-trip timing.
+        seq: u64,
+        /// Tile jobs received but not yet answered, for the master's load balancing.
+        jobs_in_flight: u32,
+    },
+    /// The worker is leaving on purpose; the connection closes next.
+    Goodbye,
+}
+
+/// What a worker says about itself when it connects.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WorkerHello {
+    /// The worker's [`PROTOCOL_VERSION`]. Must stay the first field.
+    pub version: u32,
+    /// Human-readable worker name (host name by default); part of the auth proof.
+    pub name: String,
+    /// Render threads the worker will use, so the master can size its job queue.
+    pub threads: u32,
+    /// Widest SIMD level the worker runs, e.g. `"avx512"`, `"avx2"`, `"neon"`, for display.
+    pub simd: String,
+    /// Scenes already in the worker's cache, so the master can skip sending files.
+    pub cached_scenes: Vec<ContentHash>,
+}
+
+/// Messages the master sends to a worker.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum MasterMsg {
+    /// Authentication challenge, answered by [`WorkerMsg::Proof`].
+    Challenge {
+        /// Fresh random bytes, never reused, see [`crate::auth::new_nonce`].
+        nonce: [u8; 32],
+    },
+    /// Handshake succeeded.
+    Accept {
+        /// The id the master will use for this worker in logs and displays.
+        worker_id: u32,
+    },
+    /// Handshake failed; the master closes the connection next. Do not retry.
+    Reject {
+        /// Why, for a human (e.g. version mismatch, authentication failed).
+        reason: String,
+    },
+    /// Load (or find in cache) a scene and build it; answered by
+    /// [`WorkerMsg::SceneReady`], [`WorkerMsg::SceneError`] or
+    /// [`WorkerMsg::NeedSceneFiles`].
+    LoadScene {
+        /// Master-chosen handle used by later messages to name this scene.
+        scene_id: u32,
+        /// What to load.
+        spec: SceneRef,
+        /// Name of the file bundle (a directory of the master's scene root)
+        /// that `spec`'s relative paths live in; `None` for builtins or when
+        /// paths are relative to the scene root itself.
+        bundle: Option<String>,
+        /// Content hash of the scene's files (or builtin name), the worker's cache key.
+        hash: ContentHash,
+    },
+    /// One piece of a scene's files, sent after [`WorkerMsg::NeedSceneFiles`].
+    /// Reassemble with [`crate::scene_files::SceneFileAssembler`].
+    SceneFileChunk(SceneFileChunk),
+    /// Start of a frame: fixes camera and settings for the tile jobs that follow.
+    FrameStart(FrameStart),
+    /// Render one rectangle of the current frame.
+    TileJob {
+        /// The [`FrameStart::frame_id`] this job belongs to.
+        frame_id: u64,
+        /// Unique (per connection) job id, echoed in the result.
+        job_id: u64,
+        /// Pixels to render.
+        rect: TileRect,
+    },
+    /// Jobs of this frame (and older ones) still queued are no longer wanted.
+    CancelFrame {
+        /// Frames up to and including this id may be dropped.
+        frame_id: u64,
+    },
+    /// Liveness signal; the worker answers with its own heartbeat.
+    Heartbeat {
+        /// Increasing sequence number, echoed by the worker.
+        seq: u64,
+    },
+    /// The master is going away or dismissing this worker; close after reading.
+    Shutdown {
+        /// Why, for the worker's log.
+        reason: String,
+    },
+}
+
+/// How a scene is named. The worker resolves relative paths against its copy
+/// of the master's scene files (cache), never against arbitrary local paths.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum SceneRef {
+    /// A procedurally generated scene known to both sides by name.
+    Builtin(String),
+    /// One scene of a manifest file.
+    Manifest {
+        /// Path of the manifest, relative and with forward slashes.
+        manifest_rel: String,
+        /// The scene's name within the manifest.
+        name: String,
+    },
+    /// A single Wavefront OBJ file (materials and textures beside it).
+    Obj {
+        /// Path of the `.obj`, relative and with forward slashes.
+        rel: String,
+    },
+}
+
+/// One scene file as a whole: what [`crate::scene_files`] splits and reassembles.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SceneFile {
+    /// Path relative to the bundle root, forward slashes, no `..`.
+    pub rel_path: String,
+    /// The file's contents.
+    pub bytes: Vec<u8>,
+}
+
+/// A piece of one scene file. Chunks of a file arrive in order, files one
+/// after another; each chunk fits comfortably in a frame.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SceneFileChunk {
+    /// The scene being transferred.
+    pub scene_id: u32,
+    /// The file this piece belongs to.
+    pub rel_path: String,
+    /// Byte offset of `data` within the file; must equal the bytes received so far.
+    pub offset: u64,
+    /// The file's full length, so the receiver can check and pre-size.
+    pub total_len: u64,
+    /// The bytes at `offset..offset + data.len()`.
+    pub data: Vec<u8>,
+    /// True on the final chunk of the final file: the transfer is complete.
+    pub last: bool,
+}
+
+/// Facts about a built scene, reported by [`WorkerMsg::SceneReady`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct BuildStatsMsg {
+    /// Triangles in the scene.
+    pub triangles: u64,
+    /// Nodes of the acceleration structure (inner and leaf).
+    pub nodes: u64,
+    /// Leaf nodes of the acceleration structure.
+    pub leaves: u64,
+    /// Depth of the acceleration structure, a quality hint.
+    pub max_depth: u32,
+    /// Milliseconds spent parsing and loading files (0 for a cache hit of a built scene).
+    pub load_ms: f64,
+    /// Milliseconds spent building the acceleration structure.
+    pub build_ms: f64,
+    /// Bytes of memory held by the built scene.
+    pub memory_bytes: u64,
+}
+
+/// Everything fixed for the duration of one frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrameStart {
+    /// Increasing frame number; tile jobs and results name it.
+    pub frame_id: u64,
+    /// The loaded scene to render ([`MasterMsg::LoadScene::scene_id`]).
+    pub scene_id: u32,
+    /// Where we look from.
+    pub camera: CameraMsg,
+    /// How we render.
+    pub settings: RenderSettingsMsg,
+    /// How the worker should compress tile pixels (`None` for loopback).
+    pub compression: Compression,
+    /// Whether [`crate::PixelEncoding::Unchanged`] may be used this frame.
+    /// The master clears it when it no longer holds the previous frame.
+    pub allow_unchanged: bool,
+}
+
+/// A pinhole camera as plain data (right-handed, world units).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CameraMsg {
+    /// Eye position.
+    pub eye: [f32; 3],
+    /// Point the camera looks at.
+    pub look_at: [f32; 3],
+    /// Up direction (need not be orthogonal to the view direction).
+    pub up: [f32; 3],
+    /// Vertical field of view in degrees.
+    pub fov_y_deg: f32,
+}
+
+/// Render settings as plain data; the worker interprets the strings.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct RenderSettingsMsg {
+    /// Image width in pixels (tile rects lie inside it).
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Maximum ray bounce depth.
+    pub max_depth: u32,
+    /// Nominal tile edge in pixels, for the worker's scheduling hints.
+    pub tile_size: u32,
+    /// Requested packet/traversal mode by name; `""` means the worker's fastest.
+    pub mode: String,
+    /// Requested ray-triangle test by name; `""` means the worker's default.
+    pub triangle_test: String,
+}
+
+/// A rectangle of the image, in pixels, origin top-left.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct TileRect {
+    /// Left column.
+    pub x: u32,
+    /// Top row.
+    pub y: u32,
+    /// Width in pixels.
+    pub w: u32,
+    /// Height in pixels.
+    pub h: u32,
+}
+
+impl TileRect {
+    /// Bytes of RGB8 pixels this rect holds (`w * h * 3`), or `None` if that
+    /// overflows `usize` — compute expected lengths with this, never from the wire.
+    pub fn rgb_len(&self) -> Option<usize> {
+        usize::try_from(self.w)
+            .ok()?
+            .checked_mul(usize::try_from(self.h).ok()?)?
+            .checked_mul(3)
+    }
+
+    /// Whether the rect lies entirely inside a `width` × `height` image.
+    pub fn fits_in(&self, width: u32, height: u32) -> bool {
+        u64::from(self.x) + u64::from(self.w) <= u64::from(width)
+            && u64::from(self.y) + u64::from(self.h) <= u64::from(height)
+    }
+}
+
+/// The rendered pixels of one tile job.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TileResult {
+    /// Echo of [`MasterMsg::TileJob::frame_id`].
+    pub frame_id: u64,
+    /// Echo of [`MasterMsg::TileJob::job_id`].
+    pub job_id: u64,
+    /// Echo of the job's rect; fixes the pixel length (`rect.rgb_len()`).
+    pub rect: TileRect,
+    /// The pixels, row-major RGB8, possibly compressed or elided.
+    pub encoding: PixelEncoding,
+    /// [`crate::pixels_hash`] of the decoded pixels, set for every encoding.
+    pub pixels_hash: u64,
+    /// Microseconds the worker spent rendering, for load balancing and display.
+    pub render_us: u32,
+}
+
+/// How a tile's RGB8 pixels travel. See [`crate::encode_pixels`] / [`crate::decode_pixels`].
+#[derive(Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PixelEncoding {
+    /// Uncompressed row-major RGB8, exactly `rect.rgb_len()` bytes.
+    Raw(Vec<u8>),
+    /// lz4_flex block format (no size prefix) of the raw bytes; the raw length
+    /// is known from the rect.
+    Lz4(Vec<u8>),
+    /// Same pixels as this rect in the previous frame this worker rendered for
+    /// the same scene and settings; `pixels_hash` still identifies them.
+    Unchanged,
+}
+
+impl std::fmt::Debug for PixelEncoding {
+    // Summarise: a tile's bytes in a log line help nobody.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PixelEncoding::Raw(b) => write!(f, "Raw({} bytes)", b.len()),
+            PixelEncoding::Lz4(b) => write!(f, "Lz4({} bytes)", b.len()),
+            PixelEncoding::Unchanged => f.write_str("Unchanged"),
+        }
+    }
+}
+
+impl WorkerMsg {
+    /// The variant's name, for logs and [`crate::ProtoError::Unexpected`].
+    pub fn kind(&self) -> &'static str {
+        match self {
+            WorkerMsg::Hello(_) => "Hello",
+            WorkerMsg::Proof { .. } => "Proof",
+            WorkerMsg::NeedSceneFiles { .. } => "NeedSceneFiles",
+            WorkerMsg::SceneReady { .. } => "SceneReady",
+            WorkerMsg::SceneError { .. } => "SceneError",
+            WorkerMsg::TileResult(_) => "TileResult",
+            WorkerMsg::JobError { .. } => "JobError",
+            WorkerMsg::Heartbeat { .. } => "Heartbeat",
+            WorkerMsg::Goodbye => "Goodbye",
+        }
+    }
+}
+
+impl MasterMsg {
+    /// The variant's name, for logs and [`crate::ProtoError::Unexpected`].
+    pub fn kind(&self) -> &'static str {
+        match self {
+            MasterMsg::Challenge { .. } => "Challenge",
+            MasterMsg::Accept { .. } => "Accept",
+            MasterMsg::Reject { .. } => "Reject",
+            MasterMsg::LoadScene { .. } => "LoadScene",
+            MasterMsg::SceneFileChunk(_) => "SceneFileChunk",
+            MasterMsg::FrameStart(_) => "FrameStart",
+            MasterMsg::TileJob { .. } => "TileJob",
+            MasterMsg::CancelFrame { .. } => "CancelFrame",
+            MasterMsg::Heartbeat { .. } => "Heartbeat",
+            MasterMsg::Shutdown { .. } => "Shutdown",
+        }
+    }
+}
