@@ -111,6 +111,16 @@ pub fn content_hash_files<P: AsRef<str>, B: AsRef<[u8]>>(files: &[(P, B)]) -> Co
     ContentHash(h.finalize().into())
 }
 
+/// [`content_hash_files`] of assembled [`crate::SceneFile`]s: the worker's
+/// check that a received transfer matches [`crate::MasterMsg::LoadScene`]'s hash.
+pub fn content_hash_scene_files(files: &[crate::SceneFile]) -> ContentHash {
+    let pairs: Vec<(&str, &[u8])> = files
+        .iter()
+        .map(|f| (f.rel_path.as_str(), f.bytes.as_slice()))
+        .collect();
+    content_hash_files(&pairs)
+}
+
 /// The content hash of a builtin (procedurally generated) scene: SHA-256 of
 /// its name, domain-separated from [`content_hash_files`]. Bump the name (or
 /// [`crate::PROTOCOL_VERSION`]) when a builtin's geometry changes.
@@ -161,6 +171,17 @@ mod tests {
             content_hash_builtin("cornell"),
             content_hash_builtin("sponza")
         );
+        let files = [
+            crate::SceneFile {
+                rel_path: "b.mtl".into(),
+                bytes: b"z".to_vec(),
+            },
+            crate::SceneFile {
+                rel_path: "a.obj".into(),
+                bytes: b"xy".to_vec(),
+            },
+        ];
+        assert_eq!(content_hash_scene_files(&files), a);
     }
 
     #[test]

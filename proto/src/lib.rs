@@ -35,7 +35,11 @@ pub use framing::{
     FRAME_HEADER_BYTES, MAX_FRAME_BYTES,
 };
 pub use handshake::{client_handshake, server_handshake, DEFAULT_HANDSHAKE_TIMEOUT};
-pub use hash::{content_hash_builtin, content_hash_files, pixels_hash, ContentHash};
+pub use hash::{
+    content_hash_builtin, content_hash_files, content_hash_scene_files, pixels_hash, ContentHash,
+};
 pub use messages::*;
 pub use pixels::{decode_pixels, decode_pixels_into, encode_pixels, Compression};
-pub use scene_files::{chunk_scene_files, SceneFileAssembler, MAX_SCENE_BYTES, SCENE_CHUNK_BYTES};
+pub use scene_files::{
+    chunk_scene_files, validate_rel_path, SceneFileAssembler, MAX_SCENE_BYTES, SCENE_CHUNK_BYTES,
+};

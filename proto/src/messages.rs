@@ -29,6 +29,12 @@ use crate::pixels::Compression;
 /// The protocol version spoken by this crate. Peers must match exactly.
 pub const PROTOCOL_VERSION: u32 = 1;
 
+/// Most pixels a [`MasterMsg::TileJob`] rect may cover (4 Mi pixels, 12 MiB
+/// of RGB8), so that even a `Raw` [`TileResult`] always fits in a frame of
+/// [`crate::MAX_FRAME_BYTES`]. Masters must not send larger jobs; workers
+/// should answer larger ones with [`WorkerMsg::JobError`].
+pub const MAX_TILE_PIXELS: u64 = 4 * 1024 * 1024;
+
 /// Messages a worker sends to the master.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum WorkerMsg {
@@ -296,6 +302,17 @@ impl TileRect {
             .checked_mul(3)
     }
 
+    /// Pixels covered (`w * h`), exact in `u64`.
+    pub fn pixels(&self) -> u64 {
+        u64::from(self.w) * u64::from(self.h)
+    }
+
+    /// Whether a job of this rect is allowed: non-empty, at most
+    /// [`MAX_TILE_PIXELS`], and inside a `width` × `height` image.
+    pub fn is_valid_job(&self, width: u32, height: u32) -> bool {
+        self.w > 0 && self.h > 0 && self.pixels() <= MAX_TILE_PIXELS && self.fits_in(width, height)
+    }
+
     /// Whether the rect lies entirely inside a `width` × `height` image.
     pub fn fits_in(&self, width: u32, height: u32) -> bool {
         u64::from(self.x) + u64::from(self.w) <= u64::from(width)
@@ -311,6 +328,8 @@ pub struct TileResult {
     /// Echo of [`MasterMsg::TileJob::job_id`].
     pub job_id: u64,
     /// Echo of the job's rect; fixes the pixel length (`rect.rgb_len()`).
+    /// It comes from the peer: the master should check it equals the rect of
+    /// the job it sent before sizing any buffer from it.
     pub rect: TileRect,
     /// The pixels, row-major RGB8, possibly compressed or elided.
     pub encoding: PixelEncoding,

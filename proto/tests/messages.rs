@@ -218,6 +218,29 @@ fn hello_layout_keeps_version_first() {
 }
 
 #[test]
+fn largest_allowed_raw_tile_fits_a_frame() {
+    let side = 2048u32; // 2048 * 2048 = MAX_TILE_PIXELS
+    let rect = TileRect {
+        x: 0,
+        y: 0,
+        w: side,
+        h: side,
+    };
+    assert_eq!(rect.pixels(), MAX_TILE_PIXELS);
+    let len = rect.rgb_len().expect("fits usize");
+    let msg = WorkerMsg::TileResult(TileResult {
+        frame_id: u64::MAX,
+        job_id: u64::MAX,
+        rect,
+        encoding: PixelEncoding::Raw(vec![0xFF; len]),
+        pixels_hash: 0,
+        render_us: 0,
+    });
+    let frame = encode_frame(&msg).expect("a maximal raw tile fits");
+    assert!(frame.len() <= MAX_FRAME_BYTES as usize + FRAME_HEADER_BYTES);
+}
+
+#[test]
 fn oversized_message_refused_on_send() {
     let msg = WorkerMsg::TileResult(TileResult {
         frame_id: 0,

@@ -112,6 +112,28 @@ fn tile_result_decode_checks_rect_and_hash() {
     assert_eq!(rect.rgb_len(), Some(TILE));
     assert!(rect.fits_in(32, 32));
     assert!(!rect.fits_in(31, 32));
+    assert!(rect.is_valid_job(32, 32));
+    assert!(!TileRect {
+        x: 0,
+        y: 0,
+        w: 0,
+        h: 4
+    }
+    .is_valid_job(32, 32));
+    assert!(!TileRect {
+        x: 0,
+        y: 0,
+        w: 4096,
+        h: 2048
+    }
+    .is_valid_job(8192, 8192));
+    assert!(TileRect {
+        x: 0,
+        y: 0,
+        w: 2048,
+        h: 2048
+    }
+    .is_valid_job(8192, 8192));
     let px = flat(TILE);
     let mut res = TileResult {
         frame_id: 1,
