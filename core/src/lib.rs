@@ -7,8 +7,25 @@
 //!
 //! It deliberately does no I/O and knows nothing of files, sockets, async or
 //! serialisation: scenes arrive as a [`SceneDesc`] and pixels leave as bytes.
-//! Start reading at [`PreparedScene::build`] and [`render_tile`].
+//! Start reading at [`PreparedScene::build`], then [`render_tile`] and the
+//! generic [`shade::shade`]; the hot loops are in [`kdtree`] and [`tri`].
 
+pub mod camera;
+pub mod kdtree;
+pub mod lanes;
+pub mod prepared;
+pub mod render;
 pub mod scene;
+pub mod shade;
+pub mod srgb;
+mod texture;
+pub mod tri;
 
+pub use camera::{Camera, CameraError};
+pub use kdtree::{BuildOptions, KdTree, TreeStats};
+pub use prepared::{BuildStats, PreparedScene, SceneFeatures};
+pub use render::{
+    render_image, render_image_in, render_tile, render_tile_aov, thread_pool, Aov, Image, RayCounters, RenderSettings,
+    Rgb8, TileRect, TileScratch, TraceMode,
+};
 pub use scene::{CameraDesc, Material, PointLight, SceneDesc, SceneError, Texture, TriangleDesc, NO_INDEX};

@@ -29,12 +29,7 @@ pub struct TriangleDesc {
 impl TriangleDesc {
     /// A triangle with positions only, using `material`.
     pub fn new(positions: [u32; 3], material: u32) -> Self {
-        TriangleDesc {
-            positions,
-            normals: [NO_INDEX; 3],
-            texcoords: [NO_INDEX; 3],
-            material,
-        }
+        TriangleDesc { positions, normals: [NO_INDEX; 3], texcoords: [NO_INDEX; 3], material }
     }
 
     /// Whether the triangle carries vertex normals.
@@ -199,11 +194,7 @@ impl SceneDesc {
         if let Some(i) = self.texcoords.iter().position(|p| !p.is_finite()) {
             return Err(SceneError::NonFinite { what: "texcoord", index: i });
         }
-        if let Some(i) = self
-            .lights
-            .iter()
-            .position(|l| !l.position.is_finite() || !l.intensity.is_finite())
-        {
+        if let Some(i) = self.lights.iter().position(|l| !l.position.is_finite() || !l.intensity.is_finite()) {
             return Err(SceneError::NonFinite { what: "light", index: i });
         }
         if let Some(c) = &self.camera {
@@ -214,12 +205,7 @@ impl SceneDesc {
         if self.triangles.is_empty() {
             return Err(SceneError::Empty);
         }
-        let (np, nn, nt, nm) = (
-            self.positions.len(),
-            self.normals.len(),
-            self.texcoords.len(),
-            self.materials.len(),
-        );
+        let (np, nn, nt, nm) = (self.positions.len(), self.normals.len(), self.texcoords.len(), self.materials.len());
         for (i, t) in self.triangles.iter().enumerate() {
             if t.positions.iter().any(|&p| p as usize >= np) {
                 return Err(SceneError::BadIndex { triangle: i, what: "position" });

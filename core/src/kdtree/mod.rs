@@ -1,0 +1,11 @@
+//! The kd-tree: 8-byte nodes, SAH build, single-ray traversal.
+
+mod aabb;
+mod build;
+mod node;
+pub mod traverse;
+
+pub use aabb::Aabb;
+pub use build::{build, BuildOptions, KdTree, TreeStats};
+pub use node::KdNode;
+pub use traverse::{Mailbox, MAX_STACK};

@@ -1,0 +1,236 @@
+//! Single-ray traversal: iterative, front to back, with a small fixed stack.
+//!
+//! Per interior node the ray's segment `[t_min, t_max]` is cut at the split
+//! plane: the near child (by the sign of the direction) gets
+//! `[t_min, min(t_split, t_max)]`, the far child `[max(t_split, t_min), t_max]`,
+//! and a child is visited when its segment is not empty. The packet paths
+//! apply exactly this rule per lane, so every ray visits the same leaves in
+//! the same order whatever path traces it. A NaN `t_split` (a ray lying in the
+//! split plane) makes both segments whole, so such a ray visits both sides.
+
+use super::KdTree;
+use crate::lanes::{Real, V3};
+use crate::tri::{intersect, TriAccel};
+
+/// Depth of the traversal stack; the build never makes deeper trees.
+pub const MAX_STACK: usize = 64;
+
+const MAILBOX_SLOTS: usize = 256;
+
+/// A per-thread mailbox (Wald 2001, section 2.3): a small hashed table of
+/// (triangle, ray) pairs, so that a triangle referenced by several leaves is
+/// tested once per ray. Collisions only cost a repeated test.
+#[derive(Clone)]
+pub struct Mailbox {
+    slots: Box<[u64; MAILBOX_SLOTS]>,
+    ray: u32,
+}
+
+impl Default for Mailbox {
+    fn default() -> Self {
+        Mailbox { slots: Box::new([u64::MAX; MAILBOX_SLOTS]), ray: 0 }
+    }
+}
+
+impl Mailbox {
+    /// Starts a new ray (or packet): earlier entries no longer match.
+    #[inline]
+    pub fn next_ray(&mut self) {
+        self.ray = self.ray.wrapping_add(1);
+        if self.ray == u32::MAX {
+            self.slots.fill(u64::MAX);
+            self.ray = 0;
+        }
+    }
+
+    /// Whether `tri` was already tested for the current ray; marks it tested.
+    #[inline(always)]
+    pub fn check_and_mark(&mut self, tri: u32) -> bool {
+        let key = ((tri as u64) << 32) | self.ray as u64;
+        let slot = &mut self.slots[tri as usize & (MAILBOX_SLOTS - 1)];
+        if *slot == key {
+            true
+        } else {
+            *slot = key;
+            false
+        }
+    }
+}
+
+/// A ray prepared for traversal.
+#[derive(Clone, Copy, Debug)]
+pub struct TravRay {
+    /// Origin.
+    pub org: V3<f32>,
+    /// Direction (need not be unit length; t is measured in its units).
+    pub dir: V3<f32>,
+    /// 1 / dir per component (infinite for zero components).
+    pub inv: V3<f32>,
+}
+
+impl TravRay {
+    /// Prepares a ray.
+    #[inline]
+    pub fn new(org: V3<f32>, dir: V3<f32>) -> TravRay {
+        TravRay { org, dir, inv: V3::new(1.0 / dir.x, 1.0 / dir.y, 1.0 / dir.z) }
+    }
+}
+
+/// The nearest hit of one ray.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Distance along the ray direction.
+    pub t: f32,
+    /// Triangle index.
+    pub prim: u32,
+    /// Barycentric weight of vertex B.
+    pub u: f32,
+    /// Barycentric weight of vertex C.
+    pub v: f32,
+}
+
+/// Clips `[t_min, t_max]` to the box `[lo, hi]`; the NaN-safe slab test (a NaN
+/// slab, from a ray lying in a face plane, is ignored).
+#[inline(always)]
+pub(crate) fn clip_to_box<F: Real>(
+    org: &V3<F>,
+    inv: &V3<F>,
+    lo: glam::Vec3,
+    hi: glam::Vec3,
+    t_min: F,
+    t_max: F,
+) -> (F, F) {
+    let (mut t0, mut t1) = (t_min, t_max);
+    for k in 0..3 {
+        let a = (F::splat(lo[k]) - org.axis(k)) * inv.axis(k);
+        let b = (F::splat(hi[k]) - org.axis(k)) * inv.axis(k);
+        t0 = a.min(b).max(t0);
+        t1 = a.max(b).min(t1);
+    }
+    (t0, t1)
+}
+
+impl KdTree {
+    /// The nearest hit with `t` in `(t_min, t_max)`; among equal `t` the lower
+    /// triangle index wins.
+    pub fn intersect(&self, tris: &[TriAccel], ray: &TravRay, t_min: f32, t_max: f32, mb: &mut Mailbox) -> Option<Hit> {
+        let (mut tn, mut tf) = clip_to_box(&ray.org, &ray.inv, self.bounds.min, self.bounds.max, t_min, t_max);
+        if !(tn <= tf) {
+            return None;
+        }
+        mb.next_ray();
+        let mut best = Hit { t: t_max, prim: u32::MAX, u: 0.0, v: 0.0 };
+        let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_STACK];
+        let mut sp = 0;
+        let mut node = 0usize;
+        let neg = [ray.dir.x.is_sign_negative(), ray.dir.y.is_sign_negative(), ray.dir.z.is_sign_negative()];
+        loop {
+            let n = self.nodes[node];
+            if !n.is_leaf() {
+                let k = n.axis();
+                let t_split = (n.split() - ray.org.axis(k)) * ray.inv.axis(k);
+                let near_hi = t_split.min(tf);
+                let far_lo = t_split.max(tn);
+                let first = n.first_child();
+                let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
+                let go_near = tn <= near_hi;
+                let go_far = far_lo <= tf;
+                if go_near {
+                    if go_far {
+                        stack[sp] = (far as u32, far_lo, tf);
+                        sp += 1;
+                    }
+                    node = near;
+                    tf = near_hi;
+                    continue;
+                } else if go_far {
+                    node = far;
+                    tn = far_lo;
+                    continue;
+                }
+            } else {
+                let (o, c) = (n.items_offset(), n.items_count());
+                for &prim in &self.items[o..o + c] {
+                    if mb.check_and_mark(prim) {
+                        continue;
+                    }
+                    let h = intersect::<f32>(&tris[prim as usize], &ray.org, &ray.dir, t_min, best.t);
+                    // Equal t: the lower triangle index wins, whatever the test order.
+                    let tie = h.inside && h.t == best.t && best.prim != u32::MAX && prim < best.prim;
+                    if h.mask || tie {
+                        best = Hit { t: h.t, prim, u: h.u, v: h.v };
+                    }
+                }
+                if best.prim != u32::MAX && best.t <= tf {
+                    return Some(best);
+                }
+            }
+            if sp == 0 {
+                break;
+            }
+            sp -= 1;
+            let (nd, a, b) = stack[sp];
+            node = nd as usize;
+            tn = a;
+            tf = b;
+        }
+        (best.prim != u32::MAX).then_some(best)
+    }
+
+    /// Whether anything blocks the ray within `(t_min, t_max)`; stops at the first blocker.
+    pub fn occluded(&self, tris: &[TriAccel], ray: &TravRay, t_min: f32, t_max: f32, mb: &mut Mailbox) -> bool {
+        let (mut tn, mut tf) = clip_to_box(&ray.org, &ray.inv, self.bounds.min, self.bounds.max, t_min, t_max);
+        if !(tn <= tf) {
+            return false;
+        }
+        mb.next_ray();
+        let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_STACK];
+        let mut sp = 0;
+        let mut node = 0usize;
+        let neg = [ray.dir.x.is_sign_negative(), ray.dir.y.is_sign_negative(), ray.dir.z.is_sign_negative()];
+        loop {
+            let n = self.nodes[node];
+            if !n.is_leaf() {
+                let k = n.axis();
+                let t_split = (n.split() - ray.org.axis(k)) * ray.inv.axis(k);
+                let near_hi = t_split.min(tf);
+                let far_lo = t_split.max(tn);
+                let first = n.first_child();
+                let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
+                let go_near = tn <= near_hi;
+                let go_far = far_lo <= tf;
+                if go_near {
+                    if go_far {
+                        stack[sp] = (far as u32, far_lo, tf);
+                        sp += 1;
+                    }
+                    node = near;
+                    tf = near_hi;
+                    continue;
+                } else if go_far {
+                    node = far;
+                    tn = far_lo;
+                    continue;
+                }
+            } else {
+                let (o, c) = (n.items_offset(), n.items_count());
+                for &prim in &self.items[o..o + c] {
+                    if mb.check_and_mark(prim) {
+                        continue;
+                    }
+                    if intersect::<f32>(&tris[prim as usize], &ray.org, &ray.dir, t_min, t_max).mask {
+                        return true;
+                    }
+                }
+            }
+            if sp == 0 {
+                return false;
+            }
+            sp -= 1;
+            let (nd, a, b) = stack[sp];
+            node = nd as usize;
+            tn = a;
+            tf = b;
+        }
+    }
+}

@@ -1,0 +1,225 @@
+//! The trace-time scene: triangle records, kd-tree, and shading data apart.
+//!
+//! Hot data (the 48-byte [`TriAccel`] records and the tree) is kept in its own
+//! arrays; everything only a shader reads (vertex indices, normals, texture
+//! coordinates, materials) lives in [`ShadingData`], touched once per hit.
+
+use crate::kdtree::{self, BuildOptions, KdTree, TreeStats};
+use crate::scene::{CameraDesc, Material, PointLight, SceneDesc, SceneError, Texture, NO_INDEX};
+use crate::tri::TriAccel;
+use glam::{Vec2, Vec3};
+use std::time::Instant;
+
+/// Per-triangle data a shader needs, indexed like the [`TriAccel`] array.
+#[derive(Clone, Debug, Default)]
+pub struct ShadingData {
+    /// Vertex positions.
+    pub positions: Vec<Vec3>,
+    /// Corner position indices per triangle.
+    pub tri_positions: Vec<[u32; 3]>,
+    /// Vertex normals (unit length).
+    pub normals: Vec<Vec3>,
+    /// Corner normal indices per triangle (`NO_INDEX` where it has none);
+    /// empty when no triangle has vertex normals.
+    pub tri_normals: Vec<[u32; 3]>,
+    /// Texture coordinates.
+    pub texcoords: Vec<Vec2>,
+    /// Corner texcoord indices per triangle (`NO_INDEX` where it has none);
+    /// empty when no textured material is used.
+    pub tri_texcoords: Vec<[u32; 3]>,
+    /// Material per triangle.
+    pub tri_material: Vec<u32>,
+    /// The triangle's index in the source file (its primID for other tracers).
+    pub source_index: Vec<u32>,
+}
+
+/// What the shading of this scene needs, decided once from the scene.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SceneFeatures {
+    /// There are lights: trace shadow rays.
+    pub lights: bool,
+    /// Some material has a texture: interpolate texcoords and fetch texels.
+    pub textures: bool,
+    /// Some material reflects: trace secondary rays.
+    pub reflections: bool,
+    /// Some triangle has vertex normals: interpolate them.
+    pub vertex_normals: bool,
+    /// Some material has a specular colour: evaluate the Phong lobe.
+    pub specular: bool,
+}
+
+/// Statistics of preparing a scene.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BuildStats {
+    /// Triangles in the source.
+    pub input_triangles: usize,
+    /// Triangles kept (the others were degenerate).
+    pub triangles: usize,
+    /// Zero-area (or numerically degenerate) triangles dropped before the build.
+    pub degenerate_dropped: usize,
+    /// The kd-tree's statistics.
+    pub tree: TreeStats,
+    /// Wall time of making triangle records and shading data, in ms.
+    pub prepare_ms: f64,
+    /// Bytes of triangle records.
+    pub triaccel_bytes: usize,
+    /// Bytes of shading data (indices, normals, texcoords, materials, textures).
+    pub shading_bytes: usize,
+}
+
+impl BuildStats {
+    /// Records + tree + shading data, per kept triangle.
+    pub fn bytes_per_triangle(&self) -> f64 {
+        (self.triaccel_bytes + self.tree.memory_bytes + self.shading_bytes) as f64 / self.triangles.max(1) as f64
+    }
+}
+
+/// A scene ready to trace: build once, render any number of tiles.
+#[derive(Clone, Debug)]
+pub struct PreparedScene {
+    /// Intersection records, one per kept triangle.
+    pub tris: Vec<TriAccel>,
+    /// The acceleration structure over `tris`.
+    pub tree: KdTree,
+    /// Shading-only data.
+    pub shading: ShadingData,
+    /// Materials.
+    pub materials: Vec<Material>,
+    /// Textures.
+    pub textures: Vec<Texture>,
+    /// Point lights.
+    pub lights: Vec<PointLight>,
+    /// Ambient light colour.
+    pub ambient: Vec3,
+    /// Background colour (linear).
+    pub background: Vec3,
+    /// What shading needs.
+    pub features: SceneFeatures,
+    /// The scene's own camera (or one framing its bounds).
+    pub camera: CameraDesc,
+    /// Scene name.
+    pub name: String,
+    stats: BuildStats,
+}
+
+impl PreparedScene {
+    /// Validates `desc`, drops degenerate triangles and builds the tree with
+    /// the default options.
+    pub fn build(desc: SceneDesc) -> Result<PreparedScene, SceneError> {
+        Self::build_with(desc, &BuildOptions::default())
+    }
+
+    /// As [`PreparedScene::build`] with explicit tree options.
+    pub fn build_with(desc: SceneDesc, opts: &BuildOptions) -> Result<PreparedScene, SceneError> {
+        desc.validate()?;
+        let t0 = Instant::now();
+        let mut desc = desc;
+        if desc.materials.is_empty() {
+            desc.materials.push(Material::default());
+        }
+        let mut tris = Vec::with_capacity(desc.triangles.len());
+        let mut corners = Vec::with_capacity(desc.triangles.len());
+        let mut sh = ShadingData::default();
+        let textured_mats: Vec<bool> = desc.materials.iter().map(|m| m.diffuse_texture.is_some()).collect();
+        let any_normals = desc.triangles.iter().any(|t| t.has_normals());
+        let any_textured = desc.triangles.iter().any(|t| t.has_texcoords() && textured_mats[t.material as usize]);
+        for (i, t) in desc.triangles.iter().enumerate() {
+            let p = t.positions.map(|k| desc.positions[k as usize]);
+            let Some(acc) = TriAccel::new(p[0], p[1], p[2]) else { continue };
+            tris.push(acc);
+            corners.push(p);
+            sh.tri_positions.push(t.positions);
+            sh.tri_material.push(t.material);
+            sh.source_index.push(i as u32);
+            if any_normals {
+                sh.tri_normals.push(if t.has_normals() { t.normals } else { [NO_INDEX; 3] });
+            }
+            if any_textured {
+                let use_tc = t.has_texcoords() && textured_mats[t.material as usize];
+                sh.tri_texcoords.push(if use_tc { t.texcoords } else { [NO_INDEX; 3] });
+            }
+        }
+        if tris.is_empty() {
+            return Err(SceneError::Empty);
+        }
+        sh.positions = desc.positions;
+        sh.normals = desc.normals.iter().map(|n| n.try_normalize().unwrap_or(Vec3::Z)).collect();
+        sh.texcoords = if any_textured { desc.texcoords } else { Vec::new() };
+        let used: Vec<bool> = {
+            let mut u = vec![false; desc.materials.len()];
+            for &m in &sh.tri_material {
+                u[m as usize] = true;
+            }
+            u
+        };
+        let mats_used = || desc.materials.iter().zip(&used).filter(|(_, &u)| u).map(|(m, _)| m);
+        let features = SceneFeatures {
+            lights: !desc.lights.is_empty(),
+            textures: any_textured,
+            reflections: mats_used().any(|m| m.reflectivity > 0.0),
+            vertex_normals: any_normals,
+            specular: mats_used().any(|m| m.specular != Vec3::ZERO) && !desc.lights.is_empty(),
+        };
+        let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let tree = kdtree::build(&corners, opts);
+        drop(corners);
+        let camera = desc.camera.unwrap_or_else(|| auto_camera(&tree));
+        let stats = BuildStats {
+            input_triangles: desc.triangles.len(),
+            triangles: tris.len(),
+            degenerate_dropped: desc.triangles.len() - tris.len(),
+            tree: tree.stats.clone(),
+            prepare_ms,
+            triaccel_bytes: tris.len() * std::mem::size_of::<TriAccel>(),
+            shading_bytes: shading_bytes(&sh, &desc.textures),
+        };
+        Ok(PreparedScene {
+            tris,
+            tree,
+            shading: sh,
+            materials: desc.materials,
+            textures: desc.textures,
+            lights: desc.lights,
+            ambient: desc.ambient,
+            background: desc.background,
+            features,
+            camera,
+            name: desc.name,
+            stats,
+        })
+    }
+
+    /// Statistics of the preparation and the build.
+    pub fn stats(&self) -> &BuildStats {
+        &self.stats
+    }
+
+    /// The scene's camera.
+    pub fn camera_desc(&self) -> CameraDesc {
+        self.camera
+    }
+}
+
+fn shading_bytes(sh: &ShadingData, textures: &[Texture]) -> usize {
+    use std::mem::size_of_val;
+    size_of_val(sh.positions.as_slice())
+        + size_of_val(sh.tri_positions.as_slice())
+        + size_of_val(sh.normals.as_slice())
+        + size_of_val(sh.tri_normals.as_slice())
+        + size_of_val(sh.texcoords.as_slice())
+        + size_of_val(sh.tri_texcoords.as_slice())
+        + size_of_val(sh.tri_material.as_slice())
+        + size_of_val(sh.source_index.as_slice())
+        + textures.iter().map(|t| size_of_val(t.texels.as_slice())).sum::<usize>()
+}
+
+/// A camera that frames the tree's bounds from a diagonal.
+pub fn auto_camera(tree: &KdTree) -> CameraDesc {
+    let (lo, hi) = (tree.bounds.min, tree.bounds.max);
+    let centre = (lo + hi) * 0.5;
+    let radius = ((hi - lo).length() * 0.5).max(1e-6);
+    let fov: f32 = 45.0;
+    let dist = radius / (fov.to_radians() * 0.5).sin();
+    let dir = Vec3::new(0.6, 0.5, 1.0).normalize();
+    CameraDesc { eye: centre + dir * dist, look_at: centre, up: Vec3::Y, fov_y_deg: fov }
+}

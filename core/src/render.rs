@@ -1,0 +1,382 @@
+//! Tile rendering: the unit of work the cluster sends over the network.
+//!
+//! [`render_tile`] maps (scene, camera, settings, tile rectangle) to sRGB8
+//! pixels. A pixel depends only on those inputs, never on the thread, the
+//! tile order or the trace mode, so tiles from different workers fit together
+//! bit for bit. [`render_image`] renders all tiles on a thread pool.
+
+use crate::camera::Camera;
+use crate::kdtree::traverse::TravRay;
+use crate::kdtree::Mailbox;
+use crate::lanes::{Real, V3};
+use crate::prepared::PreparedScene;
+use crate::shade::{shade, HitLanes, RayTracer, Shaded, MAX_LANES};
+use crate::srgb;
+use rayon::prelude::*;
+
+/// One sRGB8 pixel.
+pub type Rgb8 = [u8; 3];
+
+/// How primary rays are traced.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum TraceMode {
+    /// One ray at a time (the reference path; also the fallback for incoherent rays).
+    #[default]
+    Single,
+    /// The fastest mode this machine supports.
+    Auto,
+}
+
+impl TraceMode {
+    /// Every mode, for benches and tests.
+    pub const ALL: [TraceMode; 2] = [TraceMode::Single, TraceMode::Auto];
+
+    /// The concrete mode `Auto` stands for on this machine.
+    pub fn resolve(self) -> TraceMode {
+        match self {
+            TraceMode::Auto => TraceMode::Single,
+            m => m,
+        }
+    }
+
+    /// The mode's name as the CLI and the wire spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            TraceMode::Single => "single",
+            TraceMode::Auto => "auto",
+        }
+    }
+}
+
+impl std::fmt::Display for TraceMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for TraceMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "single" => Ok(TraceMode::Single),
+            "auto" | "" => Ok(TraceMode::Auto),
+            other => Err(format!("unknown trace mode '{other}' (expected one of: single, auto)")),
+        }
+    }
+}
+
+/// Image-wide render settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderSettings {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Reflection bounces after the primary hit (0: none).
+    pub max_depth: u32,
+    /// Tile edge length in pixels for [`render_image`].
+    pub tile_size: u32,
+    /// How rays are traced (does not change the pixels).
+    pub mode: TraceMode,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings { width: 512, height: 512, max_depth: 3, tile_size: 32, mode: TraceMode::Auto }
+    }
+}
+
+/// A rectangle of pixels: x to the right, y downward.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct TileRect {
+    /// Left column.
+    pub x: u32,
+    /// Top row.
+    pub y: u32,
+    /// Width in pixels.
+    pub w: u32,
+    /// Height in pixels.
+    pub h: u32,
+}
+
+impl TileRect {
+    /// Number of pixels.
+    pub fn pixels(&self) -> usize {
+        self.w as usize * self.h as usize
+    }
+
+    /// The tiles covering a `width` x `height` image, row by row.
+    pub fn grid(width: u32, height: u32, tile: u32) -> Vec<TileRect> {
+        let tile = tile.max(1);
+        let mut v = Vec::new();
+        for y in (0..height).step_by(tile as usize) {
+            for x in (0..width).step_by(tile as usize) {
+                v.push(TileRect { x, y, w: tile.min(width - x), h: tile.min(height - y) });
+            }
+        }
+        v
+    }
+}
+
+/// Rays traced, by kind.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RayCounters {
+    /// Rays from the camera.
+    pub primary: u64,
+    /// Occlusion rays toward lights.
+    pub shadow: u64,
+    /// Mirror-reflection rays.
+    pub secondary: u64,
+}
+
+impl RayCounters {
+    /// All rays.
+    pub fn total(&self) -> u64 {
+        self.primary + self.shadow + self.secondary
+    }
+    /// Adds another count.
+    pub fn add(&mut self, o: &RayCounters) {
+        self.primary += o.primary;
+        self.shadow += o.shadow;
+        self.secondary += o.secondary;
+    }
+}
+
+/// Per-thread scratch reused across tiles: nothing is allocated per tile.
+#[derive(Clone, Default)]
+pub struct TileScratch {
+    mailbox: Mailbox,
+    /// Rays traced with this scratch so far.
+    pub counters: RayCounters,
+}
+
+impl TileScratch {
+    /// Fresh scratch.
+    pub fn new() -> TileScratch {
+        TileScratch::default()
+    }
+}
+
+/// Optional per-pixel outputs beside the colour.
+pub struct Aov<'a> {
+    /// Distance from the eye to the primary hit (+inf on a miss), row-major.
+    pub depth: &'a mut [f32],
+    /// Shading normal at the primary hit (0 on a miss), row-major.
+    pub normal: &'a mut [[f32; 3]],
+}
+
+/// The single-ray path as a one-lane [`RayTracer`].
+struct SingleTracer<'a> {
+    scene: &'a PreparedScene,
+    mailbox: &'a mut Mailbox,
+    counters: &'a mut RayCounters,
+    depth0: bool,
+}
+
+impl RayTracer<f32> for SingleTracer<'_> {
+    #[inline]
+    fn intersect(&mut self, org: &V3<f32>, dir: &V3<f32>, active: bool) -> HitLanes<f32> {
+        let mut out = HitLanes { mask: false, t: f32::INFINITY, u: 0.0, v: 0.0, prim: [0; MAX_LANES] };
+        if !active {
+            return out;
+        }
+        if self.depth0 {
+            self.counters.primary += 1;
+            self.depth0 = false;
+        } else {
+            self.counters.secondary += 1;
+        }
+        let ray = TravRay::new(*org, *dir);
+        if let Some(h) = self.scene.tree.intersect(&self.scene.tris, &ray, 0.0, f32::INFINITY, self.mailbox) {
+            out = HitLanes { mask: true, t: h.t, u: h.u, v: h.v, prim: [0; MAX_LANES] };
+            out.prim[0] = h.prim;
+        }
+        out
+    }
+
+    #[inline]
+    fn occluded(&mut self, org: &V3<f32>, dir: &V3<f32>, t_max: f32, active: bool) -> bool {
+        if !active {
+            return false;
+        }
+        self.counters.shadow += 1;
+        let ray = TravRay::new(*org, *dir);
+        self.scene.tree.occluded(&self.scene.tris, &ray, 0.0, t_max, self.mailbox)
+    }
+}
+
+fn store<F: Real>(s: &Shaded<F>, lanes: usize, base: usize, out: &mut [Rgb8], aov: &mut Option<Aov>) {
+    for i in 0..lanes {
+        let c = s.color.lane(i);
+        out[base + i] = [srgb::encode(c.x), srgb::encode(c.y), srgb::encode(c.z)];
+        if let Some(a) = aov.as_mut() {
+            a.depth[base + i] = s.t.lane(i);
+            a.normal[base + i] = s.normal.lane(i).to_array();
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn tile_single<const L: bool, const X: bool, const R: bool, const N: bool>(
+    scene: &PreparedScene,
+    camera: &Camera,
+    settings: &RenderSettings,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [Rgb8],
+    mut aov: Option<Aov>,
+) {
+    let eye = V3::<f32>::splat(camera.eye);
+    for y in 0..rect.h {
+        for x in 0..rect.w {
+            let (px, py) = ((rect.x + x) as f32, (rect.y + y) as f32);
+            let dir = camera.directions::<f32>(px, py);
+            let mut tracer =
+                SingleTracer { scene, mailbox: &mut scratch.mailbox, counters: &mut scratch.counters, depth0: true };
+            let s = shade::<f32, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, true, 0, settings.max_depth);
+            store(&s, 1, (y * rect.w + x) as usize, out, &mut aov);
+        }
+    }
+}
+
+/// Renders one tile into `out` (`rect.w * rect.h` pixels, row-major).
+///
+/// # Panics
+/// If `out` (or an AOV buffer) has the wrong length: a caller bug, not input.
+pub fn render_tile(
+    scene: &PreparedScene,
+    camera: &Camera,
+    settings: &RenderSettings,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [Rgb8],
+) {
+    render_tile_aov(scene, camera, settings, rect, scratch, out, None)
+}
+
+/// [`render_tile`] that also writes depth and normal AOVs.
+#[allow(clippy::too_many_arguments)]
+pub fn render_tile_aov(
+    scene: &PreparedScene,
+    camera: &Camera,
+    settings: &RenderSettings,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [Rgb8],
+    aov: Option<Aov>,
+) {
+    assert_eq!(out.len(), rect.pixels(), "tile buffer size");
+    if let Some(a) = &aov {
+        assert!(a.depth.len() == rect.pixels() && a.normal.len() == rect.pixels(), "AOV buffer size");
+    }
+    let f = scene.features;
+    macro_rules! go {
+        ($l:literal, $x:literal, $r:literal, $n:literal) => {
+            tile_single::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+        };
+    }
+    let refl = f.reflections && settings.max_depth > 0;
+    match (f.lights, f.textures, refl, f.vertex_normals) {
+        (false, false, false, false) => go!(false, false, false, false),
+        (false, false, false, true) => go!(false, false, false, true),
+        (false, false, true, false) => go!(false, false, true, false),
+        (false, false, true, true) => go!(false, false, true, true),
+        (false, true, false, false) => go!(false, true, false, false),
+        (false, true, false, true) => go!(false, true, false, true),
+        (false, true, true, false) => go!(false, true, true, false),
+        (false, true, true, true) => go!(false, true, true, true),
+        (true, false, false, false) => go!(true, false, false, false),
+        (true, false, false, true) => go!(true, false, false, true),
+        (true, false, true, false) => go!(true, false, true, false),
+        (true, false, true, true) => go!(true, false, true, true),
+        (true, true, false, false) => go!(true, true, false, false),
+        (true, true, false, true) => go!(true, true, false, true),
+        (true, true, true, false) => go!(true, true, true, false),
+        (true, true, true, true) => go!(true, true, true, true),
+    }
+}
+
+/// A whole rendered image.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Row-major sRGB8 pixels, top row first.
+    pub pixels: Vec<Rgb8>,
+    /// Primary-hit distances (+inf on a miss), when AOVs were asked for.
+    pub depth: Option<Vec<f32>>,
+    /// Primary-hit shading normals, when AOVs were asked for.
+    pub normal: Option<Vec<[f32; 3]>>,
+    /// Rays traced.
+    pub counters: RayCounters,
+}
+
+/// Renders the whole image on `pool`, tile by tile (all tiles in parallel).
+pub fn render_image_in(
+    pool: &rayon::ThreadPool,
+    scene: &PreparedScene,
+    camera: &Camera,
+    settings: &RenderSettings,
+    with_aov: bool,
+) -> Image {
+    let (w, h) = (settings.width, settings.height);
+    let tiles = TileRect::grid(w, h, settings.tile_size);
+    type TileOut = (TileRect, Vec<Rgb8>, Vec<f32>, Vec<[f32; 3]>, RayCounters);
+    let results: Vec<TileOut> = pool.install(|| {
+        tiles
+            .par_iter()
+            .map_init(TileScratch::new, |scratch, &rect| {
+                let mut px = vec![[0u8; 3]; rect.pixels()];
+                let (mut d, mut n) = if with_aov {
+                    (vec![0.0; rect.pixels()], vec![[0.0; 3]; rect.pixels()])
+                } else {
+                    (Vec::new(), Vec::new())
+                };
+                let before = scratch.counters;
+                let aov = with_aov.then(|| Aov { depth: &mut d, normal: &mut n });
+                render_tile_aov(scene, camera, settings, rect, scratch, &mut px, aov);
+                let mut c = scratch.counters;
+                c.primary -= before.primary;
+                c.shadow -= before.shadow;
+                c.secondary -= before.secondary;
+                (rect, px, d, n, c)
+            })
+            .collect()
+    });
+    let n = w as usize * h as usize;
+    let mut img = Image {
+        width: w,
+        height: h,
+        pixels: vec![[0; 3]; n],
+        depth: with_aov.then(|| vec![0.0; n]),
+        normal: with_aov.then(|| vec![[0.0; 3]; n]),
+        counters: RayCounters::default(),
+    };
+    for (rect, px, d, nn, c) in results {
+        img.counters.add(&c);
+        for row in 0..rect.h as usize {
+            let dst = (rect.y as usize + row) * w as usize + rect.x as usize;
+            let src = row * rect.w as usize;
+            let len = rect.w as usize;
+            img.pixels[dst..dst + len].copy_from_slice(&px[src..src + len]);
+            if let (Some(dd), Some(dn)) = (img.depth.as_mut(), img.normal.as_mut()) {
+                dd[dst..dst + len].copy_from_slice(&d[src..src + len]);
+                dn[dst..dst + len].copy_from_slice(&nn[src..src + len]);
+            }
+        }
+    }
+    img
+}
+
+/// Renders the whole image on `threads` threads (0 = all cores).
+pub fn render_image(scene: &PreparedScene, camera: &Camera, settings: &RenderSettings, threads: usize) -> Vec<Rgb8> {
+    let pool = thread_pool(threads);
+    render_image_in(&pool, scene, camera, settings, false).pixels
+}
+
+/// A rayon pool of `threads` threads (0 = one per core).
+pub fn thread_pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool can be built")
+}

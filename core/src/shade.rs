@@ -1,0 +1,233 @@
+//! Phong shading with point-light shadows and mirror reflections, written
+//! once for any lane width.
+//!
+//! [`shade`] is generic over the lane type and over the ray tracer, so the
+//! single-ray path and every packet path run the same arithmetic on the same
+//! hits: their pixels are bit-identical. What a scene does not need is
+//! compiled out through the const flags (no lights: no shadow rays; no
+//! textures: no texcoord fetch; no reflective material: no secondary rays; no
+//! vertex normals: geometric normals), chosen once per scene by
+//! [`crate::render`].
+
+use crate::lanes::{Mask, Real, V3};
+use crate::prepared::PreparedScene;
+use crate::scene::NO_INDEX;
+use glam::Vec3;
+
+/// Most lanes any [`Real`] has.
+pub const MAX_LANES: usize = 16;
+
+/// The nearest hits of a vector of rays.
+#[derive(Clone, Copy, Debug)]
+pub struct HitLanes<F: Real> {
+    /// Lanes that hit something.
+    pub mask: F::M,
+    /// Distance (valid in `mask` lanes).
+    pub t: F,
+    /// Barycentric weight of vertex B.
+    pub u: F,
+    /// Barycentric weight of vertex C.
+    pub v: F,
+    /// Triangle per lane (0 in lanes that missed, so gathers stay in bounds).
+    pub prim: [u32; MAX_LANES],
+}
+
+/// Something that traces vectors of rays: the single-ray path or a packet path.
+pub trait RayTracer<F: Real> {
+    /// Nearest hits in `(0, inf)` for the `active` lanes.
+    fn intersect(&mut self, org: &V3<F>, dir: &V3<F>, active: F::M) -> HitLanes<F>;
+    /// Lanes (of `active`) blocked within `(0, t_max)`.
+    fn occluded(&mut self, org: &V3<F>, dir: &V3<F>, t_max: F, active: F::M) -> F::M;
+}
+
+/// What shading a vector of rays produced.
+#[derive(Clone, Copy, Debug)]
+pub struct Shaded<F: Real> {
+    /// Linear colour.
+    pub color: V3<F>,
+    /// Distance to the first hit (+inf where the ray missed).
+    pub t: F,
+    /// Shading normal at the first hit, facing the ray (0 where it missed).
+    pub normal: V3<F>,
+}
+
+/// Offsets a secondary ray's origin off the surface (Wächter and Binder, "A
+/// Fast and Robust Method for Avoiding Self-Intersection", Ray Tracing Gems,
+/// 2019): a few ulps along the normal in integer space for large coordinates,
+/// a small fixed step near the origin where ulps are tiny. `n` is the unit
+/// geometric normal on the side the ray leaves to.
+#[inline]
+pub fn offset_origin(p: Vec3, n: Vec3) -> Vec3 {
+    const ORIGIN: f32 = 1.0 / 32.0;
+    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+    const INT_SCALE: f32 = 256.0;
+    let comp = |p: f32, n: f32| {
+        let of = (INT_SCALE * n) as i32;
+        let pi = f32::from_bits((p.to_bits() as i32).wrapping_add(if p < 0.0 { -of } else { of }) as u32);
+        if p.abs() < ORIGIN {
+            p + FLOAT_SCALE * n
+        } else {
+            pi
+        }
+    };
+    Vec3::new(comp(p.x, n.x), comp(p.y, n.y), comp(p.z, n.z))
+}
+
+#[inline(always)]
+fn gather_v3<F: Real>(mut f: impl FnMut(usize) -> Vec3) -> V3<F> {
+    let mut b = [Vec3::ZERO; MAX_LANES];
+    for (i, e) in b.iter_mut().enumerate().take(F::LANES) {
+        *e = f(i);
+    }
+    V3::new(F::from_fn(|i| b[i].x), F::from_fn(|i| b[i].y), F::from_fn(|i| b[i].z))
+}
+
+#[inline(always)]
+fn offset_lanes<F: Real>(p: &V3<F>, n: &V3<F>) -> V3<F> {
+    gather_v3(|i| offset_origin(p.lane(i), n.lane(i)))
+}
+
+/// Shades the `active` rays `org + t dir` (unit `dir`), recursing for
+/// reflections up to `max_depth` bounces.
+#[allow(clippy::too_many_arguments)]
+pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, const REFL: bool, const VNORM: bool>(
+    scene: &PreparedScene,
+    tracer: &mut T,
+    org: &V3<F>,
+    dir: &V3<F>,
+    active: F::M,
+    depth: u32,
+    max_depth: u32,
+) -> Shaded<F> {
+    let h = tracer.intersect(org, dir, active);
+    let background = V3::<F>::splat(scene.background);
+    let zero = F::splat(0.0);
+    if !h.mask.any() {
+        return Shaded { color: background, t: F::splat(f32::INFINITY), normal: V3::new(zero, zero, zero) };
+    }
+    let sh = &scene.shading;
+    let prim = h.prim;
+    let corner = |i: usize, c: usize| sh.positions[sh.tri_positions[prim[i] as usize][c] as usize];
+    let a = gather_v3::<F>(|i| corner(i, 0));
+    let b = gather_v3::<F>(|i| corner(i, 1));
+    let c = gather_v3::<F>(|i| corner(i, 2));
+    let w0 = F::splat(1.0) - h.u - h.v;
+    // From the barycentrics rather than org + t dir: the error does not grow with t.
+    let p = a.add(b.sub(a).scale(h.u)).add(c.sub(a).scale(h.v));
+    let ng = gather_v3::<F>(|i| scene.tris[prim[i] as usize].normal()).normalize();
+    let ng = V3::select(ng.dot(*dir).gt(zero), ng.neg(), ng);
+    let mut n = ng;
+    if VNORM {
+        // `get`: the flag may be forced on (to measure what it saves) where the scene has none.
+        let tn = |i: usize| sh.tri_normals.get(prim[i] as usize).copied().unwrap_or([NO_INDEX; 3]);
+        let has = F::M::from_bits((0..F::LANES).fold(0, |m, i| m | (((tn(i)[0] != NO_INDEX) as u32) << i)));
+        let vn = |i: usize, c: usize| {
+            let k = tn(i)[c];
+            if k == NO_INDEX {
+                Vec3::Z
+            } else {
+                sh.normals[k as usize]
+            }
+        };
+        let n0 = gather_v3::<F>(|i| vn(i, 0));
+        let n1 = gather_v3::<F>(|i| vn(i, 1));
+        let n2 = gather_v3::<F>(|i| vn(i, 2));
+        let ni = n0.scale(w0).add(n1.scale(h.u)).add(n2.scale(h.v)).normalize();
+        let ni = V3::select(ni.dot(ng).lt(zero), ni.neg(), ni);
+        // A zero interpolated normal normalises to NaN: keep the geometric one.
+        let ok = has.and(ni.x.eq(ni.x));
+        n = V3::select(ok, ni, ng);
+    }
+    let mat = |i: usize| &scene.materials[sh.tri_material[prim[i] as usize] as usize];
+    let mut albedo = gather_v3::<F>(|i| mat(i).diffuse);
+    if TEX {
+        let tex = gather_v3::<F>(|i| {
+            let m = mat(i);
+            let tc = sh.tri_texcoords.get(prim[i] as usize).copied().unwrap_or([NO_INDEX; 3]);
+            match m.diffuse_texture {
+                Some(t) if tc[0] != NO_INDEX => {
+                    let (u, v) = (h.u.lane(i), h.v.lane(i));
+                    let w = 1.0 - u - v;
+                    let uv = sh.texcoords[tc[0] as usize] * w
+                        + sh.texcoords[tc[1] as usize] * u
+                        + sh.texcoords[tc[2] as usize] * v;
+                    scene.textures[t as usize].sample_bilinear(uv.x, uv.y)
+                }
+                _ => Vec3::ONE,
+            }
+        });
+        albedo = albedo.mul(tex);
+    }
+    let mut color = gather_v3::<F>(|i| mat(i).ambient).mul(V3::splat(scene.ambient));
+    let need_origin = LIGHTS || REFL;
+    let origin = if need_origin { offset_lanes(&p, &ng) } else { p };
+    if LIGHTS {
+        let view = dir.neg();
+        let specular = scene.features.specular;
+        let (ks, ns) = if specular {
+            (gather_v3::<F>(|i| mat(i).specular), F::from_fn(|i| mat(i).shininess))
+        } else {
+            (V3::new(zero, zero, zero), zero)
+        };
+        for light in &scene.lights {
+            let lp = V3::<F>::splat(light.position);
+            let l = lp.sub(p);
+            let dist2 = l.dot(l);
+            let ldir = l.scale(F::splat(1.0) / dist2.sqrt());
+            let ndotl = n.dot(ldir);
+            let lit = h.mask.and(ndotl.gt(zero));
+            if !lit.any() {
+                continue;
+            }
+            let ls = lp.sub(origin);
+            let ds = ls.dot(ls).sqrt();
+            let sdir = ls.scale(F::splat(1.0) / ds);
+            let blocked = tracer.occluded(&origin, &sdir, ds, lit);
+            let visible = lit.and_not(blocked);
+            if !visible.any() {
+                continue;
+            }
+            let mut lobe = albedo.scale(ndotl);
+            if specular {
+                let r = n.scale(ndotl + ndotl).sub(ldir);
+                let rv = r.dot(view).max(zero);
+                let s = F::from_fn(|i| rv.lane(i).powf(ns.lane(i)));
+                lobe = lobe.add(ks.scale(s));
+            }
+            let e = V3::<F>::splat(light.intensity).scale(F::splat(1.0) / dist2);
+            color = V3::select(visible, color.add(e.mul(lobe)), color);
+        }
+    }
+    if REFL && depth < max_depth {
+        let refl = F::from_fn(|i| mat(i).reflectivity);
+        let rl = h.mask.and(refl.gt(zero));
+        if rl.any() {
+            let d = *dir;
+            let rdir = d.sub(n.scale(F::splat(2.0) * d.dot(n)));
+            let rc =
+                shade::<F, T, LIGHTS, TEX, REFL, VNORM>(scene, tracer, &origin, &rdir, rl, depth + 1, max_depth).color;
+            let keep = F::splat(1.0) - refl;
+            color = V3::select(rl, color.scale(keep).add(rc.scale(refl)), color);
+        }
+    }
+    Shaded {
+        color: V3::select(h.mask, color, background),
+        t: F::select(h.mask, h.t, F::splat(f32::INFINITY)),
+        normal: V3::select(h.mask, n, V3::new(zero, zero, zero)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn offset_moves_off_the_plane_on_the_normal_side() {
+        for p in [Vec3::new(0.001, 0.0, 0.0), Vec3::new(1e3, -5e4, 3.0), Vec3::new(-7e5, 2.0, 1e-3)] {
+            let n = Vec3::new(0.0, 1.0, 0.0);
+            let o = offset_origin(p, n);
+            assert!(o.y > p.y, "{p} -> {o}");
+            assert_eq!(o.x, p.x);
+        }
+    }
+}

@@ -1,0 +1,228 @@
+//! Triangle intersection records: the paper's projected barycentric test.
+//!
+//! After Badouel (1990) as optimised by Wald et al. (2001, section 3): the
+//! triangle is projected onto the coordinate plane perpendicular to the
+//! dominant axis `k` of its normal. The record holds the plane equation
+//! divided by the normal's `k` component and the two scaled edge equations in
+//! the projected (u, v) plane, so a test costs one division and a handful of
+//! multiply-adds. 48 bytes, 16-byte aligned: three 16-byte quarters of a cache
+//! line, nothing a shader needs (that lives in [`crate::prepared`]).
+
+use crate::lanes::{Mask, Real, V3};
+use glam::Vec3;
+
+/// One triangle's intersection data (48 bytes, 16-byte aligned).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(16))]
+pub struct TriAccel {
+    /// Normal's u component over its k component.
+    pub n_u: f32,
+    /// Normal's v component over its k component.
+    pub n_v: f32,
+    /// Plane offset `dot(N, A) / N_k`.
+    pub n_d: f32,
+    /// Projection axis: 0, 1 or 2 (the normal's dominant axis).
+    pub k: u32,
+    /// First edge equation (barycentric of vertex B), u coefficient.
+    pub b_nu: f32,
+    /// First edge equation, v coefficient.
+    pub b_nv: f32,
+    /// First edge equation, constant.
+    pub b_d: f32,
+    /// Padding that keeps the record at 48 bytes.
+    pub pad0: u32,
+    /// Second edge equation (barycentric of vertex C), u coefficient.
+    pub c_nu: f32,
+    /// Second edge equation, v coefficient.
+    pub c_nv: f32,
+    /// Second edge equation, constant.
+    pub c_d: f32,
+    /// Padding that keeps the record at 48 bytes.
+    pub pad1: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<TriAccel>() == 48);
+const _: () = assert!(std::mem::align_of::<TriAccel>() == 16);
+
+/// The axes that follow `k`: u = (k+1) mod 3, v = (k+2) mod 3.
+pub const MOD3: [usize; 5] = [0, 1, 2, 0, 1];
+
+impl TriAccel {
+    /// The record for triangle (a, b, c), or `None` when it is degenerate
+    /// (zero area, or so thin that the projected edge equations overflow).
+    pub fn new(a: Vec3, b: Vec3, c: Vec3) -> Option<TriAccel> {
+        // Computed in f64 so that the record is as accurate as f32 can hold.
+        let (a, b, c) = (a.as_dvec3(), b.as_dvec3(), c.as_dvec3());
+        let e1 = b - a;
+        let e2 = c - a;
+        let n = e1.cross(e2);
+        let an = n.abs();
+        let k = if an.x >= an.y && an.x >= an.z {
+            0
+        } else if an.y >= an.z {
+            1
+        } else {
+            2
+        };
+        if n[k] == 0.0 || !n[k].is_finite() {
+            return None;
+        }
+        let (u, v) = (MOD3[k + 1], MOD3[k + 2]);
+        let det = e1[u] * e2[v] - e1[v] * e2[u];
+        if det == 0.0 {
+            return None;
+        }
+        let r = TriAccel {
+            n_u: (n[u] / n[k]) as f32,
+            n_v: (n[v] / n[k]) as f32,
+            n_d: (n.dot(a) / n[k]) as f32,
+            k: k as u32,
+            b_nu: (e2[v] / det) as f32,
+            b_nv: (-e2[u] / det) as f32,
+            b_d: ((a[v] * e2[u] - a[u] * e2[v]) / det) as f32,
+            pad0: 0,
+            c_nu: (-e1[v] / det) as f32,
+            c_nv: (e1[u] / det) as f32,
+            c_d: ((a[u] * e1[v] - a[v] * e1[u]) / det) as f32,
+            pad1: 0,
+        };
+        let all = [r.n_u, r.n_v, r.n_d, r.b_nu, r.b_nv, r.b_d, r.c_nu, r.c_nv, r.c_d];
+        if all.iter().all(|x| x.is_finite()) {
+            Some(r)
+        } else {
+            None
+        }
+    }
+
+    /// The geometric normal (unnormalised, not oriented): `N / N_k`.
+    #[inline]
+    pub fn normal(&self) -> Vec3 {
+        let k = self.k as usize;
+        let mut n = [0.0f32; 3];
+        n[k] = 1.0;
+        n[MOD3[k + 1]] = self.n_u;
+        n[MOD3[k + 2]] = self.n_v;
+        Vec3::from(n)
+    }
+}
+
+/// The outcome of testing one triangle against every lane of a ray vector.
+#[derive(Clone, Copy, Debug)]
+pub struct TriHit<F: Real> {
+    /// Lanes whose ray hits the triangle inside `(t_min, t_max)`.
+    pub mask: F::M,
+    /// Lanes whose ray meets the triangle's plane inside its edges, at any `t`
+    /// (for tie-breaking at exactly equal `t`).
+    pub inside: F::M,
+    /// Distance along the ray (valid in `mask` lanes).
+    pub t: F,
+    /// Barycentric weight of vertex B.
+    pub u: F,
+    /// Barycentric weight of vertex C.
+    pub v: F,
+}
+
+/// Tests `tri` against rays `org + t dir` for `t` in the open interval
+/// `(t_min, t_max)`. Two-sided; edges and vertices count as inside.
+///
+/// Generic over the lane type, so the single-ray and every packet path run
+/// exactly these operations in this order.
+#[inline(always)]
+pub fn intersect<F: Real>(tri: &TriAccel, org: &V3<F>, dir: &V3<F>, t_min: F, t_max: F) -> TriHit<F> {
+    let k = tri.k as usize;
+    let (ku, kv) = (MOD3[k + 1], MOD3[k + 2]);
+    let (ok, ou, ov) = (org.axis(k), org.axis(ku), org.axis(kv));
+    let (dk, du, dv) = (dir.axis(k), dir.axis(ku), dir.axis(kv));
+    let n_u = F::splat(tri.n_u);
+    let n_v = F::splat(tri.n_v);
+    let denom = dk + n_u * du + n_v * dv;
+    let num = F::splat(tri.n_d) - ok - n_u * ou - n_v * ov;
+    let t = num / denom;
+    // A ray parallel to the plane gives an infinite or NaN t: both compare false.
+    let in_range = t.gt(t_min).and(t.lt(t_max));
+    let hu = ou + t * du;
+    let hv = ov + t * dv;
+    let lambda = hu * F::splat(tri.b_nu) + hv * F::splat(tri.b_nv) + F::splat(tri.b_d);
+    let mue = hu * F::splat(tri.c_nu) + hv * F::splat(tri.c_nv) + F::splat(tri.c_d);
+    let zero = F::splat(0.0);
+    let inside = lambda.ge(zero).and(mue.ge(zero)).and((lambda + mue).le(F::splat(1.0)));
+    TriHit { mask: in_range.and(inside), inside, t, u: lambda, v: mue }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hit1(tri: &TriAccel, o: Vec3, d: Vec3) -> Option<(f32, f32, f32)> {
+        let h = intersect::<f32>(tri, &V3::splat(o), &V3::splat(d), 0.0, f32::INFINITY);
+        h.mask.then_some((h.t, h.u, h.v))
+    }
+
+    fn unit() -> TriAccel {
+        TriAccel::new(Vec3::ZERO, Vec3::X, Vec3::Y).unwrap()
+    }
+
+    #[test]
+    fn hits_inside_with_barycentrics() {
+        let (t, u, v) = hit1(&unit(), Vec3::new(0.25, 0.25, 1.0), -Vec3::Z).unwrap();
+        assert_eq!(t, 1.0);
+        assert!((u - 0.25).abs() < 1e-6 && (v - 0.25).abs() < 1e-6);
+    }
+
+    #[test]
+    fn misses_outside() {
+        assert!(hit1(&unit(), Vec3::new(0.8, 0.8, 1.0), -Vec3::Z).is_none());
+        assert!(hit1(&unit(), Vec3::new(-0.1, 0.5, 1.0), -Vec3::Z).is_none());
+    }
+
+    #[test]
+    fn edges_and_vertices_count() {
+        for p in
+            [Vec3::new(0.5, 0.0, 1.0), Vec3::new(0.0, 0.5, 1.0), Vec3::new(0.5, 0.5, 1.0), Vec3::new(1.0, 0.0, 1.0)]
+        {
+            assert!(hit1(&unit(), p, -Vec3::Z).is_some(), "{p}");
+        }
+    }
+
+    #[test]
+    fn back_faces_hit_too() {
+        assert!(hit1(&unit(), Vec3::new(0.2, 0.2, -1.0), Vec3::Z).is_some());
+    }
+
+    #[test]
+    fn behind_origin_and_beyond_tmax_miss() {
+        assert!(hit1(&unit(), Vec3::new(0.2, 0.2, -1.0), -Vec3::Z).is_none());
+        let h = intersect::<f32>(&unit(), &V3::splat(Vec3::new(0.2, 0.2, 1.0)), &V3::splat(-Vec3::Z), 0.0, 0.5);
+        assert!(!h.mask);
+    }
+
+    #[test]
+    fn parallel_rays_miss_without_nan_hits() {
+        assert!(hit1(&unit(), Vec3::new(0.2, 0.2, 0.0), Vec3::X).is_none());
+        assert!(hit1(&unit(), Vec3::new(-1.0, 0.2, 0.5), Vec3::X).is_none());
+    }
+
+    #[test]
+    fn degenerate_triangles_are_rejected() {
+        assert!(TriAccel::new(Vec3::ZERO, Vec3::X, Vec3::X * 2.0).is_none());
+        assert!(TriAccel::new(Vec3::ONE, Vec3::ONE, Vec3::ONE).is_none());
+    }
+
+    #[test]
+    fn every_projection_axis_works() {
+        // Triangles facing x, y and z, hit along their normals.
+        let cases = [
+            (Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0), Vec3::new(0.0, 0.0, 1.0), Vec3::X),
+            (Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 1.0), Vec3::new(1.0, 0.0, 0.0), Vec3::Y),
+            (Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0), Vec3::Z),
+        ];
+        for (a, b, c, n) in cases {
+            let tri = TriAccel::new(a, b, c).unwrap();
+            let centre = (a + b + c) / 3.0;
+            let (t, u, v) = hit1(&tri, centre + n * 2.0, -n).unwrap();
+            assert!((t - 2.0).abs() < 1e-6);
+            assert!((u - 1.0 / 3.0).abs() < 1e-5 && (v - 1.0 / 3.0).abs() < 1e-5);
+            assert_eq!(tri.normal().abs().max_element(), 1.0);
+        }
+    }
+}

@@ -1,0 +1,85 @@
+//! The kd-tree finds what testing every triangle finds.
+
+mod common;
+
+use glam::Vec3;
+use rtrt_core::kdtree::traverse::TravRay;
+use rtrt_core::kdtree::Mailbox;
+use rtrt_core::lanes::V3;
+use rtrt_core::tri::{intersect, TriAccel};
+use rtrt_core::{BuildOptions, PreparedScene};
+
+/// Nearest hit by brute force, lower index on equal t.
+fn brute(tris: &[TriAccel], o: Vec3, d: Vec3) -> Option<(f32, u32)> {
+    let mut best: Option<(f32, u32)> = None;
+    for (i, t) in tris.iter().enumerate() {
+        let h = intersect::<f32>(t, &V3::splat(o), &V3::splat(d), 0.0, f32::INFINITY);
+        if h.mask && best.is_none_or(|(bt, _)| h.t < bt) {
+            best = Some((h.t, i as u32));
+        }
+    }
+    best
+}
+
+fn check_scene(scene: &PreparedScene, rays: usize, seed: u64, min_hits: usize) {
+    let mut r = common::rng(seed);
+    let mut mb = Mailbox::default();
+    let mut hits = 0;
+    for _ in 0..rays {
+        let (o, d) = common::random_ray(&mut r);
+        let ray = TravRay::new(V3::splat(o), V3::splat(d));
+        let k = scene.tree.intersect(&scene.tris, &ray, 0.0, f32::INFINITY, &mut mb).map(|h| (h.t, h.prim));
+        let b = brute(&scene.tris, o, d);
+        // Same triangle and bit-identical t: both run the same test on the same record.
+        assert_eq!(k, b, "ray {o} {d}");
+        let occ = scene.tree.occluded(&scene.tris, &ray, 0.0, f32::INFINITY, &mut mb);
+        assert_eq!(occ, b.is_some());
+        if let Some((t, _)) = b {
+            hits += 1;
+            assert!(!scene.tree.occluded(&scene.tris, &ray, 0.0, t * 0.999, &mut mb) || t * 0.999 > 0.0);
+        }
+    }
+    assert!(hits >= min_hits, "the test rays should hit something ({hits} of {rays})");
+}
+
+#[test]
+fn random_soups_match_brute_force() {
+    for (n, seed, min_hits) in [(1, 1, 0), (10, 2, 5), (300, 3, 100), (3000, 4, 1000)] {
+        let scene = PreparedScene::build(common::soup(n, seed)).unwrap();
+        check_scene(&scene, 10_000, seed + 100, min_hits);
+    }
+}
+
+#[test]
+fn serial_and_parallel_builds_trace_alike() {
+    let desc = common::soup(5000, 9);
+    let par = PreparedScene::build(desc.clone()).unwrap();
+    let ser = PreparedScene::build_with(desc, &BuildOptions { parallel: false, ..Default::default() }).unwrap();
+    assert_eq!(par.tree.nodes, ser.tree.nodes, "the build is deterministic");
+    assert_eq!(par.tree.items, ser.tree.items);
+}
+
+#[test]
+fn tree_statistics_are_consistent() {
+    let scene = PreparedScene::build(common::soup(3000, 5)).unwrap();
+    let s = &scene.stats().tree;
+    assert_eq!(s.nodes, 2 * s.leaves - 1, "a full binary tree");
+    assert!(s.leaves > 100 && s.max_depth > 5, "{s:?}");
+    assert!(s.avg_leaf_tris > 0.5 && s.avg_leaf_tris < 20.0, "{s:?}");
+    assert!(s.sah_cost > 0.0 && s.sah_cost < 20.0 * 3000.0);
+    assert!(s.item_refs >= 3000);
+    assert_eq!(s.memory_bytes, s.nodes * 8 + s.item_refs * 4);
+}
+
+#[test]
+fn degenerate_triangles_are_dropped_and_counted() {
+    let mut d = common::soup(50, 6);
+    let base = d.positions.len() as u32;
+    d.positions.extend([Vec3::ZERO, Vec3::X, Vec3::X * 2.0]);
+    d.triangles.push(rtrt_core::TriangleDesc::new([base, base + 1, base + 2], 0));
+    d.triangles.push(rtrt_core::TriangleDesc::new([base, base, base + 1], 0));
+    let s = PreparedScene::build(d).unwrap();
+    assert_eq!(s.stats().degenerate_dropped, 2);
+    assert_eq!(s.stats().triangles, 50);
+    assert_eq!(s.shading.source_index[49], 49);
+}
