@@ -1,1 +1,230 @@
 //! `rtrt-scenes`: turns files and names into [`rtrt_core::SceneDesc`]s.
+//!
+//! What it is: the loaders behind one call, [`load_scene`], which takes a
+//! spec string (a manifest entry `scenes.toml:NAME`, an `.obj` file, or a
+//! `builtin:` name; see [`Spec`]) and returns a validated scene with a
+//! camera, plus the files it read and load statistics. Wavefront OBJ/MTL
+//! with PNG/JPEG/TGA/PPM/BMP textures, the `scenes.toml` manifest
+//! ([`manifest`]), two procedural scenes and a small bundled default scene.
+//!
+//! What it is not: no tracing, no acceleration structures, no network. Other
+//! model formats (PLY, glTF) are rejected with a clear error. Degenerate
+//! triangles are left in; the core removes them.
+//!
+//! Where to start reading: [`load_scene`] in this file, then `obj.rs` (the
+//! OBJ path and why `tobj` is driven the way it is) and `objscan.rs` (how
+//! errors get their line numbers).
+//!
+//! Failure never panics: every problem is a [`LoadError`] naming the file
+//! and, where known, the line.
+
+mod bundled;
+mod error;
+mod framing;
+pub mod manifest;
+mod mtl;
+mod obj;
+mod objscan;
+mod procedural;
+mod progress;
+mod source;
+mod spec;
+mod texture;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rtrt_core::SceneDesc;
+
+pub use error::LoadError;
+pub use framing::{auto_camera, auto_light, AUTO_FOV_Y_DEG};
+pub use manifest::{Manifest, ManifestEntry};
+pub use mtl::reflectivity_from_mtl;
+pub use spec::{Builtin, Spec};
+pub use texture::srgb_to_linear;
+
+use source::{Disk, FileSource};
+
+/// A loaded scene: the hand-over description, where it came from, and counts.
+#[derive(Clone, Debug)]
+pub struct LoadedScene {
+    /// The scene; always has `camera: Some(..)` and passes `validate()`.
+    pub desc: SceneDesc,
+    /// Every file read (manifest, OBJ, MTL, textures), in reading order;
+    /// empty for builtins.
+    pub files: Vec<PathBuf>,
+    /// What was loaded and how long it took.
+    pub stats: LoadStats,
+}
+
+/// Counts from one load.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LoadStats {
+    /// Vertex positions in the scene.
+    pub vertices: usize,
+    /// Triangles in the scene (after fan triangulation, before the core drops degenerate ones).
+    pub triangles: usize,
+    /// Faces with more than three corners that were fan-triangulated.
+    pub polygons_triangulated: usize,
+    /// Materials in the scene (including the default one where used).
+    pub materials: usize,
+    /// Textures loaded.
+    pub textures: usize,
+    /// Distinct texture files that could not be read or decoded (their
+    /// materials use the diffuse colour instead).
+    pub missing_textures: usize,
+    /// Wall-clock time of the whole load in milliseconds.
+    pub load_ms: f64,
+}
+
+/// Loads the scene named by `spec` (see [`Spec`] for the accepted forms).
+///
+/// Manifest entries use the manifest's camera and lights; where the manifest
+/// gives none, and for plain `.obj` files, the camera is [`auto_camera`] and
+/// the light [`auto_light`]. The result always has a camera and passes
+/// [`SceneDesc::validate`]; anything else is an error, never a panic.
+pub fn load_scene(spec: &str) -> Result<LoadedScene, LoadError> {
+    let start = Instant::now();
+    let mut loaded = match Spec::parse(spec)? {
+        Spec::Builtin(Builtin::Default) => {
+            let m = Manifest::parse(bundled::MANIFEST, "")?;
+            load_entry(m.get("default")?, &bundled::FILES)?
+        }
+        Spec::Builtin(Builtin::Cornell) => from_desc(procedural::cornell::build()),
+        Spec::Builtin(Builtin::Terrain(n)) => from_desc(procedural::terrain::build(n)),
+        Spec::Obj(path) => {
+            let o = obj::load(&path, &Disk)?;
+            let mut l = LoadedScene {
+                desc: o.desc,
+                files: o.files,
+                stats: o.stats,
+            };
+            frame(&mut l.desc, None, &[]);
+            l
+        }
+        Spec::Manifest { path, name } => {
+            let m = Manifest::load(&path)?;
+            let mut l = load_entry(m.get(&name)?, &Disk)?;
+            l.files.insert(0, path);
+            l
+        }
+    };
+    let origin = PathBuf::from(spec);
+    loaded
+        .desc
+        .validate()
+        .map_err(|source| LoadError::Invalid {
+            path: loaded.files.first().cloned().unwrap_or(origin),
+            source,
+        })?;
+    loaded.stats.load_ms = start.elapsed().as_secs_f64() * 1e3;
+    Ok(loaded)
+}
+
+/// Whether `spec` names a builtin scene (one that needs no files).
+pub fn spec_is_builtin(spec: &str) -> bool {
+    matches!(Spec::parse(spec), Ok(Spec::Builtin(_)))
+}
+
+/// The files loading `spec` would read, without loading the geometry: the
+/// manifest, the OBJ, its MTL libraries and their `map_Kd` textures. Files
+/// that are referenced but missing are left out (loading warns about them);
+/// a missing manifest or OBJ is an error. Empty for builtins.
+pub fn scene_files(spec: &str) -> Result<Vec<PathBuf>, LoadError> {
+    match Spec::parse(spec)? {
+        Spec::Builtin(_) => Ok(Vec::new()),
+        Spec::Obj(path) => obj_files(&path),
+        Spec::Manifest { path, name } => {
+            let m = Manifest::load(&path)?;
+            let entry = m.get(&name)?;
+            check_format(&entry.file)?;
+            let mut files = vec![path];
+            files.extend(obj_files(&entry.file)?);
+            Ok(files)
+        }
+    }
+}
+
+fn obj_files(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
+    let bytes = std::fs::read(path).map_err(|e| LoadError::io(path, e))?;
+    let text = String::from_utf8_lossy(&bytes);
+    let dir = path.parent().unwrap_or(Path::new(""));
+    let mut files = vec![path.to_path_buf()];
+    for lib in text
+        .lines()
+        .filter_map(|l| l.trim_start().strip_prefix("mtllib"))
+    {
+        let mtl_path = source::resolve(dir, lib);
+        let Ok(mtl_bytes) = std::fs::read(&mtl_path) else {
+            continue;
+        };
+        let mats = mtl::parse(&mtl_path, &String::from_utf8_lossy(&mtl_bytes))?;
+        files.push(mtl_path);
+        for m in mats {
+            if let Some(t) = m.map_kd {
+                let t = source::resolve(&m.dir, &t);
+                if t.is_file() && !files.contains(&t) {
+                    files.push(t);
+                }
+            }
+        }
+    }
+    Ok(files)
+}
+
+fn check_format(file: &Path) -> Result<(), LoadError> {
+    match file
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+    {
+        Some(e) if e == "obj" => Ok(()),
+        e => Err(LoadError::Unsupported {
+            path: file.to_path_buf(),
+            format: e.unwrap_or_default(),
+        }),
+    }
+}
+
+fn load_entry(entry: &ManifestEntry, src: &dyn FileSource) -> Result<LoadedScene, LoadError> {
+    check_format(&entry.file)?;
+    let o = obj::load(&entry.file, src)?;
+    let mut l = LoadedScene {
+        desc: o.desc,
+        files: o.files,
+        stats: o.stats,
+    };
+    l.desc.name = entry.name.clone();
+    frame(&mut l.desc, entry.camera, &entry.lights);
+    Ok(l)
+}
+
+/// Gives `desc` the camera and lights, falling back to automatic ones.
+fn frame(
+    desc: &mut SceneDesc,
+    camera: Option<rtrt_core::CameraDesc>,
+    lights: &[rtrt_core::PointLight],
+) {
+    let (lo, hi) = desc.bounds();
+    let cam = camera.unwrap_or_else(|| auto_camera(lo, hi));
+    desc.camera = Some(cam);
+    desc.lights = if lights.is_empty() {
+        vec![auto_light(&cam, lo, hi)]
+    } else {
+        lights.to_vec()
+    };
+}
+
+fn from_desc(desc: SceneDesc) -> LoadedScene {
+    let stats = LoadStats {
+        vertices: desc.positions.len(),
+        triangles: desc.triangles.len(),
+        materials: desc.materials.len(),
+        textures: desc.textures.len(),
+        ..Default::default()
+    };
+    LoadedScene {
+        desc,
+        files: Vec::new(),
+        stats,
+    }
+}

@@ -1,0 +1,122 @@
+//! The one error type of the crate. Every variant names the file (and the line
+//! where one is known), because the person reading it has to go and fix that file.
+
+use std::path::{Path, PathBuf};
+
+use rtrt_core::SceneError;
+
+/// Why a scene could not be loaded. The `Display` text always says which
+/// file (or spec) is at fault and, where known, the 1-based line.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    /// A file could not be opened or read (missing, unreadable).
+    #[error("{}: cannot read file: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the operating system said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// An OBJ or MTL file does not parse.
+    #[error("{}: {message}", loc(path, *line))]
+    Malformed {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line, when known.
+        line: Option<usize>,
+        /// What is wrong (the parser's message, with our own detail).
+        message: String,
+    },
+    /// A coordinate is NaN or infinite.
+    #[error("{}: {what} has a NaN or infinite coordinate", loc(path, *line))]
+    NonFinite {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line, when known.
+        line: Option<usize>,
+        /// Which kind of value ("vertex position", "texture coordinate", ...).
+        what: &'static str,
+    },
+    /// The file parsed but contains no faces.
+    #[error("{}: the scene has no faces (nothing to render)", path.display())]
+    Empty {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The loaded scene failed [`rtrt_core::SceneDesc::validate`].
+    #[error("{}: invalid scene: {source}", path.display())]
+    Invalid {
+        /// The file (or builtin spec) the scene came from.
+        path: PathBuf,
+        /// The core's complaint.
+        #[source]
+        source: SceneError,
+    },
+    /// `builtin:NAME` with a NAME this crate does not know, or bad arguments.
+    #[error("unknown builtin scene `builtin:{name}` (known: {known})")]
+    UnknownBuiltin {
+        /// What was asked for.
+        name: String,
+        /// The builtins there are, for the message.
+        known: String,
+    },
+    /// A `scenes.toml` manifest does not parse (the message carries line and column).
+    #[error("{}: manifest parse error: {message}", path.display())]
+    ManifestParse {
+        /// The manifest.
+        path: PathBuf,
+        /// The TOML parser's message, which includes the line.
+        message: String,
+    },
+    /// `MANIFEST:NAME` where the manifest has no scene called NAME.
+    #[error("{}: no scene named `{name}`; available: {}", path.display(), available.join(", "))]
+    SceneNotFound {
+        /// The manifest.
+        path: PathBuf,
+        /// The name asked for.
+        name: String,
+        /// The names the manifest does list.
+        available: Vec<String>,
+    },
+    /// A file format this crate does not read (e.g. PLY).
+    #[error("{}: unsupported scene format `{format}` (only Wavefront OBJ is read)", path.display())]
+    Unsupported {
+        /// The file.
+        path: PathBuf,
+        /// The extension, as found.
+        format: String,
+    },
+    /// A spec string that is none of the accepted forms.
+    #[error("bad scene spec `{spec}`: {reason}")]
+    BadSpec {
+        /// The spec as given.
+        spec: String,
+        /// What was expected.
+        reason: String,
+    },
+}
+
+impl LoadError {
+    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
+        LoadError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    pub(crate) fn malformed(path: &Path, line: Option<usize>, message: impl Into<String>) -> Self {
+        LoadError::Malformed {
+            path: path.to_path_buf(),
+            line,
+            message: message.into(),
+        }
+    }
+}
+
+fn loc(path: &Path, line: Option<usize>) -> String {
+    match line {
+        Some(l) => format!("{}:{l}", path.display()),
+        None => path.display().to_string(),
+    }
+}

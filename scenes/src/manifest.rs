@@ -1,0 +1,228 @@
+//! The `scenes.toml` manifest: a list of `[[scene]]` tables naming a model
+//! file (relative to the manifest), a camera and point lights.
+//!
+//! Only `name` and `file` are required. Measured facts (`triangles`,
+//! `bounds_min`, ...) and prose (`source`, `license`, `notes`) are kept when
+//! present; any other field is ignored, so manifests can grow without
+//! breaking older readers.
+
+use std::path::{Path, PathBuf};
+
+use glam::Vec3;
+use rtrt_core::{CameraDesc, PointLight};
+use serde::Deserialize;
+
+use crate::error::LoadError;
+
+/// A parsed manifest.
+#[derive(Clone, Debug)]
+pub struct Manifest {
+    /// The manifest file, when it was read from one.
+    pub path: Option<PathBuf>,
+    /// The folder entry files are relative to.
+    pub base_dir: PathBuf,
+    entries: Vec<ManifestEntry>,
+}
+
+/// One `[[scene]]` of a manifest.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ManifestEntry {
+    /// Scene name, unique within the manifest (the `:NAME` of a spec).
+    pub name: String,
+    /// The model file, joined onto the manifest's folder.
+    pub file: PathBuf,
+    /// The camera the manifest gives, if any.
+    pub camera: Option<CameraDesc>,
+    /// Point lights (possibly none).
+    pub lights: Vec<PointLight>,
+    /// Image size the camera was framed for, from `resolution = [w, h]` or
+    /// `width`/`height`.
+    pub resolution: Option<(u32, u32)>,
+    /// Measured triangle count, if listed.
+    pub triangles: Option<u64>,
+    /// Measured vertex count, if listed.
+    pub vertices: Option<u64>,
+    /// Measured bounds (min, max), if both are listed.
+    pub bounds: Option<(Vec3, Vec3)>,
+    /// Where the model came from, if listed.
+    pub source: Option<String>,
+    /// Licence terms, if listed.
+    pub license: Option<String>,
+    /// Free-form notes, if listed.
+    pub notes: Option<String>,
+}
+
+#[derive(Deserialize)]
+struct RawManifest {
+    #[serde(default)]
+    scene: Vec<RawEntry>,
+}
+
+#[derive(Deserialize)]
+struct RawEntry {
+    name: String,
+    file: String,
+    camera: Option<RawCamera>,
+    #[serde(default)]
+    lights: Vec<RawLight>,
+    resolution: Option<RawResolution>,
+    width: Option<u32>,
+    height: Option<u32>,
+    triangles: Option<u64>,
+    vertices: Option<u64>,
+    bounds_min: Option<[f32; 3]>,
+    bounds_max: Option<[f32; 3]>,
+    source: Option<String>,
+    license: Option<String>,
+    notes: Option<String>,
+}
+
+#[derive(Deserialize)]
+struct RawCamera {
+    eye: [f32; 3],
+    look_at: [f32; 3],
+    #[serde(default = "default_up")]
+    up: [f32; 3],
+    #[serde(default = "default_fov")]
+    fov_y_deg: f32,
+}
+
+fn default_up() -> [f32; 3] {
+    [0.0, 1.0, 0.0]
+}
+fn default_fov() -> f32 {
+    45.0
+}
+
+#[derive(Deserialize)]
+struct RawLight {
+    position: [f32; 3],
+    intensity: RawIntensity,
+}
+
+/// Grey lights may be written as one number.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum RawIntensity {
+    Rgb([f32; 3]),
+    Grey(f32),
+}
+
+/// `[w, h]`, `"WxH"` or one number for a square image.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum RawResolution {
+    Pair([u32; 2]),
+    Square(u32),
+    Text(String),
+}
+
+impl RawResolution {
+    fn get(&self) -> Option<(u32, u32)> {
+        match self {
+            RawResolution::Pair([w, h]) => Some((*w, *h)),
+            RawResolution::Square(s) => Some((*s, *s)),
+            RawResolution::Text(t) => {
+                let (w, h) = t.split_once(['x', 'X'])?;
+                Some((w.trim().parse().ok()?, h.trim().parse().ok()?))
+            }
+        }
+    }
+}
+
+impl Manifest {
+    /// Reads and parses the manifest at `path`; entry files are relative to its folder.
+    pub fn load(path: impl AsRef<Path>) -> Result<Manifest, LoadError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| LoadError::io(path, e))?;
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let mut m = Self::parse_named(&text, &base, path)?;
+        m.path = Some(path.to_path_buf());
+        Ok(m)
+    }
+
+    /// Parses manifest text; entry files are joined onto `base_dir`. Errors
+    /// carry the TOML parser's line and column.
+    pub fn parse(text: &str, base_dir: impl AsRef<Path>) -> Result<Manifest, LoadError> {
+        let base = base_dir.as_ref();
+        Self::parse_named(text, base, &base.join("scenes.toml"))
+    }
+
+    fn parse_named(text: &str, base: &Path, shown: &Path) -> Result<Manifest, LoadError> {
+        let raw: RawManifest = toml::from_str(text).map_err(|e| LoadError::ManifestParse {
+            path: shown.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        let entries = raw
+            .scene
+            .into_iter()
+            .map(|r| ManifestEntry {
+                file: crate::source::resolve(base, &r.file),
+                camera: r.camera.map(|c| CameraDesc {
+                    eye: Vec3::from(c.eye),
+                    look_at: Vec3::from(c.look_at),
+                    up: Vec3::from(c.up),
+                    fov_y_deg: c.fov_y_deg,
+                }),
+                lights: r
+                    .lights
+                    .iter()
+                    .map(|l| PointLight {
+                        position: Vec3::from(l.position),
+                        intensity: match l.intensity {
+                            RawIntensity::Rgb(c) => Vec3::from(c),
+                            RawIntensity::Grey(g) => Vec3::splat(g),
+                        },
+                    })
+                    .collect(),
+                resolution: r
+                    .resolution
+                    .as_ref()
+                    .and_then(RawResolution::get)
+                    .or(r.width.zip(r.height)),
+                triangles: r.triangles,
+                vertices: r.vertices,
+                bounds: r
+                    .bounds_min
+                    .zip(r.bounds_max)
+                    .map(|(a, b)| (Vec3::from(a), Vec3::from(b))),
+                source: r.source,
+                license: r.license,
+                notes: r.notes,
+                name: r.name,
+            })
+            .collect();
+        Ok(Manifest {
+            path: None,
+            base_dir: base.to_path_buf(),
+            entries,
+        })
+    }
+
+    /// All entries, in file order.
+    pub fn entries(&self) -> &[ManifestEntry] {
+        &self.entries
+    }
+
+    /// The entry called `name` (the first, if a name repeats).
+    pub fn find(&self, name: &str) -> Option<&ManifestEntry> {
+        self.entries.iter().find(|e| e.name == name)
+    }
+
+    /// The scene names, in file order.
+    pub fn names(&self) -> Vec<String> {
+        self.entries.iter().map(|e| e.name.clone()).collect()
+    }
+
+    /// Like [`Manifest::find`], but a missing name is an error listing the names there are.
+    pub fn get(&self, name: &str) -> Result<&ManifestEntry, LoadError> {
+        self.find(name).ok_or_else(|| LoadError::SceneNotFound {
+            path: self
+                .path
+                .clone()
+                .unwrap_or_else(|| self.base_dir.join("scenes.toml")),
+            name: name.to_string(),
+            available: self.names(),
+        })
+    }
+}

@@ -1,0 +1,255 @@
+//! Wavefront OBJ (+ MTL, + textures) into a [`SceneDesc`] without a camera.
+//!
+//! `tobj` does the parsing with `triangulate: true, single_index: false`: its
+//! fan rule (v0, vi, vi+1) and file-order output are exactly what the tracer
+//! requires, so triangle k means the same triangle everywhere. Each `tobj`
+//! model has its own compacted attribute arrays; they are appended one after
+//! another, so the scene's arrays are shared by all its triangles.
+
+use std::cell::RefCell;
+use std::io::Cursor;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use glam::{Vec2, Vec3};
+use rtrt_core::{Material, SceneDesc, TriangleDesc, NO_INDEX};
+
+use crate::error::LoadError;
+use crate::mtl::{self, ParsedMaterial};
+use crate::objscan::{HAS_NORMALS, HAS_TEXCOORDS};
+use crate::progress::Progress;
+use crate::source::{resolve, FileSource};
+use crate::texture::TextureCache;
+use crate::LoadStats;
+
+/// A loaded OBJ: geometry and materials, the files it read, counts.
+pub(crate) struct ObjScene {
+    pub desc: SceneDesc,
+    pub files: Vec<PathBuf>,
+    pub stats: LoadStats,
+}
+
+/// Loads `path` (and its MTL files and textures) from `src`.
+pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadError> {
+    let start = Instant::now();
+    let bytes = src.read(path).map_err(|e| LoadError::io(path, e))?;
+    let progress = Progress::spinner(format!(
+        "reading {} ({} MB)",
+        path.display(),
+        bytes.len() >> 20
+    ));
+    // Stray Latin-1 in comments should not reject a model; tobj needs UTF-8.
+    let mut text = String::from_utf8_lossy(&bytes);
+    let scan = crate::objscan::scan(path, &text)?;
+    if scan.faces == 0 {
+        return Err(LoadError::Empty {
+            path: path.to_path_buf(),
+        });
+    }
+    if !scan.polylines.is_empty() {
+        text = blank_lines(&text, &scan.polylines).into();
+    }
+
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let mut files = Vec::new();
+    if src.on_disk() {
+        files.push(path.to_path_buf());
+    }
+    let parsed: RefCell<Vec<ParsedMaterial>> = RefCell::new(Vec::new());
+    let mtl_files: RefCell<Vec<PathBuf>> = RefCell::new(Vec::new());
+    let mtl_error: RefCell<Option<LoadError>> = RefCell::new(None);
+    let material_loader = |p: &Path| -> tobj::MTLLoadResult {
+        let mtl_path = resolve(&dir, &p.to_string_lossy());
+        let text = match src.read(&mtl_path) {
+            Ok(b) => b,
+            Err(e) => {
+                tracing::warn!(
+                    "{}: material library {} unreadable ({e}); using the default material",
+                    path.display(),
+                    mtl_path.display()
+                );
+                return Err(tobj::LoadError::OpenFileFailed);
+            }
+        };
+        if src.on_disk() {
+            mtl_files.borrow_mut().push(mtl_path.clone());
+        }
+        match mtl::parse(&mtl_path, &String::from_utf8_lossy(&text)) {
+            Ok(mats) => {
+                // Hand tobj placeholders in the same order, so its material ids
+                // index our own list too.
+                let map = mats
+                    .iter()
+                    .enumerate()
+                    .map(|(i, m)| (m.name.clone(), i))
+                    .collect();
+                let tobj_mats = mats
+                    .iter()
+                    .map(|m| tobj::Material {
+                        name: m.name.clone(),
+                        ..Default::default()
+                    })
+                    .collect();
+                parsed.borrow_mut().extend(mats);
+                Ok((tobj_mats, map))
+            }
+            Err(e) => {
+                mtl_error.borrow_mut().get_or_insert(e);
+                Err(tobj::LoadError::MaterialParseError)
+            }
+        }
+    };
+    // Other fields exist only with some tobj features, which another crate
+    // in the build may switch on; the update keeps this compiling either way.
+    #[allow(clippy::needless_update)]
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ignore_points: true,
+        ignore_lines: true,
+        ..Default::default()
+    };
+    // The scan should leave tobj nothing to trip on; a panic would still be a
+    // bug here, but a caller's process must not die of a bad file.
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        tobj::load_obj_buf(&mut Cursor::new(text.as_bytes()), &opts, material_loader)
+    }))
+    .map_err(|_| LoadError::malformed(path, None, "OBJ parser failed on this file"))?;
+    if let Some(e) = mtl_error.into_inner() {
+        return Err(e);
+    }
+    let (models, _) = result.map_err(|e| LoadError::malformed(path, None, e.to_string()))?;
+    files.extend(mtl_files.into_inner());
+    let parsed = parsed.into_inner();
+
+    let mut desc = SceneDesc {
+        name: path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        ambient: Vec3::splat(1.0),
+        background: Vec3::splat(0.05),
+        ..Default::default()
+    };
+    let mut default_material: Option<u32> = None;
+    let n_tris: usize = models.iter().map(|m| m.mesh.indices.len() / 3).sum();
+    desc.triangles.reserve(n_tris);
+    for model in &models {
+        let mesh = &model.mesh;
+        let (bp, bn, bt) = (
+            desc.positions.len() as u32,
+            desc.normals.len() as u32,
+            desc.texcoords.len() as u32,
+        );
+        desc.positions.extend(
+            mesh.positions
+                .chunks_exact(3)
+                .map(|c| Vec3::new(c[0], c[1], c[2])),
+        );
+        desc.normals.extend(
+            mesh.normals
+                .chunks_exact(3)
+                .map(|c| Vec3::new(c[0], c[1], c[2])),
+        );
+        desc.texcoords.extend(
+            mesh.texcoords
+                .chunks_exact(2)
+                .map(|c| Vec2::new(c[0], c[1])),
+        );
+        let has_n = !mesh.normals.is_empty() && mesh.normal_indices.len() == mesh.indices.len();
+        let has_t = !mesh.texcoords.is_empty() && mesh.texcoord_indices.len() == mesh.indices.len();
+        let material = match mesh.material_id {
+            Some(id) if id < parsed.len() => id as u32,
+            // Placed after the MTL materials; its index is fixed up below.
+            _ => *default_material.get_or_insert(u32::MAX),
+        };
+        for (k, tri) in mesh.indices.chunks_exact(3).enumerate() {
+            let attrs = scan
+                .tri_attrs
+                .get(desc.triangles.len())
+                .copied()
+                .unwrap_or(0);
+            let has_n = has_n && attrs & HAS_NORMALS != 0;
+            let has_t = has_t && attrs & HAS_TEXCOORDS != 0;
+            let at =
+                |v: &[u32], base: u32| [base + v[3 * k], base + v[3 * k + 1], base + v[3 * k + 2]];
+            desc.triangles.push(TriangleDesc {
+                positions: [bp + tri[0], bp + tri[1], bp + tri[2]],
+                normals: if has_n {
+                    at(&mesh.normal_indices, bn)
+                } else {
+                    [NO_INDEX; 3]
+                },
+                texcoords: if has_t {
+                    at(&mesh.texcoord_indices, bt)
+                } else {
+                    [NO_INDEX; 3]
+                },
+                material,
+            });
+        }
+    }
+    if desc.triangles.len() != scan.tri_attrs.len() {
+        // Our face count and tobj's disagree: the per-face attribute flags
+        // cannot be trusted, and neither can the file.
+        return Err(LoadError::malformed(
+            path,
+            None,
+            format!(
+                "{} triangles read, {} expected from the faces",
+                desc.triangles.len(),
+                scan.tri_attrs.len()
+            ),
+        ));
+    }
+    if desc.triangles.is_empty() {
+        return Err(LoadError::Empty {
+            path: path.to_path_buf(),
+        });
+    }
+
+    progress.set_message(format!("loading textures for {}", path.display()));
+    let mut cache = TextureCache::default();
+    for pm in &parsed {
+        let mut m = pm.to_material();
+        if let Some(file) = &pm.map_kd {
+            m.diffuse_texture = cache.get(&resolve(&pm.dir, file), src);
+        }
+        desc.materials.push(m);
+    }
+    if default_material.is_some() {
+        let idx = desc.materials.len() as u32;
+        desc.materials.push(Material::default());
+        for t in desc.triangles.iter_mut().filter(|t| t.material == u32::MAX) {
+            t.material = idx;
+        }
+    }
+    desc.textures = cache.textures;
+    files.extend(cache.files);
+
+    let stats = LoadStats {
+        vertices: desc.positions.len(),
+        triangles: desc.triangles.len(),
+        polygons_triangulated: scan.polygons,
+        materials: desc.materials.len(),
+        textures: desc.textures.len(),
+        missing_textures: cache.missing,
+        load_ms: start.elapsed().as_secs_f64() * 1e3,
+    };
+    Ok(ObjScene { desc, files, stats })
+}
+
+/// `text` with the given 1-based lines turned into comments.
+fn blank_lines(text: &str, lines: &[usize]) -> String {
+    let mut out = String::with_capacity(text.len() + lines.len());
+    let mut next = lines.iter().peekable();
+    for (i, line) in text.split_inclusive('\n').enumerate() {
+        if next.peek() == Some(&&(i + 1)) {
+            next.next();
+            out.push('#');
+        }
+        out.push_str(line);
+    }
+    out
+}
