@@ -25,7 +25,7 @@ pub use camera::{Camera, CameraError};
 pub use kdtree::{BuildOptions, KdTree, TreeStats};
 pub use prepared::{BuildStats, PreparedScene, SceneFeatures};
 pub use render::{
-    render_image, render_image_in, render_tile, render_tile_aov, thread_pool, Aov, Image, RayCounters, RenderSettings,
-    Rgb8, TileRect, TileScratch, TraceMode,
+    render_image, render_image_in, render_tile, render_tile_aov, thread_pool, trace_primary_image, trace_primary_tile,
+    Aov, Image, PrimaryHit, RayCounters, RenderSettings, Rgb8, TileRect, TileScratch, TraceMode,
 };
 pub use scene::{CameraDesc, Material, PointLight, SceneDesc, SceneError, Texture, TriangleDesc, NO_INDEX};

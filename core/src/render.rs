@@ -380,3 +380,68 @@ pub fn render_image(scene: &PreparedScene, camera: &Camera, settings: &RenderSet
 pub fn thread_pool(threads: usize) -> rayon::ThreadPool {
     rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool can be built")
 }
+
+/// A primary hit as the peer harness records it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PrimaryHit {
+    /// Triangle index in the scene's kept triangles (`u32::MAX` on a miss);
+    /// [`crate::prepared::ShadingData::source_index`] maps it to file order.
+    pub prim: u32,
+    /// Distance along the unit ray (+inf on a miss).
+    pub t: f32,
+}
+
+/// Traces the primary rays of one tile without shading (the "primary rays
+/// only" measure and the per-pixel hits other tracers are compared on).
+pub fn trace_primary_tile(
+    scene: &PreparedScene,
+    camera: &Camera,
+    _mode: TraceMode,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [PrimaryHit],
+) {
+    assert_eq!(out.len(), rect.pixels(), "tile buffer size");
+    let eye = V3::<f32>::splat(camera.eye);
+    for y in 0..rect.h {
+        for x in 0..rect.w {
+            let dir = camera.directions::<f32>((rect.x + x) as f32, (rect.y + y) as f32);
+            let ray = TravRay::new(eye, dir);
+            scratch.counters.primary += 1;
+            let h = scene.tree.intersect(&scene.tris, &ray, 0.0, f32::INFINITY, &mut scratch.mailbox);
+            out[(y * rect.w + x) as usize] = match h {
+                Some(h) => PrimaryHit { prim: h.prim, t: h.t },
+                None => PrimaryHit { prim: u32::MAX, t: f32::INFINITY },
+            };
+        }
+    }
+}
+
+/// [`trace_primary_tile`] over the whole image on `pool`; row-major hits.
+pub fn trace_primary_image(
+    pool: &rayon::ThreadPool,
+    scene: &PreparedScene,
+    camera: &Camera,
+    settings: &RenderSettings,
+) -> Vec<PrimaryHit> {
+    let (w, h) = (settings.width, settings.height);
+    let tiles = TileRect::grid(w, h, settings.tile_size);
+    let results: Vec<(TileRect, Vec<PrimaryHit>)> = pool.install(|| {
+        tiles
+            .par_iter()
+            .map_init(TileScratch::new, |scratch, &rect| {
+                let mut out = vec![PrimaryHit { prim: 0, t: 0.0 }; rect.pixels()];
+                trace_primary_tile(scene, camera, settings.mode, rect, scratch, &mut out);
+                (rect, out)
+            })
+            .collect()
+    });
+    let mut img = vec![PrimaryHit { prim: u32::MAX, t: f32::INFINITY }; w as usize * h as usize];
+    for (rect, px) in results {
+        for row in 0..rect.h as usize {
+            let dst = (rect.y as usize + row) * w as usize + rect.x as usize;
+            img[dst..dst + rect.w as usize].copy_from_slice(&px[row * rect.w as usize..(row + 1) * rect.w as usize]);
+        }
+    }
+    img
+}

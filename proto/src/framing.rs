@@ -38,10 +38,9 @@ fn opts() -> impl Options {
 
 fn map_encode_err(e: bincode::Error) -> ProtoError {
     match *e {
-        bincode::ErrorKind::SizeLimit => ProtoError::TooLarge {
-            len: u64::from(MAX_FRAME_BYTES) + 1,
-            max: u64::from(MAX_FRAME_BYTES),
-        },
+        bincode::ErrorKind::SizeLimit => {
+            ProtoError::TooLarge { len: u64::from(MAX_FRAME_BYTES) + 1, max: u64::from(MAX_FRAME_BYTES) }
+        }
         _ => ProtoError::Encode(e),
     }
 }
@@ -56,10 +55,7 @@ pub fn encode_payload<T: Serialize>(msg: &T) -> Result<Vec<u8>> {
 /// beyond [`MAX_FRAME_BYTES`], whatever the bytes.
 pub fn decode_payload<T: DeserializeOwned>(payload: &[u8]) -> Result<T> {
     if payload.len() > MAX_FRAME_BYTES as usize {
-        return Err(ProtoError::TooLarge {
-            len: payload.len() as u64,
-            max: u64::from(MAX_FRAME_BYTES),
-        });
+        return Err(ProtoError::TooLarge { len: payload.len() as u64, max: u64::from(MAX_FRAME_BYTES) });
     }
     opts().deserialize(payload).map_err(ProtoError::Decode)
 }
@@ -84,17 +80,11 @@ fn encode_frame_into<T: Serialize>(msg: &T, dst: &mut BytesMut) -> Result<()> {
     // The bincode limit already guarantees this; keep the check local and explicit.
     let Ok(len32) = u32::try_from(len) else {
         dst.truncate(start);
-        return Err(ProtoError::TooLarge {
-            len: len as u64,
-            max: u64::from(MAX_FRAME_BYTES),
-        });
+        return Err(ProtoError::TooLarge { len: len as u64, max: u64::from(MAX_FRAME_BYTES) });
     };
     if len32 > MAX_FRAME_BYTES {
         dst.truncate(start);
-        return Err(ProtoError::TooLarge {
-            len: len as u64,
-            max: u64::from(MAX_FRAME_BYTES),
-        });
+        return Err(ProtoError::TooLarge { len: len as u64, max: u64::from(MAX_FRAME_BYTES) });
     }
     dst[start..start + FRAME_HEADER_BYTES].copy_from_slice(&len32.to_le_bytes());
     Ok(())
@@ -103,10 +93,7 @@ fn encode_frame_into<T: Serialize>(msg: &T, dst: &mut BytesMut) -> Result<()> {
 /// Checks a length prefix against the limit.
 fn check_len(len: u32) -> Result<usize> {
     if len > MAX_FRAME_BYTES {
-        return Err(ProtoError::TooLarge {
-            len: u64::from(len),
-            max: u64::from(MAX_FRAME_BYTES),
-        });
+        return Err(ProtoError::TooLarge { len: u64::from(len), max: u64::from(MAX_FRAME_BYTES) });
     }
     Ok(len as usize)
 }
@@ -123,9 +110,7 @@ pub struct FrameCodec<In, Out> {
 impl<In, Out> FrameCodec<In, Out> {
     /// A new codec; it holds no state beyond the buffer `Framed` owns.
     pub fn new() -> Self {
-        FrameCodec {
-            _marker: PhantomData,
-        }
+        FrameCodec { _marker: PhantomData }
     }
 }
 
@@ -232,10 +217,7 @@ pub async fn read_frame<R: AsyncRead + Unpin>(r: &mut R) -> Result<Vec<u8>> {
         return Err(ProtoError::Closed);
     }
     if got < FRAME_HEADER_BYTES {
-        return Err(ProtoError::Truncated {
-            expected: FRAME_HEADER_BYTES as u64,
-            got: got as u64,
-        });
+        return Err(ProtoError::Truncated { expected: FRAME_HEADER_BYTES as u64, got: got as u64 });
     }
     let len = check_len(u32::from_le_bytes(prefix))?;
     let mut payload = vec![0u8; len];
@@ -276,9 +258,6 @@ mod tests {
 
     #[test]
     fn trailing_bytes_rejected() {
-        assert!(matches!(
-            decode_payload::<u32>(&[1, 0, 0, 0, 0]),
-            Err(ProtoError::Decode(_))
-        ));
+        assert!(matches!(decode_payload::<u32>(&[1, 0, 0, 0, 0]), Err(ProtoError::Decode(_))));
     }
 }

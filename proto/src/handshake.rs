@@ -34,27 +34,17 @@ pub async fn client_handshake<S: AsyncRead + AsyncWrite + Unpin>(
         let nonce = match read_msg::<MasterMsg, _>(stream).await? {
             MasterMsg::Challenge { nonce } => nonce,
             MasterMsg::Reject { reason } => return Err(ProtoError::Rejected { reason }),
-            other => {
-                return Err(ProtoError::Unexpected {
-                    expected: "Challenge",
-                    got: other.kind().into(),
-                })
-            }
+            other => return Err(ProtoError::Unexpected { expected: "Challenge", got: other.kind().into() }),
         };
         let mac = prove(token, &nonce, &hello.name);
         write_msg(stream, &WorkerMsg::Proof { mac }).await?;
         match read_msg::<MasterMsg, _>(stream).await? {
             MasterMsg::Accept { worker_id } => Ok(worker_id),
             MasterMsg::Reject { reason } => Err(ProtoError::Rejected { reason }),
-            other => Err(ProtoError::Unexpected {
-                expected: "Accept or Reject",
-                got: other.kind().into(),
-            }),
+            other => Err(ProtoError::Unexpected { expected: "Accept or Reject", got: other.kind().into() }),
         }
     };
-    tokio::time::timeout(timeout, exchange)
-        .await
-        .map_err(|_| ProtoError::Timeout("handshake"))?
+    tokio::time::timeout(timeout, exchange).await.map_err(|_| ProtoError::Timeout("handshake"))?
 }
 
 /// Master side. Reads the worker's hello, checks its version, challenges
@@ -84,10 +74,7 @@ where
             Ok(other) => {
                 let got = other.kind();
                 reject(stream, format!("expected Hello, got {got}")).await;
-                return Err(ProtoError::Unexpected {
-                    expected: "Hello",
-                    got: got.into(),
-                });
+                return Err(ProtoError::Unexpected { expected: "Hello", got: got.into() });
             }
             Err(e) => {
                 // A newer or older worker may lay out its hello differently,
@@ -95,10 +82,7 @@ where
                 if let Some(theirs) = peek_hello_version(&payload) {
                     if theirs != PROTOCOL_VERSION {
                         reject(stream, version_reason(theirs)).await;
-                        return Err(ProtoError::VersionMismatch {
-                            ours: PROTOCOL_VERSION,
-                            theirs,
-                        });
+                        return Err(ProtoError::VersionMismatch { ours: PROTOCOL_VERSION, theirs });
                     }
                 }
                 return Err(e);
@@ -106,10 +90,7 @@ where
         };
         if hello.version != PROTOCOL_VERSION {
             reject(stream, version_reason(hello.version)).await;
-            return Err(ProtoError::VersionMismatch {
-                ours: PROTOCOL_VERSION,
-                theirs: hello.version,
-            });
+            return Err(ProtoError::VersionMismatch { ours: PROTOCOL_VERSION, theirs: hello.version });
         }
         let nonce = new_nonce();
         write_msg(stream, &MasterMsg::Challenge { nonce }).await?;
@@ -118,10 +99,7 @@ where
             other => {
                 let got = other.kind();
                 reject(stream, format!("expected Proof, got {got}")).await;
-                return Err(ProtoError::Unexpected {
-                    expected: "Proof",
-                    got: got.into(),
-                });
+                return Err(ProtoError::Unexpected { expected: "Proof", got: got.into() });
             }
         };
         if !verify(token, &nonce, &hello.name, &mac) {
@@ -139,9 +117,7 @@ where
             }
         }
     };
-    tokio::time::timeout(timeout, exchange)
-        .await
-        .map_err(|_| ProtoError::Timeout("handshake"))?
+    tokio::time::timeout(timeout, exchange).await.map_err(|_| ProtoError::Timeout("handshake"))?
 }
 
 fn version_reason(theirs: u32) -> String {

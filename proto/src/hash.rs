@@ -94,10 +94,7 @@ pub(crate) fn to_hex(bytes: &[u8]) -> String {
 /// different file sets hash alike by shifting bytes between path and content.
 /// Use forward slashes in `rel_path` on every platform, or hashes will differ.
 pub fn content_hash_files<P: AsRef<str>, B: AsRef<[u8]>>(files: &[(P, B)]) -> ContentHash {
-    let mut sorted: Vec<(&str, &[u8])> = files
-        .iter()
-        .map(|(p, b)| (p.as_ref(), b.as_ref()))
-        .collect();
+    let mut sorted: Vec<(&str, &[u8])> = files.iter().map(|(p, b)| (p.as_ref(), b.as_ref())).collect();
     sorted.sort_unstable_by(|a, b| a.0.cmp(b.0));
     let mut h = Sha256::new();
     h.update(FILES_DOMAIN);
@@ -114,10 +111,7 @@ pub fn content_hash_files<P: AsRef<str>, B: AsRef<[u8]>>(files: &[(P, B)]) -> Co
 /// [`content_hash_files`] of assembled [`crate::SceneFile`]s: the worker's
 /// check that a received transfer matches [`crate::MasterMsg::LoadScene`]'s hash.
 pub fn content_hash_scene_files(files: &[crate::SceneFile]) -> ContentHash {
-    let pairs: Vec<(&str, &[u8])> = files
-        .iter()
-        .map(|f| (f.rel_path.as_str(), f.bytes.as_slice()))
-        .collect();
+    let pairs: Vec<(&str, &[u8])> = files.iter().map(|f| (f.rel_path.as_str(), f.bytes.as_slice())).collect();
     content_hash_files(&pairs)
 }
 
@@ -167,19 +161,10 @@ mod tests {
         assert_eq!(a, b);
         let c = content_hash_files(&[("a.obj", b"x".as_slice()), ("b.mtl", b"yz")]);
         assert_ne!(a, c);
-        assert_ne!(
-            content_hash_builtin("cornell"),
-            content_hash_builtin("sponza")
-        );
+        assert_ne!(content_hash_builtin("cornell"), content_hash_builtin("sponza"));
         let files = [
-            crate::SceneFile {
-                rel_path: "b.mtl".into(),
-                bytes: b"z".to_vec(),
-            },
-            crate::SceneFile {
-                rel_path: "a.obj".into(),
-                bytes: b"xy".to_vec(),
-            },
+            crate::SceneFile { rel_path: "b.mtl".into(), bytes: b"z".to_vec() },
+            crate::SceneFile { rel_path: "a.obj".into(), bytes: b"xy".to_vec() },
         ];
         assert_eq!(content_hash_scene_files(&files), a);
     }

@@ -31,15 +31,11 @@ pub mod scene_files;
 
 pub use error::{ProtoError, Result};
 pub use framing::{
-    decode_payload, encode_frame, encode_payload, read_frame, read_msg, write_msg, FrameCodec,
-    FRAME_HEADER_BYTES, MAX_FRAME_BYTES,
+    decode_payload, encode_frame, encode_payload, read_frame, read_msg, write_msg, FrameCodec, FRAME_HEADER_BYTES,
+    MAX_FRAME_BYTES,
 };
 pub use handshake::{client_handshake, server_handshake, DEFAULT_HANDSHAKE_TIMEOUT};
-pub use hash::{
-    content_hash_builtin, content_hash_files, content_hash_scene_files, pixels_hash, ContentHash,
-};
+pub use hash::{content_hash_builtin, content_hash_files, content_hash_scene_files, pixels_hash, ContentHash};
 pub use messages::*;
 pub use pixels::{decode_pixels, decode_pixels_into, encode_pixels, Compression};
-pub use scene_files::{
-    chunk_scene_files, validate_rel_path, SceneFileAssembler, MAX_SCENE_BYTES, SCENE_CHUNK_BYTES,
-};
+pub use scene_files::{chunk_scene_files, validate_rel_path, SceneFileAssembler, MAX_SCENE_BYTES, SCENE_CHUNK_BYTES};

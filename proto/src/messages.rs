@@ -296,10 +296,7 @@ impl TileRect {
     /// Bytes of RGB8 pixels this rect holds (`w * h * 3`), or `None` if that
     /// overflows `usize` — compute expected lengths with this, never from the wire.
     pub fn rgb_len(&self) -> Option<usize> {
-        usize::try_from(self.w)
-            .ok()?
-            .checked_mul(usize::try_from(self.h).ok()?)?
-            .checked_mul(3)
+        usize::try_from(self.w).ok()?.checked_mul(usize::try_from(self.h).ok()?)?.checked_mul(3)
     }
 
     /// Pixels covered (`w * h`), exact in `u64`.

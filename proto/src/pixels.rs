@@ -45,34 +45,22 @@ pub fn encode_pixels(
 /// [`crate::TileRect::rgb_len`], never from the wire). Errors unless the
 /// encoding yields exactly `out.len()` bytes; `Unchanged` needs `previous`
 /// of that length. On error `out`'s contents are unspecified.
-pub fn decode_pixels_into(
-    enc: &PixelEncoding,
-    out: &mut [u8],
-    previous: Option<&[u8]>,
-) -> Result<()> {
+pub fn decode_pixels_into(enc: &PixelEncoding, out: &mut [u8], previous: Option<&[u8]>) -> Result<()> {
     let expected = out.len();
     match enc {
         PixelEncoding::Raw(bytes) => {
             if bytes.len() != expected {
-                return Err(ProtoError::Pixels(format!(
-                    "raw pixels are {} bytes, expected {expected}",
-                    bytes.len()
-                )));
+                return Err(ProtoError::Pixels(format!("raw pixels are {} bytes, expected {expected}", bytes.len())));
             }
             out.copy_from_slice(bytes);
         }
         PixelEncoding::Lz4(packed) => {
             // `out` is exactly the expected size, so lz4_flex can never write
             // (or allocate) more than that, whatever the block claims.
-            let n = lz4_flex::block::decompress_into(packed, out).map_err(|e| {
-                ProtoError::Pixels(format!(
-                    "lz4 block does not decompress to {expected} bytes: {e}"
-                ))
-            })?;
+            let n = lz4_flex::block::decompress_into(packed, out)
+                .map_err(|e| ProtoError::Pixels(format!("lz4 block does not decompress to {expected} bytes: {e}")))?;
             if n != expected {
-                return Err(ProtoError::Pixels(format!(
-                    "lz4 block decompressed to {n} bytes, expected {expected}"
-                )));
+                return Err(ProtoError::Pixels(format!("lz4 block decompressed to {n} bytes, expected {expected}")));
             }
         }
         PixelEncoding::Unchanged => match previous {
@@ -83,29 +71,18 @@ pub fn decode_pixels_into(
                     prev.len()
                 )))
             }
-            None => {
-                return Err(ProtoError::Pixels(
-                    "unchanged tile but no previous pixels to reuse".into(),
-                ))
-            }
+            None => return Err(ProtoError::Pixels("unchanged tile but no previous pixels to reuse".into())),
         },
     }
     Ok(())
 }
 
 /// Decodes to a new buffer of exactly `expected_len` bytes; see [`decode_pixels_into`].
-pub fn decode_pixels(
-    enc: &PixelEncoding,
-    expected_len: usize,
-    previous: Option<&[u8]>,
-) -> Result<Vec<u8>> {
+pub fn decode_pixels(enc: &PixelEncoding, expected_len: usize, previous: Option<&[u8]>) -> Result<Vec<u8>> {
     // Raw: check before allocating, so a bogus expected_len costs nothing.
     if let PixelEncoding::Raw(bytes) = enc {
         if bytes.len() != expected_len {
-            return Err(ProtoError::Pixels(format!(
-                "raw pixels are {} bytes, expected {expected_len}",
-                bytes.len()
-            )));
+            return Err(ProtoError::Pixels(format!("raw pixels are {} bytes, expected {expected_len}", bytes.len())));
         }
         return Ok(bytes.clone());
     }
@@ -118,15 +95,10 @@ impl TileResult {
     /// Decodes into `out` (exactly `rect.rgb_len()` bytes) and checks
     /// `pixels_hash`: the master's one-call way to accept a result.
     pub fn decode_into(&self, out: &mut [u8], previous: Option<&[u8]>) -> Result<()> {
-        let expected = self
-            .rect
-            .rgb_len()
-            .ok_or_else(|| ProtoError::Pixels(format!("rect {:?} is too large", self.rect)))?;
+        let expected =
+            self.rect.rgb_len().ok_or_else(|| ProtoError::Pixels(format!("rect {:?} is too large", self.rect)))?;
         if out.len() != expected {
-            return Err(ProtoError::Pixels(format!(
-                "output buffer is {} bytes, rect needs {expected}",
-                out.len()
-            )));
+            return Err(ProtoError::Pixels(format!("output buffer is {} bytes, rect needs {expected}", out.len())));
         }
         decode_pixels_into(&self.encoding, out, previous)?;
         let got = pixels_hash(out);

@@ -22,10 +22,7 @@ pub const MAX_SCENE_BYTES: u64 = 4 * 1024 * 1024 * 1024;
 /// Splits files into chunks of at most [`SCENE_CHUNK_BYTES`] data bytes,
 /// lazily (so the master holds the files once, not twice). Yields nothing
 /// for an empty slice.
-pub fn chunk_scene_files(
-    scene_id: u32,
-    files: &[SceneFile],
-) -> impl Iterator<Item = SceneFileChunk> + '_ {
+pub fn chunk_scene_files(scene_id: u32, files: &[SceneFile]) -> impl Iterator<Item = SceneFileChunk> + '_ {
     let n_files = files.len();
     files.iter().enumerate().flat_map(move |(i, file)| {
         let len = file.bytes.len();
@@ -50,11 +47,7 @@ pub fn chunk_scene_files(
 /// or `..` components, no NUL. A worker can join it under its cache
 /// directory without escaping it.
 pub fn validate_rel_path(path: &str) -> Result<()> {
-    let bad = |why: &str| {
-        Err(ProtoError::SceneTransfer(format!(
-            "bad path {path:?}: {why}"
-        )))
-    };
+    let bad = |why: &str| Err(ProtoError::SceneTransfer(format!("bad path {path:?}: {why}")));
     if path.is_empty() {
         return bad("empty");
     }
@@ -64,10 +57,7 @@ pub fn validate_rel_path(path: &str) -> Result<()> {
     if path.starts_with('/') {
         return bad("absolute");
     }
-    if path
-        .split('/')
-        .any(|c| c.is_empty() || c == "." || c == "..")
-    {
+    if path.split('/').any(|c| c.is_empty() || c == "." || c == "..") {
         return bad("empty, '.' or '..' component");
     }
     Ok(())
@@ -115,10 +105,7 @@ impl SceneFileAssembler {
     pub fn push(&mut self, chunk: SceneFileChunk) -> Result<Option<Vec<SceneFile>>> {
         let fail = |why: String| Err(ProtoError::SceneTransfer(why));
         if chunk.scene_id != self.scene_id {
-            return fail(format!(
-                "chunk for scene {} while receiving scene {}",
-                chunk.scene_id, self.scene_id
-            ));
+            return fail(format!("chunk for scene {} while receiving scene {}", chunk.scene_id, self.scene_id));
         }
         if self.finished {
             return fail("chunk after the last one".into());
@@ -127,11 +114,7 @@ impl SceneFileAssembler {
         if !continues {
             if let Some((file, total)) = self.current.take() {
                 if file.bytes.len() as u64 != total {
-                    return fail(format!(
-                        "{:?} ended after {} of {total} bytes",
-                        file.rel_path,
-                        file.bytes.len()
-                    ));
+                    return fail(format!("{:?} ended after {} of {total} bytes", file.rel_path, file.bytes.len()));
                 }
                 self.done_files.push(file);
             }
@@ -140,35 +123,22 @@ impl SceneFileAssembler {
                 return fail(format!("{:?} sent twice", chunk.rel_path));
             }
             if chunk.offset != 0 {
-                return fail(format!(
-                    "{:?} starts at offset {}",
-                    chunk.rel_path, chunk.offset
-                ));
+                return fail(format!("{:?} starts at offset {}", chunk.rel_path, chunk.offset));
             }
             self.claimed = self.claimed.saturating_add(chunk.total_len);
             if self.claimed > self.max_total {
-                return fail(format!(
-                    "scene files exceed the limit of {} bytes",
-                    self.max_total
-                ));
+                return fail(format!("scene files exceed the limit of {} bytes", self.max_total));
             }
             // Pre-size modestly: total_len is bounded by max_total but is still a claim.
-            let cap =
-                usize::try_from(chunk.total_len.min(SCENE_CHUNK_BYTES as u64 * 16)).unwrap_or(0);
-            let file = SceneFile {
-                rel_path: chunk.rel_path.clone(),
-                bytes: Vec::with_capacity(cap),
-            };
+            let cap = usize::try_from(chunk.total_len.min(SCENE_CHUNK_BYTES as u64 * 16)).unwrap_or(0);
+            let file = SceneFile { rel_path: chunk.rel_path.clone(), bytes: Vec::with_capacity(cap) };
             self.current = Some((file, chunk.total_len));
         }
         let Some((file, total)) = self.current.as_mut() else {
             return fail("internal: no current file".into());
         };
         if chunk.total_len != *total {
-            return fail(format!(
-                "{:?} changed its length mid-transfer",
-                file.rel_path
-            ));
+            return fail(format!("{:?} changed its length mid-transfer", file.rel_path));
         }
         if chunk.offset != file.bytes.len() as u64 {
             return fail(format!(
@@ -179,21 +149,14 @@ impl SceneFileAssembler {
             ));
         }
         if chunk.offset + chunk.data.len() as u64 > *total {
-            return fail(format!(
-                "{:?}: data beyond its length {total}",
-                file.rel_path
-            ));
+            return fail(format!("{:?}: data beyond its length {total}", file.rel_path));
         }
         file.bytes.extend_from_slice(&chunk.data);
         if !chunk.last {
             return Ok(None);
         }
         if file.bytes.len() as u64 != *total {
-            return fail(format!(
-                "{:?}: last chunk but only {} of {total} bytes",
-                file.rel_path,
-                file.bytes.len()
-            ));
+            return fail(format!("{:?}: last chunk but only {} of {total} bytes", file.rel_path, file.bytes.len()));
         }
         self.finished = true;
         if let Some((file, _)) = self.current.take() {
@@ -213,14 +176,8 @@ mod tests {
                 rel_path: "a/mesh.obj".into(),
                 bytes: (0..(SCENE_CHUNK_BYTES * 2 + 17)).map(|i| i as u8).collect(),
             },
-            SceneFile {
-                rel_path: "a/empty.mtl".into(),
-                bytes: vec![],
-            },
-            SceneFile {
-                rel_path: "a/tex.png".into(),
-                bytes: vec![7; 10],
-            },
+            SceneFile { rel_path: "a/empty.mtl".into(), bytes: vec![] },
+            SceneFile { rel_path: "a/tex.png".into(), bytes: vec![7; 10] },
         ]
     }
 
@@ -277,9 +234,7 @@ mod tests {
         for ok in ["a.obj", "dir/sub/a.png", "x..y/z"] {
             assert!(validate_rel_path(ok).is_ok(), "{ok}");
         }
-        for bad in [
-            "", "/abs", "a//b", "./a", "a/../b", "..", "c:/x", "a\\b", "a/",
-        ] {
+        for bad in ["", "/abs", "a//b", "./a", "a/../b", "..", "c:/x", "a\\b", "a/"] {
             assert!(validate_rel_path(bad).is_err(), "{bad}");
         }
     }

@@ -54,12 +54,7 @@ fn tile_with_raw(len_claim: u64) -> Vec<u8> {
     let msg = WorkerMsg::TileResult(TileResult {
         frame_id: 1,
         job_id: 2,
-        rect: TileRect {
-            x: 0,
-            y: 0,
-            w: 1,
-            h: 1,
-        },
+        rect: TileRect { x: 0, y: 0, w: 1, h: 1 },
         encoding: PixelEncoding::Raw(vec![1, 2, 3]),
         pixels_hash: 0,
         render_us: 0,
@@ -78,15 +73,9 @@ fn inner_byte_vec_claiming_4gb_errors_without_allocating() {
     let mut frame = (payload.len() as u32).to_le_bytes().to_vec();
     frame.extend_from_slice(&payload);
     let largest = largest_alloc_during(|| {
-        assert!(matches!(
-            decode_payload::<WorkerMsg>(&payload),
-            Err(ProtoError::Decode(_))
-        ));
+        assert!(matches!(decode_payload::<WorkerMsg>(&payload), Err(ProtoError::Decode(_))));
         let mut buf = BytesMut::from(&frame[..]);
-        assert!(matches!(
-            FrameCodec::<WorkerMsg, MasterMsg>::new().decode(&mut buf),
-            Err(ProtoError::Decode(_))
-        ));
+        assert!(matches!(FrameCodec::<WorkerMsg, MasterMsg>::new().decode(&mut buf), Err(ProtoError::Decode(_))));
     });
     assert!(largest < SMALL, "allocated {largest} bytes");
 }
@@ -123,12 +112,7 @@ fn detector_sees_a_real_large_allocation() {
     let msg = WorkerMsg::TileResult(TileResult {
         frame_id: 1,
         job_id: 2,
-        rect: TileRect {
-            x: 0,
-            y: 0,
-            w: 1,
-            h: 1,
-        },
+        rect: TileRect { x: 0, y: 0, w: 1, h: 1 },
         encoding: PixelEncoding::Raw(vec![7; 8 << 20]),
         pixels_hash: 0,
         render_us: 0,

@@ -12,10 +12,7 @@ type MasterSide = FrameCodec<WorkerMsg, MasterMsg>;
 type WorkerSide = FrameCodec<MasterMsg, WorkerMsg>;
 
 fn sample() -> WorkerMsg {
-    WorkerMsg::SceneError {
-        scene_id: 4,
-        message: "x".repeat(300),
-    }
+    WorkerMsg::SceneError { scene_id: 4, message: "x".repeat(300) }
 }
 
 #[test]
@@ -64,10 +61,7 @@ fn oversized_prefix_rejected_before_allocating() {
     }
     assert_eq!(buf.capacity(), cap_before, "no buffer grown for the claim");
     let mut buf = BytesMut::from(&u32::MAX.to_le_bytes()[..]);
-    assert!(matches!(
-        codec.decode(&mut buf),
-        Err(ProtoError::TooLarge { .. })
-    ));
+    assert!(matches!(codec.decode(&mut buf), Err(ProtoError::TooLarge { .. })));
 }
 
 #[test]
@@ -77,13 +71,7 @@ fn truncated_frame_at_eof_is_an_error() {
         let mut buf = BytesMut::from(&frame[..cut]);
         let mut codec = MasterSide::new();
         assert_eq!(codec.decode(&mut buf).expect("partial is fine"), None);
-        assert!(
-            matches!(
-                codec.decode_eof(&mut buf),
-                Err(ProtoError::Truncated { .. })
-            ),
-            "cut at {cut}"
-        );
+        assert!(matches!(codec.decode_eof(&mut buf), Err(ProtoError::Truncated { .. })), "cut at {cut}");
     }
 }
 
@@ -93,22 +81,13 @@ async fn read_msg_truncated_and_oversized() {
     for cut in [1, 4, 10, frame.len() - 1] {
         let mut r = &frame[..cut];
         let res = read_msg::<WorkerMsg, _>(&mut r).await;
-        assert!(
-            matches!(res, Err(ProtoError::Truncated { .. })),
-            "cut at {cut}: {res:?}"
-        );
+        assert!(matches!(res, Err(ProtoError::Truncated { .. })), "cut at {cut}: {res:?}");
     }
     let mut empty: &[u8] = &[];
-    assert!(matches!(
-        read_msg::<WorkerMsg, _>(&mut empty).await,
-        Err(ProtoError::Closed)
-    ));
+    assert!(matches!(read_msg::<WorkerMsg, _>(&mut empty).await, Err(ProtoError::Closed)));
     let huge = u32::MAX.to_le_bytes();
     let mut r = &huge[..];
-    assert!(matches!(
-        read_msg::<WorkerMsg, _>(&mut r).await,
-        Err(ProtoError::TooLarge { .. })
-    ));
+    assert!(matches!(read_msg::<WorkerMsg, _>(&mut r).await, Err(ProtoError::TooLarge { .. })));
 }
 
 #[test]
@@ -117,16 +96,10 @@ fn wrong_message_type_or_garbage_payload_is_decode_error() {
     let mut frame = vec![4, 0, 0, 0];
     frame.extend_from_slice(&200u32.to_le_bytes());
     let mut buf = BytesMut::from(&frame[..]);
-    assert!(matches!(
-        MasterSide::new().decode(&mut buf),
-        Err(ProtoError::Decode(_))
-    ));
+    assert!(matches!(MasterSide::new().decode(&mut buf), Err(ProtoError::Decode(_))));
     // An empty frame.
     let mut buf = BytesMut::from(&[0u8, 0, 0, 0][..]);
-    assert!(matches!(
-        MasterSide::new().decode(&mut buf),
-        Err(ProtoError::Decode(_))
-    ));
+    assert!(matches!(MasterSide::new().decode(&mut buf), Err(ProtoError::Decode(_))));
 }
 
 #[tokio::test]
@@ -136,30 +109,16 @@ async fn framed_both_directions_over_duplex() {
     let mut worker = Framed::new(b, WorkerSide::new());
     worker.send(sample()).await.expect("worker sends");
     worker.send(WorkerMsg::Goodbye).await.expect("worker sends");
-    master
-        .send(MasterMsg::Heartbeat { seq: 1 })
-        .await
-        .expect("master sends");
+    master.send(MasterMsg::Heartbeat { seq: 1 }).await.expect("master sends");
     assert_eq!(master.next().await.transpose().expect("ok"), Some(sample()));
-    assert_eq!(
-        master.next().await.transpose().expect("ok"),
-        Some(WorkerMsg::Goodbye)
-    );
-    assert_eq!(
-        worker.next().await.transpose().expect("ok"),
-        Some(MasterMsg::Heartbeat { seq: 1 })
-    );
+    assert_eq!(master.next().await.transpose().expect("ok"), Some(WorkerMsg::Goodbye));
+    assert_eq!(worker.next().await.transpose().expect("ok"), Some(MasterMsg::Heartbeat { seq: 1 }));
     drop(worker);
     assert!(master.next().await.is_none(), "clean close ends the stream");
 }
 
 fn fixed() -> Config {
-    Config {
-        cases: 256,
-        rng_seed: RngSeed::Fixed(0x5eed_0f47),
-        failure_persistence: None,
-        ..Config::default()
-    }
+    Config { cases: 256, rng_seed: RngSeed::Fixed(0x5eed_0f47), failure_persistence: None, ..Config::default() }
 }
 
 proptest! {

@@ -28,47 +28,33 @@ async fn correct_token_is_accepted() {
         .await;
         (res, m)
     });
-    let id = client_handshake(&mut w, &hello(PROTOCOL_VERSION), "tok", T)
-        .await
-        .expect("accepted");
+    let id = client_handshake(&mut w, &hello(PROTOCOL_VERSION), "tok", T).await.expect("accepted");
     assert_eq!(id, 17);
     let (res, mut m) = server.await.expect("server task");
     let (h, id) = res.expect("server accepts");
     assert_eq!((h, id), (hello(PROTOCOL_VERSION), 17));
     // The stream is in step afterwards: normal traffic follows.
-    write_msg(&mut m, &MasterMsg::Heartbeat { seq: 1 })
-        .await
-        .expect("write");
-    assert_eq!(
-        read_msg::<MasterMsg, _>(&mut w).await.expect("read"),
-        MasterMsg::Heartbeat { seq: 1 }
-    );
+    write_msg(&mut m, &MasterMsg::Heartbeat { seq: 1 }).await.expect("write");
+    assert_eq!(read_msg::<MasterMsg, _>(&mut w).await.expect("read"), MasterMsg::Heartbeat { seq: 1 });
 }
 
 #[tokio::test]
 async fn wrong_token_is_rejected_with_reason() {
     let (mut m, mut w) = duplex(4096);
     let server = tokio::spawn(async move { server_handshake(&mut m, "right", T, |_| Ok(1)).await });
-    let err = client_handshake(&mut w, &hello(PROTOCOL_VERSION), "wrong", T)
-        .await
-        .expect_err("must fail");
+    let err = client_handshake(&mut w, &hello(PROTOCOL_VERSION), "wrong", T).await.expect_err("must fail");
     match err {
         ProtoError::Rejected { reason } => assert!(reason.contains("authentication"), "{reason}"),
         other => panic!("expected Rejected, got {other:?}"),
     }
-    assert!(matches!(
-        server.await.expect("server task"),
-        Err(ProtoError::AuthFailed)
-    ));
+    assert!(matches!(server.await.expect("server task"), Err(ProtoError::AuthFailed)));
 }
 
 #[tokio::test]
 async fn version_mismatch_is_rejected_with_reason() {
     let (mut m, mut w) = duplex(4096);
     let server = tokio::spawn(async move { server_handshake(&mut m, "tok", T, |_| Ok(1)).await });
-    let err = client_handshake(&mut w, &hello(PROTOCOL_VERSION + 1), "tok", T)
-        .await
-        .expect_err("must fail");
+    let err = client_handshake(&mut w, &hello(PROTOCOL_VERSION + 1), "tok", T).await.expect_err("must fail");
     match err {
         ProtoError::Rejected { reason } => assert!(reason.contains("version"), "{reason}"),
         other => panic!("expected Rejected, got {other:?}"),
@@ -97,38 +83,26 @@ async fn future_hello_layout_still_gets_a_version_reject() {
         MasterMsg::Reject { reason } => assert!(reason.contains("version"), "{reason}"),
         other => panic!("expected Reject, got {other:?}"),
     }
-    assert!(matches!(
-        server.await.expect("server task"),
-        Err(ProtoError::VersionMismatch { .. })
-    ));
+    assert!(matches!(server.await.expect("server task"), Err(ProtoError::VersionMismatch { .. })));
 }
 
 #[tokio::test]
 async fn policy_rejection_reaches_the_worker() {
     let (mut m, mut w) = duplex(4096);
-    let server = tokio::spawn(async move {
-        server_handshake(&mut m, "tok", T, |h| {
-            Err(format!("duplicate name {}", h.name))
-        })
-        .await
-    });
-    let err = client_handshake(&mut w, &hello(PROTOCOL_VERSION), "tok", T)
-        .await
-        .expect_err("must fail");
+    let server =
+        tokio::spawn(
+            async move { server_handshake(&mut m, "tok", T, |h| Err(format!("duplicate name {}", h.name))).await },
+        );
+    let err = client_handshake(&mut w, &hello(PROTOCOL_VERSION), "tok", T).await.expect_err("must fail");
     assert!(matches!(err, ProtoError::Rejected { ref reason } if reason.contains("duplicate")));
-    assert!(matches!(
-        server.await.expect("server task"),
-        Err(ProtoError::Rejected { .. })
-    ));
+    assert!(matches!(server.await.expect("server task"), Err(ProtoError::Rejected { .. })));
 }
 
 #[tokio::test]
 async fn garbage_from_the_peer_is_an_error() {
     let (mut m, mut w) = duplex(4096);
     let server = tokio::spawn(async move { server_handshake(&mut m, "tok", T, |_| Ok(1)).await });
-    w.write_all(&[3, 0, 0, 0, 0xde, 0xad, 0xbe])
-        .await
-        .expect("write");
+    w.write_all(&[3, 0, 0, 0, 0xde, 0xad, 0xbe]).await.expect("write");
     let res = server.await.expect("server task");
     assert!(matches!(res, Err(ProtoError::Decode(_))), "{res:?}");
 
@@ -136,25 +110,14 @@ async fn garbage_from_the_peer_is_an_error() {
     let (mut m, mut w) = duplex(4096);
     let server = tokio::spawn(async move { server_handshake(&mut m, "tok", T, |_| Ok(1)).await });
     w.write_all(&u32::MAX.to_le_bytes()).await.expect("write");
-    assert!(matches!(
-        server.await.expect("server task"),
-        Err(ProtoError::TooLarge { .. })
-    ));
+    assert!(matches!(server.await.expect("server task"), Err(ProtoError::TooLarge { .. })));
 
     // A master that answers the hello with nonsense.
     let (mut m, mut w) = duplex(4096);
-    let client =
-        tokio::spawn(
-            async move { client_handshake(&mut w, &hello(PROTOCOL_VERSION), "tok", T).await },
-        );
+    let client = tokio::spawn(async move { client_handshake(&mut w, &hello(PROTOCOL_VERSION), "tok", T).await });
     let _: WorkerMsg = read_msg(&mut m).await.expect("hello");
-    write_msg(&mut m, &MasterMsg::Heartbeat { seq: 0 })
-        .await
-        .expect("write");
-    assert!(matches!(
-        client.await.expect("client task"),
-        Err(ProtoError::Unexpected { .. })
-    ));
+    write_msg(&mut m, &MasterMsg::Heartbeat { seq: 0 }).await.expect("write");
+    assert!(matches!(client.await.expect("client task"), Err(ProtoError::Unexpected { .. })));
 }
 
 #[tokio::test]
@@ -162,17 +125,9 @@ async fn wrong_first_message_and_silence() {
     // A worker that skips the hello.
     let (mut m, mut w) = duplex(4096);
     let server = tokio::spawn(async move { server_handshake(&mut m, "tok", T, |_| Ok(1)).await });
-    write_msg(&mut w, &WorkerMsg::Proof { mac: [0; 32] })
-        .await
-        .expect("write");
-    assert!(matches!(
-        read_msg::<MasterMsg, _>(&mut w).await,
-        Ok(MasterMsg::Reject { .. })
-    ));
-    assert!(matches!(
-        server.await.expect("server task"),
-        Err(ProtoError::Unexpected { .. })
-    ));
+    write_msg(&mut w, &WorkerMsg::Proof { mac: [0; 32] }).await.expect("write");
+    assert!(matches!(read_msg::<MasterMsg, _>(&mut w).await, Ok(MasterMsg::Reject { .. })));
+    assert!(matches!(server.await.expect("server task"), Err(ProtoError::Unexpected { .. })));
 
     // A peer that says nothing times out.
     let (mut m, _w) = duplex(4096);

@@ -7,12 +7,7 @@ fn hash(b: u8) -> ContentHash {
 }
 
 fn rect() -> TileRect {
-    TileRect {
-        x: 64,
-        y: 128,
-        w: 32,
-        h: 16,
-    }
+    TileRect { x: 64, y: 128, w: 32, h: 16 }
 }
 
 fn worker_msgs() -> Vec<WorkerMsg> {
@@ -38,10 +33,7 @@ fn worker_msgs() -> Vec<WorkerMsg> {
                 memory_bytes: 123_456_789,
             },
         },
-        WorkerMsg::SceneError {
-            scene_id: 7,
-            message: "no such file: a.obj".into(),
-        },
+        WorkerMsg::SceneError { scene_id: 7, message: "no such file: a.obj".into() },
         WorkerMsg::TileResult(TileResult {
             frame_id: 1,
             job_id: 2,
@@ -66,15 +58,8 @@ fn worker_msgs() -> Vec<WorkerMsg> {
             pixels_hash: u64::MAX,
             render_us: u32::MAX,
         }),
-        WorkerMsg::JobError {
-            frame_id: 1,
-            job_id: 5,
-            message: "unknown frame".into(),
-        },
-        WorkerMsg::Heartbeat {
-            seq: 99,
-            jobs_in_flight: 3,
-        },
+        WorkerMsg::JobError { frame_id: 1, job_id: 5, message: "unknown frame".into() },
+        WorkerMsg::Heartbeat { seq: 99, jobs_in_flight: 3 },
         WorkerMsg::Goodbye,
     ]
 }
@@ -83,9 +68,7 @@ fn master_msgs() -> Vec<MasterMsg> {
     vec![
         MasterMsg::Challenge { nonce: [3; 32] },
         MasterMsg::Accept { worker_id: 12 },
-        MasterMsg::Reject {
-            reason: "authentication failed".into(),
-        },
+        MasterMsg::Reject { reason: "authentication failed".into() },
         MasterMsg::LoadScene {
             scene_id: 1,
             spec: SceneRef::Builtin("cornell".into()),
@@ -94,18 +77,13 @@ fn master_msgs() -> Vec<MasterMsg> {
         },
         MasterMsg::LoadScene {
             scene_id: 2,
-            spec: SceneRef::Manifest {
-                manifest_rel: "scenes.toml".into(),
-                name: "sponza".into(),
-            },
+            spec: SceneRef::Manifest { manifest_rel: "scenes.toml".into(), name: "sponza".into() },
             bundle: Some("sponza".into()),
             hash: hash(5),
         },
         MasterMsg::LoadScene {
             scene_id: 3,
-            spec: SceneRef::Obj {
-                rel: "bunny/bunny.obj".into(),
-            },
+            spec: SceneRef::Obj { rel: "bunny/bunny.obj".into() },
             bundle: Some("bunny".into()),
             hash: hash(6),
         },
@@ -120,12 +98,7 @@ fn master_msgs() -> Vec<MasterMsg> {
         MasterMsg::FrameStart(FrameStart {
             frame_id: 10,
             scene_id: 3,
-            camera: CameraMsg {
-                eye: [0.0, 1.0, 5.0],
-                look_at: [0.0, 0.5, 0.0],
-                up: [0.0, 1.0, 0.0],
-                fov_y_deg: 45.0,
-            },
+            camera: CameraMsg { eye: [0.0, 1.0, 5.0], look_at: [0.0, 0.5, 0.0], up: [0.0, 1.0, 0.0], fov_y_deg: 45.0 },
             settings: RenderSettingsMsg {
                 width: 1920,
                 height: 1080,
@@ -137,16 +110,10 @@ fn master_msgs() -> Vec<MasterMsg> {
             compression: Compression::Lz4,
             allow_unchanged: true,
         }),
-        MasterMsg::TileJob {
-            frame_id: 10,
-            job_id: 77,
-            rect: rect(),
-        },
+        MasterMsg::TileJob { frame_id: 10, job_id: 77, rect: rect() },
         MasterMsg::CancelFrame { frame_id: 9 },
         MasterMsg::Heartbeat { seq: 100 },
-        MasterMsg::Shutdown {
-            reason: "master exiting".into(),
-        },
+        MasterMsg::Shutdown { reason: "master exiting".into() },
     ]
 }
 
@@ -196,10 +163,7 @@ async fn read_write_msg_round_trip_over_duplex() {
     }
     writer.await.expect("writer task");
     // Writer dropped its end: a clean close between frames.
-    assert!(matches!(
-        read_msg::<MasterMsg, _>(&mut b).await,
-        Err(ProtoError::Closed)
-    ));
+    assert!(matches!(read_msg::<MasterMsg, _>(&mut b).await, Err(ProtoError::Closed)));
 }
 
 #[test]
@@ -220,12 +184,7 @@ fn hello_layout_keeps_version_first() {
 #[test]
 fn largest_allowed_raw_tile_fits_a_frame() {
     let side = 2048u32; // 2048 * 2048 = MAX_TILE_PIXELS
-    let rect = TileRect {
-        x: 0,
-        y: 0,
-        w: side,
-        h: side,
-    };
+    let rect = TileRect { x: 0, y: 0, w: side, h: side };
     assert_eq!(rect.pixels(), MAX_TILE_PIXELS);
     let len = rect.rgb_len().expect("fits usize");
     let msg = WorkerMsg::TileResult(TileResult {
@@ -250,8 +209,5 @@ fn oversized_message_refused_on_send() {
         pixels_hash: 0,
         render_us: 0,
     });
-    assert!(matches!(
-        encode_frame(&msg),
-        Err(ProtoError::TooLarge { .. })
-    ));
+    assert!(matches!(encode_frame(&msg), Err(ProtoError::TooLarge { .. })));
 }

@@ -33,26 +33,14 @@ fn noise_is_raw_flat_is_lz4_equal_is_unchanged() {
         PixelEncoding::Lz4(b) => assert!(b.len() < f.len() / 10, "{} bytes", b.len()),
         other => panic!("expected Lz4, got {other:?}"),
     }
-    assert_eq!(
-        encode_pixels(&f, Some(&f), true, Compression::Lz4),
-        PixelEncoding::Unchanged
-    );
+    assert_eq!(encode_pixels(&f, Some(&f), true, Compression::Lz4), PixelEncoding::Unchanged);
     // Unchanged only when allowed and truly equal.
-    assert!(matches!(
-        encode_pixels(&f, Some(&f), false, Compression::Lz4),
-        PixelEncoding::Lz4(_)
-    ));
+    assert!(matches!(encode_pixels(&f, Some(&f), false, Compression::Lz4), PixelEncoding::Lz4(_)));
     let mut g = f.clone();
     g[TILE - 1] ^= 1;
-    assert!(matches!(
-        encode_pixels(&f, Some(&g), true, Compression::Lz4),
-        PixelEncoding::Lz4(_)
-    ));
+    assert!(matches!(encode_pixels(&f, Some(&g), true, Compression::Lz4), PixelEncoding::Lz4(_)));
     // No compression asked: raw even when it would pay.
-    assert!(matches!(
-        encode_pixels(&f, None, true, Compression::None),
-        PixelEncoding::Raw(_)
-    ));
+    assert!(matches!(encode_pixels(&f, None, true, Compression::None), PixelEncoding::Raw(_)));
 }
 
 #[test]
@@ -60,10 +48,7 @@ fn every_encoding_decodes_back() {
     for px in [noise(TILE), flat(TILE), vec![], vec![1, 2, 3]] {
         for c in [Compression::None, Compression::Lz4] {
             let enc = encode_pixels(&px, Some(&px), true, c);
-            assert_eq!(
-                decode_pixels(&enc, px.len(), Some(&px)).expect("decodes"),
-                px
-            );
+            assert_eq!(decode_pixels(&enc, px.len(), Some(&px)).expect("decodes"), px);
             let enc = encode_pixels(&px, None, true, c);
             assert_eq!(decode_pixels(&enc, px.len(), None).expect("decodes"), px);
             let mut out = vec![0xAA; px.len()];
@@ -83,14 +68,8 @@ fn decode_validates_lengths() {
     // Genuine LZ4 of a different size than the rect needs: too short and too long.
     let lz = encode_pixels(&f, None, false, Compression::Lz4);
     assert!(matches!(lz, PixelEncoding::Lz4(_)));
-    assert!(matches!(
-        decode_pixels(&lz, TILE + 3, None),
-        Err(ProtoError::Pixels(_))
-    ));
-    assert!(matches!(
-        decode_pixels(&lz, TILE - 3, None),
-        Err(ProtoError::Pixels(_))
-    ));
+    assert!(matches!(decode_pixels(&lz, TILE + 3, None), Err(ProtoError::Pixels(_))));
+    assert!(matches!(decode_pixels(&lz, TILE - 3, None), Err(ProtoError::Pixels(_))));
     // A forged block that claims a huge match must not write past the buffer.
     let forged = PixelEncoding::Lz4(vec![0x1F, 0xAA, 0x01, 0x00, 0xFF, 0xFF, 0xFF, 0xFF, 0x00]);
     assert!(decode_pixels(&forged, 16, None).is_err());
@@ -103,37 +82,14 @@ fn decode_validates_lengths() {
 
 #[test]
 fn tile_result_decode_checks_rect_and_hash() {
-    let rect = TileRect {
-        x: 0,
-        y: 0,
-        w: 32,
-        h: 32,
-    };
+    let rect = TileRect { x: 0, y: 0, w: 32, h: 32 };
     assert_eq!(rect.rgb_len(), Some(TILE));
     assert!(rect.fits_in(32, 32));
     assert!(!rect.fits_in(31, 32));
     assert!(rect.is_valid_job(32, 32));
-    assert!(!TileRect {
-        x: 0,
-        y: 0,
-        w: 0,
-        h: 4
-    }
-    .is_valid_job(32, 32));
-    assert!(!TileRect {
-        x: 0,
-        y: 0,
-        w: 4096,
-        h: 2048
-    }
-    .is_valid_job(8192, 8192));
-    assert!(TileRect {
-        x: 0,
-        y: 0,
-        w: 2048,
-        h: 2048
-    }
-    .is_valid_job(8192, 8192));
+    assert!(!TileRect { x: 0, y: 0, w: 0, h: 4 }.is_valid_job(32, 32));
+    assert!(!TileRect { x: 0, y: 0, w: 4096, h: 2048 }.is_valid_job(8192, 8192));
+    assert!(TileRect { x: 0, y: 0, w: 2048, h: 2048 }.is_valid_job(8192, 8192));
     let px = flat(TILE);
     let mut res = TileResult {
         frame_id: 1,
@@ -149,12 +105,7 @@ fn tile_result_decode_checks_rect_and_hash() {
     assert!(res.decode_into(&mut [0; 3], None).is_err());
     res.pixels_hash ^= 1;
     assert!(res.decode_into(&mut out, None).is_err());
-    let huge = TileRect {
-        x: 0,
-        y: 0,
-        w: u32::MAX,
-        h: u32::MAX,
-    };
+    let huge = TileRect { x: 0, y: 0, w: u32::MAX, h: u32::MAX };
     // On 64-bit this fits in usize; it must simply never be trusted for allocation.
     if usize::BITS < 64 {
         assert_eq!(huge.rgb_len(), None);

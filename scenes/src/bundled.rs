@@ -12,16 +12,7 @@ pub(crate) const MANIFEST: &str = include_str!("../assets/default/scenes.toml");
 
 /// The files the manifest entry needs, by file name.
 pub(crate) static FILES: Embedded = Embedded(&[
-    (
-        "default.obj",
-        include_bytes!("../assets/default/default.obj"),
-    ),
-    (
-        "default.mtl",
-        include_bytes!("../assets/default/default.mtl"),
-    ),
-    (
-        "checker.png",
-        include_bytes!("../assets/default/checker.png"),
-    ),
+    ("default.obj", include_bytes!("../assets/default/default.obj")),
+    ("default.mtl", include_bytes!("../assets/default/default.mtl")),
+    ("checker.png", include_bytes!("../assets/default/checker.png")),
 ]);

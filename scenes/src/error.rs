@@ -99,18 +99,11 @@ pub enum LoadError {
 
 impl LoadError {
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
-        LoadError::Io {
-            path: path.to_path_buf(),
-            source,
-        }
+        LoadError::Io { path: path.to_path_buf(), source }
     }
 
     pub(crate) fn malformed(path: &Path, line: Option<usize>, message: impl Into<String>) -> Self {
-        LoadError::Malformed {
-            path: path.to_path_buf(),
-            line,
-            message: message.into(),
-        }
+        LoadError::Malformed { path: path.to_path_buf(), line, message: message.into() }
     }
 }
 

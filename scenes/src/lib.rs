@@ -94,11 +94,7 @@ pub fn load_scene(spec: &str) -> Result<LoadedScene, LoadError> {
         Spec::Builtin(Builtin::Terrain(n)) => from_desc(procedural::terrain::build(n)),
         Spec::Obj(path) => {
             let o = obj::load(&path, &Disk)?;
-            let mut l = LoadedScene {
-                desc: o.desc,
-                files: o.files,
-                stats: o.stats,
-            };
+            let mut l = LoadedScene { desc: o.desc, files: o.files, stats: o.stats };
             frame(&mut l.desc, None, &[]);
             l
         }
@@ -113,10 +109,7 @@ pub fn load_scene(spec: &str) -> Result<LoadedScene, LoadError> {
     loaded
         .desc
         .validate()
-        .map_err(|source| LoadError::Invalid {
-            path: loaded.files.first().cloned().unwrap_or(origin),
-            source,
-        })?;
+        .map_err(|source| LoadError::Invalid { path: loaded.files.first().cloned().unwrap_or(origin), source })?;
     loaded.stats.load_ms = start.elapsed().as_secs_f64() * 1e3;
     Ok(loaded)
 }
@@ -150,10 +143,7 @@ fn obj_files(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
     let text = String::from_utf8_lossy(&bytes);
     let dir = path.parent().unwrap_or(Path::new(""));
     let mut files = vec![path.to_path_buf()];
-    for lib in text
-        .lines()
-        .filter_map(|l| l.trim_start().strip_prefix("mtllib"))
-    {
+    for lib in text.lines().filter_map(|l| l.trim_start().strip_prefix("mtllib")) {
         let mtl_path = source::resolve(dir, lib);
         let Ok(mtl_bytes) = std::fs::read(&mtl_path) else {
             continue;
@@ -173,45 +163,27 @@ fn obj_files(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
 }
 
 fn check_format(file: &Path) -> Result<(), LoadError> {
-    match file
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-    {
+    match file.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()) {
         Some(e) if e == "obj" => Ok(()),
-        e => Err(LoadError::Unsupported {
-            path: file.to_path_buf(),
-            format: e.unwrap_or_default(),
-        }),
+        e => Err(LoadError::Unsupported { path: file.to_path_buf(), format: e.unwrap_or_default() }),
     }
 }
 
 fn load_entry(entry: &ManifestEntry, src: &dyn FileSource) -> Result<LoadedScene, LoadError> {
     check_format(&entry.file)?;
     let o = obj::load(&entry.file, src)?;
-    let mut l = LoadedScene {
-        desc: o.desc,
-        files: o.files,
-        stats: o.stats,
-    };
+    let mut l = LoadedScene { desc: o.desc, files: o.files, stats: o.stats };
     l.desc.name = entry.name.clone();
     frame(&mut l.desc, entry.camera, &entry.lights);
     Ok(l)
 }
 
 /// Gives `desc` the camera and lights, falling back to automatic ones.
-fn frame(
-    desc: &mut SceneDesc,
-    camera: Option<rtrt_core::CameraDesc>,
-    lights: &[rtrt_core::PointLight],
-) {
+fn frame(desc: &mut SceneDesc, camera: Option<rtrt_core::CameraDesc>, lights: &[rtrt_core::PointLight]) {
     let (lo, hi) = desc.bounds();
     let cam = camera.unwrap_or_else(|| auto_camera(lo, hi));
     desc.camera = Some(cam);
-    desc.lights = if lights.is_empty() {
-        vec![auto_light(&cam, lo, hi)]
-    } else {
-        lights.to_vec()
-    };
+    desc.lights = if lights.is_empty() { vec![auto_light(&cam, lo, hi)] } else { lights.to_vec() };
 }
 
 fn from_desc(desc: SceneDesc) -> LoadedScene {
@@ -222,9 +194,5 @@ fn from_desc(desc: SceneDesc) -> LoadedScene {
         textures: desc.textures.len(),
         ..Default::default()
     };
-    LoadedScene {
-        desc,
-        files: Vec::new(),
-        stats,
-    }
+    LoadedScene { desc, files: Vec::new(), stats }
 }

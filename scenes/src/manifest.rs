@@ -175,28 +175,17 @@ impl Manifest {
                         },
                     })
                     .collect(),
-                resolution: r
-                    .resolution
-                    .as_ref()
-                    .and_then(RawResolution::get)
-                    .or(r.width.zip(r.height)),
+                resolution: r.resolution.as_ref().and_then(RawResolution::get).or(r.width.zip(r.height)),
                 triangles: r.triangles,
                 vertices: r.vertices,
-                bounds: r
-                    .bounds_min
-                    .zip(r.bounds_max)
-                    .map(|(a, b)| (Vec3::from(a), Vec3::from(b))),
+                bounds: r.bounds_min.zip(r.bounds_max).map(|(a, b)| (Vec3::from(a), Vec3::from(b))),
                 source: r.source,
                 license: r.license,
                 notes: r.notes,
                 name: r.name,
             })
             .collect();
-        Ok(Manifest {
-            path: None,
-            base_dir: base.to_path_buf(),
-            entries,
-        })
+        Ok(Manifest { path: None, base_dir: base.to_path_buf(), entries })
     }
 
     /// All entries, in file order.
@@ -217,10 +206,7 @@ impl Manifest {
     /// Like [`Manifest::find`], but a missing name is an error listing the names there are.
     pub fn get(&self, name: &str) -> Result<&ManifestEntry, LoadError> {
         self.find(name).ok_or_else(|| LoadError::SceneNotFound {
-            path: self
-                .path
-                .clone()
-                .unwrap_or_else(|| self.base_dir.join("scenes.toml")),
+            path: self.path.clone().unwrap_or_else(|| self.base_dir.join("scenes.toml")),
             name: name.to_string(),
             available: self.names(),
         })

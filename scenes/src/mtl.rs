@@ -73,42 +73,26 @@ pub(crate) fn parse(path: &Path, text: &str) -> Result<Vec<ParsedMaterial>, Load
             continue;
         };
         if key == "newmtl" {
-            out.push(ParsedMaterial {
-                name: rest.to_string(),
-                dir: dir.clone(),
-                ..Default::default()
-            });
+            out.push(ParsedMaterial { name: rest.to_string(), dir: dir.clone(), ..Default::default() });
             continue;
         }
         // Statements before the first newmtl have nothing to apply to.
         let Some(m) = out.last_mut() else { continue };
         let num = |s: &str| -> Result<f32, LoadError> {
-            let v: f32 = s.parse().map_err(|_| {
-                LoadError::malformed(path, Some(ln), format!("bad number `{s}` in `{line}`"))
-            })?;
+            let v: f32 =
+                s.parse().map_err(|_| LoadError::malformed(path, Some(ln), format!("bad number `{s}` in `{line}`")))?;
             if v.is_finite() {
                 Ok(v)
             } else {
-                Err(LoadError::NonFinite {
-                    path: path.to_path_buf(),
-                    line: Some(ln),
-                    what: "material value",
-                })
+                Err(LoadError::NonFinite { path: path.to_path_buf(), line: Some(ln), what: "material value" })
             }
         };
         match key {
             "Ka" | "Kd" | "Ks" => {
                 let words: Vec<&str> = rest.split_whitespace().collect();
                 // `Kd spectral ...` and `Kd xyz ...` are legal but rare; not worth modelling.
-                if words
-                    .first()
-                    .is_some_and(|w| *w == "spectral" || *w == "xyz")
-                {
-                    tracing::warn!(
-                        "{}:{ln}: `{key} {}` not supported, ignored",
-                        path.display(),
-                        words[0]
-                    );
+                if words.first().is_some_and(|w| *w == "spectral" || *w == "xyz") {
+                    tracing::warn!("{}:{ln}: `{key} {}` not supported, ignored", path.display(), words[0]);
                     continue;
                 }
                 let c = match words.len() {
@@ -131,19 +115,12 @@ pub(crate) fn parse(path: &Path, text: &str) -> Result<Vec<ParsedMaterial>, Load
             "Ns" => m.ns = Some(num(first_word(rest, path, ln, key)?)?),
             "illum" => {
                 let w = first_word(rest, path, ln, key)?;
-                m.illum = Some(w.parse().map_err(|_| {
-                    LoadError::malformed(path, Some(ln), format!("bad illum `{w}`"))
-                })?);
+                m.illum =
+                    Some(w.parse().map_err(|_| LoadError::malformed(path, Some(ln), format!("bad illum `{w}`")))?);
             }
             "map_Kd" | "map_kd" | "map_KD" => match texture_file(rest) {
                 Some(f) => m.map_kd = Some(f),
-                None => {
-                    return Err(LoadError::malformed(
-                        path,
-                        Some(ln),
-                        "map_Kd without a file name",
-                    ))
-                }
+                None => return Err(LoadError::malformed(path, Some(ln), "map_Kd without a file name")),
             },
             _ => {}
         }

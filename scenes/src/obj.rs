@@ -34,18 +34,12 @@ pub(crate) struct ObjScene {
 pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadError> {
     let start = Instant::now();
     let bytes = src.read(path).map_err(|e| LoadError::io(path, e))?;
-    let progress = Progress::spinner(format!(
-        "reading {} ({} MB)",
-        path.display(),
-        bytes.len() >> 20
-    ));
+    let progress = Progress::spinner(format!("reading {} ({} MB)", path.display(), bytes.len() >> 20));
     // Stray Latin-1 in comments should not reject a model; tobj needs UTF-8.
     let mut text = String::from_utf8_lossy(&bytes);
     let scan = crate::objscan::scan(path, &text)?;
     if scan.faces == 0 {
-        return Err(LoadError::Empty {
-            path: path.to_path_buf(),
-        });
+        return Err(LoadError::Empty { path: path.to_path_buf() });
     }
     if !scan.polylines.is_empty() {
         text = blank_lines(&text, &scan.polylines).into();
@@ -79,18 +73,9 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
             Ok(mats) => {
                 // Hand tobj placeholders in the same order, so its material ids
                 // index our own list too.
-                let map = mats
-                    .iter()
-                    .enumerate()
-                    .map(|(i, m)| (m.name.clone(), i))
-                    .collect();
-                let tobj_mats = mats
-                    .iter()
-                    .map(|m| tobj::Material {
-                        name: m.name.clone(),
-                        ..Default::default()
-                    })
-                    .collect();
+                let map = mats.iter().enumerate().map(|(i, m)| (m.name.clone(), i)).collect();
+                let tobj_mats =
+                    mats.iter().map(|m| tobj::Material { name: m.name.clone(), ..Default::default() }).collect();
                 parsed.borrow_mut().extend(mats);
                 Ok((tobj_mats, map))
             }
@@ -124,10 +109,7 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     let parsed = parsed.into_inner();
 
     let mut desc = SceneDesc {
-        name: path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default(),
+        name: path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
         ambient: Vec3::splat(1.0),
         background: Vec3::splat(0.05),
         ..Default::default()
@@ -137,26 +119,10 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     desc.triangles.reserve(n_tris);
     for model in &models {
         let mesh = &model.mesh;
-        let (bp, bn, bt) = (
-            desc.positions.len() as u32,
-            desc.normals.len() as u32,
-            desc.texcoords.len() as u32,
-        );
-        desc.positions.extend(
-            mesh.positions
-                .chunks_exact(3)
-                .map(|c| Vec3::new(c[0], c[1], c[2])),
-        );
-        desc.normals.extend(
-            mesh.normals
-                .chunks_exact(3)
-                .map(|c| Vec3::new(c[0], c[1], c[2])),
-        );
-        desc.texcoords.extend(
-            mesh.texcoords
-                .chunks_exact(2)
-                .map(|c| Vec2::new(c[0], c[1])),
-        );
+        let (bp, bn, bt) = (desc.positions.len() as u32, desc.normals.len() as u32, desc.texcoords.len() as u32);
+        desc.positions.extend(mesh.positions.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])));
+        desc.normals.extend(mesh.normals.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])));
+        desc.texcoords.extend(mesh.texcoords.chunks_exact(2).map(|c| Vec2::new(c[0], c[1])));
         let has_n = !mesh.normals.is_empty() && mesh.normal_indices.len() == mesh.indices.len();
         let has_t = !mesh.texcoords.is_empty() && mesh.texcoord_indices.len() == mesh.indices.len();
         let material = match mesh.material_id {
@@ -165,27 +131,14 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
             _ => *default_material.get_or_insert(u32::MAX),
         };
         for (k, tri) in mesh.indices.chunks_exact(3).enumerate() {
-            let attrs = scan
-                .tri_attrs
-                .get(desc.triangles.len())
-                .copied()
-                .unwrap_or(0);
+            let attrs = scan.tri_attrs.get(desc.triangles.len()).copied().unwrap_or(0);
             let has_n = has_n && attrs & HAS_NORMALS != 0;
             let has_t = has_t && attrs & HAS_TEXCOORDS != 0;
-            let at =
-                |v: &[u32], base: u32| [base + v[3 * k], base + v[3 * k + 1], base + v[3 * k + 2]];
+            let at = |v: &[u32], base: u32| [base + v[3 * k], base + v[3 * k + 1], base + v[3 * k + 2]];
             desc.triangles.push(TriangleDesc {
                 positions: [bp + tri[0], bp + tri[1], bp + tri[2]],
-                normals: if has_n {
-                    at(&mesh.normal_indices, bn)
-                } else {
-                    [NO_INDEX; 3]
-                },
-                texcoords: if has_t {
-                    at(&mesh.texcoord_indices, bt)
-                } else {
-                    [NO_INDEX; 3]
-                },
+                normals: if has_n { at(&mesh.normal_indices, bn) } else { [NO_INDEX; 3] },
+                texcoords: if has_t { at(&mesh.texcoord_indices, bt) } else { [NO_INDEX; 3] },
                 material,
             });
         }
@@ -196,17 +149,11 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
         return Err(LoadError::malformed(
             path,
             None,
-            format!(
-                "{} triangles read, {} expected from the faces",
-                desc.triangles.len(),
-                scan.tri_attrs.len()
-            ),
+            format!("{} triangles read, {} expected from the faces", desc.triangles.len(), scan.tri_attrs.len()),
         ));
     }
     if desc.triangles.is_empty() {
-        return Err(LoadError::Empty {
-            path: path.to_path_buf(),
-        });
+        return Err(LoadError::Empty { path: path.to_path_buf() });
     }
 
     progress.set_message(format!("loading textures for {}", path.display()));

@@ -66,27 +66,19 @@ pub(crate) fn scan(path: &Path, text: &str) -> Result<ScanInfo, LoadError> {
         let Some(key) = words.next() else { continue };
         match key {
             "v" => {
-                let xyz = floats(&mut words, 3).ok_or_else(|| {
-                    bad(ln, format!("vertex needs three numbers: `{}`", line.trim()))
-                })?;
+                let xyz = floats(&mut words, 3)
+                    .ok_or_else(|| bad(ln, format!("vertex needs three numbers: `{}`", line.trim())))?;
                 let rest: Vec<&str> = words.collect();
                 let mut w = 1.0f32;
                 match rest.len() {
                     0 | 3 => {}
                     1 => {
-                        w = rest[0]
-                            .parse()
-                            .map_err(|_| bad(ln, format!("bad vertex w `{}`", rest[0])))?;
+                        w = rest[0].parse().map_err(|_| bad(ln, format!("bad vertex w `{}`", rest[0])))?;
                         if w == 0.0 {
                             return Err(bad(ln, "vertex w is zero".into()));
                         }
                     }
-                    _ => {
-                        return Err(bad(
-                            ln,
-                            format!("vertex has {} numbers (expected 3, 4 or 6)", 3 + rest.len()),
-                        ))
-                    }
+                    _ => return Err(bad(ln, format!("vertex has {} numbers (expected 3, 4 or 6)", 3 + rest.len()))),
                 }
                 if xyz.iter().any(|c| !(c / w).is_finite()) || !w.is_finite() {
                     return Err(nonfinite(path, ln, "vertex position"));
@@ -94,21 +86,16 @@ pub(crate) fn scan(path: &Path, text: &str) -> Result<ScanInfo, LoadError> {
                 counts[0] += 1;
             }
             "vt" => {
-                let uv = floats(&mut words, 2).ok_or_else(|| {
-                    bad(
-                        ln,
-                        format!("texture coordinate needs two numbers: `{}`", line.trim()),
-                    )
-                })?;
+                let uv = floats(&mut words, 2)
+                    .ok_or_else(|| bad(ln, format!("texture coordinate needs two numbers: `{}`", line.trim())))?;
                 if uv.iter().any(|c| !c.is_finite()) {
                     return Err(nonfinite(path, ln, "texture coordinate"));
                 }
                 counts[1] += 1;
             }
             "vn" => {
-                let n = floats(&mut words, 3).ok_or_else(|| {
-                    bad(ln, format!("normal needs three numbers: `{}`", line.trim()))
-                })?;
+                let n = floats(&mut words, 3)
+                    .ok_or_else(|| bad(ln, format!("normal needs three numbers: `{}`", line.trim())))?;
                 if n.iter().any(|c| !c.is_finite()) {
                     return Err(nonfinite(path, ln, "normal"));
                 }
@@ -131,22 +118,16 @@ pub(crate) fn scan(path: &Path, text: &str) -> Result<ScanInfo, LoadError> {
                         return Err(bad(ln, format!("bad face corner `{corner}`")));
                     }
                     if parts[0].is_empty() {
-                        return Err(bad(
-                            ln,
-                            format!("face corner `{corner}` has no vertex index"),
-                        ));
+                        return Err(bad(ln, format!("face corner `{corner}` has no vertex index")));
                     }
                     for (slot, part) in parts.iter().enumerate() {
                         if part.is_empty() {
                             continue;
                         }
                         let kind = [Kind::Position, Kind::Texcoord, Kind::Normal][slot];
-                        let x: isize = part.parse().map_err(|_| {
-                            bad(
-                                ln,
-                                format!("bad {} index `{part}` in `{corner}`", kind.name()),
-                            )
-                        })?;
+                        let x: isize = part
+                            .parse()
+                            .map_err(|_| bad(ln, format!("bad {} index `{part}` in `{corner}`", kind.name())))?;
                         if !is_face {
                             continue;
                         }
@@ -162,12 +143,7 @@ pub(crate) fn scan(path: &Path, text: &str) -> Result<ScanInfo, LoadError> {
                             )
                         };
                         match x {
-                            0 => {
-                                return Err(bad(
-                                    ln,
-                                    format!("{} index 0 (OBJ indices start at 1)", kind.name()),
-                                ))
-                            }
+                            0 => return Err(bad(ln, format!("{} index 0 (OBJ indices start at 1)", kind.name()))),
                             x if x < 0 => {
                                 if x.unsigned_abs() > have {
                                     return Err(out_of_range(have));
@@ -187,8 +163,7 @@ pub(crate) fn scan(path: &Path, text: &str) -> Result<ScanInfo, LoadError> {
                     if corners > 3 {
                         info.polygons += 1;
                     }
-                    info.tri_attrs
-                        .resize(info.tri_attrs.len() + corners - 2, attrs);
+                    info.tri_attrs.resize(info.tri_attrs.len() + corners - 2, attrs);
                 } else if !is_face && corners >= 3 {
                     info.polylines.push(ln);
                 }
@@ -210,12 +185,7 @@ pub(crate) fn scan(path: &Path, text: &str) -> Result<ScanInfo, LoadError> {
         if idx >= have {
             return Err(bad(
                 ln,
-                format!(
-                    "{} index {} out of range (the file has {have} {}s)",
-                    kind.name(),
-                    idx + 1,
-                    kind.name()
-                ),
+                format!("{} index {} out of range (the file has {have} {}s)", kind.name(), idx + 1, kind.name()),
             ));
         }
     }
@@ -231,9 +201,5 @@ fn floats<'a>(words: &mut impl Iterator<Item = &'a str>, n: usize) -> Option<[f3
 }
 
 fn nonfinite(path: &Path, line: usize, what: &'static str) -> LoadError {
-    LoadError::NonFinite {
-        path: path.to_path_buf(),
-        line: Some(line),
-        what,
-    }
+    LoadError::NonFinite { path: path.to_path_buf(), line: Some(line), what }
 }

@@ -53,37 +53,25 @@ impl Spec {
                 if name.is_empty() {
                     return Err(bad(spec, "the manifest needs a scene name after the colon"));
                 }
-                return Ok(Spec::Manifest {
-                    path: PathBuf::from(path),
-                    name: name.to_string(),
-                });
+                return Ok(Spec::Manifest { path: PathBuf::from(path), name: name.to_string() });
             }
         }
         if has_ext(s, "toml") {
-            return Err(bad(
-                spec,
-                "a manifest spec needs :NAME (e.g. scenes.toml:cornell)",
-            ));
+            return Err(bad(spec, "a manifest spec needs :NAME (e.g. scenes.toml:cornell)"));
         }
         if has_ext(s, "obj") {
             return Ok(Spec::Obj(PathBuf::from(s)));
         }
         let ext = std::path::Path::new(s).extension();
         if let Some(ext) = ext {
-            return Err(LoadError::Unsupported {
-                path: PathBuf::from(s),
-                format: ext.to_string_lossy().into_owned(),
-            });
+            return Err(LoadError::Unsupported { path: PathBuf::from(s), format: ext.to_string_lossy().into_owned() });
         }
         Err(bad(spec, FORMS))
     }
 }
 
 fn parse_builtin(name: &str) -> Result<Builtin, LoadError> {
-    let unknown = || LoadError::UnknownBuiltin {
-        name: name.to_string(),
-        known: BUILTINS.into(),
-    };
+    let unknown = || LoadError::UnknownBuiltin { name: name.to_string(), known: BUILTINS.into() };
     match name {
         "default" => Ok(Builtin::Default),
         "cornell" => Ok(Builtin::Cornell),
@@ -110,20 +98,13 @@ fn parse_count(s: &str) -> Option<u64> {
         _ => (&s[..], 1),
     };
     let n = digits.parse::<u64>().ok()?.checked_mul(mult)?;
-    (2..=crate::procedural::terrain::MAX_TRIANGLES)
-        .contains(&n)
-        .then_some(n)
+    (2..=crate::procedural::terrain::MAX_TRIANGLES).contains(&n).then_some(n)
 }
 
 fn has_ext(path: &str, ext: &str) -> bool {
-    std::path::Path::new(path)
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case(ext))
+    std::path::Path::new(path).extension().is_some_and(|e| e.eq_ignore_ascii_case(ext))
 }
 
 fn bad(spec: &str, reason: &str) -> LoadError {
-    LoadError::BadSpec {
-        spec: spec.to_string(),
-        reason: reason.to_string(),
-    }
+    LoadError::BadSpec { spec: spec.to_string(), reason: reason.to_string() }
 }

@@ -33,26 +33,16 @@ pub(crate) fn decode(name: &str, bytes: &[u8]) -> Result<Texture, String> {
         | image::DynamicImage::ImageLuma16(_)
         | image::DynamicImage::ImageLumaA16(_)
         | image::DynamicImage::ImageRgb32F(_)
-        | image::DynamicImage::ImageRgba32F(_) => img
-            .to_rgb32f()
-            .pixels()
-            .map(|p| p.0.map(|c| srgb_to_linear(c.clamp(0.0, 1.0))))
-            .collect(),
+        | image::DynamicImage::ImageRgba32F(_) => {
+            img.to_rgb32f().pixels().map(|p| p.0.map(|c| srgb_to_linear(c.clamp(0.0, 1.0)))).collect()
+        }
         _ => {
             // Nearly every texture is 8-bit: a table keeps big ones cheap.
             let lut: Vec<f32> = (0..256).map(|i| srgb_to_linear(i as f32 / 255.0)).collect();
-            img.to_rgb8()
-                .pixels()
-                .map(|p| p.0.map(|c| lut[c as usize]))
-                .collect()
+            img.to_rgb8().pixels().map(|p| p.0.map(|c| lut[c as usize])).collect()
         }
     };
-    Ok(Texture {
-        name: name.to_string(),
-        width,
-        height,
-        texels,
-    })
+    Ok(Texture { name: name.to_string(), width, height, texels })
 }
 
 /// Textures loaded so far, by resolved path. Failed loads are remembered too,

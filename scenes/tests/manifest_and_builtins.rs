@@ -11,16 +11,11 @@ use rtrt_scenes::{load_scene, scene_files, spec_is_builtin, Builtin, LoadError, 
 fn shared_scenes() -> Option<PathBuf> {
     let dir = std::env::var_os("RTRT_SHARED_SCENES")
         .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/scenes"))
-        });
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/scenes")));
     if dir.join("scenes.toml").is_file() {
         Some(dir)
     } else {
-        eprintln!(
-            "skipping: no shared scenes at {} (set RTRT_SHARED_SCENES)",
-            dir.display()
-        );
+        eprintln!("skipping: no shared scenes at {} (set RTRT_SHARED_SCENES)", dir.display());
         None
     }
 }
@@ -30,20 +25,8 @@ fn shared_manifest_parses_and_lists_every_scene() {
     let Some(dir) = shared_scenes() else { return };
     let m = Manifest::load(dir.join("scenes.toml")).unwrap();
     let names = m.names();
-    for want in [
-        "cornell",
-        "teapot",
-        "bunny",
-        "sponza",
-        "conference",
-        "faerie",
-        "dragon",
-        "hawaii",
-    ] {
-        assert!(
-            names.iter().any(|n| n == want),
-            "{want} missing from {names:?}"
-        );
+    for want in ["cornell", "teapot", "bunny", "sponza", "conference", "faerie", "dragon", "hawaii"] {
+        assert!(names.iter().any(|n| n == want), "{want} missing from {names:?}");
     }
     let c = m.find("cornell").unwrap();
     assert!(c.file.ends_with("cornell/cornell_box.obj"));
@@ -150,116 +133,54 @@ fn manifest_parsing_keeps_known_fields_and_ignores_unknown_ones() {
 
 #[test]
 fn manifest_errors_name_the_file_and_line_or_the_choices() {
-    let e = Manifest::parse("[[scene]]\nname = \"a\"\nfile = \n", "d")
-        .err()
-        .unwrap();
+    let e = Manifest::parse("[[scene]]\nname = \"a\"\nfile = \n", "d").err().unwrap();
     let msg = e.to_string();
     assert!(matches!(e, LoadError::ManifestParse { .. }));
-    assert!(
-        msg.contains("scenes.toml") && msg.contains("line 3"),
-        "{msg}"
-    );
-    let e = Manifest::parse("[[scene]]\nname = \"a\"\n", "d")
-        .err()
-        .unwrap();
+    assert!(msg.contains("scenes.toml") && msg.contains("line 3"), "{msg}");
+    let e = Manifest::parse("[[scene]]\nname = \"a\"\n", "d").err().unwrap();
     assert!(e.to_string().contains("file"), "{e}");
 
     let dir = tempfile::tempdir().unwrap();
     let toml = dir.path().join("scenes.toml");
     std::fs::write(&toml, SMALL).unwrap();
-    let e = load_scene(&format!("{}:nope", toml.display()))
-        .err()
-        .unwrap();
+    let e = load_scene(&format!("{}:nope", toml.display())).err().unwrap();
     let msg = e.to_string();
     assert!(matches!(e, LoadError::SceneNotFound { .. }));
-    assert!(
-        msg.contains("nope") && msg.contains("a, b") && msg.contains("scenes.toml"),
-        "{msg}"
-    );
+    assert!(msg.contains("nope") && msg.contains("a, b") && msg.contains("scenes.toml"), "{msg}");
     let e = load_scene(&format!("{}:b", toml.display())).err().unwrap();
     assert!(matches!(e, LoadError::Unsupported { .. }), "{e}");
     assert!(e.to_string().contains("b.ply"), "{e}");
     let e = load_scene(&format!("{}:a", toml.display())).err().unwrap();
-    assert!(
-        matches!(e, LoadError::Io { .. }) && e.to_string().contains("a.obj"),
-        "{e}"
-    );
-    let e = load_scene(&format!("{}:a", dir.path().join("none.toml").display()))
-        .err()
-        .unwrap();
+    assert!(matches!(e, LoadError::Io { .. }) && e.to_string().contains("a.obj"), "{e}");
+    let e = load_scene(&format!("{}:a", dir.path().join("none.toml").display())).err().unwrap();
     assert!(e.to_string().contains("none.toml"), "{e}");
 }
 
 #[test]
 fn specs_parse_and_bad_ones_are_errors() {
     assert_eq!(Spec::parse("").unwrap(), Spec::Builtin(Builtin::Default));
-    assert_eq!(
-        Spec::parse("default").unwrap(),
-        Spec::Builtin(Builtin::Default)
-    );
-    assert_eq!(
-        Spec::parse("builtin:default").unwrap(),
-        Spec::Builtin(Builtin::Default)
-    );
-    assert_eq!(
-        Spec::parse("builtin:cornell").unwrap(),
-        Spec::Builtin(Builtin::Cornell)
-    );
-    assert_eq!(
-        Spec::parse("builtin:terrain:4M").unwrap(),
-        Spec::Builtin(Builtin::Terrain(4_000_000))
-    );
-    assert_eq!(
-        Spec::parse("builtin:terrain:1_000").unwrap(),
-        Spec::Builtin(Builtin::Terrain(1000))
-    );
+    assert_eq!(Spec::parse("default").unwrap(), Spec::Builtin(Builtin::Default));
+    assert_eq!(Spec::parse("builtin:default").unwrap(), Spec::Builtin(Builtin::Default));
+    assert_eq!(Spec::parse("builtin:cornell").unwrap(), Spec::Builtin(Builtin::Cornell));
+    assert_eq!(Spec::parse("builtin:terrain:4M").unwrap(), Spec::Builtin(Builtin::Terrain(4_000_000)));
+    assert_eq!(Spec::parse("builtin:terrain:1_000").unwrap(), Spec::Builtin(Builtin::Terrain(1000)));
     assert_eq!(
         Spec::parse("x/scenes.toml:cornell").unwrap(),
-        Spec::Manifest {
-            path: "x/scenes.toml".into(),
-            name: "cornell".into()
-        }
+        Spec::Manifest { path: "x/scenes.toml".into(), name: "cornell".into() }
     );
-    assert_eq!(
-        Spec::parse("C:\\m\\a.OBJ").unwrap(),
-        Spec::Obj("C:\\m\\a.OBJ".into())
-    );
-    assert!(
-        spec_is_builtin("builtin:terrain:10") && spec_is_builtin("") && !spec_is_builtin("a.obj")
-    );
-    for bad in [
-        "builtin:nope",
-        "builtin:terrain:",
-        "builtin:terrain:1",
-        "builtin:terrain:x",
-        "builtin:terrain:999999999999",
-    ] {
+    assert_eq!(Spec::parse("C:\\m\\a.OBJ").unwrap(), Spec::Obj("C:\\m\\a.OBJ".into()));
+    assert!(spec_is_builtin("builtin:terrain:10") && spec_is_builtin("") && !spec_is_builtin("a.obj"));
+    for bad in
+        ["builtin:nope", "builtin:terrain:", "builtin:terrain:1", "builtin:terrain:x", "builtin:terrain:999999999999"]
+    {
         let e = load_scene(bad).err().unwrap();
-        assert!(
-            matches!(
-                e,
-                LoadError::UnknownBuiltin { .. } | LoadError::BadSpec { .. }
-            ),
-            "{bad}: {e}"
-        );
+        assert!(matches!(e, LoadError::UnknownBuiltin { .. } | LoadError::BadSpec { .. }), "{bad}: {e}");
         assert!(e.to_string().contains("builtin:"), "{e}");
     }
-    assert!(matches!(
-        load_scene("scenes.toml").err().unwrap(),
-        LoadError::BadSpec { .. }
-    ));
-    assert!(matches!(
-        load_scene("scenes.toml:").err().unwrap(),
-        LoadError::BadSpec { .. }
-    ));
-    assert!(matches!(
-        load_scene("model.ply").err().unwrap(),
-        LoadError::Unsupported { .. }
-    ));
-    assert!(matches!(
-        load_scene("just words").err().unwrap(),
-        LoadError::BadSpec { .. }
-    ));
+    assert!(matches!(load_scene("scenes.toml").err().unwrap(), LoadError::BadSpec { .. }));
+    assert!(matches!(load_scene("scenes.toml:").err().unwrap(), LoadError::BadSpec { .. }));
+    assert!(matches!(load_scene("model.ply").err().unwrap(), LoadError::Unsupported { .. }));
+    assert!(matches!(load_scene("just words").err().unwrap(), LoadError::BadSpec { .. }));
     assert!(scene_files("builtin:cornell").unwrap().is_empty());
 }
 
@@ -268,10 +189,7 @@ fn terrain_has_the_asked_triangle_count_and_is_deterministic() {
     for n in [2u64, 3, 10, 1000, 12_345, 100_000, 250_001] {
         let s = load_scene(&format!("builtin:terrain:{n}")).unwrap();
         let got = s.desc.triangles.len() as f64;
-        assert!(
-            (got - n as f64).abs() <= (0.01 * n as f64).max(1.0),
-            "{n}: {got}"
-        );
+        assert!((got - n as f64).abs() <= (0.01 * n as f64).max(1.0), "{n}: {got}");
         assert!(s.desc.validate().is_ok());
         assert!(s.files.is_empty());
     }
@@ -311,10 +229,7 @@ fn builtin_cornell_is_closed_and_valid() {
             *edges.entry((a.min(b), a.max(b))).or_default() += 1;
         }
     }
-    assert!(
-        edges.values().all(|&c| c == 2),
-        "open or non-manifold edges"
-    );
+    assert!(edges.values().all(|&c| c == 2), "open or non-manifold edges");
     // Consistent winding: each directed edge appears once.
     let mut directed = std::collections::HashSet::new();
     for t in &d.triangles {
@@ -326,16 +241,10 @@ fn builtin_cornell_is_closed_and_valid() {
     assert_eq!(d.lights.len(), 1);
     let (lo, hi) = d.bounds();
     let c = d.camera.unwrap();
-    assert!(
-        c.eye.cmpgt(lo).all() && c.eye.cmplt(hi).all(),
-        "camera inside the room"
-    );
+    assert!(c.eye.cmpgt(lo).all() && c.eye.cmplt(hi).all(), "camera inside the room");
     assert!(d.lights[0].position.cmpgt(lo).all() && d.lights[0].position.cmplt(hi).all());
-    let colours: std::collections::HashSet<_> = d
-        .materials
-        .iter()
-        .map(|m| m.diffuse.to_array().map(f32::to_bits))
-        .collect();
+    let colours: std::collections::HashSet<_> =
+        d.materials.iter().map(|m| m.diffuse.to_array().map(f32::to_bits)).collect();
     assert!(colours.len() >= 3, "coloured walls");
 }
 
@@ -350,10 +259,7 @@ fn builtin_default_has_texture_mirror_and_lights_and_matches_the_files() {
     assert_eq!((d.textures[0].width, d.textures[0].height), (64, 64));
     assert!(d.materials.iter().any(|m| m.diffuse_texture.is_some()));
     assert!(d.materials.iter().any(|m| m.reflectivity > 0.5));
-    assert!(d
-        .materials
-        .iter()
-        .any(|m| m.specular.max_element() > 0.0 && m.shininess > 10.0 && m.reflectivity == 0.0));
+    assert!(d.materials.iter().any(|m| m.specular.max_element() > 0.0 && m.shininess > 10.0 && m.reflectivity == 0.0));
     assert_eq!(d.lights.len(), 2);
     assert!(d.triangles.iter().any(|t| t.has_texcoords()));
     assert!(d.triangles.iter().any(|t| t.has_normals()));

@@ -86,14 +86,7 @@ fn negative_indices_are_relative() {
     assert_eq!(p0, [Vec3::ZERO, Vec3::X, Vec3::Y]);
     assert!(d.triangles[0].has_normals());
     let p1 = d.triangles[1].positions.map(|i| d.positions[i as usize]);
-    assert_eq!(
-        p1,
-        [
-            Vec3::splat(5.0),
-            Vec3::new(6., 5., 5.),
-            Vec3::new(5., 6., 5.)
-        ]
-    );
+    assert_eq!(p1, [Vec3::splat(5.0), Vec3::new(6., 5., 5.), Vec3::new(5., 6., 5.)]);
     assert_eq!(d.triangles[1].normals, [NO_INDEX; 3]);
 }
 
@@ -128,31 +121,21 @@ fn mtl_materials_and_reflectivity_rule() {
     assert_eq!(m(2).reflectivity, 0.5, "illum 5 with zero Ks");
     assert_eq!(m(3).reflectivity, 1.0, "clamped to 1");
     assert_eq!(m(4).diffuse, Vec3::splat(0.25), "one-number colour is grey");
-    assert_eq!(
-        *m(5),
-        rtrt_core::Material::default(),
-        "unknown material name"
-    );
+    assert_eq!(*m(5), rtrt_core::Material::default(), "unknown material name");
     assert_eq!(s.files, vec![obj, dir.path().join("m.mtl")]);
 }
 
 #[test]
 fn missing_mtl_uses_the_default_material() {
     let dir = tempfile::tempdir().unwrap();
-    let obj = write(
-        dir.path(),
-        "m.obj",
-        "mtllib gone.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl red\nf 1 2 3\n",
-    );
+    let obj = write(dir.path(), "m.obj", "mtllib gone.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl red\nf 1 2 3\n");
     let s = load(&obj).unwrap();
     assert_eq!(s.desc.materials, vec![rtrt_core::Material::default()]);
     assert_eq!(s.files, vec![obj]);
 }
 
 fn png(path: &Path, rgb: [u8; 3]) {
-    image::RgbImage::from_pixel(2, 3, image::Rgb(rgb))
-        .save(path)
-        .unwrap();
+    image::RgbImage::from_pixel(2, 3, image::Rgb(rgb)).save(path).unwrap();
 }
 
 #[test]
@@ -187,10 +170,7 @@ fn textures_load_linear_cached_and_missing_ones_fall_back() {
     assert_eq!((t.width, t.height, t.texels.len()), (2, 3, 6));
     let [r, g, b] = t.texels[0];
     assert_eq!(r, 1.0);
-    assert!(
-        (g - 0.2158605).abs() < 1e-5,
-        "sRGB 128 is linear 0.2159, got {g}"
-    );
+    assert!((g - 0.2158605).abs() < 1e-5, "sRGB 128 is linear 0.2159, got {g}");
     assert_eq!(b, 0.0);
     assert!(d.triangles[0].has_texcoords());
     assert!(s.files.contains(&dir.path().join("tex/a.png")));
@@ -198,12 +178,7 @@ fn textures_load_linear_cached_and_missing_ones_fall_back() {
     let listed = scene_files(obj.to_str().unwrap()).unwrap();
     assert_eq!(
         listed,
-        vec![
-            obj.clone(),
-            dir.path().join("m.mtl"),
-            dir.path().join("tex/a.png"),
-            dir.path().join("junk.png")
-        ]
+        vec![obj.clone(), dir.path().join("m.mtl"), dir.path().join("tex/a.png"), dir.path().join("junk.png")]
     );
 }
 
@@ -232,10 +207,7 @@ fn malformed_lines_are_reported_with_file_and_line() {
     ];
     for (text, line) in cases {
         let (msg, e) = err_of(text);
-        assert!(
-            matches!(e, LoadError::Malformed { line: Some(l), .. } if l == line),
-            "{text:?}: {msg}"
-        );
+        assert!(matches!(e, LoadError::Malformed { line: Some(l), .. } if l == line), "{text:?}: {msg}");
         assert!(msg.contains(&format!("bad.obj:{line}:")), "{text:?}: {msg}");
     }
 }
@@ -243,11 +215,7 @@ fn malformed_lines_are_reported_with_file_and_line() {
 #[test]
 fn forward_references_are_fine_until_proven_out_of_range() {
     let dir = tempfile::tempdir().unwrap();
-    let obj = write(
-        dir.path(),
-        "fwd.obj",
-        "f 1 2 3\nv 0 0 0\nv 1 0 0\nv 0 1 0\n",
-    );
+    let obj = write(dir.path(), "fwd.obj", "f 1 2 3\nv 0 0 0\nv 1 0 0\nv 0 1 0\n");
     assert_eq!(load(&obj).unwrap().desc.triangles.len(), 1);
 }
 
@@ -257,32 +225,18 @@ fn nan_and_infinite_coordinates_are_errors_with_the_line() {
         ("v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", 2),
         ("v 0 0 0\nv 1 0 0\nv 0 inf 0\nf 1 2 3\n", 3),
         ("v 0 0 0\nv 1 0 0\nv 0 1e39 0\nf 1 2 3\n", 3),
-        (
-            "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn NaN 0 1\nf 1//1 2//1 3//1\n",
-            4,
-        ),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn NaN 0 1\nf 1//1 2//1 3//1\n", 4),
         ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt -inf 0\nf 1/1 2/1 3/1\n", 4),
     ] {
         let (msg, e) = err_of(text);
-        assert!(
-            matches!(e, LoadError::NonFinite { line: Some(l), .. } if l == line),
-            "{text:?}: {msg}"
-        );
-        assert!(
-            msg.contains(&format!("bad.obj:{line}:")) && msg.contains("NaN or infinite"),
-            "{msg}"
-        );
+        assert!(matches!(e, LoadError::NonFinite { line: Some(l), .. } if l == line), "{text:?}: {msg}");
+        assert!(msg.contains(&format!("bad.obj:{line}:")) && msg.contains("NaN or infinite"), "{msg}");
     }
 }
 
 #[test]
 fn empty_files_and_files_without_faces_are_errors() {
-    for text in [
-        "",
-        "# nothing\n",
-        "v 0 0 0\nv 1 0 0\nv 0 1 0\n",
-        "v 0 0 0\nv 1 0 0\nl 1 2\nf 1 2\n",
-    ] {
+    for text in ["", "# nothing\n", "v 0 0 0\nv 1 0 0\nv 0 1 0\n", "v 0 0 0\nv 1 0 0\nl 1 2\nf 1 2\n"] {
         let (msg, e) = err_of(text);
         assert!(matches!(e, LoadError::Empty { .. }), "{text:?}: {msg}");
         assert!(msg.contains("bad.obj") && msg.contains("no faces"), "{msg}");
@@ -303,11 +257,7 @@ fn a_nonexistent_file_is_an_error_naming_it() {
 fn malformed_mtl_is_an_error_naming_the_mtl_and_line() {
     let dir = tempfile::tempdir().unwrap();
     write(dir.path(), "m.mtl", "newmtl a\nKd 1 1 1\nKs 0.5 0.5\n");
-    let obj = write(
-        dir.path(),
-        "m.obj",
-        "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n",
-    );
+    let obj = write(dir.path(), "m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n");
     let e = load(&obj).err().unwrap();
     assert!(e.to_string().contains("m.mtl:3:"), "{e}");
     write(dir.path(), "m.mtl", "newmtl a\nNs abc\n");
@@ -359,11 +309,7 @@ fn garbage_never_panics() {
             assert!(s.desc.camera.is_some());
         }
     }
-    std::fs::write(
-        dir.path().join("bin.obj"),
-        [0xffu8, 0xfe, 0, 1, 2, b'\n', b'f'],
-    )
-    .unwrap();
+    std::fs::write(dir.path().join("bin.obj"), [0xffu8, 0xfe, 0, 1, 2, b'\n', b'f']).unwrap();
     assert!(load(&dir.path().join("bin.obj")).is_err());
 }
 

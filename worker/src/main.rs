@@ -1,2 +1,138 @@
-//! rtrt-worker binary.
-fn main() {}
+//! The `rtrt-worker` binary: argument parsing only; the work is in the library.
+
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+use rtrt_core::TraceMode;
+use rtrt_worker::{bench, render_cmd};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// rtrt render node, and single-machine render and bench commands.
+#[derive(Parser, Debug)]
+#[command(name = "rtrt-worker", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Render one image of a scene to a PNG file.
+    Render(RenderArgs),
+    /// Measure primary-ray throughput and shaded frame cost.
+    Bench(BenchArgs),
+}
+
+/// Options shared by the single-machine commands.
+#[derive(Args, Debug, Clone)]
+struct SceneArgs {
+    /// Scene: PATH/scenes.toml:NAME (a manifest entry), PATH/model.obj, builtin:cornell,
+    /// builtin:terrain:N or builtin:default (the bundled scene).
+    #[arg(long, default_value = "builtin:default")]
+    scene: String,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 512)]
+    width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 512)]
+    height: u32,
+}
+
+#[derive(Args, Debug)]
+struct RenderArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Render threads (0 = one per core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Output PNG file.
+    #[arg(long, default_value = "frame.png")]
+    out: PathBuf,
+    /// Also write depth.pfm (distance to the primary hit, +inf on a miss) and
+    /// normal.pfm (shading normal) into this directory.
+    #[arg(long)]
+    aov_dir: Option<PathBuf>,
+    /// Trace mode: single or auto (the fastest; the pixels are the same).
+    #[arg(long, default_value = "auto")]
+    mode: TraceMode,
+    /// Mirror-reflection bounces.
+    #[arg(long, default_value_t = 3)]
+    max_depth: u32,
+    /// Tile edge in pixels.
+    #[arg(long, default_value_t = 32)]
+    tile_size: u32,
+}
+
+#[derive(Args, Debug)]
+struct BenchArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Thread counts to measure, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    threads: Vec<usize>,
+    /// Trace modes to measure, comma-separated (default: all).
+    #[arg(long, value_delimiter = ',')]
+    modes: Vec<TraceMode>,
+    /// Timed passes per measure (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+    /// Keep timing each measure until this many seconds were spent on it.
+    #[arg(long, default_value_t = 0.5)]
+    min_time: f64,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Some(Command::Render(a)) => render_cmd::run(&render_cmd::RenderOptions {
+            scene: a.scene.scene,
+            width: a.scene.width,
+            height: a.scene.height,
+            threads: a.threads,
+            out: a.out,
+            aov_dir: a.aov_dir,
+            mode: a.mode,
+            max_depth: a.max_depth,
+            tile_size: a.tile_size,
+        }),
+        Some(Command::Bench(a)) => {
+            let modes = if a.modes.is_empty() { vec![TraceMode::Single] } else { a.modes };
+            let r = bench::run(&bench::BenchOptions {
+                scene: a.scene.scene,
+                width: a.scene.width,
+                height: a.scene.height,
+                threads: a.threads,
+                modes,
+                runs: a.runs.max(1),
+                min_time_s: a.min_time,
+            })?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                print!("{}", bench::table(&r));
+            }
+            Ok(())
+        }
+        None => {
+            use clap::CommandFactory;
+            Cli::command().print_help()?;
+            Ok(())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
+        .init();
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("rtrt-worker: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -25,41 +25,16 @@ pub(crate) fn build() -> SceneDesc {
             matte("white", Vec3::splat(0.75)),
             matte("red", Vec3::new(0.65, 0.06, 0.05)),
             matte("green", Vec3::new(0.12, 0.45, 0.15)),
-            Material {
-                specular: Vec3::splat(0.2),
-                shininess: 30.0,
-                ..matte("block", Vec3::splat(0.72))
-            },
+            Material { specular: Vec3::splat(0.2), shininess: 30.0, ..matte("block", Vec3::splat(0.72)) },
         ],
         ambient: Vec3::splat(0.08),
         background: Vec3::ZERO,
         ..Default::default()
     };
     // Face order of `add_box`: -x, +x, -y, +y, -z, +z.
-    add_box(
-        &mut desc,
-        Vec3::splat(SIZE / 2.0),
-        Vec3::splat(SIZE),
-        0.0,
-        [red, green, white, white, white, white],
-        true,
-    );
-    add_box(
-        &mut desc,
-        Vec3::new(3.3, 1.5, 3.6),
-        Vec3::new(3.0, 3.0, 3.0),
-        -0.3,
-        [block; 6],
-        false,
-    );
-    add_box(
-        &mut desc,
-        Vec3::new(6.8, 3.0, 6.0),
-        Vec3::new(3.0, 6.0, 3.0),
-        0.28,
-        [block; 6],
-        false,
-    );
+    add_box(&mut desc, Vec3::splat(SIZE / 2.0), Vec3::splat(SIZE), 0.0, [red, green, white, white, white, white], true);
+    add_box(&mut desc, Vec3::new(3.3, 1.5, 3.6), Vec3::new(3.0, 3.0, 3.0), -0.3, [block; 6], false);
+    add_box(&mut desc, Vec3::new(6.8, 3.0, 6.0), Vec3::new(3.0, 6.0, 3.0), 0.28, [block; 6], false);
     desc.lights.push(PointLight {
         position: Vec3::new(SIZE / 2.0, SIZE - 0.4, SIZE / 2.0 + 1.0),
         intensity: Vec3::new(95.0, 88.0, 75.0),
@@ -87,14 +62,7 @@ fn add_box(desc: &mut SceneDesc, centre: Vec3, size: Vec3, yaw: f32, mats: [u32;
         })
         .collect();
     desc.positions.extend_from_slice(&corners);
-    const QUADS: [[usize; 4]; 6] = [
-        [0, 2, 6, 4],
-        [1, 3, 7, 5],
-        [0, 1, 5, 4],
-        [2, 3, 7, 6],
-        [0, 1, 3, 2],
-        [4, 5, 7, 6],
-    ];
+    const QUADS: [[usize; 4]; 6] = [[0, 2, 6, 4], [1, 3, 7, 5], [0, 1, 5, 4], [2, 3, 7, 6], [0, 1, 3, 2], [4, 5, 7, 6]];
     for (quad, &mat) in QUADS.iter().zip(&mats) {
         let p = quad.map(|i| corners[i]);
         let face_centre = (p[0] + p[1] + p[2] + p[3]) / 4.0;
@@ -103,15 +71,9 @@ fn add_box(desc: &mut SceneDesc, centre: Vec3, size: Vec3, yaw: f32, mats: [u32;
             want = -want;
         }
         let normal = (p[1] - p[0]).cross(p[2] - p[0]);
-        let q = if normal.dot(want) >= 0.0 {
-            *quad
-        } else {
-            [quad[0], quad[3], quad[2], quad[1]]
-        };
+        let q = if normal.dot(want) >= 0.0 { *quad } else { [quad[0], quad[3], quad[2], quad[1]] };
         let idx = q.map(|i| base + i as u32);
-        desc.triangles
-            .push(TriangleDesc::new([idx[0], idx[1], idx[2]], mat));
-        desc.triangles
-            .push(TriangleDesc::new([idx[0], idx[2], idx[3]], mat));
+        desc.triangles.push(TriangleDesc::new([idx[0], idx[1], idx[2]], mat));
+        desc.triangles.push(TriangleDesc::new([idx[0], idx[2], idx[3]], mat));
     }
 }

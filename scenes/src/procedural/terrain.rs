@@ -43,11 +43,7 @@ pub(crate) fn build(n: u64) -> SceneDesc {
     let mut normals = Vec::with_capacity(heights.len());
     for j in 0..vrows {
         for i in 0..vcols {
-            positions.push(Vec3::new(
-                -EXTENT / 2.0 + i as f32 * cell,
-                h(i, j),
-                -EXTENT / 2.0 + j as f32 * cell,
-            ));
+            positions.push(Vec3::new(-EXTENT / 2.0 + i as f32 * cell, h(i, j), -EXTENT / 2.0 + j as f32 * cell));
             // Central differences (one-sided at the border) of the grid itself.
             let (il, ir) = (i.saturating_sub(1), (i + 1).min(vcols - 1));
             let (jl, jr) = (j.saturating_sub(1), (j + 1).min(vrows - 1));
@@ -98,10 +94,7 @@ pub(crate) fn build(n: u64) -> SceneDesc {
         ],
         textures: Vec::new(),
         // Irradiance 1 at the terrain's centre: a sun, not a lamp.
-        lights: vec![PointLight {
-            position: sun,
-            intensity: Vec3::splat(sun.length_squared()),
-        }],
+        lights: vec![PointLight { position: sun, intensity: Vec3::splat(sun.length_squared()) }],
         camera: Some(CameraDesc {
             eye: Vec3::new(0.0, 0.45 * EXTENT, 0.85 * EXTENT),
             look_at: Vec3::new(0.0, 0.0, -0.05 * EXTENT),
@@ -120,12 +113,7 @@ fn height(x: f32, z: f32) -> f32 {
     let mut sum = 0.0;
     let mut norm = 0.0;
     for octave in 0..6u32 {
-        sum += amp
-            * value_noise(
-                x * freq,
-                z * freq,
-                SEED.wrapping_add(octave.wrapping_mul(0x85eb_ca6b)),
-            );
+        sum += amp * value_noise(x * freq, z * freq, SEED.wrapping_add(octave.wrapping_mul(0x85eb_ca6b)));
         norm += amp;
         amp *= 0.5;
         freq *= 2.03;
@@ -150,8 +138,7 @@ fn value_noise(x: f32, z: f32, seed: u32) -> f32 {
 
 /// A well-mixed integer hash of a lattice point, mapped to [0, 1].
 fn lattice(ix: i32, iz: i32, seed: u32) -> f32 {
-    let mut h =
-        (ix as u32).wrapping_mul(0x27d4_eb2d) ^ (iz as u32).wrapping_mul(0x1656_67b1) ^ seed;
+    let mut h = (ix as u32).wrapping_mul(0x27d4_eb2d) ^ (iz as u32).wrapping_mul(0x1656_67b1) ^ seed;
     h ^= h >> 15;
     h = h.wrapping_mul(0x2c1b_3c6d);
     h ^= h >> 12;

@@ -1,0 +1,11 @@
+//! `rtrt-worker`: the render node, and the single-machine `render` and
+//! `bench` commands.
+//!
+//! The binary (`main.rs`) only parses arguments; each command is a library
+//! function here so tests can call it. Start at [`render_cmd::run`] and
+//! [`bench::run`].
+
+pub mod bench;
+pub mod pfm;
+pub mod render_cmd;
+pub mod scene_setup;

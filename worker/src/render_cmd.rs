@@ -1,0 +1,82 @@
+//! `rtrt-worker render`: one image of a scene, to PNG (and AOVs).
+
+use crate::{pfm, scene_setup};
+use anyhow::{bail, Context, Result};
+use rtrt_core::{render_image_in, thread_pool, Camera, RenderSettings, TraceMode};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// What to render and where to write it.
+#[derive(Clone, Debug)]
+pub struct RenderOptions {
+    /// Scene spec (manifest entry, OBJ, builtin).
+    pub scene: String,
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// Render threads (0 = all cores).
+    pub threads: usize,
+    /// Output PNG.
+    pub out: PathBuf,
+    /// Directory for depth.pfm and normal.pfm, if wanted.
+    pub aov_dir: Option<PathBuf>,
+    /// Trace mode.
+    pub mode: TraceMode,
+    /// Reflection depth.
+    pub max_depth: u32,
+    /// Tile size.
+    pub tile_size: u32,
+}
+
+/// Renders and writes the image; prints the statistics to stdout.
+pub fn run(o: &RenderOptions) -> Result<()> {
+    if o.width == 0 || o.height == 0 {
+        bail!("--width and --height must be at least 1");
+    }
+    let setup = scene_setup::load_and_prepare(&o.scene)?;
+    print!("{}", scene_setup::report(&setup));
+    let scene = &setup.scene;
+    let camera = Camera::new(&scene.camera_desc(), o.width, o.height).context("the scene's camera")?;
+    let settings = RenderSettings {
+        width: o.width,
+        height: o.height,
+        max_depth: o.max_depth,
+        tile_size: o.tile_size,
+        mode: o.mode,
+    };
+    let pool = thread_pool(o.threads);
+    let t = Instant::now();
+    let img = render_image_in(&pool, scene, &camera, &settings, o.aov_dir.is_some());
+    let secs = t.elapsed().as_secs_f64();
+    let c = img.counters;
+    println!(
+        "render       {}x{} on {} threads, mode {}: {:.1} ms, {:.3} us per primary ray (shaded)",
+        o.width,
+        o.height,
+        pool.current_num_threads(),
+        o.mode.resolve(),
+        secs * 1e3,
+        secs * 1e6 / (o.width as f64 * o.height as f64)
+    );
+    println!(
+        "rays         {} primary, {} shadow, {} secondary: {} total, {:.2} Mrays/s",
+        c.primary,
+        c.shadow,
+        c.secondary,
+        c.total(),
+        c.total() as f64 / secs / 1e6
+    );
+    let flat: Vec<u8> = img.pixels.iter().flatten().copied().collect();
+    image::save_buffer(&o.out, &flat, o.width, o.height, image::ExtendedColorType::Rgb8)
+        .with_context(|| format!("writing {}", o.out.display()))?;
+    println!("wrote        {}", o.out.display());
+    if let Some(dir) = &o.aov_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let (d, n) = (img.depth.as_ref().expect("asked for AOVs"), img.normal.as_ref().expect("asked for AOVs"));
+        pfm::write_gray(&dir.join("depth.pfm"), o.width, o.height, d).context("writing depth.pfm")?;
+        pfm::write_rgb(&dir.join("normal.pfm"), o.width, o.height, n).context("writing normal.pfm")?;
+        println!("wrote        {}/depth.pfm, normal.pfm", dir.display());
+    }
+    Ok(())
+}
