@@ -60,7 +60,10 @@ pub struct LoadedScene {
 /// Counts from one load.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct LoadStats {
-    /// Vertex positions in the scene.
+    /// Vertex positions in the scene. For OBJ files this is after `tobj`'s
+    /// per-object compaction: unused vertices are dropped, and a vertex used
+    /// by several objects or materials appears once per object, so it can
+    /// differ from the file's `v` count.
     pub vertices: usize,
     /// Triangles in the scene (after fan triangulation, before the core drops degenerate ones).
     pub triangles: usize,

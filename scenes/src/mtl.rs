@@ -173,14 +173,19 @@ pub(crate) fn texture_file(rest: &str) -> Option<String> {
     let words: Vec<&str> = rest.split_whitespace().collect();
     let mut i = 0;
     while i < words.len() && words[i].starts_with('-') && words[i].len() > 1 {
-        let max_args = match words[i] {
-            "-o" | "-s" | "-t" => 3,
-            "-mm" => 2,
-            _ => 1,
+        let opt = words[i];
+        let (max_args, accepts): (usize, fn(&str) -> bool) = match opt {
+            "-o" | "-s" | "-t" => (3, is_number),
+            "-mm" => (2, is_number),
+            "-blendu" | "-blendv" | "-cc" | "-clamp" => (1, |w| matches!(w, "on" | "off")),
+            "-imfchan" => (1, |w| matches!(w, "r" | "g" | "b" | "m" | "l" | "z")),
+            "-type" => (1, |_| true),
+            _ => (1, is_number),
         };
         i += 1;
         let mut taken = 0;
-        while taken < max_args && i < words.len() - 1 && is_option_arg(words[i]) {
+        // The last word is always the file name, whatever it looks like.
+        while taken < max_args && i + 1 < words.len() && accepts(words[i]) {
             i += 1;
             taken += 1;
         }
@@ -189,6 +194,39 @@ pub(crate) fn texture_file(rest: &str) -> Option<String> {
     (!name.is_empty()).then_some(name)
 }
 
-fn is_option_arg(w: &str) -> bool {
-    w.parse::<f32>().is_ok() || matches!(w, "on" | "off") || (w.len() == 1 && w != ".")
+fn is_number(w: &str) -> bool {
+    w.parse::<f32>().is_ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn texture_options_are_stripped_and_spaces_kept() {
+        assert_eq!(texture_file("a.png").as_deref(), Some("a.png"));
+        assert_eq!(
+            texture_file("-s 1 2 3 -o 0.5 a b.png").as_deref(),
+            Some("a b.png")
+        );
+        assert_eq!(
+            texture_file("-clamp on -bm 0.3 -imfchan r tex\\x.tga").as_deref(),
+            Some("tex\\x.tga")
+        );
+        // A file named like a number is still the file when nothing follows.
+        assert_eq!(texture_file("-bm 2").as_deref(), Some("2"));
+        assert_eq!(texture_file(""), None);
+    }
+
+    #[test]
+    fn reflectivity_rule() {
+        assert_eq!(reflectivity_from_mtl(None, Vec3::ONE), 0.0);
+        assert_eq!(reflectivity_from_mtl(Some(2), Vec3::ONE), 0.0);
+        assert_eq!(
+            reflectivity_from_mtl(Some(3), Vec3::new(0.2, 0.7, 0.1)),
+            0.7
+        );
+        assert_eq!(reflectivity_from_mtl(Some(5), Vec3::ZERO), 0.5);
+        assert_eq!(reflectivity_from_mtl(Some(7), Vec3::splat(4.0)), 1.0);
+    }
 }

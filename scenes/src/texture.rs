@@ -20,9 +20,18 @@ pub fn srgb_to_linear(c: f32) -> f32 {
 
 /// Decodes an image file's bytes into a linear-RGB texture, row 0 at the top
 /// (the `image` crate's row order). The format is sniffed from the content,
-/// not the extension, since model files often lie about it.
-pub(crate) fn decode(name: &str, bytes: &[u8]) -> Result<Texture, String> {
-    let img = image::load_from_memory(bytes).map_err(|e| e.to_string())?;
+/// since model files often lie about it; the extension only decides for
+/// formats without a signature (TGA).
+pub(crate) fn decode(path: &Path, bytes: &[u8]) -> Result<Texture, String> {
+    let name = path.display().to_string();
+    let img = match image::guess_format(bytes) {
+        Ok(format) => image::load_from_memory_with_format(bytes, format),
+        Err(_) => match image::ImageFormat::from_path(path) {
+            Ok(format) => image::load_from_memory_with_format(bytes, format),
+            Err(e) => Err(e),
+        },
+    }
+    .map_err(|e| e.to_string())?;
     let (width, height) = (img.width(), img.height());
     if width == 0 || height == 0 {
         return Err("image has no pixels".into());
@@ -82,7 +91,7 @@ impl TextureCache {
                 if src.on_disk() {
                     self.files.push(path.to_path_buf());
                 }
-                decode(&name, &bytes)
+                decode(path, &bytes)
             }
         };
         let slot = match result {

@@ -371,3 +371,36 @@ fn builtin_default_has_texture_mirror_and_lights_and_matches_the_files() {
     assert_eq!(f.desc.lights, d.lights);
     assert_eq!(f.files.len(), 4, "{:?}", f.files);
 }
+
+/// Every shared scene loads with the manifest's triangle count. Slow (about a
+/// million triangles for the big ones), so run on demand with `--ignored`.
+#[test]
+#[ignore = "loads all shared scenes, some large"]
+fn every_shared_scene_loads_with_the_listed_triangle_count() {
+    let Some(dir) = shared_scenes() else { return };
+    let toml = dir.join("scenes.toml");
+    let m = Manifest::load(&toml).unwrap();
+    for e in m.entries() {
+        let s = load_scene(&format!("{}:{}", toml.display(), e.name)).unwrap();
+        eprintln!("{}: {:?}", e.name, s.stats);
+        assert_eq!(
+            Some(s.desc.triangles.len() as u64),
+            e.triangles,
+            "{}",
+            e.name
+        );
+        if let Some((lo, hi)) = e.bounds {
+            let (blo, bhi) = s.desc.bounds();
+            let tol = 1e-4 * (hi - lo).length();
+            assert!(
+                (blo - lo).abs().max_element() < tol && (bhi - hi).abs().max_element() < tol,
+                "{}",
+                e.name
+            );
+        }
+        assert_eq!(
+            scene_files(&format!("{}:{}", toml.display(), e.name)).unwrap(),
+            s.files
+        );
+    }
+}

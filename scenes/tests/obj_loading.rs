@@ -375,3 +375,78 @@ fn degenerate_bounds_still_get_a_camera() {
     let c = d.camera.unwrap();
     assert!(c.eye.is_finite() && (c.eye - c.look_at).length() > 0.0);
 }
+
+#[test]
+fn every_supported_texture_format_decodes() {
+    let dir = tempfile::tempdir().unwrap();
+    let img = image::RgbImage::from_fn(4, 2, |x, y| {
+        image::Rgb([(x * 60) as u8, (y * 200) as u8, 255])
+    });
+    let mut mtl = String::new();
+    let mut obj = String::from("mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\n");
+    for ext in ["png", "jpg", "tga", "ppm", "bmp"] {
+        img.save(dir.path().join(format!("t.{ext}"))).unwrap();
+        mtl.push_str(&format!("newmtl {ext}\nmap_Kd t.{ext}\n"));
+        obj.push_str(&format!("usemtl {ext}\nf 1 2 3\n"));
+    }
+    write(dir.path(), "m.mtl", &mtl);
+    let s = load(&write(dir.path(), "m.obj", &obj)).unwrap();
+    assert_eq!(s.stats.missing_textures, 0);
+    assert_eq!(s.desc.textures.len(), 5);
+    for t in &s.desc.textures {
+        assert_eq!((t.width, t.height), (4, 2), "{}", t.name);
+        // Row 0 is the top row of the image (y = 0: no green); JPEG blurs a little.
+        assert!(t.texels[0][1] + 0.2 < t.texels[4][1], "{}", t.name);
+        assert!((t.texels[0][2] - 1.0).abs() < 0.1, "{}", t.name);
+    }
+    // Lossless formats are exact: sRGB 60 -> linear 0.045186.
+    assert!((s.desc.textures[0].texels[1][0] - 0.045186).abs() < 1e-5);
+}
+
+#[test]
+fn faces_without_normals_do_not_borrow_a_neighbours_normals() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = write(
+        dir.path(),
+        "mix.obj",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvn 0 0 1\nvt 0 0\n\
+         f 1//1 2//1 3//1\nf 2 4 3\nf 1/1 2 3\nf 1/1/1 2/1/1 4/1/1 3/1/1\n",
+    );
+    let d = load(&obj).unwrap().desc;
+    let flags: Vec<(bool, bool)> = d
+        .triangles
+        .iter()
+        .map(|t| (t.has_normals(), t.has_texcoords()))
+        .collect();
+    assert_eq!(
+        flags,
+        vec![
+            (true, false),
+            (false, false),
+            (false, false),
+            (true, true),
+            (true, true)
+        ]
+    );
+}
+
+#[test]
+fn polylines_are_not_turned_into_triangles() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = write(
+        dir.path(),
+        "l.obj",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nl 1 2 3 4\nf 1 2 3\nl 1 2\n",
+    );
+    let d = load(&obj).unwrap().desc;
+    assert_eq!(d.triangles.len(), 1);
+}
+
+#[test]
+fn srgb_transfer_is_the_precise_curve() {
+    use rtrt_scenes::srgb_to_linear;
+    assert_eq!(srgb_to_linear(0.0), 0.0);
+    assert!((srgb_to_linear(1.0) - 1.0).abs() < 1e-6);
+    assert!((srgb_to_linear(0.04045) - 0.04045 / 12.92).abs() < 1e-7);
+    assert!((srgb_to_linear(0.5) - 0.214_041_14).abs() < 1e-6);
+}
