@@ -30,15 +30,17 @@ pub(crate) struct ObjScene {
     pub stats: LoadStats,
 }
 
+/// Files smaller than this load too fast for a spinner to be more than flicker.
+const SPINNER_MIN_BYTES: usize = 4 << 20;
+
 /// Loads `path` (and its MTL files and textures) from `src`.
 pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadError> {
     let start = Instant::now();
     let bytes = src.read(path).map_err(|e| LoadError::io(path, e))?;
-    let progress = Progress::spinner(format!(
-        "reading {} ({} MB)",
-        path.display(),
-        bytes.len() >> 20
-    ));
+    let progress = Progress::spinner(
+        bytes.len() > SPINNER_MIN_BYTES,
+        format!("reading {} ({} MB)", path.display(), bytes.len() >> 20),
+    );
     // Stray Latin-1 in comments should not reject a model; tobj needs UTF-8.
     let mut text = String::from_utf8_lossy(&bytes);
     let scan = crate::objscan::scan(path, &text)?;

@@ -10,8 +10,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 pub(crate) struct Progress(ProgressBar);
 
 impl Progress {
-    pub fn spinner(msg: String) -> Self {
-        if !std::io::stderr().is_terminal() {
+    /// A spinner showing `msg`, if `worth_it` (small loads would only flicker)
+    /// and stderr is a terminal.
+    pub fn spinner(worth_it: bool, msg: String) -> Self {
+        if !worth_it || !std::io::stderr().is_terminal() {
             return Progress(ProgressBar::hidden());
         }
         let pb = ProgressBar::new_spinner();

@@ -91,7 +91,9 @@ impl TextureCache {
                 if src.on_disk() {
                     self.files.push(path.to_path_buf());
                 }
-                decode(path, &bytes)
+                // A decoder bug on a hostile file must not take the caller down.
+                std::panic::catch_unwind(|| decode(path, &bytes))
+                    .unwrap_or_else(|_| Err("the image decoder failed on this file".into()))
             }
         };
         let slot = match result {

@@ -450,3 +450,60 @@ fn srgb_transfer_is_the_precise_curve() {
     assert!((srgb_to_linear(0.04045) - 0.04045 / 12.92).abs() < 1e-7);
     assert!((srgb_to_linear(0.5) - 0.214_041_14).abs() < 1e-6);
 }
+
+#[test]
+fn garbage_mtl_never_panics() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = write(
+        dir.path(),
+        "m.obj",
+        "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n",
+    );
+    let pieces = [
+        "newmtl a", "newmtl", "Kd", "Ka", "Ks", "Ns", "illum", "map_Kd", " ", "\n", "1", "0.5",
+        "-s", "-o", "nan", "x.png", "spectral", "é", "\r\n", "#", "-9",
+    ];
+    let mut seed = 0x9876_5432u32;
+    for _ in 0..300 {
+        let mut text = String::from("newmtl a\n");
+        for _ in 0..30 {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            text.push_str(pieces[seed as usize % pieces.len()]);
+        }
+        write(dir.path(), "m.mtl", &text);
+        if let Ok(s) = load(&obj) {
+            assert!(s.desc.validate().is_ok(), "{text:?}");
+        }
+    }
+}
+
+#[test]
+fn garbage_manifests_never_panic() {
+    let pieces = [
+        "[[scene]]",
+        "name = \"a\"",
+        "file = \"a.obj\"",
+        "camera = {",
+        "}",
+        "lights = [",
+        "]",
+        "\n",
+        "=",
+        "x",
+        "1.5",
+    ];
+    let mut seed = 0x1357_9bdfu32;
+    for _ in 0..300 {
+        let mut text = String::new();
+        for _ in 0..12 {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            text.push_str(pieces[seed as usize % pieces.len()]);
+            text.push(' ');
+        }
+        let _ = rtrt_scenes::Manifest::parse(&text, "x");
+    }
+}
