@@ -130,7 +130,9 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default(),
-        ambient: Vec3::splat(1.0),
+        // Exporters often write Ka = 1 (or Ka = Kd); a tenth keeps those from
+        // washing out while emitter-style Ka (the Cornell light's 20) still glows.
+        ambient: Vec3::splat(0.1),
         background: Vec3::splat(0.05),
         ..Default::default()
     };

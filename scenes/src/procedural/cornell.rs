@@ -11,8 +11,12 @@ use rtrt_core::{CameraDesc, Material, PointLight, SceneDesc, TriangleDesc};
 
 use super::matte;
 
-/// Room edge length; the room spans [0, SIZE] on every axis.
-const SIZE: f32 = 10.0;
+/// Room size: [0, W] x [0, H] x [0, D]. Deeper than wide, so a camera
+/// inside, at the front wall, sees the side walls and the blocks at a
+/// comfortable distance.
+const W: f32 = 10.0;
+const H: f32 = 10.0;
+const D: f32 = 14.0;
 
 pub(crate) fn build() -> SceneDesc {
     let white = 0;
@@ -38,37 +42,39 @@ pub(crate) fn build() -> SceneDesc {
     // Face order of `add_box`: -x, +x, -y, +y, -z, +z.
     add_box(
         &mut desc,
-        Vec3::splat(SIZE / 2.0),
-        Vec3::splat(SIZE),
+        Vec3::new(W, H, D) / 2.0,
+        Vec3::new(W, H, D),
         0.0,
         [red, green, white, white, white, white],
         true,
     );
+    // Classic layout: tall block back left, short block front right, both
+    // well in front of the camera so neither fills the frame.
     add_box(
         &mut desc,
-        Vec3::new(3.3, 1.5, 3.6),
-        Vec3::new(3.0, 3.0, 3.0),
+        Vec3::new(3.4, 3.0, 3.2),
+        Vec3::new(2.8, 6.0, 2.8),
+        0.3,
+        [block; 6],
+        false,
+    );
+    add_box(
+        &mut desc,
+        Vec3::new(6.6, 1.4, 5.6),
+        Vec3::splat(2.8),
         -0.3,
         [block; 6],
         false,
     );
-    add_box(
-        &mut desc,
-        Vec3::new(6.8, 3.0, 6.0),
-        Vec3::new(3.0, 6.0, 3.0),
-        0.28,
-        [block; 6],
-        false,
-    );
     desc.lights.push(PointLight {
-        position: Vec3::new(SIZE / 2.0, SIZE - 0.4, SIZE / 2.0 + 1.0),
-        intensity: Vec3::new(95.0, 88.0, 75.0),
+        position: Vec3::new(W / 2.0, H - 0.4, 0.45 * D),
+        intensity: Vec3::new(36.0, 34.0, 30.0),
     });
     desc.camera = Some(CameraDesc {
-        eye: Vec3::new(SIZE / 2.0, SIZE / 2.0, SIZE - 0.3),
-        look_at: Vec3::new(SIZE / 2.0, SIZE / 2.0, 0.0),
+        eye: Vec3::new(W / 2.0, H / 2.0, D - 0.3),
+        look_at: Vec3::new(W / 2.0, H / 2.0, 0.0),
         up: Vec3::Y,
-        fov_y_deg: 60.0,
+        fov_y_deg: 50.0,
     });
     desc
 }
