@@ -49,8 +49,8 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
             path: path.to_path_buf(),
         });
     }
-    if !scan.polylines.is_empty() {
-        text = blank_lines(&text, &scan.polylines).into();
+    if !scan.polylines.is_empty() || scan.mixed_colours {
+        text = sanitize(&text, &scan.polylines, scan.mixed_colours).into();
     }
 
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
@@ -244,14 +244,22 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     Ok(ObjScene { desc, files, stats })
 }
 
-/// `text` with the given 1-based lines turned into comments.
-fn blank_lines(text: &str, lines: &[usize]) -> String {
-    let mut out = String::with_capacity(text.len() + lines.len());
-    let mut next = lines.iter().peekable();
+/// `text` with the given 1-based lines turned into comments and, if
+/// `strip_colours`, the RGB colours removed from `v` lines.
+fn sanitize(text: &str, comment_out: &[usize], strip_colours: bool) -> String {
+    let mut out = String::with_capacity(text.len() + comment_out.len());
+    let mut next = comment_out.iter().peekable();
     for (i, line) in text.split_inclusive('\n').enumerate() {
         if next.peek() == Some(&&(i + 1)) {
             next.next();
             out.push('#');
+        } else if strip_colours {
+            let words: Vec<&str> = line.split_whitespace().collect();
+            if words.len() == 7 && words[0] == "v" {
+                out.push_str(&words[..4].join(" "));
+                out.push('\n');
+                continue;
+            }
         }
         out.push_str(line);
     }

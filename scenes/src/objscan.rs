@@ -26,6 +26,10 @@ pub(crate) struct ScanInfo {
     /// 1-based numbers of `l` lines with three or more corners: tobj would
     /// triangulate these polylines, so the caller blanks them out.
     pub polylines: Vec<usize>,
+    /// Some `v` lines carry an RGB colour and others do not. tobj then
+    /// misaligns its colour array and fails without a line, so the caller
+    /// strips the colours (they are not used).
+    pub mixed_colours: bool,
 }
 
 /// Bit of [`ScanInfo::tri_attrs`]: the face has texture coordinates.
@@ -57,6 +61,7 @@ pub(crate) fn scan(path: &Path, text: &str) -> Result<ScanInfo, LoadError> {
     // Absolute indices may point forward (tobj resolves them at the end), so
     // those are only judged once the totals are known.
     let mut forward: Vec<(usize, Kind, usize)> = Vec::new();
+    let (mut plain_vertices, mut coloured_vertices) = (0usize, 0usize);
     let bad = |line: usize, msg: String| LoadError::malformed(path, Some(line), msg);
 
     for (i, raw) in text.split('\n').enumerate() {
@@ -72,7 +77,13 @@ pub(crate) fn scan(path: &Path, text: &str) -> Result<ScanInfo, LoadError> {
                 let rest: Vec<&str> = words.collect();
                 let mut w = 1.0f32;
                 match rest.len() {
-                    0 | 3 => {}
+                    0 => plain_vertices += 1,
+                    3 => {
+                        if let Some(c) = rest.iter().find(|c| c.parse::<f32>().is_err()) {
+                            return Err(bad(ln, format!("bad vertex colour `{c}`")));
+                        }
+                        coloured_vertices += 1;
+                    }
                     1 => {
                         w = rest[0]
                             .parse()
@@ -80,6 +91,7 @@ pub(crate) fn scan(path: &Path, text: &str) -> Result<ScanInfo, LoadError> {
                         if w == 0.0 {
                             return Err(bad(ln, "vertex w is zero".into()));
                         }
+                        plain_vertices += 1;
                     }
                     _ => {
                         return Err(bad(
@@ -205,6 +217,7 @@ pub(crate) fn scan(path: &Path, text: &str) -> Result<ScanInfo, LoadError> {
             _ => {}
         }
     }
+    info.mixed_colours = plain_vertices > 0 && coloured_vertices > 0;
     for (ln, kind, idx) in forward {
         let have = counts[kind as usize];
         if idx >= have {

@@ -507,3 +507,28 @@ fn garbage_manifests_never_panic() {
         let _ = rtrt_scenes::Manifest::parse(&text, "x");
     }
 }
+
+#[test]
+fn vertex_colours_are_ignored_even_when_only_some_vertices_have_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = write(
+        dir.path(),
+        "c.obj",
+        "v 0 0 0 1 0 0\nv 1 0 0\nv 0 1 0 0 0 1\nv 1 1 0\nf 1 2 3\nf 2 4 3\n",
+    );
+    let d = load(&obj).unwrap().desc;
+    assert_eq!(d.triangles.len(), 2);
+    assert_eq!(
+        d.positions[d.triangles[1].positions[1] as usize],
+        Vec3::new(1.0, 1.0, 0.0)
+    );
+    let (msg, _) = err_of("v 0 0 0 1 x 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    assert!(msg.contains("bad.obj:1:"), "{msg}");
+}
+
+#[test]
+fn load_errors_can_cross_threads() {
+    fn assert_send_sync<T: Send + Sync + 'static>() {}
+    assert_send_sync::<LoadError>();
+    assert_send_sync::<rtrt_scenes::LoadedScene>();
+}
