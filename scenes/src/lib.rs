@@ -153,23 +153,30 @@ fn obj_files(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
     let text = String::from_utf8_lossy(&bytes);
     let dir = path.parent().unwrap_or(Path::new(""));
     let mut files = vec![path.to_path_buf()];
-    for lib in text
+    let libs = text
         .lines()
-        .filter_map(|l| l.trim_start().strip_prefix("mtllib"))
-    {
-        let mtl_path = source::resolve(dir, lib);
-        let Ok(mtl_bytes) = std::fs::read(&mtl_path) else {
-            continue;
-        };
-        let mats = mtl::parse(&mtl_path, &String::from_utf8_lossy(&mtl_bytes))?;
-        files.push(mtl_path);
-        for m in mats {
-            if let Some(t) = m.map_kd {
-                let t = source::resolve(&m.dir, &t);
-                if t.is_file() && !files.contains(&t) {
-                    files.push(t);
-                }
-            }
+        .filter_map(|l| match l.trim().split_once(char::is_whitespace) {
+            Some(("mtllib", rest)) => Some(rest.trim()),
+            _ => None,
+        });
+    // Same order as a load: every MTL while parsing, then the textures.
+    let mut textures = Vec::new();
+    for lib in libs {
+        for mtl_path in source::mtl_paths(dir, lib, &Disk) {
+            let Ok(mtl_bytes) = std::fs::read(&mtl_path) else {
+                continue;
+            };
+            let mats = mtl::parse(&mtl_path, &String::from_utf8_lossy(&mtl_bytes))?;
+            files.push(mtl_path);
+            textures.extend(
+                mats.into_iter()
+                    .filter_map(|m| m.map_kd.map(|t| source::texture_path(&m.dir, &t, &Disk))),
+            );
+        }
+    }
+    for t in textures {
+        if t.is_file() && !files.contains(&t) {
+            files.push(t);
         }
     }
     Ok(files)

@@ -19,7 +19,7 @@ use crate::error::LoadError;
 use crate::mtl::{self, ParsedMaterial};
 use crate::objscan::{HAS_NORMALS, HAS_TEXCOORDS};
 use crate::progress::Progress;
-use crate::source::{resolve, FileSource};
+use crate::source::{mtl_paths, texture_path, FileSource};
 use crate::texture::TextureCache;
 use crate::LoadStats;
 
@@ -62,45 +62,46 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     let mtl_files: RefCell<Vec<PathBuf>> = RefCell::new(Vec::new());
     let mtl_error: RefCell<Option<LoadError>> = RefCell::new(None);
     let material_loader = |p: &Path| -> tobj::MTLLoadResult {
-        let mtl_path = resolve(&dir, &p.to_string_lossy());
-        let text = match src.read(&mtl_path) {
-            Ok(b) => b,
-            Err(e) => {
-                tracing::warn!(
-                    "{}: material library {} unreadable ({e}); using the default material",
-                    path.display(),
-                    mtl_path.display()
-                );
-                return Err(tobj::LoadError::OpenFileFailed);
+        let mut mats = Vec::new();
+        for mtl_path in mtl_paths(&dir, &p.to_string_lossy(), src) {
+            let text = match src.read(&mtl_path) {
+                Ok(b) => b,
+                Err(e) => {
+                    tracing::warn!(
+                        "{}: material library {} unreadable ({e}); using the default material",
+                        path.display(),
+                        mtl_path.display()
+                    );
+                    continue;
+                }
+            };
+            if src.on_disk() {
+                mtl_files.borrow_mut().push(mtl_path.clone());
             }
-        };
-        if src.on_disk() {
-            mtl_files.borrow_mut().push(mtl_path.clone());
-        }
-        match mtl::parse(&mtl_path, &String::from_utf8_lossy(&text)) {
-            Ok(mats) => {
-                // Hand tobj placeholders in the same order, so its material ids
-                // index our own list too.
-                let map = mats
-                    .iter()
-                    .enumerate()
-                    .map(|(i, m)| (m.name.clone(), i))
-                    .collect();
-                let tobj_mats = mats
-                    .iter()
-                    .map(|m| tobj::Material {
-                        name: m.name.clone(),
-                        ..Default::default()
-                    })
-                    .collect();
-                parsed.borrow_mut().extend(mats);
-                Ok((tobj_mats, map))
-            }
-            Err(e) => {
-                mtl_error.borrow_mut().get_or_insert(e);
-                Err(tobj::LoadError::MaterialParseError)
+            match mtl::parse(&mtl_path, &String::from_utf8_lossy(&text)) {
+                Ok(m) => mats.extend(m),
+                Err(e) => {
+                    mtl_error.borrow_mut().get_or_insert(e);
+                    return Err(tobj::LoadError::MaterialParseError);
+                }
             }
         }
+        // Hand tobj placeholders in the same order, so its material ids
+        // index our own list too.
+        let map = mats
+            .iter()
+            .enumerate()
+            .map(|(i, m)| (m.name.clone(), i))
+            .collect();
+        let tobj_mats = mats
+            .iter()
+            .map(|m| tobj::Material {
+                name: m.name.clone(),
+                ..Default::default()
+            })
+            .collect();
+        parsed.borrow_mut().extend(mats);
+        Ok((tobj_mats, map))
     };
     // Other fields exist only with some tobj features, which another crate
     // in the build may switch on; the update keeps this compiling either way.
@@ -218,7 +219,7 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     for pm in &parsed {
         let mut m = pm.to_material();
         if let Some(file) = &pm.map_kd {
-            m.diffuse_texture = cache.get(&resolve(&pm.dir, file), src);
+            m.diffuse_texture = cache.get(&texture_path(&pm.dir, file, src), src);
         }
         desc.materials.push(m);
     }

@@ -12,6 +12,8 @@ pub(crate) trait FileSource {
     fn read(&self, path: &Path) -> io::Result<Cow<'static, [u8]>>;
     /// Whether the paths are real files (and so belong in `LoadedScene::files`).
     fn on_disk(&self) -> bool;
+    /// Whether `path` can be read.
+    fn exists(&self, path: &Path) -> bool;
 }
 
 /// The real file system.
@@ -23,6 +25,9 @@ impl FileSource for Disk {
     }
     fn on_disk(&self) -> bool {
         true
+    }
+    fn exists(&self, path: &Path) -> bool {
+        path.is_file()
     }
 }
 
@@ -42,6 +47,9 @@ impl FileSource for Embedded {
     fn on_disk(&self) -> bool {
         false
     }
+    fn exists(&self, path: &Path) -> bool {
+        self.read(path).is_ok()
+    }
 }
 
 /// Joins a path written inside a model file onto `dir`: backslashes (from
@@ -53,5 +61,38 @@ pub(crate) fn resolve(dir: &Path, written: &str) -> std::path::PathBuf {
         p.to_path_buf()
     } else {
         dir.join(p)
+    }
+}
+
+/// The material libraries an `mtllib` statement names. The statement may
+/// list several files, but a single file name may also contain spaces; the
+/// whole argument wins when such a file exists.
+pub(crate) fn mtl_paths(
+    dir: &Path,
+    written: &str,
+    src: &dyn FileSource,
+) -> Vec<std::path::PathBuf> {
+    let whole = resolve(dir, written);
+    if src.exists(&whole) || !written.trim().contains(char::is_whitespace) {
+        return vec![whole];
+    }
+    written
+        .split_whitespace()
+        .map(|w| resolve(dir, w))
+        .collect()
+}
+
+/// Where a texture named in an MTL file may be: as written, relative to the
+/// MTL's folder; failing that, its bare file name in that folder (exporters
+/// often write absolute paths from the artist's machine).
+pub(crate) fn texture_path(dir: &Path, written: &str, src: &dyn FileSource) -> std::path::PathBuf {
+    let as_written = resolve(dir, written);
+    if src.exists(&as_written) {
+        return as_written;
+    }
+    let cleaned = written.trim().replace('\\', "/");
+    match Path::new(&cleaned).file_name() {
+        Some(name) if src.exists(&dir.join(name)) => dir.join(name),
+        _ => as_written,
     }
 }

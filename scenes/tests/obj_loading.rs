@@ -532,3 +532,32 @@ fn load_errors_can_cross_threads() {
     assert_send_sync::<LoadError>();
     assert_send_sync::<rtrt_scenes::LoadedScene>();
 }
+
+#[test]
+fn several_mtllibs_on_one_line_and_foreign_absolute_texture_paths() {
+    let dir = tempfile::tempdir().unwrap();
+    png(&dir.path().join("wood.png"), [10, 20, 30]);
+    write(
+        dir.path(),
+        "a.mtl",
+        "newmtl a\nKd 1 0 0\nmap_Kd C:\\Users\\artist\\maps\\wood.png\n",
+    );
+    write(dir.path(), "b.mtl", "newmtl b\nKd 0 1 0\n");
+    let obj = write(
+        dir.path(),
+        "m.obj",
+        "mtllib a.mtl b.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl b\nf 1 2 3\nusemtl a\nf 1 2 3\n",
+    );
+    let s = load(&obj).unwrap();
+    let d = &s.desc;
+    assert_eq!(d.materials[d.triangles[0].material as usize].name, "b");
+    let a = &d.materials[d.triangles[1].material as usize];
+    assert_eq!(a.name, "a");
+    assert_eq!(a.diffuse_texture, Some(0));
+    let want: Vec<PathBuf> = ["m.obj", "a.mtl", "b.mtl", "wood.png"]
+        .iter()
+        .map(|f| dir.path().join(f))
+        .collect();
+    assert_eq!(s.files, want);
+    assert_eq!(scene_files(obj.to_str().unwrap()).unwrap(), want);
+}
