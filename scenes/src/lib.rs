@@ -17,6 +17,23 @@
 //!
 //! Failure never panics: every problem is a [`LoadError`] naming the file
 //! and, where known, the line.
+//!
+//! ```
+//! let scene = rtrt_scenes::load_scene("builtin:cornell")?;
+//! assert!(scene.desc.camera.is_some() && scene.desc.validate().is_ok());
+//! let terrain = rtrt_scenes::load_scene("builtin:terrain:10000")?;
+//! assert_eq!(terrain.desc.triangles.len(), 10000);
+//! # Ok::<(), rtrt_scenes::LoadError>(())
+//! ```
+//!
+//! Conventions the tracer can rely on:
+//! - triangles are in file order, polygons fanned as (v0, vi, vi+1), so
+//!   triangle k is the same on every machine;
+//! - reflectivity comes from the MTL illumination model, see
+//!   [`reflectivity_from_mtl`];
+//! - texels are linear RGB ([`srgb_to_linear`] applied), row 0 at the top;
+//! - a missing MTL or texture is a warning (`tracing`), not an error: the
+//!   default material or the diffuse colour is used and [`LoadStats`] counts it.
 
 mod bundled;
 mod error;

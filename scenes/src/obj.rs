@@ -17,7 +17,7 @@ use rtrt_core::{Material, SceneDesc, TriangleDesc, NO_INDEX};
 
 use crate::error::LoadError;
 use crate::mtl::{self, ParsedMaterial};
-use crate::objscan::{HAS_NORMALS, HAS_TEXCOORDS};
+use crate::objscan::{Fix, HAS_NORMALS, HAS_TEXCOORDS};
 use crate::progress::Progress;
 use crate::source::{mtl_paths, texture_path, FileSource};
 use crate::texture::TextureCache;
@@ -49,8 +49,8 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
             path: path.to_path_buf(),
         });
     }
-    if !scan.polylines.is_empty() || scan.mixed_colours {
-        text = sanitize(&text, &scan.polylines, scan.mixed_colours).into();
+    if !scan.fixes.is_empty() || scan.mixed_colours {
+        text = sanitize(&text, &scan.fixes, scan.mixed_colours).into();
     }
 
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
@@ -245,16 +245,30 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     Ok(ObjScene { desc, files, stats })
 }
 
-/// `text` with the given 1-based lines turned into comments and, if
-/// `strip_colours`, the RGB colours removed from `v` lines.
-fn sanitize(text: &str, comment_out: &[usize], strip_colours: bool) -> String {
-    let mut out = String::with_capacity(text.len() + comment_out.len());
-    let mut next = comment_out.iter().peekable();
+/// `text` with the scan's fixes applied and, if `strip_colours`, the RGB
+/// colours removed from `v` lines.
+fn sanitize(text: &str, fixes: &[(usize, Fix)], strip_colours: bool) -> String {
+    let mut out = String::with_capacity(text.len() + fixes.len());
+    let mut next = fixes.iter().peekable();
     for (i, line) in text.split_inclusive('\n').enumerate() {
-        if next.peek() == Some(&&(i + 1)) {
+        if let Some(&&(_, fix)) = next.peek().filter(|(ln, _)| *ln == i + 1) {
             next.next();
-            out.push('#');
-        } else if strip_colours {
+            match fix {
+                Fix::CommentOut => {
+                    out.push('#');
+                    out.push_str(line);
+                }
+                Fix::Normalise => {
+                    let t = line.trim();
+                    out.push_str(&t[..6]);
+                    out.push(' ');
+                    out.push_str(t[6..].trim());
+                    out.push('\n');
+                }
+            }
+            continue;
+        }
+        if strip_colours {
             let words: Vec<&str> = line.split_whitespace().collect();
             if words.len() == 7 && words[0] == "v" {
                 out.push_str(&words[..4].join(" "));

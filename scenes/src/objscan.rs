@@ -16,20 +16,29 @@ pub(crate) struct ScanInfo {
     pub faces: usize,
     /// Of those, faces with more than three corners (fan-triangulated).
     pub polygons: usize,
-    /// `mtllib` arguments, in file order.
-    pub mtllibs: Vec<String>,
     /// Per triangle (file order, after fanning): [`HAS_TEXCOORDS`] and
     /// [`HAS_NORMALS`] when every corner of its face gives that index. tobj
     /// fills a missing index with the previous corner's, which would give a
     /// face without normals someone else's normal.
     pub tri_attrs: Vec<u8>,
-    /// 1-based numbers of `l` lines with three or more corners: tobj would
-    /// triangulate these polylines, so the caller blanks them out.
-    pub polylines: Vec<usize>,
+    /// Lines (1-based, ascending) to rewrite before tobj sees them.
+    pub fixes: Vec<(usize, Fix)>,
     /// Some `v` lines carry an RGB colour and others do not. tobj then
     /// misaligns its colour array and fails without a line, so the caller
     /// strips the colours (they are not used).
     pub mixed_colours: bool,
+}
+
+/// How a line must be rewritten for tobj to read it as meant.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Fix {
+    /// Make it a comment: an `l` polyline of three or more points, which
+    /// tobj would triangulate, or an `mtllib` without a file name.
+    CommentOut,
+    /// Rewrite as `keyword argument`: tobj takes the argument of `usemtl` and
+    /// `mtllib` after the first space of the raw line, so an indented or
+    /// tab-separated statement would name the wrong material or file.
+    Normalise,
 }
 
 /// Bit of [`ScanInfo::tri_attrs`]: the face has texture coordinates.
@@ -202,16 +211,22 @@ pub(crate) fn scan(path: &Path, text: &str) -> Result<ScanInfo, LoadError> {
                     info.tri_attrs
                         .resize(info.tri_attrs.len() + corners - 2, attrs);
                 } else if !is_face && corners >= 3 {
-                    info.polylines.push(ln);
+                    info.fixes.push((ln, Fix::CommentOut));
                 }
             }
-            "usemtl" if line.trim_start()[6..].trim().is_empty() => {
-                return Err(bad(ln, "usemtl without a material name".into()));
-            }
-            "mtllib" => {
-                let name = line.trim_start()[6..].trim();
-                if !name.is_empty() {
-                    info.mtllibs.push(name.to_string());
+            "usemtl" | "mtllib" => {
+                let arg = line.trim_start()[6..].trim();
+                if arg.is_empty() {
+                    if key == "usemtl" {
+                        return Err(bad(ln, "usemtl without a material name".into()));
+                    }
+                    tracing::warn!(
+                        "{}:{ln}: mtllib without a file name, ignored",
+                        path.display()
+                    );
+                    info.fixes.push((ln, Fix::CommentOut));
+                } else if !line.starts_with(key) || line.as_bytes()[6] != b' ' {
+                    info.fixes.push((ln, Fix::Normalise));
                 }
             }
             _ => {}

@@ -561,3 +561,25 @@ fn several_mtllibs_on_one_line_and_foreign_absolute_texture_paths() {
     assert_eq!(s.files, want);
     assert_eq!(scene_files(obj.to_str().unwrap()).unwrap(), want);
 }
+
+#[test]
+fn indented_and_tab_separated_material_statements_work() {
+    let dir = tempfile::tempdir().unwrap();
+    write(
+        dir.path(),
+        "m.mtl",
+        "newmtl red\nKd 1 0 0\nnewmtl green\nKd 0 1 0\n",
+    );
+    let obj = write(
+        dir.path(),
+        "m.obj",
+        "  mtllib m.mtl\nmtllib\nv 0 0 0\nv 1 0 0\nv 0 1 0\n   usemtl red\nf 1 2 3\nusemtl\tgreen\nf 1 2 3\n",
+    );
+    let d = load(&obj).unwrap().desc;
+    let names: Vec<&str> = d
+        .triangles
+        .iter()
+        .map(|t| d.materials[t.material as usize].name.as_str())
+        .collect();
+    assert_eq!(names, ["red", "green"]);
+}
