@@ -130,6 +130,29 @@ impl RawResolution {
     }
 }
 
+/// A camera the tracer could not use is the manifest's fault, so it is
+/// reported here with the scene's name rather than as a black image later.
+fn check_camera(c: &RawCamera) -> Result<(), String> {
+    let (eye, at, up) = (Vec3::from(c.eye), Vec3::from(c.look_at), Vec3::from(c.up));
+    if !(eye.is_finite() && at.is_finite() && up.is_finite() && c.fov_y_deg.is_finite()) {
+        return Err("has a NaN or infinite value".into());
+    }
+    if !(c.fov_y_deg > 0.0 && c.fov_y_deg < 180.0) {
+        return Err(format!(
+            "fov_y_deg {} is not between 0 and 180",
+            c.fov_y_deg
+        ));
+    }
+    let dir = at - eye;
+    if dir.length_squared() == 0.0 {
+        return Err("eye and look_at are the same point".into());
+    }
+    if dir.cross(up).length_squared() <= 1e-12 * dir.length_squared() * up.length_squared() {
+        return Err("up is zero or parallel to the view direction".into());
+    }
+    Ok(())
+}
+
 impl Manifest {
     /// Reads and parses the manifest at `path`; entry files are relative to its folder.
     pub fn load(path: impl AsRef<Path>) -> Result<Manifest, LoadError> {
@@ -153,6 +176,14 @@ impl Manifest {
             path: shown.to_path_buf(),
             message: e.to_string().trim_end().to_string(),
         })?;
+        for r in &raw.scene {
+            if let Some(c) = &r.camera {
+                check_camera(c).map_err(|why| LoadError::ManifestParse {
+                    path: shown.to_path_buf(),
+                    message: format!("scene `{}`: camera {why}", r.name),
+                })?;
+            }
+        }
         let entries = raw
             .scene
             .into_iter()

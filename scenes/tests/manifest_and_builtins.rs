@@ -164,6 +164,26 @@ fn manifest_errors_name_the_file_and_line_or_the_choices() {
         .unwrap();
     assert!(e.to_string().contains("file"), "{e}");
 
+    for (camera, why) in [
+        (
+            "eye = [0.0, 0.0, 1.0], look_at = [0.0, 0.0, 1.0]",
+            "same point",
+        ),
+        (
+            "eye = [0.0, 0.0, 1.0], look_at = [0.0, 0.0, 0.0], fov_y_deg = 180.0",
+            "fov_y_deg",
+        ),
+        ("eye = [0.0, nan, 1.0], look_at = [0.0, 0.0, 0.0]", "NaN"),
+        (
+            "eye = [0.0, 5.0, 0.0], look_at = [0.0, 0.0, 0.0], up = [0.0, 1.0, 0.0]",
+            "parallel",
+        ),
+    ] {
+        let text = format!("[[scene]]\nname = \"s\"\nfile = \"s.obj\"\ncamera = {{ {camera} }}\n");
+        let e = Manifest::parse(&text, "d").err().unwrap().to_string();
+        assert!(e.contains("scene `s`") && e.contains(why), "{e}");
+    }
+
     let dir = tempfile::tempdir().unwrap();
     let toml = dir.path().join("scenes.toml");
     std::fs::write(&toml, SMALL).unwrap();
