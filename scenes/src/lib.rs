@@ -17,6 +17,23 @@
 //!
 //! Failure never panics: every problem is a [`LoadError`] naming the file
 //! and, where known, the line.
+//!
+//! ```
+//! let scene = rtrt_scenes::load_scene("builtin:cornell")?;
+//! assert!(scene.desc.camera.is_some() && scene.desc.validate().is_ok());
+//! let terrain = rtrt_scenes::load_scene("builtin:terrain:10000")?;
+//! assert_eq!(terrain.desc.triangles.len(), 10000);
+//! # Ok::<(), rtrt_scenes::LoadError>(())
+//! ```
+//!
+//! Conventions the tracer can rely on:
+//! - triangles are in file order, polygons fanned as (v0, vi, vi+1), so
+//!   triangle k is the same on every machine;
+//! - reflectivity comes from the MTL illumination model, see
+//!   [`reflectivity_from_mtl`];
+//! - texels are linear RGB ([`srgb_to_linear`] applied), row 0 at the top;
+//! - a missing MTL or texture is a warning (`tracing`), not an error: the
+//!   default material or the diffuse colour is used and [`LoadStats`] counts it.
 
 mod bundled;
 mod error;
@@ -60,7 +77,10 @@ pub struct LoadedScene {
 /// Counts from one load.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct LoadStats {
-    /// Vertex positions in the scene.
+    /// Vertex positions in the scene. For OBJ files this is after `tobj`'s
+    /// per-object compaction: unused vertices are dropped, and a vertex used
+    /// by several objects or materials appears once per object, so it can
+    /// differ from the file's `v` count.
     pub vertices: usize,
     /// Triangles in the scene (after fan triangulation, before the core drops degenerate ones).
     pub triangles: usize,
@@ -143,20 +163,25 @@ fn obj_files(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
     let text = String::from_utf8_lossy(&bytes);
     let dir = path.parent().unwrap_or(Path::new(""));
     let mut files = vec![path.to_path_buf()];
-    for lib in text.lines().filter_map(|l| l.trim_start().strip_prefix("mtllib")) {
-        let mtl_path = source::resolve(dir, lib);
-        let Ok(mtl_bytes) = std::fs::read(&mtl_path) else {
-            continue;
-        };
-        let mats = mtl::parse(&mtl_path, &String::from_utf8_lossy(&mtl_bytes))?;
-        files.push(mtl_path);
-        for m in mats {
-            if let Some(t) = m.map_kd {
-                let t = source::resolve(&m.dir, &t);
-                if t.is_file() && !files.contains(&t) {
-                    files.push(t);
-                }
-            }
+    let libs = text.lines().filter_map(|l| match l.trim().split_once(char::is_whitespace) {
+        Some(("mtllib", rest)) => Some(rest.trim()),
+        _ => None,
+    });
+    // Same order as a load: every MTL while parsing, then the textures.
+    let mut textures = Vec::new();
+    for lib in libs {
+        for mtl_path in source::mtl_paths(dir, lib, &Disk) {
+            let Ok(mtl_bytes) = std::fs::read(&mtl_path) else {
+                continue;
+            };
+            let mats = mtl::parse(&mtl_path, &String::from_utf8_lossy(&mtl_bytes))?;
+            files.push(mtl_path);
+            textures.extend(mats.into_iter().filter_map(|m| m.map_kd.map(|t| source::texture_path(&m.dir, &t, &Disk))));
+        }
+    }
+    for t in textures {
+        if t.is_file() && !files.contains(&t) {
+            files.push(t);
         }
     }
     Ok(files)

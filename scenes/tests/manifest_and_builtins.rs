@@ -140,6 +140,17 @@ fn manifest_errors_name_the_file_and_line_or_the_choices() {
     let e = Manifest::parse("[[scene]]\nname = \"a\"\n", "d").err().unwrap();
     assert!(e.to_string().contains("file"), "{e}");
 
+    for (camera, why) in [
+        ("eye = [0.0, 0.0, 1.0], look_at = [0.0, 0.0, 1.0]", "same point"),
+        ("eye = [0.0, 0.0, 1.0], look_at = [0.0, 0.0, 0.0], fov_y_deg = 180.0", "fov_y_deg"),
+        ("eye = [0.0, nan, 1.0], look_at = [0.0, 0.0, 0.0]", "NaN"),
+        ("eye = [0.0, 5.0, 0.0], look_at = [0.0, 0.0, 0.0], up = [0.0, 1.0, 0.0]", "parallel"),
+    ] {
+        let text = format!("[[scene]]\nname = \"s\"\nfile = \"s.obj\"\ncamera = {{ {camera} }}\n");
+        let e = Manifest::parse(&text, "d").err().unwrap().to_string();
+        assert!(e.contains("scene `s`") && e.contains(why), "{e}");
+    }
+
     let dir = tempfile::tempdir().unwrap();
     let toml = dir.path().join("scenes.toml");
     std::fs::write(&toml, SMALL).unwrap();
@@ -276,4 +287,25 @@ fn builtin_default_has_texture_mirror_and_lights_and_matches_the_files() {
     assert_eq!(f.desc.camera, d.camera);
     assert_eq!(f.desc.lights, d.lights);
     assert_eq!(f.files.len(), 4, "{:?}", f.files);
+}
+
+/// Every shared scene loads with the manifest's triangle count. Slow (about a
+/// million triangles for the big ones), so run on demand with `--ignored`.
+#[test]
+#[ignore = "loads all shared scenes, some large"]
+fn every_shared_scene_loads_with_the_listed_triangle_count() {
+    let Some(dir) = shared_scenes() else { return };
+    let toml = dir.join("scenes.toml");
+    let m = Manifest::load(&toml).unwrap();
+    for e in m.entries() {
+        let s = load_scene(&format!("{}:{}", toml.display(), e.name)).unwrap();
+        eprintln!("{}: {:?}", e.name, s.stats);
+        assert_eq!(Some(s.desc.triangles.len() as u64), e.triangles, "{}", e.name);
+        if let Some((lo, hi)) = e.bounds {
+            let (blo, bhi) = s.desc.bounds();
+            let tol = 1e-4 * (hi - lo).length();
+            assert!((blo - lo).abs().max_element() < tol && (bhi - hi).abs().max_element() < tol, "{}", e.name);
+        }
+        assert_eq!(scene_files(&format!("{}:{}", toml.display(), e.name)).unwrap(), s.files);
+    }
 }

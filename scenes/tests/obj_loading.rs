@@ -321,3 +321,155 @@ fn degenerate_bounds_still_get_a_camera() {
     let c = d.camera.unwrap();
     assert!(c.eye.is_finite() && (c.eye - c.look_at).length() > 0.0);
 }
+
+#[test]
+fn every_supported_texture_format_decodes() {
+    let dir = tempfile::tempdir().unwrap();
+    let img = image::RgbImage::from_fn(4, 2, |x, y| image::Rgb([(x * 60) as u8, (y * 200) as u8, 255]));
+    let mut mtl = String::new();
+    let mut obj = String::from("mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\n");
+    for ext in ["png", "jpg", "tga", "ppm", "bmp"] {
+        img.save(dir.path().join(format!("t.{ext}"))).unwrap();
+        mtl.push_str(&format!("newmtl {ext}\nmap_Kd t.{ext}\n"));
+        obj.push_str(&format!("usemtl {ext}\nf 1 2 3\n"));
+    }
+    write(dir.path(), "m.mtl", &mtl);
+    let s = load(&write(dir.path(), "m.obj", &obj)).unwrap();
+    assert_eq!(s.stats.missing_textures, 0);
+    assert_eq!(s.desc.textures.len(), 5);
+    for t in &s.desc.textures {
+        assert_eq!((t.width, t.height), (4, 2), "{}", t.name);
+        // Row 0 is the top row of the image (y = 0: no green); JPEG blurs a little.
+        assert!(t.texels[0][1] + 0.2 < t.texels[4][1], "{}", t.name);
+        assert!((t.texels[0][2] - 1.0).abs() < 0.1, "{}", t.name);
+    }
+    // Lossless formats are exact: sRGB 60 -> linear 0.045186.
+    assert!((s.desc.textures[0].texels[1][0] - 0.045186).abs() < 1e-5);
+}
+
+#[test]
+fn faces_without_normals_do_not_borrow_a_neighbours_normals() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = write(
+        dir.path(),
+        "mix.obj",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvn 0 0 1\nvt 0 0\n\
+         f 1//1 2//1 3//1\nf 2 4 3\nf 1/1 2 3\nf 1/1/1 2/1/1 4/1/1 3/1/1\n",
+    );
+    let d = load(&obj).unwrap().desc;
+    let flags: Vec<(bool, bool)> = d.triangles.iter().map(|t| (t.has_normals(), t.has_texcoords())).collect();
+    assert_eq!(flags, vec![(true, false), (false, false), (false, false), (true, true), (true, true)]);
+}
+
+#[test]
+fn polylines_are_not_turned_into_triangles() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = write(dir.path(), "l.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nl 1 2 3 4\nf 1 2 3\nl 1 2\n");
+    let d = load(&obj).unwrap().desc;
+    assert_eq!(d.triangles.len(), 1);
+}
+
+#[test]
+fn srgb_transfer_is_the_precise_curve() {
+    use rtrt_scenes::srgb_to_linear;
+    assert_eq!(srgb_to_linear(0.0), 0.0);
+    assert!((srgb_to_linear(1.0) - 1.0).abs() < 1e-6);
+    assert!((srgb_to_linear(0.04045) - 0.04045 / 12.92).abs() < 1e-7);
+    assert!((srgb_to_linear(0.5) - 0.214_041_14).abs() < 1e-6);
+}
+
+#[test]
+fn garbage_mtl_never_panics() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = write(dir.path(), "m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n");
+    let pieces = [
+        "newmtl a", "newmtl", "Kd", "Ka", "Ks", "Ns", "illum", "map_Kd", " ", "\n", "1", "0.5", "-s", "-o", "nan",
+        "x.png", "spectral", "é", "\r\n", "#", "-9",
+    ];
+    let mut seed = 0x9876_5432u32;
+    for _ in 0..300 {
+        let mut text = String::from("newmtl a\n");
+        for _ in 0..30 {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            text.push_str(pieces[seed as usize % pieces.len()]);
+        }
+        write(dir.path(), "m.mtl", &text);
+        if let Ok(s) = load(&obj) {
+            assert!(s.desc.validate().is_ok(), "{text:?}");
+        }
+    }
+}
+
+#[test]
+fn garbage_manifests_never_panic() {
+    let pieces =
+        ["[[scene]]", "name = \"a\"", "file = \"a.obj\"", "camera = {", "}", "lights = [", "]", "\n", "=", "x", "1.5"];
+    let mut seed = 0x1357_9bdfu32;
+    for _ in 0..300 {
+        let mut text = String::new();
+        for _ in 0..12 {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            text.push_str(pieces[seed as usize % pieces.len()]);
+            text.push(' ');
+        }
+        let _ = rtrt_scenes::Manifest::parse(&text, "x");
+    }
+}
+
+#[test]
+fn vertex_colours_are_ignored_even_when_only_some_vertices_have_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = write(dir.path(), "c.obj", "v 0 0 0 1 0 0\nv 1 0 0\nv 0 1 0 0 0 1\nv 1 1 0\nf 1 2 3\nf 2 4 3\n");
+    let d = load(&obj).unwrap().desc;
+    assert_eq!(d.triangles.len(), 2);
+    assert_eq!(d.positions[d.triangles[1].positions[1] as usize], Vec3::new(1.0, 1.0, 0.0));
+    let (msg, _) = err_of("v 0 0 0 1 x 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    assert!(msg.contains("bad.obj:1:"), "{msg}");
+}
+
+#[test]
+fn load_errors_can_cross_threads() {
+    fn assert_send_sync<T: Send + Sync + 'static>() {}
+    assert_send_sync::<LoadError>();
+    assert_send_sync::<rtrt_scenes::LoadedScene>();
+}
+
+#[test]
+fn several_mtllibs_on_one_line_and_foreign_absolute_texture_paths() {
+    let dir = tempfile::tempdir().unwrap();
+    png(&dir.path().join("wood.png"), [10, 20, 30]);
+    write(dir.path(), "a.mtl", "newmtl a\nKd 1 0 0\nmap_Kd C:\\Users\\artist\\maps\\wood.png\n");
+    write(dir.path(), "b.mtl", "newmtl b\nKd 0 1 0\n");
+    let obj = write(
+        dir.path(),
+        "m.obj",
+        "mtllib a.mtl b.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl b\nf 1 2 3\nusemtl a\nf 1 2 3\n",
+    );
+    let s = load(&obj).unwrap();
+    let d = &s.desc;
+    assert_eq!(d.materials[d.triangles[0].material as usize].name, "b");
+    let a = &d.materials[d.triangles[1].material as usize];
+    assert_eq!(a.name, "a");
+    assert_eq!(a.diffuse_texture, Some(0));
+    let want: Vec<PathBuf> = ["m.obj", "a.mtl", "b.mtl", "wood.png"].iter().map(|f| dir.path().join(f)).collect();
+    assert_eq!(s.files, want);
+    assert_eq!(scene_files(obj.to_str().unwrap()).unwrap(), want);
+}
+
+#[test]
+fn indented_and_tab_separated_material_statements_work() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "m.mtl", "newmtl red\nKd 1 0 0\nnewmtl green\nKd 0 1 0\n");
+    let obj = write(
+        dir.path(),
+        "m.obj",
+        "  mtllib m.mtl\nmtllib\nv 0 0 0\nv 1 0 0\nv 0 1 0\n   usemtl red\nf 1 2 3\nusemtl\tgreen\nf 1 2 3\n",
+    );
+    let d = load(&obj).unwrap().desc;
+    let names: Vec<&str> = d.triangles.iter().map(|t| d.materials[t.material as usize].name.as_str()).collect();
+    assert_eq!(names, ["red", "green"]);
+}

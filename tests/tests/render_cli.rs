@@ -17,7 +17,16 @@ fn load_rgb(p: &std::path::Path) -> image::RgbImage {
 fn default_scene_renders_a_nontrivial_image_with_aovs() {
     let dir = temp_dir("default");
     let png = dir.join("frame.png");
-    let out = render(&["--width", "96", "--height", "64", "--out", png.to_str().unwrap(), "--aov-dir", dir.to_str().unwrap()]);
+    let out = render(&[
+        "--width",
+        "96",
+        "--height",
+        "64",
+        "--out",
+        png.to_str().unwrap(),
+        "--aov-dir",
+        dir.to_str().unwrap(),
+    ]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("kd-tree") && text.contains("Mrays/s"), "statistics printed: {text}");
     let img = load_rgb(&png);
@@ -54,8 +63,32 @@ fn rtrt_worker_pfm(p: &std::path::Path) -> (u32, u32, usize, Vec<f32>) {
 fn thread_count_does_not_change_the_pixels() {
     let dir = temp_dir("threads");
     let (a, b) = (dir.join("a.png"), dir.join("b.png"));
-    render(&["--scene", "builtin:cornell", "--width", "80", "--height", "80", "--threads", "1", "--tile-size", "7", "--out", a.to_str().unwrap()]);
-    render(&["--scene", "builtin:cornell", "--width", "80", "--height", "80", "--threads", "2", "--out", b.to_str().unwrap()]);
+    render(&[
+        "--scene",
+        "builtin:cornell",
+        "--width",
+        "80",
+        "--height",
+        "80",
+        "--threads",
+        "1",
+        "--tile-size",
+        "7",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    render(&[
+        "--scene",
+        "builtin:cornell",
+        "--width",
+        "80",
+        "--height",
+        "80",
+        "--threads",
+        "2",
+        "--out",
+        b.to_str().unwrap(),
+    ]);
     assert_eq!(load_rgb(&a), load_rgb(&b));
 }
 
@@ -74,7 +107,20 @@ fn a_missing_scene_is_a_clear_error_not_a_panic() {
 #[test]
 fn bench_json_has_the_documented_fields() {
     let out = Command::new(bin("rtrt-worker"))
-        .args(["bench", "--scene", "builtin:cornell", "--width", "64", "--height", "64", "--runs", "1", "--min-time", "0", "--json"])
+        .args([
+            "bench",
+            "--scene",
+            "builtin:cornell",
+            "--width",
+            "64",
+            "--height",
+            "64",
+            "--runs",
+            "1",
+            "--min-time",
+            "0",
+            "--json",
+        ])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
