@@ -17,6 +17,7 @@ pub mod prepared;
 pub mod render;
 pub mod scene;
 pub mod shade;
+pub mod simd;
 pub mod srgb;
 mod texture;
 pub mod tri;

@@ -7,42 +7,81 @@
 
 use crate::camera::Camera;
 use crate::kdtree::traverse::TravRay;
-use crate::kdtree::Mailbox;
-use crate::lanes::{Real, V3};
+use crate::kdtree::{Mailbox, OctantGroups, PacketMailbox};
+use crate::lanes::{Mask, Real, V3};
 use crate::prepared::PreparedScene;
 use crate::shade::{shade, HitLanes, RayTracer, Shaded, MAX_LANES};
+use crate::simd::Isa;
 use crate::srgb;
 use rayon::prelude::*;
 
 /// One sRGB8 pixel.
 pub type Rgb8 = [u8; 3];
 
-/// How primary rays are traced.
+/// How rays are traced. Every mode gives the same pixels, bit for bit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub enum TraceMode {
     /// One ray at a time (the reference path; also the fallback for incoherent rays).
-    #[default]
     Single,
+    /// 2x2 packets of 4 lanes (SSE4.1).
+    Packet4,
+    /// 4x2 packets of 8 lanes (AVX2).
+    Packet8,
+    /// 4x4 packets of 16 lanes (AVX-512).
+    Packet16,
     /// The fastest mode this machine supports.
+    #[default]
     Auto,
 }
 
 impl TraceMode {
-    /// Every mode, for benches and tests.
-    pub const ALL: [TraceMode; 2] = [TraceMode::Single, TraceMode::Auto];
+    /// Every concrete mode, for benches and tests.
+    pub const ALL: [TraceMode; 4] = [TraceMode::Single, TraceMode::Packet4, TraceMode::Packet8, TraceMode::Packet16];
 
-    /// The concrete mode `Auto` stands for on this machine.
-    pub fn resolve(self) -> TraceMode {
+    /// The instruction set a mode needs.
+    pub fn isa(self) -> Isa {
         match self {
-            TraceMode::Auto => TraceMode::Single,
-            m => m,
+            TraceMode::Single | TraceMode::Auto => Isa::Scalar,
+            TraceMode::Packet4 => Isa::Sse41,
+            TraceMode::Packet8 => Isa::Avx2,
+            TraceMode::Packet16 => Isa::Avx512,
         }
+    }
+
+    /// Whether this CPU can run the mode (`Auto` always can).
+    pub fn available(self) -> bool {
+        self.isa().available()
+    }
+
+    /// The concrete mode this stands for here: `Auto` becomes the fastest
+    /// available one, and a mode the CPU lacks falls back to the next
+    /// narrower one (the pixels do not change).
+    pub fn resolve(self) -> TraceMode {
+        let best = match Isa::detect() {
+            Isa::Avx512 => TraceMode::Packet16,
+            Isa::Avx2 => TraceMode::Packet8,
+            Isa::Sse41 => TraceMode::Packet4,
+            Isa::Scalar => TraceMode::Single,
+        };
+        match self {
+            TraceMode::Auto => best,
+            m if m.available() => m,
+            _ => best,
+        }
+    }
+
+    /// The modes this CPU can run.
+    pub fn available_modes() -> Vec<TraceMode> {
+        TraceMode::ALL.into_iter().filter(|m| m.available()).collect()
     }
 
     /// The mode's name as the CLI and the wire spell it.
     pub fn name(self) -> &'static str {
         match self {
             TraceMode::Single => "single",
+            TraceMode::Packet4 => "packet4",
+            TraceMode::Packet8 => "packet8",
+            TraceMode::Packet16 => "packet16",
             TraceMode::Auto => "auto",
         }
     }
@@ -59,8 +98,11 @@ impl std::str::FromStr for TraceMode {
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "single" => Ok(TraceMode::Single),
+            "packet4" | "2x2" | "sse" => Ok(TraceMode::Packet4),
+            "packet8" | "4x2" | "avx2" => Ok(TraceMode::Packet8),
+            "packet16" | "4x4" | "avx512" => Ok(TraceMode::Packet16),
             "auto" | "" => Ok(TraceMode::Auto),
-            other => Err(format!("unknown trace mode '{other}' (expected one of: single, auto)")),
+            other => Err(format!("unknown trace mode '{other}' (expected single, packet4, packet8, packet16 or auto)")),
         }
     }
 }
@@ -146,6 +188,7 @@ impl RayCounters {
 #[derive(Clone, Default)]
 pub struct TileScratch {
     mailbox: Mailbox,
+    packet_mailbox: PacketMailbox,
     /// Rays traced with this scratch so far.
     pub counters: RayCounters,
 }
@@ -205,6 +248,190 @@ impl RayTracer<f32> for SingleTracer<'_> {
     }
 }
 
+/// Lanes below this count are traced as single rays rather than as a packet.
+const MIN_PACKET_LANES: u32 = 2;
+
+/// A packet path as a [`RayTracer`]: lanes are grouped by direction signs,
+/// groups traced as packets, tiny groups as single rays.
+struct PacketTracer<'a> {
+    scene: &'a PreparedScene,
+    mailbox: &'a mut Mailbox,
+    packet_mailbox: &'a mut PacketMailbox,
+    counters: &'a mut RayCounters,
+    depth0: bool,
+}
+
+impl<F: Real> RayTracer<F> for PacketTracer<'_> {
+    #[inline(always)]
+    fn intersect(&mut self, org: &V3<F>, dir: &V3<F>, active: F::M) -> HitLanes<F> {
+        let zero = F::splat(0.0);
+        let mut out =
+            HitLanes { mask: F::M::from_bits(0), t: F::splat(f32::INFINITY), u: zero, v: zero, prim: [0; MAX_LANES] };
+        let n = active.bits().count_ones() as u64;
+        if self.depth0 {
+            self.counters.primary += n;
+            self.depth0 = false;
+        } else {
+            self.counters.secondary += n;
+        }
+        if n == 0 {
+            return out;
+        }
+        let inv = V3::new(F::splat(1.0) / dir.x, F::splat(1.0) / dir.y, F::splat(1.0) / dir.z);
+        let (scene, mb, pmb) = (self.scene, &mut *self.mailbox, &mut *self.packet_mailbox);
+        let mut prim_bits = F::splat_bits(0);
+        let mut groups = OctantGroups::new(dir, active);
+        while let Some(group) = groups.next_group() {
+            if group.bits().count_ones() < MIN_PACKET_LANES {
+                for i in 0..F::LANES {
+                    if group.bits() >> i & 1 == 0 {
+                        continue;
+                    }
+                    let ray = TravRay::new(V3::splat(org.lane(i)), V3::splat(dir.lane(i)));
+                    if let Some(h) = scene.tree.intersect(&scene.tris, &ray, 0.0, f32::INFINITY, mb) {
+                        let m = F::M::from_bits(1 << i);
+                        out.mask = out.mask.or(m);
+                        out.t = F::select(m, F::splat(h.t), out.t);
+                        out.u = F::select(m, F::splat(h.u), out.u);
+                        out.v = F::select(m, F::splat(h.v), out.v);
+                        prim_bits = F::select(m, F::splat_bits(h.prim), prim_bits);
+                    }
+                }
+            } else {
+                let h = scene.tree.intersect_packet(&scene.tris, org, dir, &inv, group, pmb);
+                let m = h.mask;
+                out.mask = out.mask.or(m);
+                out.t = F::select(m, h.t, out.t);
+                out.u = F::select(m, h.u, out.u);
+                out.v = F::select(m, h.v, out.v);
+                prim_bits = F::select(m, h.prim, prim_bits);
+            }
+        }
+        let mb = out.mask.bits();
+        for (i, p) in out.prim.iter_mut().enumerate().take(F::LANES) {
+            *p = if mb >> i & 1 != 0 { prim_bits.lane_bits(i) } else { 0 };
+        }
+        out
+    }
+
+    #[inline(always)]
+    fn occluded(&mut self, org: &V3<F>, dir: &V3<F>, t_max: F, active: F::M) -> F::M {
+        self.counters.shadow += active.bits().count_ones() as u64;
+        let inv = V3::new(F::splat(1.0) / dir.x, F::splat(1.0) / dir.y, F::splat(1.0) / dir.z);
+        let (scene, mb, pmb) = (self.scene, &mut *self.mailbox, &mut *self.packet_mailbox);
+        let mut blocked = F::M::from_bits(0);
+        let mut groups = OctantGroups::new(dir, active);
+        while let Some(group) = groups.next_group() {
+            if group.bits().count_ones() < MIN_PACKET_LANES {
+                for i in 0..F::LANES {
+                    if group.bits() >> i & 1 == 0 {
+                        continue;
+                    }
+                    let ray = TravRay::new(V3::splat(org.lane(i)), V3::splat(dir.lane(i)));
+                    if scene.tree.occluded(&scene.tris, &ray, 0.0, t_max.lane(i), mb) {
+                        blocked = blocked.or(F::M::from_bits(1 << i));
+                    }
+                }
+            } else {
+                blocked = blocked.or(scene.tree.occluded_packet(&scene.tris, org, dir, &inv, t_max, group, pmb));
+            }
+        }
+        blocked
+    }
+}
+
+/// Packet shape (width x height in pixels) for a lane count.
+const fn packet_shape(lanes: usize) -> (u32, u32) {
+    match lanes {
+        4 => (2, 2),
+        8 => (4, 2),
+        16 => (4, 4),
+        _ => (1, 1),
+    }
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn tile_packets<F: Real, const L: bool, const X: bool, const R: bool, const N: bool>(
+    scene: &PreparedScene,
+    camera: &Camera,
+    settings: &RenderSettings,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [Rgb8],
+    mut aov: Option<Aov>,
+) {
+    let (pw, ph) = packet_shape(F::LANES);
+    let eye = V3::<F>::splat(camera.eye);
+    let lx = F::from_fn(|i| (i as u32 % pw) as f32);
+    let ly = F::from_fn(|i| (i as u32 / pw) as f32);
+    let mut y = 0;
+    while y < rect.h {
+        let mut x = 0;
+        while x < rect.w {
+            // Lanes that fall outside the tile are inactive.
+            let mut bits = 0u32;
+            for i in 0..F::LANES as u32 {
+                if x + i % pw < rect.w && y + i / pw < rect.h {
+                    bits |= 1 << i;
+                }
+            }
+            let active = F::M::from_bits(bits);
+            let px = lx + F::splat((rect.x + x) as f32);
+            let py = ly + F::splat((rect.y + y) as f32);
+            let dir = camera.directions::<F>(px, py);
+            let mut tracer = PacketTracer {
+                scene,
+                mailbox: &mut scratch.mailbox,
+                packet_mailbox: &mut scratch.packet_mailbox,
+                counters: &mut scratch.counters,
+                depth0: true,
+            };
+            let s = shade::<F, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, active, settings.max_depth);
+            for i in 0..F::LANES as u32 {
+                if bits >> i & 1 == 0 {
+                    continue;
+                }
+                let idx = ((y + i / pw) * rect.w + x + i % pw) as usize;
+                let c = s.color.lane(i as usize);
+                out[idx] = [srgb::encode(c.x), srgb::encode(c.y), srgb::encode(c.z)];
+                if let Some(a) = aov.as_mut() {
+                    a.depth[idx] = s.t.lane(i as usize);
+                    a.normal[idx] = s.normal.lane(i as usize).to_array();
+                }
+            }
+            x += pw;
+        }
+        y += ph;
+    }
+}
+
+/// One `#[target_feature]` entry point per packet width: the generic kernel
+/// is inlined into it, so all of it is compiled for that instruction set.
+macro_rules! packet_entry {
+    ($name:ident, $feature:literal, $lanes:ty) => {
+        /// # Safety
+        /// The CPU must support the instruction set (checked by [`TraceMode::resolve`]).
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn $name<const L: bool, const X: bool, const R: bool, const N: bool>(
+            scene: &PreparedScene,
+            camera: &Camera,
+            settings: &RenderSettings,
+            rect: TileRect,
+            scratch: &mut TileScratch,
+            out: &mut [Rgb8],
+            aov: Option<Aov>,
+        ) {
+            tile_packets::<$lanes, L, X, R, N>(scene, camera, settings, rect, scratch, out, aov)
+        }
+    };
+}
+packet_entry!(tile_sse41, "sse4.1", crate::simd::sse::F32x4);
+packet_entry!(tile_avx2, "avx2", crate::simd::avx2::F32x8);
+packet_entry!(tile_avx512, "avx512f", crate::simd::avx512::F32x16);
+
 fn store<F: Real>(s: &Shaded<F>, lanes: usize, base: usize, out: &mut [Rgb8], aov: &mut Option<Aov>) {
     for i in 0..lanes {
         let c = s.color.lane(i);
@@ -233,7 +460,7 @@ fn tile_single<const L: bool, const X: bool, const R: bool, const N: bool>(
             let dir = camera.directions::<f32>(px, py);
             let mut tracer =
                 SingleTracer { scene, mailbox: &mut scratch.mailbox, counters: &mut scratch.counters, depth0: true };
-            let s = shade::<f32, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, true, 0, settings.max_depth);
+            let s = shade::<f32, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, true, settings.max_depth);
             store(&s, 1, (y * rect.w + x) as usize, out, &mut aov);
         }
     }
@@ -270,9 +497,25 @@ pub fn render_tile_aov(
         assert!(a.depth.len() == rect.pixels() && a.normal.len() == rect.pixels(), "AOV buffer size");
     }
     let f = scene.features;
+    let mode = settings.mode.resolve();
     macro_rules! go {
         ($l:literal, $x:literal, $r:literal, $n:literal) => {
-            tile_single::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+            match mode {
+                // SAFETY (all three): `resolve` returns only modes this CPU supports.
+                #[cfg(target_arch = "x86_64")]
+                TraceMode::Packet4 => unsafe {
+                    tile_sse41::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+                },
+                #[cfg(target_arch = "x86_64")]
+                TraceMode::Packet8 => unsafe {
+                    tile_avx2::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+                },
+                #[cfg(target_arch = "x86_64")]
+                TraceMode::Packet16 => unsafe {
+                    tile_avx512::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+                },
+                _ => tile_single::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov),
+            }
         };
     }
     let refl = f.reflections && settings.max_depth > 0;

@@ -87,24 +87,81 @@ fn offset_lanes<F: Real>(p: &V3<F>, n: &V3<F>) -> V3<F> {
     gather_v3(|i| offset_origin(p.lane(i), n.lane(i)))
 }
 
-/// Shades the `active` rays `org + t dir` (unit `dir`), recursing for
-/// reflections up to `max_depth` bounces.
-#[allow(clippy::too_many_arguments)]
+/// Shades the `active` rays `org + t dir` (unit `dir`), following mirror
+/// reflections for up to `max_depth` bounces.
+///
+/// Iterative rather than recursive, so the whole of it inlines into each
+/// packet width's `#[target_feature]` entry point: the colour is the sum over
+/// bounces of `weight * (1 - r) * local`, where `weight` is the product of the
+/// reflectivities `r` before it (the last bounce keeps its whole local colour).
+#[inline(always)]
 pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, const REFL: bool, const VNORM: bool>(
     scene: &PreparedScene,
     tracer: &mut T,
     org: &V3<F>,
     dir: &V3<F>,
     active: F::M,
-    depth: u32,
     max_depth: u32,
 ) -> Shaded<F> {
-    let h = tracer.intersect(org, dir, active);
-    let background = V3::<F>::splat(scene.background);
     let zero = F::splat(0.0);
-    if !h.mask.any() {
-        return Shaded { color: background, t: F::splat(f32::INFINITY), normal: V3::new(zero, zero, zero) };
+    let one = F::splat(1.0);
+    let background = V3::<F>::splat(scene.background);
+    let mut out =
+        Shaded { color: V3::new(zero, zero, zero), t: F::splat(f32::INFINITY), normal: V3::new(zero, zero, zero) };
+    let mut weight = one;
+    let (mut org, mut dir, mut active) = (*org, *dir, active);
+    let mut depth = 0;
+    loop {
+        let h = tracer.intersect(&org, &dir, active);
+        let missed = active.and_not(h.mask);
+        out.color = V3::select(missed, out.color.add(background.scale(weight)), out.color);
+        if !h.mask.any() {
+            return out;
+        }
+        let s = surface::<F, TEX, VNORM>(scene, &h, &dir);
+        if depth == 0 {
+            out.t = F::select(h.mask, h.t, out.t);
+            out.normal = V3::select(h.mask, s.n, out.normal);
+        }
+        let mat = |i: usize| &scene.materials[scene.shading.tri_material[h.prim[i] as usize] as usize];
+        let mut local = gather_v3::<F>(|i| mat(i).ambient).mul(V3::splat(scene.ambient));
+        let need_origin = LIGHTS || REFL;
+        let origin = if need_origin { offset_lanes(&s.p, &s.ng) } else { s.p };
+        if LIGHTS {
+            local = add_lights(scene, tracer, &h, &s, &dir, &origin, local);
+        }
+        let bounce = REFL && depth < max_depth;
+        let refl = if bounce { F::from_fn(|i| mat(i).reflectivity) } else { zero };
+        let next = h.mask.and(refl.gt(zero));
+        out.color = V3::select(h.mask, out.color.add(local.scale(weight * (one - refl))), out.color);
+        if !bounce || !next.any() {
+            return out;
+        }
+        // Mirror direction about the shading normal; the origin is already off the surface.
+        dir = dir.sub(s.n.scale(F::splat(2.0) * dir.dot(s.n)));
+        org = origin;
+        weight = weight * refl;
+        active = next;
+        depth += 1;
     }
+}
+
+/// The surface at a hit: position, geometric and shading normals (facing the
+/// ray), and the diffuse albedo (texture included).
+struct Surface<F: Real> {
+    p: V3<F>,
+    ng: V3<F>,
+    n: V3<F>,
+    albedo: V3<F>,
+}
+
+#[inline(always)]
+fn surface<F: Real, const TEX: bool, const VNORM: bool>(
+    scene: &PreparedScene,
+    h: &HitLanes<F>,
+    dir: &V3<F>,
+) -> Surface<F> {
+    let zero = F::splat(0.0);
     let sh = &scene.shading;
     let prim = h.prim;
     let corner = |i: usize, c: usize| sh.positions[sh.tri_positions[prim[i] as usize][c] as usize];
@@ -142,9 +199,8 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
     let mut albedo = gather_v3::<F>(|i| mat(i).diffuse);
     if TEX {
         let tex = gather_v3::<F>(|i| {
-            let m = mat(i);
             let tc = sh.tri_texcoords.get(prim[i] as usize).copied().unwrap_or([NO_INDEX; 3]);
-            match m.diffuse_texture {
+            match mat(i).diffuse_texture {
                 Some(t) if tc[0] != NO_INDEX => {
                     let (u, v) = (h.u.lane(i), h.v.lane(i));
                     let w = 1.0 - u - v;
@@ -158,63 +214,59 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
         });
         albedo = albedo.mul(tex);
     }
-    let mut color = gather_v3::<F>(|i| mat(i).ambient).mul(V3::splat(scene.ambient));
-    let need_origin = LIGHTS || REFL;
-    let origin = if need_origin { offset_lanes(&p, &ng) } else { p };
-    if LIGHTS {
-        let view = dir.neg();
-        let specular = scene.features.specular;
-        let (ks, ns) = if specular {
-            (gather_v3::<F>(|i| mat(i).specular), F::from_fn(|i| mat(i).shininess))
-        } else {
-            (V3::new(zero, zero, zero), zero)
-        };
-        for light in &scene.lights {
-            let lp = V3::<F>::splat(light.position);
-            let l = lp.sub(p);
-            let dist2 = l.dot(l);
-            let ldir = l.scale(F::splat(1.0) / dist2.sqrt());
-            let ndotl = n.dot(ldir);
-            let lit = h.mask.and(ndotl.gt(zero));
-            if !lit.any() {
-                continue;
-            }
-            let ls = lp.sub(origin);
-            let ds = ls.dot(ls).sqrt();
-            let sdir = ls.scale(F::splat(1.0) / ds);
-            let blocked = tracer.occluded(&origin, &sdir, ds, lit);
-            let visible = lit.and_not(blocked);
-            if !visible.any() {
-                continue;
-            }
-            let mut lobe = albedo.scale(ndotl);
-            if specular {
-                let r = n.scale(ndotl + ndotl).sub(ldir);
-                let rv = r.dot(view).max(zero);
-                let s = F::from_fn(|i| rv.lane(i).powf(ns.lane(i)));
-                lobe = lobe.add(ks.scale(s));
-            }
-            let e = V3::<F>::splat(light.intensity).scale(F::splat(1.0) / dist2);
-            color = V3::select(visible, color.add(e.mul(lobe)), color);
+    Surface { p, ng, n, albedo }
+}
+
+/// Phong (diffuse + specular) of every point light, each gated by an
+/// occlusion ray per lane from `origin` toward the light.
+#[inline(always)]
+fn add_lights<F: Real, T: RayTracer<F>>(
+    scene: &PreparedScene,
+    tracer: &mut T,
+    h: &HitLanes<F>,
+    s: &Surface<F>,
+    dir: &V3<F>,
+    origin: &V3<F>,
+    mut color: V3<F>,
+) -> V3<F> {
+    let zero = F::splat(0.0);
+    let view = dir.neg();
+    let specular = scene.features.specular;
+    let mat = |i: usize| &scene.materials[scene.shading.tri_material[h.prim[i] as usize] as usize];
+    let (ks, ns) = if specular {
+        (gather_v3::<F>(|i| mat(i).specular), F::from_fn(|i| mat(i).shininess))
+    } else {
+        (V3::new(zero, zero, zero), zero)
+    };
+    for light in &scene.lights {
+        let lp = V3::<F>::splat(light.position);
+        let l = lp.sub(s.p);
+        let dist2 = l.dot(l);
+        let ldir = l.scale(F::splat(1.0) / dist2.sqrt());
+        let ndotl = s.n.dot(ldir);
+        let lit = h.mask.and(ndotl.gt(zero));
+        if !lit.any() {
+            continue;
         }
-    }
-    if REFL && depth < max_depth {
-        let refl = F::from_fn(|i| mat(i).reflectivity);
-        let rl = h.mask.and(refl.gt(zero));
-        if rl.any() {
-            let d = *dir;
-            let rdir = d.sub(n.scale(F::splat(2.0) * d.dot(n)));
-            let rc =
-                shade::<F, T, LIGHTS, TEX, REFL, VNORM>(scene, tracer, &origin, &rdir, rl, depth + 1, max_depth).color;
-            let keep = F::splat(1.0) - refl;
-            color = V3::select(rl, color.scale(keep).add(rc.scale(refl)), color);
+        let ls = lp.sub(*origin);
+        let ds = ls.dot(ls).sqrt();
+        let sdir = ls.scale(F::splat(1.0) / ds);
+        let blocked = tracer.occluded(origin, &sdir, ds, lit);
+        let visible = lit.and_not(blocked);
+        if !visible.any() {
+            continue;
         }
+        let mut lobe = s.albedo.scale(ndotl);
+        if specular {
+            let r = s.n.scale(ndotl + ndotl).sub(ldir);
+            let rv = r.dot(view).max(zero);
+            let p = F::from_fn(|i| rv.lane(i).powf(ns.lane(i)));
+            lobe = lobe.add(ks.scale(p));
+        }
+        let e = V3::<F>::splat(light.intensity).scale(F::splat(1.0) / dist2);
+        color = V3::select(visible, color.add(e.mul(lobe)), color);
     }
-    Shaded {
-        color: V3::select(h.mask, color, background),
-        t: F::select(h.mask, h.t, F::splat(f32::INFINITY)),
-        normal: V3::select(h.mask, n, V3::new(zero, zero, zero)),
-    }
+    color
 }
 
 #[cfg(test)]

@@ -3,9 +3,11 @@
 mod aabb;
 mod build;
 mod node;
+pub mod packet;
 pub mod traverse;
 
 pub use aabb::Aabb;
 pub use build::{build, BuildOptions, KdTree, TreeStats};
 pub use node::KdNode;
+pub use packet::{OctantGroups, PacketHit, PacketMailbox};
 pub use traverse::{Mailbox, MAX_STACK};

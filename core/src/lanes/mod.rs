@@ -72,6 +72,10 @@ pub trait Real:
     fn sign_bit(self) -> Self::M;
     /// Absolute value.
     fn abs(self) -> Self;
+    /// All lanes holding the bit pattern `v` (for integer payloads such as triangle ids).
+    fn splat_bits(v: u32) -> Self;
+    /// The bit pattern of lane `i`.
+    fn lane_bits(self, i: usize) -> u32;
     /// Lanes built by a per-lane scalar function (for gathers and `powf`).
     #[inline(always)]
     fn from_fn(f: impl FnMut(usize) -> f32) -> Self {

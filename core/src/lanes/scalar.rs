@@ -109,6 +109,14 @@ impl Real for f32 {
         f32::abs(self)
     }
     #[inline(always)]
+    fn splat_bits(v: u32) -> Self {
+        f32::from_bits(v)
+    }
+    #[inline(always)]
+    fn lane_bits(self, _i: usize) -> u32 {
+        self.to_bits()
+    }
+    #[inline(always)]
     fn from_fn(mut f: impl FnMut(usize) -> f32) -> Self {
         f(0)
     }
