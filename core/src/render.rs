@@ -635,30 +635,115 @@ pub struct PrimaryHit {
 }
 
 /// Traces the primary rays of one tile without shading (the "primary rays
-/// only" measure and the per-pixel hits other tracers are compared on).
+/// only" measure and the per-pixel hits other tracers are compared on), in
+/// `mode`; every mode gives the same hits.
 pub fn trace_primary_tile(
     scene: &PreparedScene,
     camera: &Camera,
-    _mode: TraceMode,
+    mode: TraceMode,
     rect: TileRect,
     scratch: &mut TileScratch,
     out: &mut [PrimaryHit],
 ) {
     assert_eq!(out.len(), rect.pixels(), "tile buffer size");
-    let eye = V3::<f32>::splat(camera.eye);
-    for y in 0..rect.h {
-        for x in 0..rect.w {
-            let dir = camera.directions::<f32>((rect.x + x) as f32, (rect.y + y) as f32);
-            let ray = TravRay::new(eye, dir);
-            scratch.counters.primary += 1;
-            let h = scene.tree.intersect(&scene.tris, &ray, 0.0, f32::INFINITY, &mut scratch.mailbox);
-            out[(y * rect.w + x) as usize] = match h {
-                Some(h) => PrimaryHit { prim: h.prim, t: h.t },
-                None => PrimaryHit { prim: u32::MAX, t: f32::INFINITY },
-            };
-        }
+    match mode.resolve() {
+        // SAFETY (all three): `resolve` returns only modes this CPU supports.
+        #[cfg(target_arch = "x86_64")]
+        TraceMode::Packet4 => unsafe { primary_sse41(scene, camera, rect, scratch, out) },
+        #[cfg(target_arch = "x86_64")]
+        TraceMode::Packet8 => unsafe { primary_avx2(scene, camera, rect, scratch, out) },
+        #[cfg(target_arch = "x86_64")]
+        TraceMode::Packet16 => unsafe { primary_avx512(scene, camera, rect, scratch, out) },
+        _ => primary_packets::<f32>(scene, camera, rect, scratch, out),
     }
 }
+
+#[inline(always)]
+fn primary_packets<F: Real>(
+    scene: &PreparedScene,
+    camera: &Camera,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [PrimaryHit],
+) {
+    let (pw, ph) = packet_shape(F::LANES);
+    let eye = V3::<F>::splat(camera.eye);
+    let lx = F::from_fn(|i| (i as u32 % pw) as f32);
+    let ly = F::from_fn(|i| (i as u32 / pw) as f32);
+    let mut y = 0;
+    while y < rect.h {
+        let mut x = 0;
+        while x < rect.w {
+            let mut bits = 0u32;
+            for i in 0..F::LANES as u32 {
+                if x + i % pw < rect.w && y + i / pw < rect.h {
+                    bits |= 1 << i;
+                }
+            }
+            let dir = camera.directions::<F>(lx + F::splat((rect.x + x) as f32), ly + F::splat((rect.y + y) as f32));
+            let h = if F::LANES == 1 {
+                let mut t = SingleTracer {
+                    scene,
+                    mailbox: &mut scratch.mailbox,
+                    counters: &mut scratch.counters,
+                    depth0: true,
+                };
+                // One lane: the single-ray path (F is f32 here).
+                let (o, d) = (eye.lane(0), dir.lane(0));
+                let r = t.intersect(&V3::splat(o), &V3::splat(d), true);
+                (r.mask as u32, [r.t; 16], r.prim)
+            } else {
+                let mut t = PacketTracer {
+                    scene,
+                    mailbox: &mut scratch.mailbox,
+                    packet_mailbox: &mut scratch.packet_mailbox,
+                    counters: &mut scratch.counters,
+                    depth0: true,
+                };
+                let r = t.intersect(&eye, &dir, F::M::from_bits(bits));
+                let mut ts = [0.0; 16];
+                for (i, v) in ts.iter_mut().enumerate().take(F::LANES) {
+                    *v = r.t.lane(i);
+                }
+                (r.mask.bits(), ts, r.prim)
+            };
+            for i in 0..F::LANES as u32 {
+                if bits >> i & 1 == 0 {
+                    continue;
+                }
+                let idx = ((y + i / pw) * rect.w + x + i % pw) as usize;
+                out[idx] = if h.0 >> i & 1 != 0 {
+                    PrimaryHit { prim: h.2[i as usize], t: h.1[i as usize] }
+                } else {
+                    PrimaryHit { prim: u32::MAX, t: f32::INFINITY }
+                };
+            }
+            x += pw;
+        }
+        y += ph;
+    }
+}
+
+macro_rules! primary_entry {
+    ($name:ident, $feature:literal, $lanes:ty) => {
+        /// # Safety
+        /// The CPU must support the instruction set (checked by [`TraceMode::resolve`]).
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        unsafe fn $name(
+            scene: &PreparedScene,
+            camera: &Camera,
+            rect: TileRect,
+            scratch: &mut TileScratch,
+            out: &mut [PrimaryHit],
+        ) {
+            primary_packets::<$lanes>(scene, camera, rect, scratch, out)
+        }
+    };
+}
+primary_entry!(primary_sse41, "sse4.1", crate::simd::sse::F32x4);
+primary_entry!(primary_avx2, "avx2", crate::simd::avx2::F32x8);
+primary_entry!(primary_avx512, "avx512f", crate::simd::avx512::F32x16);
 
 /// [`trace_primary_tile`] over the whole image on `pool`; row-major hits.
 pub fn trace_primary_image(

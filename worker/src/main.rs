@@ -52,7 +52,8 @@ struct RenderArgs {
     /// normal.pfm (shading normal) into this directory.
     #[arg(long)]
     aov_dir: Option<PathBuf>,
-    /// Trace mode: single or auto (the fastest; the pixels are the same).
+    /// Trace mode: single, packet4 (2x2, SSE4.1), packet8 (4x2, AVX2), packet16 (4x4, AVX-512)
+    /// or auto (the fastest this CPU runs). The pixels are the same in every mode.
     #[arg(long, default_value = "auto")]
     mode: TraceMode,
     /// Mirror-reflection bounces.
@@ -98,7 +99,7 @@ fn run(cli: Cli) -> Result<()> {
             tile_size: a.tile_size,
         }),
         Some(Command::Bench(a)) => {
-            let modes = if a.modes.is_empty() { vec![TraceMode::Single] } else { a.modes };
+            let modes = if a.modes.is_empty() { TraceMode::available_modes() } else { a.modes };
             let r = bench::run(&bench::BenchOptions {
                 scene: a.scene.scene,
                 width: a.scene.width,

@@ -1,0 +1,100 @@
+//! Every trace mode (single ray, 2x2, 4x2, 4x4 packets) gives the same hits
+//! and the same pixels, bit for bit: the cluster relies on it.
+
+mod common;
+
+use glam::{Vec2, Vec3};
+use proptest::prelude::*;
+use rand::Rng;
+use rtrt_core::{
+    render_image_in, thread_pool, trace_primary_image, Camera, Material, PreparedScene, RenderSettings, SceneDesc,
+    Texture, TraceMode,
+};
+
+/// A random soup with every shading feature: lights, a mirror, a texture, vertex normals.
+fn rich_scene(n: usize, seed: u64) -> SceneDesc {
+    let mut d = common::soup(n, seed);
+    let mut r = common::rng(seed ^ 0x5eed);
+    d.materials = vec![
+        Material::default(),
+        Material { reflectivity: 0.6, specular: Vec3::splat(0.5), shininess: 40.0, ..Material::default() },
+        Material { diffuse_texture: Some(0), diffuse: Vec3::ONE, ..Material::default() },
+    ];
+    d.textures.push(Texture {
+        name: "noise".into(),
+        width: 4,
+        height: 3,
+        texels: (0..12).map(|_| [r.gen(), r.gen(), r.gen()]).collect(),
+    });
+    d.lights.push(rtrt_core::PointLight { position: Vec3::new(-1.0, 0.5, 1.5), intensity: Vec3::splat(2.0) });
+    for i in 0..d.positions.len() {
+        d.normals.push(Vec3::new(r.gen::<f32>() - 0.5, r.gen::<f32>() - 0.5, r.gen::<f32>() - 0.5));
+        d.texcoords.push(Vec2::new(r.gen::<f32>() * 3.0, r.gen::<f32>() * 3.0));
+        let _ = i;
+    }
+    for (i, t) in d.triangles.iter_mut().enumerate() {
+        t.material = (i % 3) as u32;
+        if i % 2 == 0 {
+            t.normals = t.positions;
+        }
+        t.texcoords = t.positions;
+    }
+    // A large back wall so reflections and shadows have something to find.
+    let b = d.positions.len() as u32;
+    d.positions.extend([
+        Vec3::new(-2.0, -2.0, -0.5),
+        Vec3::new(3.0, -2.0, -0.5),
+        Vec3::new(3.0, 3.0, -0.5),
+        Vec3::new(-2.0, 3.0, -0.5),
+    ]);
+    d.triangles.push(rtrt_core::TriangleDesc::new([b, b + 1, b + 2], 1));
+    d.triangles.push(rtrt_core::TriangleDesc::new([b, b + 2, b + 3], 0));
+    d
+}
+
+fn check_modes_agree(scene: &PreparedScene, w: u32, h: u32, tile: u32) {
+    let pool = thread_pool(2);
+    let camera = Camera::new(&scene.camera_desc(), w, h).unwrap();
+    let base = RenderSettings { width: w, height: h, tile_size: tile, mode: TraceMode::Single, ..Default::default() };
+    let ref_img = render_image_in(&pool, scene, &camera, &base, true);
+    let ref_hits = trace_primary_image(&pool, scene, &camera, &base);
+    let mut ran = 0;
+    for mode in TraceMode::available_modes() {
+        let s = RenderSettings { mode, ..base };
+        let img = render_image_in(&pool, scene, &camera, &s, true);
+        assert!(img.pixels == ref_img.pixels, "{mode}: pixels differ from the single-ray path");
+        let same_bits = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(same_bits(img.depth.as_ref().unwrap(), ref_img.depth.as_ref().unwrap()), "{mode}: depth differs");
+        let hits = trace_primary_image(&pool, scene, &camera, &s);
+        assert!(
+            hits.iter().zip(&ref_hits).all(|(a, b)| a.prim == b.prim && a.t.to_bits() == b.t.to_bits()),
+            "{mode}: hits differ"
+        );
+        assert_eq!(img.counters, ref_img.counters, "{mode}: the same rays are traced");
+        ran += 1;
+    }
+    assert!(ran >= 1);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+    #[test]
+    fn random_scenes_render_identically_in_every_mode(seed in 0u64..1_000_000, n in 1usize..400, tile in 5u32..40) {
+        let scene = PreparedScene::build(rich_scene(n, seed)).unwrap();
+        check_modes_agree(&scene, 37, 29, tile);
+    }
+}
+
+#[test]
+fn the_bundled_scene_renders_identically_in_every_mode() {
+    let desc = rtrt_scenes::load_scene("builtin:default").unwrap().desc;
+    let scene = PreparedScene::build(desc).unwrap();
+    check_modes_agree(&scene, 96, 80, 32);
+}
+
+#[test]
+fn the_cornell_box_renders_identically_in_every_mode() {
+    let desc = rtrt_scenes::load_scene("builtin:cornell").unwrap().desc;
+    let scene = PreparedScene::build(desc).unwrap();
+    check_modes_agree(&scene, 64, 64, 16);
+}
