@@ -85,34 +85,40 @@ const START: u32 = 2;
 const TRI_MASK: u32 = (1 << 30) - 1;
 /// Nodes with fewer triangles are built on the current thread.
 const PARALLEL_MIN_TRIS: usize = 2048;
+/// Nodes with at least this many triangles also sweep and partition their three axes in parallel.
+const PARALLEL_AXES_MIN_TRIS: usize = 32 * 1024;
 
-/// A split candidate on one axis: where a (clipped) triangle box starts, ends or lies flat.
-#[derive(Clone, Copy, Debug)]
-struct Event {
-    pos: f32,
-    /// Kind in the top two bits, local triangle index below.
-    data: u32,
-}
+/// A split candidate on one axis: where a (clipped) triangle box starts, ends
+/// or lies flat. One `u64` whose natural order is the sweep order: the
+/// position (as order-preserving bits) above, then the kind (end < planar <
+/// start), then the local triangle index.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct Event(u64);
 
 impl Event {
     fn new(pos: f32, kind: u32, tri: u32) -> Event {
         // +0.0 for -0.0 so that equal positions sort together.
-        Event { pos: pos + 0.0, data: (kind << 30) | tri }
+        let b = (pos + 0.0).to_bits();
+        let ordered = if b & 0x8000_0000 != 0 { !b } else { b | 0x8000_0000 };
+        Event(((ordered as u64) << 32) | ((kind << 30) | tri) as u64)
+    }
+    #[inline]
+    fn pos(self) -> f32 {
+        let o = (self.0 >> 32) as u32;
+        f32::from_bits(if o & 0x8000_0000 != 0 { o & 0x7fff_ffff } else { !o })
     }
     #[inline]
     fn kind(self) -> u32 {
-        self.data >> 30
+        (self.0 as u32) >> 30
     }
     #[inline]
     fn tri(self) -> usize {
-        (self.data & TRI_MASK) as usize
+        (self.0 as u32 & TRI_MASK) as usize
     }
-    /// Sort key: position, then end < planar < start.
+    /// The same event for another local triangle index.
     #[inline]
-    fn key(self) -> u64 {
-        let b = self.pos.to_bits();
-        let ordered = if b & 0x8000_0000 != 0 { !b } else { b | 0x8000_0000 };
-        ((ordered as u64) << 2) | self.kind() as u64
+    fn with_tri(self, tri: u32) -> Event {
+        Event((self.0 & !(TRI_MASK as u64)) | tri as u64)
     }
 }
 
@@ -179,9 +185,9 @@ fn push_box_events(out: &mut [Vec<Event>; 3], b: &Aabb, tri: u32) {
 fn sort_events(list: &mut [Event], parallel: bool) {
     if parallel && list.len() > 1 << 16 {
         use rayon::slice::ParallelSliceMut;
-        list.par_sort_unstable_by_key(|e| e.key());
+        list.par_sort_unstable();
     } else {
-        list.sort_unstable_by_key(|e| e.key());
+        list.sort_unstable();
     }
 }
 
@@ -210,7 +216,16 @@ fn build_node(ctx: &Ctx, input: NodeInput) -> BuildNode {
     if n == 0 || input.depth >= ctx.max_depth {
         return BuildNode::Leaf(input.tris);
     }
-    let best = (0..3).filter_map(|k| best_split_on_axis(ctx, &input, k)).min_by(|a, b| a.cost.total_cmp(&b.cost));
+    // Near the root a node is most of the work: sweep its three axes in parallel.
+    let best = if ctx.opts.parallel && n >= PARALLEL_AXES_MIN_TRIS {
+        use rayon::prelude::*;
+        (0..3usize)
+            .into_par_iter()
+            .filter_map(|k| best_split_on_axis(ctx, &input, k))
+            .min_by(|a, b| a.cost.total_cmp(&b.cost).then(a.axis.cmp(&b.axis)))
+    } else {
+        (0..3).filter_map(|k| best_split_on_axis(ctx, &input, k)).min_by(|a, b| a.cost.total_cmp(&b.cost))
+    };
     let split = match best {
         Some(s) if s.cost < leaf_cost => s,
         _ => return BuildNode::Leaf(input.tris),
@@ -250,17 +265,17 @@ fn best_split_on_axis(ctx: &Ctx, input: &NodeInput, k: usize) -> Option<Split> {
     let mut best: Option<Split> = None;
     let mut i = 0;
     while i < ev.len() {
-        let p = ev[i].pos;
+        let p = ev[i].pos();
         let (mut pe, mut pp, mut ps) = (0, 0, 0);
-        while i < ev.len() && ev[i].pos == p && ev[i].kind() == END {
+        while i < ev.len() && ev[i].pos() == p && ev[i].kind() == END {
             pe += 1;
             i += 1;
         }
-        while i < ev.len() && ev[i].pos == p && ev[i].kind() == PLANAR {
+        while i < ev.len() && ev[i].pos() == p && ev[i].kind() == PLANAR {
             pp += 1;
             i += 1;
         }
-        while i < ev.len() && ev[i].pos == p && ev[i].kind() == START {
+        while i < ev.len() && ev[i].pos() == p && ev[i].kind() == START {
             ps += 1;
             i += 1;
         }
@@ -294,10 +309,10 @@ fn partition(ctx: &Ctx, input: NodeInput, s: Split) -> (NodeInput, NodeInput) {
     for e in &input.events[s.axis] {
         let t = e.tri();
         match e.kind() {
-            END if e.pos <= s.pos => side[t] = LEFT,
-            START if e.pos >= s.pos => side[t] = RIGHT,
+            END if e.pos() <= s.pos => side[t] = LEFT,
+            START if e.pos() >= s.pos => side[t] = RIGHT,
             PLANAR => {
-                side[t] = if e.pos < s.pos || (e.pos == s.pos && s.planar_left) { LEFT } else { RIGHT };
+                side[t] = if e.pos() < s.pos || (e.pos() == s.pos && s.planar_left) { LEFT } else { RIGHT };
             }
             _ => {}
         }
@@ -305,7 +320,7 @@ fn partition(ctx: &Ctx, input: NodeInput, s: Split) -> (NodeInput, NodeInput) {
     // New local indices in each child; u32::MAX = not there.
     let mut left_idx = vec![u32::MAX; n];
     let mut right_idx = vec![u32::MAX; n];
-    let (mut ltris, mut rtris) = (Vec::new(), Vec::new());
+    let (mut ltris, mut rtris) = (Vec::with_capacity(n), Vec::with_capacity(n));
     for (t, &sd) in side.iter().enumerate() {
         if sd != RIGHT {
             left_idx[t] = ltris.len() as u32;
@@ -331,23 +346,31 @@ fn partition(ctx: &Ctx, input: NodeInput, s: Split) -> (NodeInput, NodeInput) {
             push_box_events(&mut rnew, &clipped_bounds(tri, &rvox), right_idx[t]);
         }
     }
-    let mut levents: [Vec<Event>; 3] = Default::default();
-    let mut revents: [Vec<Event>; 3] = Default::default();
     for k in 0..3 {
-        let (mut lk, mut rk) = (Vec::new(), Vec::new());
-        for e in &input.events[k] {
+        lnew[k].sort_unstable();
+        rnew[k].sort_unstable();
+    }
+    let split_axis = |k: usize| {
+        let cap = input.events[k].len();
+        let (mut lk, mut rk) = (Vec::with_capacity(cap), Vec::with_capacity(cap));
+        for &e in &input.events[k] {
             let t = e.tri();
             match side[t] {
-                LEFT => lk.push(Event { pos: e.pos, data: (e.data & !TRI_MASK) | left_idx[t] }),
-                RIGHT => rk.push(Event { pos: e.pos, data: (e.data & !TRI_MASK) | right_idx[t] }),
+                LEFT => lk.push(e.with_tri(left_idx[t])),
+                RIGHT => rk.push(e.with_tri(right_idx[t])),
                 _ => {}
             }
         }
-        lnew[k].sort_unstable_by_key(|e| e.key());
-        rnew[k].sort_unstable_by_key(|e| e.key());
-        levents[k] = merge(lk, &lnew[k]);
-        revents[k] = merge(rk, &rnew[k]);
-    }
+        (merge(lk, &lnew[k]), merge(rk, &rnew[k]))
+    };
+    let [(l0, r0), (l1, r1), (l2, r2)]: [(Vec<Event>, Vec<Event>); 3] =
+        if ctx.opts.parallel && n >= PARALLEL_AXES_MIN_TRIS {
+            let (a, (b, c)) = rayon::join(|| split_axis(0), || rayon::join(|| split_axis(1), || split_axis(2)));
+            [a, b, c]
+        } else {
+            [split_axis(0), split_axis(1), split_axis(2)]
+        };
+    let (levents, revents) = ([l0, l1, l2], [r0, r1, r2]);
     drop(input.events);
     let depth = input.depth + 1;
     (
@@ -363,7 +386,7 @@ fn merge(a: Vec<Event>, b: &[Event]) -> Vec<Event> {
     let mut out = Vec::with_capacity(a.len() + b.len());
     let (mut i, mut j) = (0, 0);
     while i < a.len() && j < b.len() {
-        if a[i].key() <= b[j].key() {
+        if a[i] <= b[j] {
             out.push(a[i]);
             i += 1;
         } else {
@@ -380,37 +403,46 @@ fn merge(a: Vec<Event>, b: &[Event]) -> Vec<Event> {
 /// f64), rounded outward to f32 and kept inside the voxel, so a triangle is
 /// never missing from a cell it touches.
 fn clipped_bounds(tri: &[Vec3; 3], voxel: &Aabb) -> Aabb {
-    let mut poly: Vec<DVec3> = tri.iter().map(|p| p.as_dvec3()).collect();
+    // A triangle clipped by 6 planes has at most 9 corners: fixed arrays, no allocation.
+    let mut poly = [DVec3::ZERO; 10];
+    let mut n = 3;
+    for (i, p) in tri.iter().enumerate() {
+        poly[i] = p.as_dvec3();
+    }
     let (vmin, vmax) = (voxel.min.as_dvec3(), voxel.max.as_dvec3());
     for k in 0..3 {
         for (bound, keep_below) in [(vmin[k], false), (vmax[k], true)] {
-            if poly.is_empty() {
+            if n == 0 {
                 break;
             }
             let inside = |p: &DVec3| if keep_below { p[k] <= bound } else { p[k] >= bound };
-            let mut out = Vec::with_capacity(poly.len() + 1);
-            for i in 0..poly.len() {
-                let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+            let mut out = [DVec3::ZERO; 10];
+            let mut m = 0;
+            for i in 0..n {
+                let (a, b) = (poly[i], poly[(i + 1) % n]);
                 let (ia, ib) = (inside(&a), inside(&b));
                 if ia {
-                    out.push(a);
+                    out[m] = a;
+                    m += 1;
                 }
                 if ia != ib {
                     let t = (bound - a[k]) / (b[k] - a[k]);
                     let mut p = a + (b - a) * t;
                     p[k] = bound;
-                    out.push(p);
+                    out[m] = p;
+                    m += 1;
                 }
             }
             poly = out;
+            n = m;
         }
     }
-    let b = if poly.is_empty() {
+    let b = if n == 0 {
         // Rounding lost a sliver: fall back to the plain box, which is conservative.
         Aabb::of_points(tri)
     } else {
         let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-        for p in &poly {
+        for p in &poly[..n] {
             lo = lo.min(*p);
             hi = hi.max(*p);
         }

@@ -1,0 +1,27 @@
+//! A fixed tracing workload for profilers:
+//! `cargo run --release -p rtrt-core --example trace_loop -- SPEC MODE [primary|shaded] [passes]`
+//! (e.g. `perf record -g` or `valgrind --tool=callgrind` around it).
+use rtrt_core::{render_image_in, thread_pool, trace_primary_image, Camera, PreparedScene, RenderSettings};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let spec = args.get(1).map(String::as_str).unwrap_or("builtin:default");
+    let mode = args.get(2).map(|s| s.parse().expect("a trace mode")).unwrap_or_default();
+    let what = args.get(3).map(String::as_str).unwrap_or("primary");
+    let passes: usize = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(10);
+    let desc = rtrt_scenes::load_scene(spec).expect("scene loads").desc;
+    let scene = PreparedScene::build(desc).expect("scene builds");
+    let settings = RenderSettings { mode, ..Default::default() };
+    let camera = Camera::new(&scene.camera_desc(), settings.width, settings.height).unwrap();
+    let pool = thread_pool(1);
+    let t = std::time::Instant::now();
+    for _ in 0..passes {
+        if what == "shaded" {
+            std::hint::black_box(render_image_in(&pool, &scene, &camera, &settings, false));
+        } else {
+            std::hint::black_box(trace_primary_image(&pool, &scene, &camera, &settings));
+        }
+    }
+    let s = t.elapsed().as_secs_f64() / passes as f64;
+    println!("{what} {}: {:.2} ms per pass, {:.2} Mrays/s (primary)", mode, s * 1e3, 262144.0 / s / 1e6);
+}
