@@ -10,6 +10,7 @@
 //! Start reading at [`PreparedScene::build`], then [`render_tile`] and the
 //! generic [`shade::shade`]; the hot loops are in [`kdtree`] and [`tri`].
 
+pub mod batch;
 pub mod camera;
 pub mod kdtree;
 pub mod lanes;
@@ -26,7 +27,8 @@ pub use camera::{Camera, CameraError};
 pub use kdtree::{BuildOptions, KdTree, TreeStats};
 pub use prepared::{BuildStats, PreparedScene, SceneFeatures};
 pub use render::{
-    render_image, render_image_in, render_tile, render_tile_aov, thread_pool, trace_primary_image, trace_primary_tile,
-    Aov, Image, PrimaryHit, RayCounters, RenderSettings, Rgb8, TileRect, TileScratch, TraceMode,
+    render_image, render_image_in, render_tile, render_tile_aov, thread_pool, tile_misses_scene, trace_primary_image,
+    trace_primary_tile, Aov, ForceWork, Image, PrimaryHit, RayCounters, RenderSettings, Rgb8, TileRect, TileScratch,
+    TraceMode,
 };
 pub use scene::{CameraDesc, Material, PointLight, SceneDesc, SceneError, Texture, TriangleDesc, NO_INDEX};

@@ -120,11 +120,42 @@ pub struct RenderSettings {
     pub tile_size: u32,
     /// How rays are traced (does not change the pixels).
     pub mode: TraceMode,
+    /// Shading work to do even where the scene does not need it (to measure
+    /// what each specialisation saves; the pixels do not change).
+    pub force: ForceWork,
+}
+
+/// Specialisations to turn off, each forcing the general code path.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ForceWork {
+    /// Run the light loop even without lights.
+    pub lights: bool,
+    /// Interpolate texcoords and fetch texels even without textured materials.
+    pub textures: bool,
+    /// Look up reflectivity and follow bounces even without mirrors.
+    pub reflections: bool,
+    /// Interpolate vertex normals even where the scene has none.
+    pub vertex_normals: bool,
+    /// Trace tiles whose rays all miss the scene instead of filling them with the background.
+    pub empty_tiles: bool,
+}
+
+impl ForceWork {
+    /// Everything forced: the build that always does the work.
+    pub const ALL: ForceWork =
+        ForceWork { lights: true, textures: true, reflections: true, vertex_normals: true, empty_tiles: true };
 }
 
 impl Default for RenderSettings {
     fn default() -> Self {
-        RenderSettings { width: 512, height: 512, max_depth: 3, tile_size: 32, mode: TraceMode::Auto }
+        RenderSettings {
+            width: 512,
+            height: 512,
+            max_depth: 3,
+            tile_size: 32,
+            mode: TraceMode::Auto,
+            force: ForceWork::default(),
+        }
     }
 }
 
@@ -253,12 +284,24 @@ const MIN_PACKET_LANES: u32 = 2;
 
 /// A packet path as a [`RayTracer`]: lanes are grouped by direction signs,
 /// groups traced as packets, tiny groups as single rays.
-struct PacketTracer<'a> {
+pub(crate) struct PacketTracer<'a> {
     scene: &'a PreparedScene,
     mailbox: &'a mut Mailbox,
     packet_mailbox: &'a mut PacketMailbox,
     counters: &'a mut RayCounters,
     depth0: bool,
+}
+
+impl<'a> PacketTracer<'a> {
+    /// A tracer whose rays all count as secondary (for batches).
+    pub(crate) fn new(
+        scene: &'a PreparedScene,
+        mailbox: &'a mut Mailbox,
+        packet_mailbox: &'a mut PacketMailbox,
+        counters: &'a mut RayCounters,
+    ) -> Self {
+        PacketTracer { scene, mailbox, packet_mailbox, counters, depth0: false }
+    }
 }
 
 impl<F: Real> RayTracer<F> for PacketTracer<'_> {
@@ -497,6 +540,11 @@ pub fn render_tile_aov(
         assert!(a.depth.len() == rect.pixels() && a.normal.len() == rect.pixels(), "AOV buffer size");
     }
     let f = scene.features;
+    let force = settings.force;
+    if !force.empty_tiles && tile_misses_scene(scene, camera, rect) {
+        fill_background(scene, rect, scratch, out, aov);
+        return;
+    }
     let mode = settings.mode.resolve();
     macro_rules! go {
         ($l:literal, $x:literal, $r:literal, $n:literal) => {
@@ -518,8 +566,8 @@ pub fn render_tile_aov(
             }
         };
     }
-    let refl = f.reflections && settings.max_depth > 0;
-    match (f.lights, f.textures, refl, f.vertex_normals) {
+    let refl = (f.reflections || force.reflections) && settings.max_depth > 0;
+    match (f.lights || force.lights, f.textures || force.textures, refl, f.vertex_normals || force.vertex_normals) {
         (false, false, false, false) => go!(false, false, false, false),
         (false, false, false, true) => go!(false, false, false, true),
         (false, false, true, false) => go!(false, false, true, false),
@@ -537,6 +585,65 @@ pub fn render_tile_aov(
         (true, true, true, false) => go!(true, true, true, false),
         (true, true, true, true) => go!(true, true, true, true),
     }
+}
+
+/// Whether every primary ray of `rect` certainly misses the scene's bounds:
+/// all eight corners of the box lie outside one side of the tile's frustum
+/// (the cone of the rays through its corner pixel centres, which holds every
+/// ray of the tile), by a margin that covers rounding. Never true when the
+/// eye is inside the box.
+pub fn tile_misses_scene(scene: &PreparedScene, camera: &Camera, rect: TileRect) -> bool {
+    let b = scene.tree.bounds;
+    let e = camera.eye;
+    let margin = 1e-3 * b.diagonal().max(f32::MIN_POSITIVE);
+    if (b.min - glam::Vec3::splat(margin)).cmple(e).all() && e.cmple(b.max + glam::Vec3::splat(margin)).all() {
+        return false;
+    }
+    let (x0, y0, x1, y1) = (rect.x, rect.y, rect.x + rect.w - 1, rect.y + rect.h - 1);
+    // Corners in order around the tile, so adjacent pairs span its sides.
+    let c = [camera.direction(x0, y0), camera.direction(x1, y0), camera.direction(x1, y1), camera.direction(x0, y1)];
+    let centre = (c[0] + c[1] + c[2] + c[3]).normalize();
+    let corners = (0..8).map(|i| {
+        glam::Vec3::new(
+            if i & 1 == 0 { b.min.x } else { b.max.x },
+            if i & 2 == 0 { b.min.y } else { b.max.y },
+            if i & 4 == 0 { b.min.z } else { b.max.z },
+        ) - e
+    });
+    let corners: Vec<glam::Vec3> = corners.collect();
+    for i in 0..4 {
+        let mut n = c[i].cross(c[(i + 1) % 4]);
+        if n.length_squared() < 1e-20 {
+            continue; // a one-pixel-wide tile: that side is degenerate
+        }
+        n = n.normalize();
+        if n.dot(centre) < 0.0 {
+            n = -n; // face the inside of the frustum
+        }
+        if corners.iter().all(|p| n.dot(*p) < -margin) {
+            return true;
+        }
+    }
+    // Behind the eye: every corner on the far side of the image plane.
+    corners.iter().all(|p| p.dot(camera.w) < -margin)
+}
+
+fn fill_background(
+    scene: &PreparedScene,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [Rgb8],
+    aov: Option<Aov>,
+) {
+    let bg = scene.background;
+    // Exactly what shading a miss gives: background * 1.0, through the same table.
+    let px = [srgb::encode(bg.x * 1.0), srgb::encode(bg.y * 1.0), srgb::encode(bg.z * 1.0)];
+    out.fill(px);
+    if let Some(a) = aov {
+        a.depth.fill(f32::INFINITY);
+        a.normal.fill([0.0; 3]);
+    }
+    scratch.counters.primary += rect.pixels() as u64;
 }
 
 /// A whole rendered image.

@@ -7,8 +7,8 @@ use glam::{Vec2, Vec3};
 use proptest::prelude::*;
 use rand::Rng;
 use rtrt_core::{
-    render_image_in, thread_pool, trace_primary_image, Camera, Material, PreparedScene, RenderSettings, SceneDesc,
-    Texture, TraceMode,
+    render_image_in, thread_pool, trace_primary_image, Camera, ForceWork, Material, PreparedScene, RenderSettings,
+    SceneDesc, Texture, TraceMode,
 };
 
 /// A random soup with every shading feature: lights, a mirror, a texture, vertex normals.
@@ -71,6 +71,9 @@ fn check_modes_agree(scene: &PreparedScene, w: u32, h: u32, tile: u32) {
             "{mode}: hits differ"
         );
         assert_eq!(img.counters, ref_img.counters, "{mode}: the same rays are traced");
+        // Turning every specialisation off (the general code path) changes nothing either.
+        let forced = render_image_in(&pool, scene, &camera, &RenderSettings { force: ForceWork::ALL, ..s }, false);
+        assert!(forced.pixels == ref_img.pixels, "{mode}: the specialised paths differ from the general one");
         ran += 1;
     }
     assert!(ran >= 1);
@@ -97,4 +100,36 @@ fn the_cornell_box_renders_identically_in_every_mode() {
     let desc = rtrt_scenes::load_scene("builtin:cornell").unwrap().desc;
     let scene = PreparedScene::build(desc).unwrap();
     check_modes_agree(&scene, 64, 64, 16);
+}
+
+#[test]
+fn tiles_that_miss_the_scene_are_culled_and_only_those() {
+    use rtrt_core::{tile_misses_scene, TileRect};
+    let mut d = rich_scene(50, 77);
+    // Look from far away so most tiles see only background.
+    d.camera = Some(rtrt_core::CameraDesc {
+        eye: Vec3::new(0.5, 0.5, 20.0),
+        look_at: Vec3::splat(0.5),
+        up: Vec3::Y,
+        fov_y_deg: 60.0,
+    });
+    let scene = PreparedScene::build(d).unwrap();
+    let (w, h) = (128, 96);
+    let camera = Camera::new(&scene.camera_desc(), w, h).unwrap();
+    let pool = thread_pool(1);
+    let s = RenderSettings { width: w, height: h, tile_size: 8, mode: TraceMode::Single, ..Default::default() };
+    let hits = trace_primary_image(&pool, &scene, &camera, &s);
+    let mut culled = 0;
+    for rect in TileRect::grid(w, h, 8) {
+        if tile_misses_scene(&scene, &camera, rect) {
+            culled += 1;
+            for y in rect.y..rect.y + rect.h {
+                for x in rect.x..rect.x + rect.w {
+                    assert_eq!(hits[(y * w + x) as usize].prim, u32::MAX, "a culled tile had a hit at {x},{y}");
+                }
+            }
+        }
+    }
+    assert!(culled > 100, "most tiles are empty and culled ({culled})");
+    check_modes_agree(&scene, w, h, 8);
 }

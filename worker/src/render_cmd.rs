@@ -44,6 +44,7 @@ pub fn run(o: &RenderOptions) -> Result<()> {
         max_depth: o.max_depth,
         tile_size: o.tile_size,
         mode: o.mode,
+        ..Default::default()
     };
     let pool = thread_pool(o.threads);
     let t = Instant::now();

@@ -95,6 +95,7 @@ pub trait Real:
 
 /// Three lanes-wide coordinates: a structure of arrays of 3-vectors.
 #[derive(Clone, Copy, Debug)]
+#[repr(C)]
 pub struct V3<F> {
     /// x per lane.
     pub x: F,
@@ -120,11 +121,14 @@ impl<F: Real> V3<F> {
     /// Component `k` (0 = x, 1 = y, 2 = z).
     #[inline(always)]
     pub fn axis(&self, k: usize) -> F {
-        match k {
-            0 => self.x,
-            1 => self.y,
-            _ => self.z,
-        }
+        // Indexed rather than matched: the traversal's hot loop picks an axis per node.
+        self.as_array()[k]
+    }
+    /// The components as an array (x, y, z).
+    #[inline(always)]
+    pub fn as_array(&self) -> &[F; 3] {
+        // SAFETY: `V3` is `repr(C)` with three fields of type `F`, laid out like `[F; 3]`.
+        unsafe { &*(self as *const V3<F> as *const [F; 3]) }
     }
     /// `(x*x + y*y) + z*z` order, as everywhere.
     #[inline(always)]

@@ -1,0 +1,167 @@
+//! Tracing arbitrary batches of rays: what the benches time (shadow and
+//! incoherent rays made before timing) and what other tools can call.
+//!
+//! Consecutive groups of `LANES` rays are traced together as a packet (split
+//! by direction signs, tiny groups as single rays), so a batch in a coherent
+//! order (e.g. 4x4 pixel blocks) gets packet speed and a random batch falls
+//! back to single rays. Results do not depend on the mode.
+
+use crate::kdtree::Mailbox;
+use crate::lanes::{Mask, Real, V3};
+use crate::prepared::PreparedScene;
+use crate::render::{PacketTracer, PrimaryHit, RayCounters, TraceMode};
+use crate::shade::RayTracer;
+use glam::Vec3;
+
+/// Rays to trace: origins, unit directions and the far end of each segment.
+#[derive(Clone, Debug, Default)]
+pub struct RayBatch {
+    /// Origins.
+    pub org: Vec<Vec3>,
+    /// Directions (unit length for distances in scene units).
+    pub dir: Vec<Vec3>,
+    /// Segment ends: hits and blockers count only at `t` in `(0, t_max)`.
+    pub t_max: Vec<f32>,
+}
+
+impl RayBatch {
+    /// Number of rays.
+    pub fn len(&self) -> usize {
+        self.org.len()
+    }
+    /// Whether there are no rays.
+    pub fn is_empty(&self) -> bool {
+        self.org.is_empty()
+    }
+    /// Adds a ray.
+    pub fn push(&mut self, org: Vec3, dir: Vec3, t_max: f32) {
+        self.org.push(org);
+        self.dir.push(dir);
+        self.t_max.push(t_max);
+    }
+}
+
+/// Per-thread state for batch tracing.
+#[derive(Clone, Default)]
+pub struct BatchScratch {
+    mailbox: Mailbox,
+    packet_mailbox: crate::kdtree::PacketMailbox,
+    /// Rays traced.
+    pub counters: RayCounters,
+}
+
+#[inline(always)]
+fn load<F: Real>(b: &RayBatch, start: usize) -> (V3<F>, V3<F>, F, F::M) {
+    let n = (b.len() - start).min(F::LANES);
+    let at = |i: usize| start + i.min(n - 1);
+    let org = V3::new(F::from_fn(|i| b.org[at(i)].x), F::from_fn(|i| b.org[at(i)].y), F::from_fn(|i| b.org[at(i)].z));
+    let dir = V3::new(F::from_fn(|i| b.dir[at(i)].x), F::from_fn(|i| b.dir[at(i)].y), F::from_fn(|i| b.dir[at(i)].z));
+    let t_max = F::from_fn(|i| b.t_max[at(i)]);
+    (org, dir, t_max, F::M::from_bits(u32::MAX >> (32 - n)))
+}
+
+#[inline(always)]
+fn occluded_generic<F: Real>(scene: &PreparedScene, b: &RayBatch, s: &mut BatchScratch, out: &mut [bool]) {
+    let mut tracer = PacketTracer::new(scene, &mut s.mailbox, &mut s.packet_mailbox, &mut s.counters);
+    let mut start = 0;
+    while start < b.len() {
+        let (org, dir, t_max, active) = load::<F>(b, start);
+        let blocked = tracer.occluded(&org, &dir, t_max, active).bits();
+        for (i, o) in out[start..(start + F::LANES).min(b.len())].iter_mut().enumerate() {
+            *o = blocked >> i & 1 != 0;
+        }
+        start += F::LANES;
+    }
+}
+
+#[inline(always)]
+fn nearest_generic<F: Real>(scene: &PreparedScene, b: &RayBatch, s: &mut BatchScratch, out: &mut [PrimaryHit]) {
+    let mut tracer = PacketTracer::new(scene, &mut s.mailbox, &mut s.packet_mailbox, &mut s.counters);
+    let mut start = 0;
+    while start < b.len() {
+        let (org, dir, _t_max, active) = load::<F>(b, start);
+        let h = tracer.intersect(&org, &dir, active);
+        let m = h.mask.bits();
+        for (i, o) in out[start..(start + F::LANES).min(b.len())].iter_mut().enumerate() {
+            *o = if m >> i & 1 != 0 {
+                PrimaryHit { prim: h.prim[i], t: h.t.lane(i) }
+            } else {
+                PrimaryHit { prim: u32::MAX, t: f32::INFINITY }
+            };
+        }
+        start += F::LANES;
+    }
+}
+
+macro_rules! batch_entries {
+    ($occ:ident, $near:ident, $feature:literal, $lanes:ty) => {
+        /// # Safety
+        /// The CPU must support the instruction set (checked by [`TraceMode::resolve`]).
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        unsafe fn $occ(scene: &PreparedScene, b: &RayBatch, s: &mut BatchScratch, out: &mut [bool]) {
+            occluded_generic::<$lanes>(scene, b, s, out)
+        }
+        /// # Safety
+        /// As above.
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        unsafe fn $near(scene: &PreparedScene, b: &RayBatch, s: &mut BatchScratch, out: &mut [PrimaryHit]) {
+            nearest_generic::<$lanes>(scene, b, s, out)
+        }
+    };
+}
+batch_entries!(occ_sse41, near_sse41, "sse4.1", crate::simd::sse::F32x4);
+batch_entries!(occ_avx2, near_avx2, "avx2", crate::simd::avx2::F32x8);
+batch_entries!(occ_avx512, near_avx512, "avx512f", crate::simd::avx512::F32x16);
+
+/// For each ray of `b`, whether something blocks it within `(0, t_max)`.
+pub fn trace_occlusion(scene: &PreparedScene, mode: TraceMode, b: &RayBatch, s: &mut BatchScratch, out: &mut [bool]) {
+    assert_eq!(out.len(), b.len(), "result buffer size");
+    match mode.resolve() {
+        // SAFETY (all three): `resolve` returns only modes this CPU supports.
+        #[cfg(target_arch = "x86_64")]
+        TraceMode::Packet4 => unsafe { occ_sse41(scene, b, s, out) },
+        #[cfg(target_arch = "x86_64")]
+        TraceMode::Packet8 => unsafe { occ_avx2(scene, b, s, out) },
+        #[cfg(target_arch = "x86_64")]
+        TraceMode::Packet16 => unsafe { occ_avx512(scene, b, s, out) },
+        _ => {
+            for (i, o) in out.iter_mut().enumerate() {
+                let ray = crate::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
+                s.counters.shadow += 1;
+                *o = scene.tree.occluded(&scene.tris, &ray, 0.0, b.t_max[i], &mut s.mailbox);
+            }
+        }
+    }
+}
+
+/// For each ray of `b`, the nearest hit in `(0, inf)` (`t_max` is ignored).
+pub fn trace_nearest(
+    scene: &PreparedScene,
+    mode: TraceMode,
+    b: &RayBatch,
+    s: &mut BatchScratch,
+    out: &mut [PrimaryHit],
+) {
+    assert_eq!(out.len(), b.len(), "result buffer size");
+    match mode.resolve() {
+        // SAFETY (all three): `resolve` returns only modes this CPU supports.
+        #[cfg(target_arch = "x86_64")]
+        TraceMode::Packet4 => unsafe { near_sse41(scene, b, s, out) },
+        #[cfg(target_arch = "x86_64")]
+        TraceMode::Packet8 => unsafe { near_avx2(scene, b, s, out) },
+        #[cfg(target_arch = "x86_64")]
+        TraceMode::Packet16 => unsafe { near_avx512(scene, b, s, out) },
+        _ => {
+            for (i, o) in out.iter_mut().enumerate() {
+                let ray = crate::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
+                s.counters.secondary += 1;
+                *o = match scene.tree.intersect(&scene.tris, &ray, 0.0, f32::INFINITY, &mut s.mailbox) {
+                    Some(h) => PrimaryHit { prim: h.prim, t: h.t },
+                    None => PrimaryHit { prim: u32::MAX, t: f32::INFINITY },
+                };
+            }
+        }
+    }
+}
