@@ -1,23 +1,37 @@
 //! `rtrt-worker bench`: the paper's measures on one scene.
 //!
 //! For each trace mode and thread count: primary-ray throughput (rays only,
-//! no shading) and microseconds per primary ray for the whole shaded frame
-//! (the paper's Table 3 measure), each the median of several passes after a
-//! warm-up pass. Modes are timed interleaved, round after round, so a slow
-//! spell of a shared machine hits them alike.
+//! no shading), microseconds per primary ray for the whole shaded frame (the
+//! paper's Table 3 measure), shadow-ray and incoherent-ray throughput (rays
+//! made before timing from the primary hits, see [`rays`]) and full shaded
+//! frames per second at 512x512 and 1024x1024. Then what each shading
+//! specialisation saves, peak memory and bytes per triangle.
+//!
+//! Every figure is the median of several passes after a warm-up pass; the
+//! modes of one measure are timed interleaved, round after round, so a slow
+//! spell of a shared machine hits them alike (see [`timing`]).
+//!
+//! [`peer`] is the same tracer driven by the peer harness's command line
+//! (`--obj FILE --eye=..`), writing the harness's JSON and hits file.
 
-use crate::scene_setup;
+pub mod peer;
+pub mod rays;
+pub mod timing;
+
 use anyhow::{Context, Result};
-use rtrt_core::{render_image_in, thread_pool, trace_primary_image, Camera, RenderSettings, TraceMode, TreeStats};
+use rtrt_core::{
+    render_image_in, thread_pool, tile_misses_scene, trace_primary_image, Camera, ForceWork, PreparedScene,
+    RenderSettings, SceneFeatures, TileRect, TraceMode, TreeStats,
+};
 use serde::Serialize;
-use std::time::Instant;
+use timing::{interleaved, Plan};
 
 /// What to measure.
 #[derive(Clone, Debug)]
 pub struct BenchOptions {
     /// Scene spec.
     pub scene: String,
-    /// Image width.
+    /// Image width (primary, shadow and incoherent rays, us per shaded ray).
     pub width: u32,
     /// Image height.
     pub height: u32,
@@ -29,6 +43,30 @@ pub struct BenchOptions {
     pub runs: usize,
     /// Keep timing until this many seconds were timed per measure.
     pub min_time_s: f64,
+    /// Keep only the first N lights of the scene (`None`: all).
+    pub max_lights: Option<usize>,
+    /// Also time 1024x1024 shaded frames.
+    pub fps_1024: bool,
+    /// Also time what each specialisation saves.
+    pub specialisations: bool,
+}
+
+impl BenchOptions {
+    /// The defaults of the command line for `scene`.
+    pub fn new(scene: &str) -> BenchOptions {
+        BenchOptions {
+            scene: scene.to_string(),
+            width: 512,
+            height: 512,
+            threads: vec![1, 2],
+            modes: TraceMode::available_modes(),
+            runs: 5,
+            min_time_s: 0.5,
+            max_lights: None,
+            fps_1024: true,
+            specialisations: true,
+        }
+    }
 }
 
 /// One mode at one thread count.
@@ -36,12 +74,24 @@ pub struct BenchOptions {
 pub struct ModeResult {
     /// Mode name.
     pub mode: String,
+    /// Packet shape in pixels (`1x1` for single rays).
+    pub packet: String,
     /// Threads.
     pub threads: usize,
     /// Primary rays per second (millions), rays only.
     pub primary_mrays_per_s: f64,
-    /// Microseconds per primary ray for the fully shaded frame.
+    /// Microseconds per primary ray for the fully shaded frame at the
+    /// bench's width x height (512x512 by default).
     pub us_per_primary_ray_shaded: f64,
+    /// Shadow rays per second (millions), one per primary hit toward the
+    /// first light; `None` when the scene has no light.
+    pub shadow_mrays_per_s: Option<f64>,
+    /// Diffuse-bounce rays per second (millions), one per primary hit.
+    pub incoherent_mrays_per_s: Option<f64>,
+    /// Shaded frames per second at 512x512.
+    pub fps_shaded_512: f64,
+    /// Shaded frames per second at 1024x1024 (`None` when not measured).
+    pub fps_shaded_1024: Option<f64>,
     /// Timed passes behind the primary figure.
     pub primary_runs: usize,
     /// Timed passes behind the shaded figure.
@@ -63,6 +113,8 @@ pub struct TreeReport {
     pub avg_depth: f64,
     /// Mean triangles per non-empty leaf.
     pub avg_leaf_tris: f64,
+    /// Triangle references in leaves.
+    pub item_refs: usize,
     /// SAH cost.
     pub sah_cost: f64,
     /// Build time (ms).
@@ -80,11 +132,49 @@ impl From<&TreeStats> for TreeReport {
             max_depth: t.max_depth,
             avg_depth: t.avg_depth,
             avg_leaf_tris: t.avg_leaf_tris,
+            item_refs: t.item_refs,
             sah_cost: t.sah_cost,
             build_ms: t.build_ms,
             memory_bytes: t.memory_bytes,
         }
     }
+}
+
+/// What one specialisation saves: a shaded frame with its `ForceWork` flag
+/// set (the general path) against the default frame.
+#[derive(Clone, Debug, Serialize)]
+pub struct Skipped {
+    /// The `ForceWork` flag.
+    pub flag: String,
+    /// Whether the specialisation applies to this scene (the scene lacks
+    /// the feature, or has tiles that miss it); where it does not, forcing
+    /// changes nothing and no time is measured.
+    pub applies: bool,
+    /// Why it applies or not.
+    pub reason: String,
+    /// Median ms per default frame (same interleaved rounds).
+    pub default_ms: Option<f64>,
+    /// Median ms per frame with the flag forced.
+    pub forced_ms: Option<f64>,
+    /// `forced_ms - default_ms`.
+    pub saving_ms: Option<f64>,
+    /// `saving_ms / forced_ms`: the share of the general path's frame time the specialisation removes.
+    pub saving_fraction: Option<f64>,
+}
+
+/// How the specialisation savings were measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct SkippedReport {
+    /// Mode (the fastest this CPU runs).
+    pub mode: String,
+    /// Threads.
+    pub threads: usize,
+    /// Frame size.
+    pub width: u32,
+    /// Frame size.
+    pub height: u32,
+    /// Per flag.
+    pub flags: Vec<Skipped>,
 }
 
 /// The whole bench result (`--json` prints it).
@@ -94,114 +184,342 @@ pub struct BenchReport {
     pub scene: String,
     /// Triangles kept.
     pub triangles: usize,
+    /// Degenerate triangles dropped before the build.
+    pub degenerate_dropped: usize,
     /// Image width.
     pub width: u32,
     /// Image height.
     pub height: u32,
     /// kd-tree build time (ms).
     pub build_ms: f64,
+    /// Triangle records and shading data (ms, before the tree build).
+    pub prepare_ms: f64,
     /// Load time (ms).
     pub load_ms: f64,
     /// Tree statistics.
     pub tree: TreeReport,
+    /// Lights used by shading (after `--max-lights`).
+    pub lights: usize,
+    /// Which lights the shadow-ray measure uses.
+    pub shadow_light: String,
+    /// Shadow rays per pass (one per primary hit).
+    pub shadow_rays: usize,
+    /// Of which occluded.
+    pub shadow_occluded: usize,
+    /// Incoherent rays per pass (one per primary hit).
+    pub incoherent_rays: usize,
+    /// Of which hit something.
+    pub incoherent_hits: usize,
+    /// What shading needs for this scene.
+    pub features: FeaturesReport,
     /// Per mode and thread count.
     pub modes: Vec<ModeResult>,
+    /// Peak resident memory of the whole process (VmHWM), bytes.
+    pub peak_rss_bytes: Option<u64>,
+    /// Triangle records + tree + shading data per kept triangle.
+    pub bytes_per_triangle: f64,
+    /// What each specialisation saves (`None` when not measured).
+    pub skipped: Option<SkippedReport>,
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
+/// [`SceneFeatures`] for the JSON.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct FeaturesReport {
+    /// Lights.
+    pub lights: bool,
+    /// Textures.
+    pub textures: bool,
+    /// Reflections.
+    pub reflections: bool,
+    /// Vertex normals.
+    pub vertex_normals: bool,
+    /// Specular.
+    pub specular: bool,
 }
 
-/// Times `f` for each entry interleaved: a warm-up round, then rounds until
-/// every entry has `runs` samples and `min_time_s` seconds.
-fn interleaved(n: usize, runs: usize, min_time_s: f64, mut f: impl FnMut(usize)) -> Vec<Vec<f64>> {
-    let mut samples = vec![Vec::new(); n];
-    for i in 0..n {
-        f(i);
-    }
-    let mut timed = vec![0.0; n];
-    while samples.iter().zip(&timed).any(|(s, &t)| s.len() < runs || t < min_time_s) && samples[0].len() < 200 {
-        for i in 0..n {
-            let t = Instant::now();
-            f(i);
-            let s = t.elapsed().as_secs_f64();
-            samples[i].push(s);
-            timed[i] += s;
+impl From<SceneFeatures> for FeaturesReport {
+    fn from(f: SceneFeatures) -> Self {
+        FeaturesReport {
+            lights: f.lights,
+            textures: f.textures,
+            reflections: f.reflections,
+            vertex_normals: f.vertex_normals,
+            specular: f.specular,
         }
     }
-    samples
+}
+
+/// The packet shape of a mode in pixels.
+pub fn packet_shape(mode: TraceMode) -> &'static str {
+    match mode.resolve() {
+        TraceMode::Single => "1x1",
+        TraceMode::Packet4 => "2x2",
+        TraceMode::Packet8 => "4x2",
+        TraceMode::Packet16 => "4x4",
+        _ => "?",
+    }
+}
+
+/// The concrete modes of `modes`, each once, in order.
+pub fn concrete_modes(modes: &[TraceMode]) -> Vec<TraceMode> {
+    let mut out: Vec<TraceMode> = Vec::new();
+    for m in modes.iter().map(|m| m.resolve()) {
+        if !out.contains(&m) {
+            out.push(m);
+        }
+    }
+    out
+}
+
+/// Loads `spec`, keeps the first `max_lights` lights, and builds it.
+pub fn load(spec: &str, max_lights: Option<usize>) -> Result<(PreparedScene, f64)> {
+    let mut loaded = rtrt_scenes::load_scene(spec).with_context(|| format!("loading scene '{spec}'"))?;
+    if let Some(n) = max_lights {
+        loaded.desc.lights.truncate(n);
+    }
+    let scene = PreparedScene::build(loaded.desc).with_context(|| format!("preparing scene '{spec}'"))?;
+    Ok((scene, loaded.stats.load_ms))
+}
+
+fn settings(w: u32, h: u32, mode: TraceMode) -> RenderSettings {
+    RenderSettings { width: w, height: h, mode, ..Default::default() }
 }
 
 /// Runs the bench.
 pub fn run(o: &BenchOptions) -> Result<BenchReport> {
-    let setup = scene_setup::load_and_prepare(&o.scene)?;
-    let scene = &setup.scene;
+    let (scene, load_ms) = load(&o.scene, o.max_lights)?;
+    let scene = &scene;
     let camera = Camera::new(&scene.camera_desc(), o.width, o.height).context("the scene's camera")?;
-    let rays = o.width as f64 * o.height as f64;
-    let mut modes = Vec::new();
+    let cam512 = Camera::new(&scene.camera_desc(), 512, 512).context("the scene's camera")?;
+    let cam1024 = Camera::new(&scene.camera_desc(), 1024, 1024).context("the scene's camera")?;
+    let modes = concrete_modes(&o.modes);
+    let plan = Plan::new(o.runs, o.min_time_s);
+    let plan1024 = Plan::new((o.runs / 2).max(3), 0.0);
+    let same512 = o.width == 512 && o.height == 512;
+
+    // Secondary rays, made once before any timing from the primary hits.
+    let pool1 = thread_pool(1);
+    let hits = trace_primary_image(&pool1, scene, &camera, &settings(o.width, o.height, TraceMode::Auto));
+    let surf = rays::surfaces(scene, &camera, &hits);
+    let shadow = scene.lights.first().map(|l| rays::shadow_rays(&surf, l.position));
+    let incoherent = rays::incoherent_rays(&surf);
+    let mut shadow_out = shadow.as_deref().map(rays::Outputs::new);
+    let mut inc_out = rays::Outputs::new(&incoherent);
+    let n_primary = o.width as f64 * o.height as f64;
+
+    let mut results = Vec::new();
     for &threads in &o.threads {
         let pool = thread_pool(threads);
-        let settings: Vec<RenderSettings> = o
-            .modes
-            .iter()
-            .map(|&mode| RenderSettings { width: o.width, height: o.height, mode, ..Default::default() })
-            .collect();
-        let mut primary = interleaved(settings.len(), o.runs, o.min_time_s, |i| {
-            std::hint::black_box(trace_primary_image(&pool, scene, &camera, &settings[i]));
+        let nt = pool.current_num_threads();
+        let s: Vec<RenderSettings> = modes.iter().map(|&m| settings(o.width, o.height, m)).collect();
+        let primary = interleaved(modes.len(), &plan, |i| {
+            std::hint::black_box(trace_primary_image(&pool, scene, &camera, &s[i]));
         });
-        let mut shaded = interleaved(settings.len(), o.runs, o.min_time_s, |i| {
-            std::hint::black_box(render_image_in(&pool, scene, &camera, &settings[i], false));
+        let shaded = interleaved(modes.len(), &plan, |i| {
+            std::hint::black_box(render_image_in(&pool, scene, &camera, &s[i], false));
         });
-        for (i, s) in settings.iter().enumerate() {
-            let (np, ns) = (primary[i].len(), shaded[i].len());
-            modes.push(ModeResult {
-                mode: s.mode.resolve().name().to_string(),
-                threads: pool.current_num_threads(),
-                primary_mrays_per_s: rays / median(&mut primary[i]) / 1e6,
-                us_per_primary_ray_shaded: median(&mut shaded[i]) * 1e6 / rays,
-                primary_runs: np,
-                shaded_runs: ns,
+        let shaded512 = if same512 {
+            shaded.clone()
+        } else {
+            let s512: Vec<RenderSettings> = modes.iter().map(|&m| settings(512, 512, m)).collect();
+            interleaved(modes.len(), &plan, |i| {
+                std::hint::black_box(render_image_in(&pool, scene, &cam512, &s512[i], false));
+            })
+        };
+        let shadow_t = match (&shadow, &mut shadow_out) {
+            (Some(chunks), Some(out)) => Some(interleaved(modes.len(), &plan, |i| {
+                rays::occlusion_pass(&pool, scene, modes[i], chunks, &mut out.occluded);
+            })),
+            _ => None,
+        };
+        let inc_t = (!incoherent.is_empty()).then(|| {
+            interleaved(modes.len(), &plan, |i| {
+                rays::nearest_pass(&pool, scene, modes[i], &incoherent, &mut inc_out.nearest);
+            })
+        });
+        let f1024 = o.fps_1024.then(|| {
+            let s1024: Vec<RenderSettings> = modes.iter().map(|&m| settings(1024, 1024, m)).collect();
+            interleaved(modes.len(), &plan1024, |i| {
+                std::hint::black_box(render_image_in(&pool, scene, &cam1024, &s1024[i], false));
+            })
+        });
+        let n_shadow = shadow.as_deref().map_or(0, rays::ray_count) as f64;
+        let n_inc = rays::ray_count(&incoherent) as f64;
+        for (i, &m) in modes.iter().enumerate() {
+            results.push(ModeResult {
+                mode: m.name().to_string(),
+                packet: packet_shape(m).to_string(),
+                threads: nt,
+                primary_mrays_per_s: n_primary / primary[i].median_s / 1e6,
+                us_per_primary_ray_shaded: shaded[i].median_s * 1e6 / n_primary,
+                shadow_mrays_per_s: shadow_t.as_ref().map(|t| n_shadow / t[i].median_s / 1e6),
+                incoherent_mrays_per_s: inc_t.as_ref().map(|t| n_inc / t[i].median_s / 1e6),
+                fps_shaded_512: 1.0 / shaded512[i].median_s,
+                fps_shaded_1024: f1024.as_ref().map(|t| 1.0 / t[i].median_s),
+                primary_runs: primary[i].n,
+                shaded_runs: shaded[i].n,
             });
         }
     }
+    let skipped = o.specialisations.then(|| {
+        specialisation_savings(scene, &camera, o.threads.first().copied().unwrap_or(1), o.width, o.height, &plan)
+    });
     let b = scene.stats();
     Ok(BenchReport {
         scene: o.scene.clone(),
         triangles: b.triangles,
+        degenerate_dropped: b.degenerate_dropped,
         width: o.width,
         height: o.height,
         build_ms: b.tree.build_ms,
-        load_ms: setup.load.load_ms,
+        prepare_ms: b.prepare_ms,
+        load_ms,
         tree: TreeReport::from(&b.tree),
-        modes,
+        lights: scene.lights.len(),
+        shadow_light: if scene.lights.is_empty() { "none (no light)".into() } else { "first light".into() },
+        shadow_rays: shadow.as_deref().map_or(0, rays::ray_count),
+        shadow_occluded: shadow_out.as_ref().map_or(0, rays::Outputs::occluded_count),
+        incoherent_rays: rays::ray_count(&incoherent),
+        incoherent_hits: inc_out.hit_count(),
+        features: scene.features.into(),
+        modes: results,
+        peak_rss_bytes: crate::rss::peak_rss_bytes(),
+        bytes_per_triangle: b.bytes_per_triangle(),
+        skipped,
     })
 }
 
-/// The report as an aligned table.
+/// Times a default frame against one with each applicable `ForceWork` flag
+/// set, interleaved, in the fastest mode on `threads` threads.
+pub fn specialisation_savings(
+    scene: &PreparedScene,
+    camera: &Camera,
+    threads: usize,
+    width: u32,
+    height: u32,
+    plan: &Plan,
+) -> SkippedReport {
+    let f = scene.features;
+    let tiles = TileRect::grid(width, height, RenderSettings::default().tile_size);
+    let empty = tiles.iter().filter(|&&r| tile_misses_scene(scene, camera, r)).count();
+    let has = |b: bool, what: &str| {
+        if b {
+            (false, format!("the scene has {what}: the general path runs anyway"))
+        } else {
+            (true, format!("the scene has no {what}"))
+        }
+    };
+    let candidates: Vec<(&str, (bool, String), ForceWork)> = vec![
+        ("lights", has(f.lights, "lights"), ForceWork { lights: true, ..Default::default() }),
+        ("textures", has(f.textures, "textured materials"), ForceWork { textures: true, ..Default::default() }),
+        ("reflections", has(f.reflections, "mirrors"), ForceWork { reflections: true, ..Default::default() }),
+        (
+            "vertex_normals",
+            has(f.vertex_normals, "vertex normals"),
+            ForceWork { vertex_normals: true, ..Default::default() },
+        ),
+        (
+            "empty_tiles",
+            if empty > 0 {
+                (true, format!("{empty} of {} tiles miss the scene", tiles.len()))
+            } else {
+                (false, format!("none of the {} tiles misses the scene", tiles.len()))
+            },
+            ForceWork { empty_tiles: true, ..Default::default() },
+        ),
+    ];
+    let pool = thread_pool(threads);
+    let base = settings(width, height, TraceMode::Auto);
+    let mut runs = vec![base];
+    for (_, (applies, _), force) in &candidates {
+        if *applies {
+            runs.push(RenderSettings { force: *force, ..base });
+        }
+    }
+    let t = interleaved(runs.len(), plan, |i| {
+        std::hint::black_box(render_image_in(&pool, scene, camera, &runs[i], false));
+    });
+    let default_ms = t[0].median_s * 1e3;
+    let mut k = 0;
+    let flags = candidates
+        .into_iter()
+        .map(|(flag, (applies, reason), _)| {
+            let forced = applies.then(|| {
+                k += 1;
+                t[k].median_s * 1e3
+            });
+            Skipped {
+                flag: flag.to_string(),
+                applies,
+                reason,
+                default_ms: applies.then_some(default_ms),
+                forced_ms: forced,
+                saving_ms: forced.map(|x| x - default_ms),
+                saving_fraction: forced.map(|x| (x - default_ms) / x),
+            }
+        })
+        .collect();
+    SkippedReport {
+        mode: TraceMode::Auto.resolve().name().to_string(),
+        threads: pool.current_num_threads(),
+        width,
+        height,
+        flags,
+    }
+}
+
+fn opt(x: Option<f64>, prec: usize) -> String {
+    x.map_or("-".into(), |v| format!("{v:.prec$}"))
+}
+
+/// The report as aligned tables.
 pub fn table(r: &BenchReport) -> String {
     let mut s = format!(
-        "scene {} ({} triangles, {}x{}), kd-tree build {:.1} ms\n{:<10} {:>7} {:>16} {:>22}\n",
+        "scene {} ({} triangles, {}x{}), kd-tree build {:.1} ms, {:.1} bytes/triangle, peak RSS {}\n",
         r.scene,
         r.triangles,
         r.width,
         r.height,
         r.build_ms,
-        "mode",
-        "threads",
-        "primary Mrays/s",
-        "us/primary ray shaded"
+        r.bytes_per_triangle,
+        r.peak_rss_bytes.map_or("-".into(), |b| format!("{:.1} MB", b as f64 / 1e6)),
+    );
+    s += &format!(
+        "shadow rays: {} ({} occluded, {}); incoherent rays: {} ({} hit)\n",
+        r.shadow_rays, r.shadow_occluded, r.shadow_light, r.incoherent_rays, r.incoherent_hits
+    );
+    s += &format!(
+        "{:<10} {:>5} {:>7} {:>10} {:>12} {:>10} {:>12} {:>9} {:>10}\n",
+        "mode", "pkt", "threads", "primary", "us/ray shd", "shadow", "incoherent", "fps 512", "fps 1024"
     );
     for m in &r.modes {
         s += &format!(
-            "{:<10} {:>7} {:>16.2} {:>22.4}\n",
-            m.mode, m.threads, m.primary_mrays_per_s, m.us_per_primary_ray_shaded
+            "{:<10} {:>5} {:>7} {:>10.2} {:>12.4} {:>10} {:>12} {:>9.1} {:>10}\n",
+            m.mode,
+            m.packet,
+            m.threads,
+            m.primary_mrays_per_s,
+            m.us_per_primary_ray_shaded,
+            opt(m.shadow_mrays_per_s, 2),
+            opt(m.incoherent_mrays_per_s, 2),
+            m.fps_shaded_512,
+            opt(m.fps_shaded_1024, 2)
         );
+    }
+    s += "(primary, shadow, incoherent: Mrays/s)\n";
+    if let Some(k) = &r.skipped {
+        s += &format!("specialisation savings ({}, {} thread(s), {}x{}):\n", k.mode, k.threads, k.width, k.height);
+        for f in &k.flags {
+            s += &format!(
+                "  {:<15} {:>10} ms forced {:>10} ms default {:>8} ms saved {:>7}  {}\n",
+                f.flag,
+                opt(f.forced_ms, 2),
+                opt(f.default_ms, 2),
+                opt(f.saving_ms, 2),
+                f.saving_fraction.map_or("-".into(), |x| format!("{:.1}%", x * 100.0)),
+                f.reason
+            );
+        }
     }
     s
 }

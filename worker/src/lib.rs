@@ -8,4 +8,5 @@
 pub mod bench;
 pub mod pfm;
 pub mod render_cmd;
+pub mod rss;
 pub mod scene_setup;

@@ -19,7 +19,7 @@ struct Cli {
 enum Command {
     /// Render one image of a scene to a PNG file.
     Render(RenderArgs),
-    /// Measure primary-ray throughput and shaded frame cost.
+    /// Measure primary, shadow and incoherent ray throughput, shaded frame cost and memory (also a peer-harness tracer).
     Bench(BenchArgs),
 }
 
@@ -71,18 +71,98 @@ struct BenchArgs {
     /// Thread counts to measure, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "1,2")]
     threads: Vec<usize>,
-    /// Trace modes to measure, comma-separated (default: all).
+    /// Trace modes to measure, comma-separated (default: all this CPU runs).
     #[arg(long, value_delimiter = ',')]
     modes: Vec<TraceMode>,
-    /// Timed passes per measure (the median is reported).
-    #[arg(long, default_value_t = 5)]
+    /// Timed passes per measure (the median is reported); `--reps` is the peer harness's name.
+    #[arg(long, alias = "reps", default_value_t = 5)]
     runs: usize,
     /// Keep timing each measure until this many seconds were spent on it.
     #[arg(long, default_value_t = 0.5)]
     min_time: f64,
-    /// Print one JSON object instead of a table.
+    /// Print one JSON object instead of a table; with a FILE (as the peer harness passes it), write the
+    /// harness's JSON there.
+    #[arg(long, num_args = 0..=1, default_missing_value = "-", value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Keep only the first N lights of the scene (e.g. 1 for a one-light frame rate).
     #[arg(long)]
-    json: bool,
+    max_lights: Option<usize>,
+    /// Skip the 1024x1024 frame rate.
+    #[arg(long)]
+    no_1024: bool,
+    /// Skip timing what each shading specialisation saves.
+    #[arg(long)]
+    no_specialisations: bool,
+    /// Peer-harness mode: the mesh (camera and light from the options below, the harness's JSON to
+    /// `--json FILE`, hits to `--out-dir DIR/<json stem>_hits.bin`).
+    #[arg(long)]
+    obj: Option<PathBuf>,
+    /// Harness mode: camera position x,y,z (write `--eye=-1,2,3` for negative values).
+    #[arg(long, allow_hyphen_values = true)]
+    eye: Option<String>,
+    /// Harness mode: point looked at, x,y,z.
+    #[arg(long, allow_hyphen_values = true)]
+    look: Option<String>,
+    /// Harness mode: up vector, x,y,z.
+    #[arg(long, allow_hyphen_values = true, default_value = "0,1,0")]
+    up: String,
+    /// Harness mode: vertical field of view in degrees.
+    #[arg(long, default_value_t = 50.0)]
+    fov: f32,
+    /// Harness mode: the point light, x,y,z (default: at the eye).
+    #[arg(long, allow_hyphen_values = true)]
+    light: Option<String>,
+    /// Harness mode: soft budget in seconds; past it, repetitions drop to 5.
+    #[arg(long, default_value_t = 180.0)]
+    budget: f64,
+    /// Harness mode: directory for the hits file.
+    #[arg(long)]
+    out_dir: Option<PathBuf>,
+}
+
+fn bench_cmd(a: BenchArgs) -> Result<()> {
+    let modes = if a.modes.is_empty() { TraceMode::available_modes() } else { a.modes };
+    if let Some(obj) = a.obj {
+        use anyhow::Context;
+        use bench::peer::parse_vec3;
+        let eye = parse_vec3(a.eye.as_deref().context("--eye is required with --obj")?)?;
+        let o = bench::peer::PeerOptions {
+            obj,
+            eye,
+            look: parse_vec3(a.look.as_deref().context("--look is required with --obj")?)?,
+            up: parse_vec3(&a.up)?,
+            fov_deg: a.fov,
+            width: a.scene.width,
+            height: a.scene.height,
+            light: a.light.as_deref().map(parse_vec3).transpose()?.unwrap_or(eye),
+            reps: a.runs.max(1),
+            min_time_s: a.min_time,
+            budget_s: a.budget,
+            out_dir: a.out_dir,
+            json: a.json.filter(|p| p.as_os_str() != "-").context("--json FILE is required with --obj")?,
+            modes,
+            threads: a.threads,
+        };
+        bench::peer::run(&o)?;
+        return Ok(());
+    }
+    let mut o = bench::BenchOptions::new(&a.scene.scene);
+    o.width = a.scene.width;
+    o.height = a.scene.height;
+    o.threads = a.threads;
+    o.modes = modes;
+    o.runs = a.runs.max(1);
+    o.min_time_s = a.min_time;
+    o.max_lights = a.max_lights;
+    o.fps_1024 = !a.no_1024;
+    o.specialisations = !a.no_specialisations;
+    let r = bench::run(&o)?;
+    match a.json {
+        Some(p) if p.as_os_str() == "-" => println!("{}", serde_json::to_string_pretty(&r)?),
+        Some(p) => std::fs::write(&p, serde_json::to_string_pretty(&r)?)?,
+        None => print!("{}", bench::table(&r)),
+    }
+    Ok(())
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -98,24 +178,7 @@ fn run(cli: Cli) -> Result<()> {
             max_depth: a.max_depth,
             tile_size: a.tile_size,
         }),
-        Some(Command::Bench(a)) => {
-            let modes = if a.modes.is_empty() { TraceMode::available_modes() } else { a.modes };
-            let r = bench::run(&bench::BenchOptions {
-                scene: a.scene.scene,
-                width: a.scene.width,
-                height: a.scene.height,
-                threads: a.threads,
-                modes,
-                runs: a.runs.max(1),
-                min_time_s: a.min_time,
-            })?;
-            if a.json {
-                println!("{}", serde_json::to_string_pretty(&r)?);
-            } else {
-                print!("{}", bench::table(&r));
-            }
-            Ok(())
-        }
+        Some(Command::Bench(a)) => bench_cmd(a),
         None => {
             use clap::CommandFactory;
             Cli::command().print_help()?;
