@@ -7,7 +7,7 @@
 
 use crate::camera::Camera;
 use crate::kdtree::traverse::TravRay;
-use crate::kdtree::{Mailbox, OctantGroups, PacketMailbox};
+use crate::kdtree::{Frustum, LargeMailbox, Mailbox, OctantGroups, PacketHit, PacketMailbox};
 use crate::lanes::{Mask, Real, V3};
 use crate::prepared::PreparedScene;
 use crate::shade::{shade, HitLanes, RayTracer, Shaded, MAX_LANES};
@@ -29,6 +29,9 @@ pub enum TraceMode {
     Packet8,
     /// 4x4 packets of 16 lanes (AVX-512).
     Packet16,
+    /// 8x8 packets: four 4x4 sub-packets traced together, with a whole-packet
+    /// triangle test for primary rays (AVX-512); secondary rays as 4x4 packets.
+    Large,
     /// The fastest mode this machine supports.
     #[default]
     Auto,
@@ -36,7 +39,8 @@ pub enum TraceMode {
 
 impl TraceMode {
     /// Every concrete mode, for benches and tests.
-    pub const ALL: [TraceMode; 4] = [TraceMode::Single, TraceMode::Packet4, TraceMode::Packet8, TraceMode::Packet16];
+    pub const ALL: [TraceMode; 5] =
+        [TraceMode::Single, TraceMode::Packet4, TraceMode::Packet8, TraceMode::Packet16, TraceMode::Large];
 
     /// The instruction set a mode needs.
     pub fn isa(self) -> Isa {
@@ -44,7 +48,7 @@ impl TraceMode {
             TraceMode::Single | TraceMode::Auto => Isa::Scalar,
             TraceMode::Packet4 => Isa::Sse41,
             TraceMode::Packet8 => Isa::Avx2,
-            TraceMode::Packet16 => Isa::Avx512,
+            TraceMode::Packet16 | TraceMode::Large => Isa::Avx512,
         }
     }
 
@@ -82,6 +86,7 @@ impl TraceMode {
             TraceMode::Packet4 => "packet4",
             TraceMode::Packet8 => "packet8",
             TraceMode::Packet16 => "packet16",
+            TraceMode::Large => "large",
             TraceMode::Auto => "auto",
         }
     }
@@ -101,8 +106,11 @@ impl std::str::FromStr for TraceMode {
             "packet4" | "2x2" | "sse" => Ok(TraceMode::Packet4),
             "packet8" | "4x2" | "avx2" => Ok(TraceMode::Packet8),
             "packet16" | "4x4" | "avx512" => Ok(TraceMode::Packet16),
+            "large" | "8x8" => Ok(TraceMode::Large),
             "auto" | "" => Ok(TraceMode::Auto),
-            other => Err(format!("unknown trace mode '{other}' (expected single, packet4, packet8, packet16 or auto)")),
+            other => Err(format!(
+                "unknown trace mode '{other}' (expected single, packet4, packet8, packet16, large or auto)"
+            )),
         }
     }
 }
@@ -220,6 +228,7 @@ impl RayCounters {
 pub struct TileScratch {
     mailbox: Mailbox,
     packet_mailbox: PacketMailbox,
+    large_mailbox: LargeMailbox,
     /// Rays traced with this scratch so far.
     pub counters: RayCounters,
 }
@@ -383,6 +392,237 @@ impl<F: Real> RayTracer<F> for PacketTracer<'_> {
     }
 }
 
+/// Sub-packets per large packet: 2x2 blocks of 4x4 pixels.
+const LARGE_SUBS: usize = 4;
+
+/// An 8x8 block's four 4x4 sub-packets: directions and active lanes, and
+/// whether the whole block may be traced as one large packet (all active
+/// rays share direction signs).
+struct LargeBlock<F: Real> {
+    dirs: [V3<F>; LARGE_SUBS],
+    active: [F::M; LARGE_SUBS],
+    offsets: [(u32, u32); LARGE_SUBS],
+    uniform: bool,
+    frustum: Frustum,
+}
+
+#[inline(always)]
+fn large_block<F: Real>(camera: &Camera, rect: TileRect, bx: u32, by: u32) -> LargeBlock<F> {
+    let (pw, _) = packet_shape(F::LANES);
+    let lx = F::from_fn(|i| (i as u32 % pw) as f32);
+    let ly = F::from_fn(|i| (i as u32 / pw) as f32);
+    let offsets = [(0, 0), (4, 0), (0, 4), (4, 4)];
+    let mut dirs = [V3::new(lx, lx, lx); LARGE_SUBS];
+    let mut active = [F::M::from_bits(0); LARGE_SUBS];
+    let (mut neg, mut pos) = ([0u32; 3], [0u32; 3]);
+    for s in 0..LARGE_SUBS {
+        let (ox, oy) = (bx + offsets[s].0, by + offsets[s].1);
+        let mut bits = 0u32;
+        for i in 0..F::LANES as u32 {
+            if ox + i % pw < rect.w && oy + i / pw < rect.h {
+                bits |= 1 << i;
+            }
+        }
+        active[s] = F::M::from_bits(bits);
+        dirs[s] = camera.directions::<F>(lx + F::splat((rect.x + ox) as f32), ly + F::splat((rect.y + oy) as f32));
+        for (k, d) in dirs[s].as_array().iter().enumerate() {
+            let sb = d.sign_bit().bits();
+            neg[k] |= sb & bits;
+            pos[k] |= !sb & bits;
+        }
+    }
+    let uniform = (0..3).all(|k| neg[k] == 0 || pos[k] == 0);
+    let (x0, y0) = (rect.x + bx, rect.y + by);
+    let (x1, y1) = (rect.x + (bx + 7).min(rect.w - 1), rect.y + (by + 7).min(rect.h - 1));
+    let frustum = Frustum {
+        origin: camera.eye,
+        corners: [
+            camera.direction(x0, y0),
+            camera.direction(x1, y0),
+            camera.direction(x1, y1),
+            camera.direction(x0, y1),
+        ],
+    };
+    LargeBlock { dirs, active, offsets, uniform, frustum }
+}
+
+#[inline(always)]
+fn to_hit_lanes<F: Real>(h: &PacketHit<F>) -> HitLanes<F> {
+    let mut prim = [0u32; MAX_LANES];
+    let m = h.mask.bits();
+    for (i, p) in prim.iter_mut().enumerate().take(F::LANES) {
+        if m >> i & 1 != 0 {
+            *p = h.prim.lane_bits(i);
+        }
+    }
+    HitLanes { mask: h.mask, t: h.t, u: h.u, v: h.v, prim }
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn tile_large<F: Real, const L: bool, const X: bool, const R: bool, const N: bool>(
+    scene: &PreparedScene,
+    camera: &Camera,
+    settings: &RenderSettings,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [Rgb8],
+    mut aov: Option<Aov>,
+) {
+    let (pw, _) = packet_shape(F::LANES);
+    let eye = V3::<F>::splat(camera.eye);
+    for by in (0..rect.h).step_by(8) {
+        for bx in (0..rect.w).step_by(8) {
+            let blk = large_block::<F>(camera, rect, bx, by);
+            let hits = if blk.uniform {
+                let h = scene.tree.intersect_large::<F, LARGE_SUBS>(
+                    &scene.tris,
+                    &eye,
+                    &blk.dirs,
+                    blk.active,
+                    &blk.frustum,
+                    &mut scratch.large_mailbox,
+                );
+                Some(h)
+            } else {
+                None
+            };
+            for s in 0..LARGE_SUBS {
+                let active = blk.active[s];
+                if !active.any() {
+                    continue;
+                }
+                let first = hits.as_ref().map(|h| to_hit_lanes(&h[s]));
+                if first.is_some() {
+                    scratch.counters.primary += active.bits().count_ones() as u64;
+                }
+                let mut tracer = PacketTracer {
+                    scene,
+                    mailbox: &mut scratch.mailbox,
+                    packet_mailbox: &mut scratch.packet_mailbox,
+                    counters: &mut scratch.counters,
+                    depth0: first.is_none(),
+                };
+                let sh = shade::<F, _, L, X, R, N>(
+                    scene,
+                    &mut tracer,
+                    &eye,
+                    &blk.dirs[s],
+                    active,
+                    settings.max_depth,
+                    first,
+                );
+                let (ox, oy) = (bx + blk.offsets[s].0, by + blk.offsets[s].1);
+                let bits = active.bits();
+                for i in 0..F::LANES as u32 {
+                    if bits >> i & 1 == 0 {
+                        continue;
+                    }
+                    let idx = ((oy + i / pw) * rect.w + ox + i % pw) as usize;
+                    let c = sh.color.lane(i as usize);
+                    out[idx] = [srgb::encode(c.x), srgb::encode(c.y), srgb::encode(c.z)];
+                    if let Some(a) = aov.as_mut() {
+                        a.depth[idx] = sh.t.lane(i as usize);
+                        a.normal[idx] = sh.normal.lane(i as usize).to_array();
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn primary_large<F: Real>(
+    scene: &PreparedScene,
+    camera: &Camera,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [PrimaryHit],
+) {
+    let (pw, _) = packet_shape(F::LANES);
+    let eye = V3::<F>::splat(camera.eye);
+    for by in (0..rect.h).step_by(8) {
+        for bx in (0..rect.w).step_by(8) {
+            let blk = large_block::<F>(camera, rect, bx, by);
+            let zero = F::splat(0.0);
+            let miss = HitLanes { mask: F::M::from_bits(0), t: zero, u: zero, v: zero, prim: [0; MAX_LANES] };
+            let mut hits = [miss; LARGE_SUBS];
+            if blk.uniform {
+                let h = scene.tree.intersect_large::<F, LARGE_SUBS>(
+                    &scene.tris,
+                    &eye,
+                    &blk.dirs,
+                    blk.active,
+                    &blk.frustum,
+                    &mut scratch.large_mailbox,
+                );
+                for s in 0..LARGE_SUBS {
+                    scratch.counters.primary += blk.active[s].bits().count_ones() as u64;
+                    hits[s] = to_hit_lanes(&h[s]);
+                }
+            } else {
+                let mut t = PacketTracer {
+                    scene,
+                    mailbox: &mut scratch.mailbox,
+                    packet_mailbox: &mut scratch.packet_mailbox,
+                    counters: &mut scratch.counters,
+                    depth0: true,
+                };
+                for s in 0..LARGE_SUBS {
+                    t.depth0 = true;
+                    hits[s] = t.intersect(&eye, &blk.dirs[s], blk.active[s]);
+                }
+            }
+            for s in 0..LARGE_SUBS {
+                let (ox, oy) = (bx + blk.offsets[s].0, by + blk.offsets[s].1);
+                let (bits, m) = (blk.active[s].bits(), hits[s].mask.bits());
+                for i in 0..F::LANES as u32 {
+                    if bits >> i & 1 == 0 {
+                        continue;
+                    }
+                    let idx = ((oy + i / pw) * rect.w + ox + i % pw) as usize;
+                    out[idx] = if m >> i & 1 != 0 {
+                        PrimaryHit { prim: hits[s].prim[i as usize], t: hits[s].t.lane(i as usize) }
+                    } else {
+                        PrimaryHit { prim: u32::MAX, t: f32::INFINITY }
+                    };
+                }
+            }
+        }
+    }
+}
+
+/// # Safety
+/// The CPU must support AVX-512F (checked by [`TraceMode::resolve`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn tile_large_avx512<const L: bool, const X: bool, const R: bool, const N: bool>(
+    scene: &PreparedScene,
+    camera: &Camera,
+    settings: &RenderSettings,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [Rgb8],
+    aov: Option<Aov>,
+) {
+    tile_large::<crate::simd::avx512::F32x16, L, X, R, N>(scene, camera, settings, rect, scratch, out, aov)
+}
+
+/// # Safety
+/// The CPU must support AVX-512F (checked by [`TraceMode::resolve`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn primary_large_avx512(
+    scene: &PreparedScene,
+    camera: &Camera,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [PrimaryHit],
+) {
+    primary_large::<crate::simd::avx512::F32x16>(scene, camera, rect, scratch, out)
+}
+
 /// Packet shape (width x height in pixels) for a lane count.
 const fn packet_shape(lanes: usize) -> (u32, u32) {
     match lanes {
@@ -430,7 +670,7 @@ fn tile_packets<F: Real, const L: bool, const X: bool, const R: bool, const N: b
                 counters: &mut scratch.counters,
                 depth0: true,
             };
-            let s = shade::<F, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, active, settings.max_depth);
+            let s = shade::<F, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, active, settings.max_depth, None);
             for i in 0..F::LANES as u32 {
                 if bits >> i & 1 == 0 {
                     continue;
@@ -503,7 +743,7 @@ fn tile_single<const L: bool, const X: bool, const R: bool, const N: bool>(
             let dir = camera.directions::<f32>(px, py);
             let mut tracer =
                 SingleTracer { scene, mailbox: &mut scratch.mailbox, counters: &mut scratch.counters, depth0: true };
-            let s = shade::<f32, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, true, settings.max_depth);
+            let s = shade::<f32, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, true, settings.max_depth, None);
             store(&s, 1, (y * rect.w + x) as usize, out, &mut aov);
         }
     }
@@ -561,6 +801,10 @@ pub fn render_tile_aov(
                 #[cfg(target_arch = "x86_64")]
                 TraceMode::Packet16 => unsafe {
                     tile_avx512::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+                },
+                #[cfg(target_arch = "x86_64")]
+                TraceMode::Large => unsafe {
+                    tile_large_avx512::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
                 },
                 _ => tile_single::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov),
             }
@@ -761,6 +1005,8 @@ pub fn trace_primary_tile(
         TraceMode::Packet8 => unsafe { primary_avx2(scene, camera, rect, scratch, out) },
         #[cfg(target_arch = "x86_64")]
         TraceMode::Packet16 => unsafe { primary_avx512(scene, camera, rect, scratch, out) },
+        #[cfg(target_arch = "x86_64")]
+        TraceMode::Large => unsafe { primary_large_avx512(scene, camera, rect, scratch, out) },
         _ => primary_packets::<f32>(scene, camera, rect, scratch, out),
     }
 }

@@ -88,7 +88,8 @@ fn offset_lanes<F: Real>(p: &V3<F>, n: &V3<F>) -> V3<F> {
 }
 
 /// Shades the `active` rays `org + t dir` (unit `dir`), following mirror
-/// reflections for up to `max_depth` bounces.
+/// reflections for up to `max_depth` bounces. `first_hits`, when given, are
+/// the rays' nearest hits, already traced (by a large-packet traversal).
 ///
 /// Iterative rather than recursive, so the whole of it inlines into each
 /// packet width's `#[target_feature]` entry point: the colour is the sum over
@@ -102,6 +103,7 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
     dir: &V3<F>,
     active: F::M,
     max_depth: u32,
+    first_hits: Option<HitLanes<F>>,
 ) -> Shaded<F> {
     let zero = F::splat(0.0);
     let one = F::splat(1.0);
@@ -112,7 +114,10 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
     let (mut org, mut dir, mut active) = (*org, *dir, active);
     let mut depth = 0;
     loop {
-        let h = tracer.intersect(&org, &dir, active);
+        let h = match (depth, first_hits) {
+            (0, Some(h)) => h,
+            _ => tracer.intersect(&org, &dir, active),
+        };
         let missed = active.and_not(h.mask);
         out.color = V3::select(missed, out.color.add(background.scale(weight)), out.color);
         if !h.mask.any() {

@@ -2,12 +2,14 @@
 
 mod aabb;
 mod build;
+pub mod large;
 mod node;
 pub mod packet;
 pub mod traverse;
 
 pub use aabb::Aabb;
 pub use build::{build, BuildOptions, KdTree, TreeStats};
+pub use large::{Frustum, LargeMailbox};
 pub use node::KdNode;
 pub use packet::{OctantGroups, PacketHit, PacketMailbox};
 pub use traverse::{Mailbox, MAX_STACK};

@@ -1,0 +1,262 @@
+//! Large packets: `S` sub-packets of `F` lanes (e.g. 8x8 pixels as four 4x4
+//! packets) walk the tree together, so one node fetch and one branch serve
+//! them all; and for rays from one origin (primary rays) a whole-packet test
+//! skips triangles that no ray of the packet can hit.
+//!
+//! Each lane keeps exactly the segments of the single-ray traversal (see
+//! [`super::packet`]), so the hits stay bit-identical.
+//!
+//! The whole-packet test: for rays `e + t d`, the projected barycentric
+//! `lambda` of the paper's test times the plane denominator `D.d` is linear
+//! in `d`, and for hits in front of the origin `D.d` has the sign of the
+//! plane offset `N`; so if that linear function is negative (with a margin
+//! for rounding) at the four corner directions of the packet, it is negative
+//! for every ray in between (they are positive combinations of the corners)
+//! and none of them hits. The same holds for `mu` and `1 - lambda - mu`.
+
+use super::traverse::{clip_to_box, MAX_STACK};
+use super::KdTree;
+use crate::lanes::{Mask, Real, V3};
+use crate::tri::{intersect, TriAccel, MOD3};
+use glam::Vec3;
+
+const SLOTS: usize = 256;
+
+/// Per-thread mailbox for large packets (up to 64 lanes).
+#[derive(Clone)]
+pub struct LargeMailbox {
+    keys: Box<[u64; SLOTS]>,
+    lanes: Box<[u64; SLOTS]>,
+    packet: u32,
+}
+
+impl Default for LargeMailbox {
+    fn default() -> Self {
+        LargeMailbox { keys: Box::new([u64::MAX; SLOTS]), lanes: Box::new([0; SLOTS]), packet: 0 }
+    }
+}
+
+impl LargeMailbox {
+    #[inline(always)]
+    fn next_packet(&mut self) {
+        self.packet = self.packet.wrapping_add(1);
+        if self.packet == u32::MAX {
+            self.keys.fill(u64::MAX);
+            self.packet = 0;
+        }
+    }
+    #[inline(always)]
+    fn check_and_mark(&mut self, tri: u32, lanes: u64) -> bool {
+        let key = ((tri as u64) << 32) | self.packet as u64;
+        let s = tri as usize & (SLOTS - 1);
+        if self.keys[s] == key {
+            let seen = self.lanes[s];
+            self.lanes[s] = seen | lanes;
+            lanes & !seen == 0
+        } else {
+            self.keys[s] = key;
+            self.lanes[s] = lanes;
+            false
+        }
+    }
+}
+
+/// The corner directions of a common-origin packet, for the whole-packet test.
+#[derive(Clone, Copy, Debug)]
+pub struct Frustum {
+    /// The common origin.
+    pub origin: Vec3,
+    /// Four directions whose positive combinations hold every ray of the packet.
+    pub corners: [Vec3; 4],
+}
+
+impl Frustum {
+    /// Whether no ray of the packet can hit `tri` in front of the origin.
+    #[inline(always)]
+    fn misses(&self, tri: &TriAccel) -> bool {
+        let k = tri.k as usize;
+        let (u, v) = (MOD3[k + 1], MOD3[k + 2]);
+        let e = self.origin;
+        let (ek, eu, ev) = (e[k], e[u], e[v]);
+        let n = tri.n_d - ek - tri.n_u * eu - tri.n_v * ev;
+        let lam_e = tri.b_nu * eu + tri.b_nv * ev + tri.b_d;
+        let mu_e = tri.c_nu * eu + tri.c_nv * ev + tri.c_d;
+        // Linear functions of d = (d_k, d_u, d_v) whose signs (times sign(N)) are those of lambda, mu, 1 - lambda - mu.
+        let l = [lam_e, lam_e * tri.n_u + n * tri.b_nu, lam_e * tri.n_v + n * tri.b_nv];
+        let m = [mu_e, mu_e * tri.n_u + n * tri.c_nu, mu_e * tri.n_v + n * tri.c_nv];
+        let den = [1.0, tri.n_u, tri.n_v];
+        let w = [den[0] - l[0] - m[0], den[1] - l[1] - m[1], den[2] - l[2] - m[2]];
+        let s = if n < 0.0 { -1.0 } else { 1.0 };
+        let outside = |c: [f32; 3]| {
+            let margin = 1e-4 * (c[0].abs() + c[1].abs() + c[2].abs());
+            self.corners.iter().all(|d| s * (c[0] * d[k] + c[1] * d[u] + c[2] * d[v]) < -margin)
+        };
+        outside(l) || outside(m) || outside(w)
+    }
+}
+
+impl KdTree {
+    /// Nearest hits of `S` sub-packets sharing one origin and all direction
+    /// signs; `frustum` bounds every ray (see the module doc).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn intersect_large<F: Real, const S: usize>(
+        &self,
+        tris: &[TriAccel],
+        org: &V3<F>,
+        dir: &[V3<F>; S],
+        active: [F::M; S],
+        frustum: &Frustum,
+        mb: &mut LargeMailbox,
+    ) -> [super::PacketHit<F>; S] {
+        let zero = F::splat(0.0);
+        let inf = F::splat(f32::INFINITY);
+        // Loops, not `array::from_fn`: its closure would not inline into the
+        // `#[target_feature]` entry point and would lose the instruction set.
+        let mut inv = [V3::new(zero, zero, zero); S];
+        for s in 0..S {
+            inv[s] = V3::new(F::splat(1.0) / dir[s].x, F::splat(1.0) / dir[s].y, F::splat(1.0) / dir[s].z);
+        }
+        let mut out: [super::PacketHit<F>; S] =
+            [super::PacketHit { mask: F::M::from_bits(0), t: inf, u: zero, v: zero, prim: F::splat_bits(u32::MAX) }; S];
+        let mut tn = [zero; S];
+        let mut tf = [zero; S];
+        let mut alive = active;
+        let mut any = false;
+        for s in 0..S {
+            let (a, b) = clip_to_box(org, &inv[s], self.bounds.min, self.bounds.max, zero, inf);
+            tn[s] = a;
+            tf[s] = b;
+            alive[s] = active[s].and(a.le(b));
+            any |= alive[s].any();
+        }
+        if !any {
+            return out;
+        }
+        mb.next_packet();
+        let lane0 = (0..S).find(|&s| alive[s].any()).unwrap_or(0);
+        let l0 = alive[lane0].bits().trailing_zeros() as usize;
+        let neg = [
+            dir[lane0].x.lane_bits(l0) >> 31 != 0,
+            dir[lane0].y.lane_bits(l0) >> 31 != 0,
+            dir[lane0].z.lane_bits(l0) >> 31 != 0,
+        ];
+        let mut terminated = [F::M::from_bits(0); S];
+        let mut stack: [(u32, [u32; S], [F; S], [F; S]); MAX_STACK] = [(0, [0; S], [zero; S], [zero; S]); MAX_STACK];
+        let mut sp = 0;
+        let mut node = 0usize;
+        loop {
+            let n = self.nodes[node];
+            if !n.is_leaf() {
+                let k = n.axis();
+                let split = F::splat(n.split());
+                let ok = org.axis(k);
+                let mut go_near = [F::M::from_bits(0); S];
+                let mut go_far = [F::M::from_bits(0); S];
+                let mut near_hi = [zero; S];
+                let mut far_lo = [zero; S];
+                let (mut any_near, mut any_far) = (false, false);
+                for s in 0..S {
+                    if !alive[s].any() {
+                        continue;
+                    }
+                    let t_split = (split - ok) * inv[s].axis(k);
+                    near_hi[s] = t_split.min(tf[s]);
+                    far_lo[s] = t_split.max(tn[s]);
+                    go_near[s] = alive[s].and(tn[s].le(near_hi[s]));
+                    go_far[s] = alive[s].and(far_lo[s].le(tf[s]));
+                    any_near |= go_near[s].any();
+                    any_far |= go_far[s].any();
+                }
+                let first = n.first_child();
+                let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
+                if any_near {
+                    if any_far {
+                        let mut m = [0u32; S];
+                        for s in 0..S {
+                            m[s] = go_far[s].bits();
+                        }
+                        stack[sp] = (far as u32, m, far_lo, tf);
+                        sp += 1;
+                    }
+                    node = near;
+                    tf = near_hi;
+                    alive = go_near;
+                    continue;
+                } else if any_far {
+                    node = far;
+                    tn = far_lo;
+                    alive = go_far;
+                    continue;
+                }
+            } else {
+                let (o, c) = (n.items_offset(), n.items_count());
+                let mut bits = 0u64;
+                for (s, a) in alive.iter().enumerate() {
+                    bits |= (a.bits() as u64) << (s * F::LANES);
+                }
+                for &prim in &self.items[o..o + c] {
+                    if mb.check_and_mark(prim, bits) {
+                        continue;
+                    }
+                    let tri = &tris[prim as usize];
+                    if frustum.misses(tri) {
+                        continue;
+                    }
+                    for s in 0..S {
+                        if !alive[s].any() {
+                            continue;
+                        }
+                        let h = intersect::<F>(tri, org, &dir[s], zero, out[s].t);
+                        let upd = h.mask.and(alive[s]);
+                        let o = &mut out[s];
+                        if upd.any() {
+                            o.t = F::select(upd, h.t, o.t);
+                            o.u = F::select(upd, h.u, o.u);
+                            o.v = F::select(upd, h.v, o.v);
+                            o.prim = F::select(upd, F::splat_bits(prim), o.prim);
+                            o.mask = o.mask.or(upd);
+                        }
+                        let tie = h.inside.and(alive[s]).and(o.mask).and(h.t.eq(o.t)).and_not(upd);
+                        if tie.any() {
+                            let tb = tie.bits();
+                            let mut fb = 0u32;
+                            for i in 0..F::LANES {
+                                if tb >> i & 1 != 0 && prim < o.prim.lane_bits(i) {
+                                    fb |= 1 << i;
+                                }
+                            }
+                            if fb != 0 {
+                                let m = F::M::from_bits(fb);
+                                o.u = F::select(m, h.u, o.u);
+                                o.v = F::select(m, h.v, o.v);
+                                o.prim = F::select(m, F::splat_bits(prim), o.prim);
+                            }
+                        }
+                    }
+                }
+                for s in 0..S {
+                    terminated[s] = terminated[s].or(alive[s].and(out[s].mask).and(out[s].t.le(tf[s])));
+                }
+            }
+            loop {
+                if sp == 0 {
+                    return out;
+                }
+                sp -= 1;
+                let (nd, m, a, b) = stack[sp];
+                let mut any = false;
+                for s in 0..S {
+                    alive[s] = F::M::from_bits(m[s]).and_not(terminated[s]);
+                    any |= alive[s].any();
+                }
+                if any {
+                    node = nd as usize;
+                    tn = a;
+                    tf = b;
+                    break;
+                }
+            }
+        }
+    }
+}
