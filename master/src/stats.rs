@@ -1,0 +1,323 @@
+//! Run statistics: frame rate, latency, wire traffic, fault counters and
+//! per-worker throughput.
+//!
+//! The server records events here (under its state lock, never across an
+//! await); once a second [`Stats::tick`] yields a one-line report for the log
+//! and the window title, and at exit [`Stats::summary`] gives the
+//! `--stats-json` document.
+//!
+//! `wire_bytes` counts the pixel payload bytes of tile results as they
+//! arrived (lz4 or raw; zero for "unchanged"), `raw_bytes` what the same
+//! tiles weigh as plain RGB8, so `compression_ratio = raw_bytes / wire_bytes`.
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use serde_json::{json, Value};
+
+use crate::queue::WorkerId;
+
+/// What is known about one worker connection.
+#[derive(Clone, Debug)]
+pub struct WorkerStats {
+    /// The name the worker announced.
+    pub name: String,
+    /// Render threads it announced (for `busy_frac`).
+    pub threads: u32,
+    /// Tiles it delivered that were accepted.
+    pub tiles: u64,
+    /// Sum of its reported render times, microseconds.
+    pub busy_us: u64,
+    /// When it joined.
+    pub joined: Instant,
+    /// When it left, if it did.
+    pub left: Option<Instant>,
+}
+
+impl WorkerStats {
+    /// Seconds connected up to `now` (or until it left).
+    fn seconds(&self, now: Instant) -> f64 {
+        self.left
+            .unwrap_or(now)
+            .saturating_duration_since(self.joined)
+            .as_secs_f64()
+            .max(1e-9)
+    }
+}
+
+/// The counters of a run; see the module docs.
+#[derive(Debug)]
+pub struct Stats {
+    /// When the run started.
+    started: Instant,
+    /// When each frame was shown (or otherwise released), in order.
+    frame_shown: Vec<Instant>,
+    /// Per frame, milliseconds from its first job going out to its release.
+    latencies_ms: Vec<f64>,
+    /// Pixel payload bytes received.
+    pub wire_bytes: u64,
+    /// The same tiles as plain RGB8.
+    pub raw_bytes: u64,
+    /// Accepted tiles sent as "unchanged".
+    pub tiles_unchanged: u64,
+    /// Accepted tiles in total.
+    pub tiles: u64,
+    /// Jobs taken back from a worker (disconnect, error, lease expiry).
+    pub lost_jobs: u64,
+    /// Workers that connected again under a name seen before.
+    pub reconnects: u64,
+    /// Tail duplicates handed out.
+    pub duplicates_sent: u64,
+    /// Results dropped because another copy won or their frame was gone.
+    pub results_dropped: u64,
+    /// Verification renders compared.
+    pub verify_checked: u64,
+    /// Verification renders whose pixel hash differed.
+    pub verify_mismatches: u64,
+    /// Peers refused at the handshake (bad token, garbage, wrong version).
+    pub rejected_peers: u64,
+    /// Per worker connection.
+    workers: BTreeMap<WorkerId, WorkerStats>,
+    /// State at the previous [`Stats::tick`]: time, frames, wire bytes, raw bytes.
+    last_tick: (Instant, usize, u64, u64),
+}
+
+/// The numbers of the last second, for the log and the window title.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Rates {
+    /// Frames per second.
+    pub fps: f64,
+    /// Pixel payload megabytes (10^6) per second.
+    pub wire_mb_per_s: f64,
+    /// Plain RGB8 megabytes per second.
+    pub raw_mb_per_s: f64,
+    /// Workers connected now.
+    pub workers: usize,
+}
+
+/// The value at quantile `q` (0..=1) of `sorted` (nearest rank).
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+impl Stats {
+    /// Empty counters for a run starting `now`.
+    pub fn new(now: Instant) -> Self {
+        Stats {
+            started: now,
+            frame_shown: Vec::new(),
+            latencies_ms: Vec::new(),
+            wire_bytes: 0,
+            raw_bytes: 0,
+            tiles_unchanged: 0,
+            tiles: 0,
+            lost_jobs: 0,
+            reconnects: 0,
+            duplicates_sent: 0,
+            results_dropped: 0,
+            verify_checked: 0,
+            verify_mismatches: 0,
+            rejected_peers: 0,
+            workers: BTreeMap::new(),
+            last_tick: (now, 0, 0, 0),
+        }
+    }
+
+    /// A worker finished its handshake.
+    pub fn worker_joined(&mut self, id: WorkerId, name: &str, threads: u32, now: Instant) {
+        if self.workers.values().any(|w| w.name == name) {
+            self.reconnects += 1;
+        }
+        let ws = WorkerStats {
+            name: name.to_string(),
+            threads,
+            tiles: 0,
+            busy_us: 0,
+            joined: now,
+            left: None,
+        };
+        self.workers.insert(id, ws);
+    }
+
+    /// A worker's connection ended.
+    pub fn worker_left(&mut self, id: WorkerId, now: Instant) {
+        if let Some(w) = self.workers.get_mut(&id) {
+            w.left.get_or_insert(now);
+        }
+    }
+
+    /// Workers connected now.
+    pub fn workers_connected(&self) -> usize {
+        self.workers.values().filter(|w| w.left.is_none()).count()
+    }
+
+    /// A tile result was received (accepted or not): traffic and busy time.
+    pub fn result_received(&mut self, id: WorkerId, wire: u64, raw: u64, render_us: u64) {
+        self.wire_bytes += wire;
+        self.raw_bytes += raw;
+        if let Some(w) = self.workers.get_mut(&id) {
+            w.busy_us += render_us;
+        }
+    }
+
+    /// A tile result was accepted into a frame.
+    pub fn tile_accepted(&mut self, id: WorkerId, unchanged: bool) {
+        self.tiles += 1;
+        self.tiles_unchanged += unchanged as u64;
+        if let Some(w) = self.workers.get_mut(&id) {
+            w.tiles += 1;
+        }
+    }
+
+    /// A frame was released `latency` after its first job went out.
+    pub fn frame_shown(&mut self, now: Instant, latency: Duration) {
+        self.frame_shown.push(now);
+        self.latencies_ms.push(latency.as_secs_f64() * 1e3);
+    }
+
+    /// Frames released so far.
+    pub fn frames(&self) -> usize {
+        self.frame_shown.len()
+    }
+
+    /// The rates since the previous call.
+    pub fn tick(&mut self, now: Instant) -> Rates {
+        let (t, frames, wire, raw) = self.last_tick;
+        let dt = now.saturating_duration_since(t).as_secs_f64().max(1e-9);
+        self.last_tick = (now, self.frames(), self.wire_bytes, self.raw_bytes);
+        Rates {
+            fps: (self.frames() - frames) as f64 / dt,
+            wire_mb_per_s: (self.wire_bytes - wire) as f64 / dt / 1e6,
+            raw_mb_per_s: (self.raw_bytes - raw) as f64 / dt / 1e6,
+            workers: self.workers_connected(),
+        }
+    }
+
+    /// The `--stats-json` document.
+    pub fn summary(&self, now: Instant) -> Value {
+        let mut fps: Vec<f64> = self
+            .frame_shown
+            .windows(2)
+            .map(|w| 1.0 / w[1].saturating_duration_since(w[0]).as_secs_f64().max(1e-9))
+            .collect();
+        fps.sort_by(f64::total_cmp);
+        let fps_mean = match (self.frame_shown.first(), self.frame_shown.last()) {
+            (Some(a), Some(b)) if self.frame_shown.len() > 1 => {
+                (self.frame_shown.len() - 1) as f64
+                    / b.saturating_duration_since(*a).as_secs_f64().max(1e-9)
+            }
+            _ => 0.0,
+        };
+        let mut lat = self.latencies_ms.clone();
+        lat.sort_by(f64::total_cmp);
+        let lat_mean = if lat.is_empty() {
+            0.0
+        } else {
+            lat.iter().sum::<f64>() / lat.len() as f64
+        };
+        let secs = now
+            .saturating_duration_since(self.started)
+            .as_secs_f64()
+            .max(1e-9);
+        let workers: Vec<Value> = self
+            .workers
+            .values()
+            .map(|w| {
+                let s = w.seconds(now);
+                json!({
+                    "name": w.name,
+                    "threads": w.threads,
+                    "tiles": w.tiles,
+                    "tiles_per_s": w.tiles as f64 / s,
+                    "busy_frac": (w.busy_us as f64 / 1e6 / (s * w.threads.max(1) as f64)).min(1.0),
+                    "seconds": s,
+                })
+            })
+            .collect();
+        json!({
+            "frames": self.frames(),
+            "seconds": secs,
+            "fps_mean": fps_mean,
+            "fps_median": quantile(&fps, 0.5),
+            "fps_p5": quantile(&fps, 0.05),
+            "frame_latency_ms": { "mean": lat_mean, "median": quantile(&lat, 0.5) },
+            "tiles": self.tiles,
+            "wire_bytes": self.wire_bytes,
+            "raw_bytes": self.raw_bytes,
+            "wire_mb_per_s": self.wire_bytes as f64 / secs / 1e6,
+            "raw_mb_per_s": self.raw_bytes as f64 / secs / 1e6,
+            "compression_ratio": if self.wire_bytes == 0 { 0.0 } else { self.raw_bytes as f64 / self.wire_bytes as f64 },
+            "tiles_unchanged": self.tiles_unchanged,
+            "lost_jobs": self.lost_jobs,
+            "reconnects": self.reconnects,
+            "duplicates_sent": self.duplicates_sent,
+            "results_dropped": self.results_dropped,
+            "verify_checked": self.verify_checked,
+            "verify_mismatches": self.verify_mismatches,
+            "rejected_peers": self.rejected_peers,
+            "workers": workers,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles() {
+        let v = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert_eq!(quantile(&v, 0.5), 3.0);
+        assert_eq!(quantile(&v, 0.0), 1.0);
+        assert_eq!(quantile(&v, 1.0), 5.0);
+        assert_eq!(quantile(&[], 0.5), 0.0);
+    }
+
+    #[test]
+    fn summary_has_the_documented_fields() {
+        let t = Instant::now();
+        let mut s = Stats::new(t);
+        s.worker_joined(1, "a", 2, t);
+        s.worker_left(1, t + Duration::from_secs(1));
+        s.worker_joined(2, "a", 2, t + Duration::from_secs(1));
+        for i in 0..5u64 {
+            s.result_received(2, 100, 300, 200_000);
+            s.tile_accepted(2, i == 0);
+            s.frame_shown(
+                t + Duration::from_millis(100 * i),
+                Duration::from_millis(10 + i),
+            );
+        }
+        let r = s.tick(t + Duration::from_secs(1));
+        assert!((r.fps - 5.0).abs() < 1e-9);
+        assert_eq!(r.workers, 1);
+        let j = s.summary(t + Duration::from_secs(2));
+        assert_eq!(j["frames"], 5);
+        assert_eq!(j["reconnects"], 1);
+        assert!((j["fps_mean"].as_f64().unwrap() - 10.0).abs() < 1e-6);
+        assert!((j["fps_median"].as_f64().unwrap() - 10.0).abs() < 1e-6);
+        assert!((j["frame_latency_ms"]["median"].as_f64().unwrap() - 12.0).abs() < 1e-9);
+        assert_eq!(j["compression_ratio"], 3.0);
+        assert_eq!(j["tiles_unchanged"], 1);
+        let w = &j["workers"][1];
+        assert_eq!(w["name"], "a");
+        assert_eq!(w["tiles"], 5);
+        assert!((w["busy_frac"].as_f64().unwrap() - 0.5).abs() < 1e-6);
+        for key in [
+            "fps_p5",
+            "wire_bytes",
+            "raw_bytes",
+            "wire_mb_per_s",
+            "raw_mb_per_s",
+            "lost_jobs",
+            "duplicates_sent",
+            "verify_mismatches",
+        ] {
+            assert!(!j[key].is_null(), "{key}");
+        }
+    }
+}
