@@ -78,12 +78,7 @@ pub struct FrameAssembler {
 impl FrameAssembler {
     /// An assembler for `width x height` frames whose first frame is `first`.
     pub fn new(width: u32, height: u32, first: FrameId) -> Self {
-        FrameAssembler {
-            width,
-            height,
-            frames: BTreeMap::new(),
-            next_release: first,
-        }
+        FrameAssembler { width, height, frames: BTreeMap::new(), next_release: first }
     }
 
     /// Starts frame `id`, which will consist of `tiles` tiles.
@@ -92,15 +87,7 @@ impl FrameAssembler {
             return;
         }
         let pixels = vec![[0u8; 3]; self.width as usize * self.height as usize];
-        self.frames.insert(
-            id,
-            Partial {
-                pixels,
-                missing: tiles,
-                filled: HashSet::new(),
-                started: now,
-            },
-        );
+        self.frames.insert(id, Partial { pixels, missing: tiles, filled: HashSet::new(), started: now });
     }
 
     /// Frames begun and not yet released.
@@ -108,23 +95,15 @@ impl FrameAssembler {
         self.frames.len()
     }
 
-    /// Copies one tile's row-major pixels into frame `id`.
-    pub fn insert(
-        &mut self,
-        id: FrameId,
-        tile: Tile,
-        pixels: &[[u8; 3]],
-    ) -> Result<(), AssembleError> {
+    /// Copies one tile's row-major RGB8 bytes (3 per pixel) into frame `id`.
+    pub fn insert(&mut self, id: FrameId, tile: Tile, rgb: &[u8]) -> Result<(), AssembleError> {
         let (width, height) = (self.width, self.height);
-        let frame = self
-            .frames
-            .get_mut(&id)
-            .ok_or(AssembleError::UnknownFrame(id))?;
+        let frame = self.frames.get_mut(&id).ok_or(AssembleError::UnknownFrame(id))?;
         let fits = tile.w > 0
             && tile.h > 0
             && tile.x.checked_add(tile.w).is_some_and(|r| r <= width)
             && tile.y.checked_add(tile.h).is_some_and(|b| b <= height)
-            && pixels.len() == tile.pixels();
+            && rgb.len() == tile.pixels() * 3;
         if !fits {
             return Err(AssembleError::BadTile(tile));
         }
@@ -132,9 +111,11 @@ impl FrameAssembler {
             return Err(AssembleError::AlreadyFilled(tile));
         }
         let w = tile.w as usize;
-        for (row, src) in pixels.chunks_exact(w).enumerate() {
+        for (row, src) in rgb.chunks_exact(w * 3).enumerate() {
             let start = (tile.y as usize + row) * width as usize + tile.x as usize;
-            frame.pixels[start..start + w].copy_from_slice(src);
+            for (dst, px) in frame.pixels[start..start + w].iter_mut().zip(src.chunks_exact(3)) {
+                *dst = [px[0], px[1], px[2]];
+            }
         }
         frame.missing -= 1;
         Ok(())
@@ -148,12 +129,7 @@ impl FrameAssembler {
         }
         let (id, partial) = entry.remove_entry();
         self.next_release = id + 1;
-        let frame = Frame {
-            id,
-            width: self.width,
-            height: self.height,
-            pixels: partial.pixels,
-        };
+        let frame = Frame { id, width: self.width, height: self.height, pixels: partial.pixels };
         Some((frame, partial.started))
     }
 }
@@ -163,16 +139,8 @@ mod tests {
     use super::*;
     use crate::queue::{tiles_for, TileOrder};
 
-    fn tile_pixels(t: Tile, v: u8) -> Vec<[u8; 3]> {
-        (0..t.pixels())
-            .map(|i| {
-                [
-                    v,
-                    (t.x + (i as u32 % t.w)) as u8,
-                    (t.y + i as u32 / t.w) as u8,
-                ]
-            })
-            .collect()
+    fn tile_pixels(t: Tile, v: u8) -> Vec<u8> {
+        (0..t.pixels()).flat_map(|i| [v, (t.x + (i as u32 % t.w)) as u8, (t.y + i as u32 / t.w) as u8]).collect()
     }
 
     #[test]
@@ -208,38 +176,16 @@ mod tests {
     fn refuses_bad_late_and_double_tiles() {
         let now = Instant::now();
         let mut a = FrameAssembler::new(32, 32, 0);
-        let t = Tile {
-            x: 0,
-            y: 0,
-            w: 32,
-            h: 32,
-        };
+        let t = Tile { x: 0, y: 0, w: 32, h: 32 };
         a.begin(0, 1, now);
-        let bad = Tile {
-            x: 16,
-            y: 0,
-            w: 32,
-            h: 32,
-        };
-        assert_eq!(
-            a.insert(0, bad, &tile_pixels(bad, 0)),
-            Err(AssembleError::BadTile(bad))
-        );
-        assert_eq!(a.insert(0, t, &[[0; 3]; 3]), Err(AssembleError::BadTile(t)));
-        assert_eq!(
-            a.insert(7, t, &tile_pixels(t, 0)),
-            Err(AssembleError::UnknownFrame(7))
-        );
+        let bad = Tile { x: 16, y: 0, w: 32, h: 32 };
+        assert_eq!(a.insert(0, bad, &tile_pixels(bad, 0)), Err(AssembleError::BadTile(bad)));
+        assert_eq!(a.insert(0, t, &[0; 9]), Err(AssembleError::BadTile(t)));
+        assert_eq!(a.insert(7, t, &tile_pixels(t, 0)), Err(AssembleError::UnknownFrame(7)));
         a.insert(0, t, &tile_pixels(t, 0)).unwrap();
-        assert_eq!(
-            a.insert(0, t, &tile_pixels(t, 0)),
-            Err(AssembleError::AlreadyFilled(t))
-        );
+        assert_eq!(a.insert(0, t, &tile_pixels(t, 0)), Err(AssembleError::AlreadyFilled(t)));
         assert!(a.pop_ready().is_some());
-        assert_eq!(
-            a.insert(0, t, &tile_pixels(t, 0)),
-            Err(AssembleError::UnknownFrame(0))
-        );
+        assert_eq!(a.insert(0, t, &tile_pixels(t, 0)), Err(AssembleError::UnknownFrame(0)));
         // Beginning an already released frame is ignored.
         a.begin(0, 1, now);
         assert_eq!(a.in_progress(), 0);

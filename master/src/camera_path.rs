@@ -95,36 +95,20 @@ pub fn parse_keyframes(text: &str) -> Result<Vec<Keyframe>, PathError> {
         if line.is_empty() {
             continue;
         }
-        let err = |message: String| PathError {
-            line: i + 1,
-            message,
-        };
+        let err = |message: String| PathError { line: i + 1, message };
         let nums: Vec<f32> = line
             .split_whitespace()
-            .map(|w| {
-                w.parse::<f32>()
-                    .map_err(|_| err(format!("`{w}` is not a number")))
-            })
+            .map(|w| w.parse::<f32>().map_err(|_| err(format!("`{w}` is not a number"))))
             .collect::<Result<_, _>>()?;
         if nums.len() != 11 {
-            return Err(err(format!(
-                "expected 11 numbers (time, eye, look_at, up, fov), found {}",
-                nums.len()
-            )));
+            return Err(err(format!("expected 11 numbers (time, eye, look_at, up, fov), found {}", nums.len())));
         }
         if nums.iter().any(|v| !v.is_finite()) {
             return Err(err("numbers must be finite".into()));
         }
         let v = |k: usize| Vec3::new(nums[k], nums[k + 1], nums[k + 2]);
-        let camera = CameraDesc {
-            eye: v(1),
-            look_at: v(4),
-            up: v(7),
-            fov_y_deg: nums[10],
-        };
-        if (camera.eye - camera.look_at).length_squared() == 0.0
-            || camera.up.length_squared() == 0.0
-        {
+        let camera = CameraDesc { eye: v(1), look_at: v(4), up: v(7), fov_y_deg: nums[10] };
+        if (camera.eye - camera.look_at).length_squared() == 0.0 || camera.up.length_squared() == 0.0 {
             return Err(err("eye equals look_at, or up is zero".into()));
         }
         if !(camera.fov_y_deg > 0.0 && camera.fov_y_deg < 180.0) {
@@ -135,16 +119,10 @@ pub fn parse_keyframes(text: &str) -> Result<Vec<Keyframe>, PathError> {
                 return Err(err("times must increase strictly".into()));
             }
         }
-        keys.push(Keyframe {
-            time: nums[0],
-            camera,
-        });
+        keys.push(Keyframe { time: nums[0], camera });
     }
     if keys.is_empty() {
-        return Err(PathError {
-            line: 0,
-            message: "no keyframes".into(),
-        });
+        return Err(PathError { line: 0, message: "no keyframes".into() });
     }
     Ok(keys)
 }
@@ -163,20 +141,14 @@ impl CameraPath {
     pub fn at(&self, frame: u64) -> CameraDesc {
         match self {
             CameraPath::Static(c) => *c,
-            CameraPath::Orbit {
-                base,
-                deg_per_frame,
-            } => {
+            CameraPath::Orbit { base, deg_per_frame } => {
                 let angle = ((frame as f64 * *deg_per_frame as f64) % 360.0).to_radians() as f32;
                 let axis = base.up.normalize_or_zero();
                 if axis == Vec3::ZERO {
                     return *base;
                 }
                 let rot = Quat::from_axis_angle(axis, angle);
-                CameraDesc {
-                    eye: base.look_at + rot * (base.eye - base.look_at),
-                    ..*base
-                }
+                CameraDesc { eye: base.look_at + rot * (base.eye - base.look_at), ..*base }
             }
             CameraPath::Keyframes { keys, fps } => {
                 let t = keys[0].time + frame as f32 / fps.max(f32::MIN_POSITIVE);
@@ -191,12 +163,7 @@ impl CameraPath {
                 let (a, b) = (&keys[i], &keys[i + 1]);
                 let u = (t - a.time) / (b.time - a.time);
                 let k = |j: isize| &keys[j.clamp(0, last as isize) as usize].camera;
-                let (c0, c1, c2, c3) = (
-                    k(i as isize - 1),
-                    k(i as isize),
-                    k(i as isize + 1),
-                    k(i as isize + 2),
-                );
+                let (c0, c1, c2, c3) = (k(i as isize - 1), k(i as isize), k(i as isize + 1), k(i as isize + 2));
                 CameraDesc {
                     eye: catmull_rom(c0.eye, c1.eye, c2.eye, c3.eye, u),
                     look_at: catmull_rom(c0.look_at, c1.look_at, c2.look_at, c3.look_at, u),
@@ -213,35 +180,20 @@ mod tests {
     use super::*;
 
     fn cam() -> CameraDesc {
-        CameraDesc {
-            eye: Vec3::new(0.0, 1.0, 4.0),
-            look_at: Vec3::new(0.0, 1.0, 0.0),
-            up: Vec3::Y,
-            fov_y_deg: 45.0,
-        }
+        CameraDesc { eye: Vec3::new(0.0, 1.0, 4.0), look_at: Vec3::new(0.0, 1.0, 0.0), up: Vec3::Y, fov_y_deg: 45.0 }
     }
 
     #[test]
     fn orbit_keeps_distance_and_height_and_turns() {
-        let p = CameraPath::Orbit {
-            base: cam(),
-            deg_per_frame: 1.0,
-        };
+        let p = CameraPath::Orbit { base: cam(), deg_per_frame: 1.0 };
         assert_eq!(p.at(0), cam());
         let c90 = p.at(90);
-        assert!(
-            (c90.eye - Vec3::new(4.0, 1.0, 0.0)).length() < 1e-4,
-            "{:?}",
-            c90.eye
-        );
+        assert!((c90.eye - Vec3::new(4.0, 1.0, 0.0)).length() < 1e-4, "{:?}", c90.eye);
         for f in [1, 17, 359, 1000] {
             let c = p.at(f);
             assert!(((c.eye - c.look_at).length() - 4.0).abs() < 1e-4);
             assert!((c.eye.y - 1.0).abs() < 1e-5);
-            assert_eq!(
-                (c.look_at, c.up, c.fov_y_deg),
-                (cam().look_at, cam().up, cam().fov_y_deg)
-            );
+            assert_eq!((c.look_at, c.up, c.fov_y_deg), (cam().look_at, cam().up, cam().fov_y_deg));
         }
         assert!((p.at(360).eye - cam().eye).length() < 1e-4);
     }
@@ -265,26 +217,17 @@ mod tests {
     fn rejects_bad_files_with_line_numbers() {
         assert_eq!(parse_keyframes("").unwrap_err().line, 0);
         assert_eq!(parse_keyframes("# only\n0 1 2\n").unwrap_err().line, 2);
-        assert_eq!(
-            parse_keyframes("0 0 1 4 0 1 0 0 1 0 x").unwrap_err().line,
-            1
-        );
+        assert_eq!(parse_keyframes("0 0 1 4 0 1 0 0 1 0 x").unwrap_err().line, 1);
         let back = "1 0 1 4 0 1 0 0 1 0 45\n0.5 0 1 4 0 1 0 0 1 0 45\n";
         assert_eq!(parse_keyframes(back).unwrap_err().line, 2);
-        assert!(
-            parse_keyframes("0 0 1 0 0 1 0 0 1 0 45").is_err(),
-            "eye == look_at"
-        );
+        assert!(parse_keyframes("0 0 1 0 0 1 0 0 1 0 45").is_err(), "eye == look_at");
         assert!(parse_keyframes("0 0 1 4 0 1 0 0 1 0 180").is_err(), "fov");
     }
 
     #[test]
     fn keyframes_pass_through_keys_and_clamp() {
         let text = "0 0 0 4 0 0 0 0 1 0 40\n1 4 0 0 0 0 0 0 1 0 50\n2 0 0 -4 0 0 0 0 1 0 60\n";
-        let p = CameraPath::Keyframes {
-            keys: parse_keyframes(text).unwrap(),
-            fps: 10.0,
-        };
+        let p = CameraPath::Keyframes { keys: parse_keyframes(text).unwrap(), fps: 10.0 };
         assert_eq!(p.at(0).eye, Vec3::new(0.0, 0.0, 4.0));
         assert!((p.at(10).eye - Vec3::new(4.0, 0.0, 0.0)).length() < 1e-5);
         assert!((p.at(5).fov_y_deg - 45.0).abs() < 1e-4);

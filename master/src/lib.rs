@@ -1,8 +1,147 @@
 //! `rtrt-master`: the display host of the render cluster.
 //!
-//! Start reading at [`run`] (in a later commit) and [`queue::TileQueue`].
+//! What it is: a TCP server ([`server`]) that hands tile jobs from a
+//! [`queue::TileQueue`] to workers that pull them, assembles their results
+//! into whole frames ([`assembler::FrameAssembler`]), shows them
+//! ([`display`]) and counts everything ([`stats`]). The binary adds the
+//! command line ([`config`]) and local worker processes ([`local_workers`]).
+//!
+//! What it is not: it renders nothing itself and never touches the wire
+//! format directly (that is `rtrt-proto`); it loads a scene only to learn its
+//! camera and to serve its files.
+//!
+//! Where to start reading: [`run`], then [`server`], then [`queue`].
+//!
+//! Invariants: a frame is shown only whole and in order; every job is a
+//! lease that is taken back when its worker disconnects, errs or goes
+//! silent; the first result for a job wins; no lock is held across an
+//! await; a misbehaving peer costs its own connection, never the server.
 
 pub mod assembler;
 pub mod camera_path;
+pub mod config;
+pub mod display;
+pub mod local_workers;
 pub mod queue;
+pub mod scene;
+pub mod server;
 pub mod stats;
+
+use std::time::{Duration, Instant};
+
+use tokio::net::TcpListener;
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
+use tracing::{info, warn};
+
+pub use config::{Args, CameraChoice, Config, SharedCamera, ShownFrame};
+
+/// What a finished run leaves behind.
+#[derive(Debug)]
+pub struct RunSummary {
+    /// The `--stats-json` document.
+    pub stats: serde_json::Value,
+    /// Frames shown.
+    pub frames: u64,
+    /// The last frame shown.
+    pub last_frame: Option<ShownFrame>,
+}
+
+/// Serves `config.scene` to workers connecting to `listener` until
+/// `config.frames` frames are shown or `shutdown` fires; then dismisses the
+/// workers, writes `--stats-json`/`--out` if configured, and returns.
+pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationToken) -> anyhow::Result<RunSummary> {
+    let spec = config.scene.clone();
+    let scene = tokio::task::spawn_blocking(move || scene::prepare(&spec))
+        .await?
+        .map_err(|e| anyhow::anyhow!("cannot load scene {}: {e}", config.scene))?;
+    info!(
+        scene = %scene.spec,
+        triangles = scene.triangles,
+        files = scene.files.len(),
+        hash = %scene.hash,
+        addr = %listener.local_addr()?,
+        "serving"
+    );
+    let (stats_json, out, stats_interval) = (config.stats_json.clone(), config.out.clone(), config.stats_interval);
+    let rates_sink = config.rates_sink.clone();
+    let finished = CancellationToken::new();
+    let stop = CancellationToken::new();
+    let token = config.token.clone();
+    let hub = server::Hub::new(config, &scene, finished.clone());
+    let shared = server::Shared::new(hub, scene, token, stop.clone());
+    let tracker = TaskTracker::new();
+    tracker.spawn(server::accept_loop(listener, shared.clone(), tracker.clone()));
+
+    // Lease expiry and the once-a-second statistics line.
+    let ticker_shared = shared.clone();
+    let ticker_stop = stop.clone();
+    tracker.spawn(async move {
+        let mut expiry = tokio::time::interval(Duration::from_millis(100));
+        let mut last_stats = Instant::now();
+        loop {
+            tokio::select! {
+                _ = ticker_stop.cancelled() => break,
+                _ = expiry.tick() => {}
+            }
+            let now = Instant::now();
+            let (expired, rates, extra) = {
+                let mut hub = ticker_shared.lock();
+                let expired = hub.expire(now);
+                let rates = (now - last_stats >= stats_interval).then(|| {
+                    last_stats = now;
+                    hub.stats.tick(now)
+                });
+                let extra = (hub.stats.frames(), hub.stats.lost_jobs, hub.stats.tiles_unchanged, hub.stats.tiles);
+                (expired, rates, extra)
+            };
+            if expired > 0 {
+                ticker_shared.bump();
+            }
+            if let Some(r) = rates {
+                let (frames, lost, unchanged, tiles) = extra;
+                info!(
+                    fps = format_args!("{:.1}", r.fps),
+                    wire_mb_s = format_args!("{:.2}", r.wire_mb_per_s),
+                    raw_mb_s = format_args!("{:.2}", r.raw_mb_per_s),
+                    workers = r.workers,
+                    frames,
+                    lost_jobs = lost,
+                    unchanged_tiles = unchanged,
+                    tiles,
+                    "stats"
+                );
+                if let Some(sink) = &rates_sink {
+                    let _ = sink.send(r);
+                }
+            }
+        }
+    });
+
+    tokio::select! {
+        _ = shutdown.cancelled() => info!("shutting down"),
+        _ = finished.cancelled() => info!("all frames done"),
+    }
+    stop.cancel();
+    tracker.close();
+    if tokio::time::timeout(Duration::from_secs(5), tracker.wait()).await.is_err() {
+        warn!("some worker connections did not close in time");
+    }
+    let (stats, frames, last_frame) = {
+        let hub = shared.lock();
+        (hub.stats.summary(Instant::now()), hub.stats.frames() as u64, hub.last_frame.clone())
+    };
+    if let Some(path) = stats_json {
+        let text = serde_json::to_string_pretty(&stats)?;
+        std::fs::write(&path, text).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    }
+    if let (Some(path), Some(f)) = (out, &last_frame) {
+        let (w, h) = (f.frame.width, f.frame.height);
+        let bytes: Vec<u8> = f.frame.pixels.as_flattened().to_vec();
+        let path2 = path.clone();
+        tokio::task::spawn_blocking(move || image::save_buffer(&path2, &bytes, w, h, image::ColorType::Rgb8))
+            .await?
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    }
+    Ok(RunSummary { stats, frames, last_frame })
+}

@@ -1,2 +1,120 @@
-//! rtrt-master binary.
-fn main() {}
+//! `rtrt-master`: parse the command line, start local workers and the
+//! window, and call [`rtrt_master::run`].
+
+use std::process::ExitCode;
+use std::sync::{Arc, Mutex};
+
+use clap::Parser;
+use rtrt_master::display::Display;
+use rtrt_master::local_workers::{worker_binary, LocalSpec, LocalWorkers};
+use rtrt_master::{Args, Config};
+use tokio_util::sync::CancellationToken;
+use tracing::{info, warn};
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .init();
+    match real_main(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("rtrt-master: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn real_main(args: Args) -> anyhow::Result<()> {
+    let local = args.local_workers.unwrap_or(if args.listen.is_some() { 0 } else { 2 });
+    let token = match args.token.clone().filter(|t| !t.is_empty()) {
+        Some(t) => t,
+        None => {
+            let t = rtrt_proto::auth::random_token();
+            if args.listen.is_some() {
+                // Remote workers need it; local ones get it through their environment.
+                eprintln!("rtrt-master: worker token (set RTRT_TOKEN on the workers): {t}");
+            }
+            t
+        }
+    };
+    let listen = args.listen.unwrap_or_else(|| "127.0.0.1:0".parse().expect("a valid address"));
+    let std_listener =
+        std::net::TcpListener::bind(listen).map_err(|e| anyhow::anyhow!("cannot listen on {listen}: {e}"))?;
+    std_listener.set_nonblocking(true)?;
+    let addr = std_listener.local_addr()?;
+    info!(%addr, "listening for workers");
+
+    // The window, when there is a display and it was not declined.
+    let display = if args.headless {
+        None
+    } else {
+        match Display::open(args.width, args.height) {
+            Ok(d) => Some(d),
+            Err(e) => {
+                info!("running headless: {e}");
+                None
+            }
+        }
+    };
+    let shared_camera = display.as_ref().map(|_| Arc::new(Mutex::new(None)));
+    let mut config = Config::from_args(&args, token.clone(), shared_camera.clone()).map_err(anyhow::Error::msg)?;
+    let (frame_rx, rates_rx) = if display.is_some() {
+        let (ftx, frx) = std::sync::mpsc::channel();
+        let (rtx, rrx) = std::sync::mpsc::channel();
+        config.frame_sink = Some(ftx);
+        config.rates_sink = Some(rtx);
+        (Some(frx), Some(rrx))
+    } else {
+        (None, None)
+    };
+
+    // Local workers, spawned from the main thread (see local_workers).
+    let _workers = if local > 0 {
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+        let scenes_dir = rtrt_scenes::Spec::parse(&args.scene).ok().and_then(|s| match s {
+            rtrt_scenes::Spec::Manifest { path, .. } | rtrt_scenes::Spec::Obj(path) => {
+                path.canonicalize().ok()?.parent().map(|p| p.to_path_buf())
+            }
+            rtrt_scenes::Spec::Builtin(_) => None,
+        });
+        let spec = LocalSpec {
+            count: local,
+            threads: args.worker_threads.unwrap_or((cores / local).max(1)),
+            modes: args.local_worker_modes.clone(),
+            master: addr,
+            token: token.clone(),
+            scenes_dir,
+        };
+        let bin = worker_binary().map_err(anyhow::Error::msg)?;
+        Some(LocalWorkers::spawn(&bin, &spec).map_err(anyhow::Error::msg)?)
+    } else {
+        None
+    };
+
+    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().thread_name("rtrt-master").build()?;
+    let shutdown = CancellationToken::new();
+    let on_signal = shutdown.clone();
+    runtime.spawn(async move {
+        if tokio::signal::ctrl_c().await.is_ok() {
+            info!("Ctrl-C");
+            on_signal.cancel();
+        }
+    });
+    let run_shutdown = shutdown.clone();
+    let handle = runtime.spawn(async move {
+        let listener = tokio::net::TcpListener::from_std(std_listener)?;
+        rtrt_master::run(config, listener, run_shutdown).await
+    });
+    if let (Some(display), Some(frx), Some(rrx)) = (display, frame_rx, rates_rx) {
+        if display.run(frx, rrx, shared_camera) {
+            shutdown.cancel();
+        }
+    }
+    let summary = runtime.block_on(handle)??;
+    info!(frames = summary.frames, "done");
+    if summary.stats["verify_mismatches"].as_u64().unwrap_or(0) > 0 {
+        warn!("verification found mismatching tiles");
+    }
+    Ok(())
+}

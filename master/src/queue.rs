@@ -63,21 +63,14 @@ pub enum TileOrder {
 pub fn tiles_for(width: u32, height: u32, tile_size: u32, order: TileOrder) -> Vec<Tile> {
     let ts = tile_size.max(1);
     let (nx, ny) = (width.div_ceil(ts), height.div_ceil(ts));
-    let mut grid: Vec<(u32, u32)> = (0..ny)
-        .flat_map(|ty| (0..nx).map(move |tx| (tx, ty)))
-        .collect();
+    let mut grid: Vec<(u32, u32)> = (0..ny).flat_map(|ty| (0..nx).map(move |tx| (tx, ty))).collect();
     if order == TileOrder::Morton {
         grid.sort_by_key(|&(tx, ty)| morton(tx, ty));
     }
     grid.into_iter()
         .map(|(tx, ty)| {
             let (x, y) = (tx * ts, ty * ts);
-            Tile {
-                x,
-                y,
-                w: ts.min(width - x),
-                h: ts.min(height - y),
-            }
+            Tile { x, y, w: ts.min(width - x), h: ts.min(height - y) }
         })
         .collect()
 }
@@ -112,11 +105,7 @@ pub struct QueuePolicy {
 
 impl Default for QueuePolicy {
     fn default() -> Self {
-        QueuePolicy {
-            lease_timeout: Duration::from_secs(10),
-            duplicate_tail: 8,
-            max_copies: 2,
-        }
+        QueuePolicy { lease_timeout: Duration::from_secs(10), duplicate_tail: 8, max_copies: 2 }
     }
 }
 
@@ -202,14 +191,7 @@ impl TileQueue {
         for &tile in tiles {
             let id = self.next_job;
             self.next_job += 1;
-            self.jobs.insert(
-                id,
-                Job {
-                    frame_id,
-                    tile,
-                    holders: Vec::new(),
-                },
-            );
+            self.jobs.insert(id, Job { frame_id, tile, holders: Vec::new() });
             self.pending.insert(id);
         }
         self.remaining.insert(frame_id, tiles.len());
@@ -243,12 +225,7 @@ impl TileQueue {
     /// Hands `worker` the oldest pending job. When nothing is pending, the tail
     /// is short and `allow_duplicate` is set (the worker is idle), hands it a
     /// copy of the oldest job it does not already hold instead.
-    pub fn next_job(
-        &mut self,
-        worker: WorkerId,
-        now: Instant,
-        allow_duplicate: bool,
-    ) -> Option<Lease> {
+    pub fn next_job(&mut self, worker: WorkerId, now: Instant, allow_duplicate: bool) -> Option<Lease> {
         let deadline = now + self.policy.lease_timeout;
         let (id, duplicate) = match self.pending.pop_first() {
             Some(id) => (id, false),
@@ -260,9 +237,7 @@ impl TileQueue {
                 let id = self
                     .jobs
                     .iter()
-                    .find(|(_, j)| {
-                        j.holders.len() < max && j.holders.iter().all(|&(w, _)| w != worker)
-                    })
+                    .find(|(_, j)| j.holders.len() < max && j.holders.iter().all(|&(w, _)| w != worker))
                     .map(|(&id, _)| id)?;
                 (id, true)
             }
@@ -270,12 +245,7 @@ impl TileQueue {
         let job = self.jobs.get_mut(&id).expect("pending job is outstanding");
         job.holders.push((worker, deadline));
         self.leases.entry(worker).or_default().insert(id);
-        Some(Lease {
-            frame_id: job.frame_id,
-            job_id: id,
-            tile: job.tile,
-            duplicate,
-        })
+        Some(Lease { frame_id: job.frame_id, job_id: id, tile: job.tile, duplicate })
     }
 
     /// Records a result from `worker` for `job_id`. The first result for a job
@@ -298,20 +268,13 @@ impl TileQueue {
         if let Some(set) = self.leases.get_mut(&worker) {
             set.remove(&job_id);
         }
-        let left = self
-            .remaining
-            .get_mut(&job.frame_id)
-            .expect("frame of an outstanding job is in flight");
+        let left = self.remaining.get_mut(&job.frame_id).expect("frame of an outstanding job is in flight");
         *left -= 1;
         let frame_done = *left == 0;
         if frame_done {
             self.remaining.remove(&job.frame_id);
         }
-        Completion::Accepted {
-            frame_id: job.frame_id,
-            tile: job.tile,
-            frame_done,
-        }
+        Completion::Accepted { frame_id: job.frame_id, tile: job.tile, frame_done }
     }
 
     /// Moves all of `worker`'s lease deadlines to `now + lease_timeout`.
@@ -373,12 +336,7 @@ impl TileQueue {
     /// Forgets `frame_id`'s unaccepted jobs (e.g. on shutdown); later results
     /// for them are dropped.
     pub fn cancel_frame(&mut self, frame_id: FrameId) {
-        let ids: Vec<JobId> = self
-            .jobs
-            .iter()
-            .filter(|(_, j)| j.frame_id == frame_id)
-            .map(|(&id, _)| id)
-            .collect();
+        let ids: Vec<JobId> = self.jobs.iter().filter(|(_, j)| j.frame_id == frame_id).map(|(&id, _)| id).collect();
         for id in ids {
             self.jobs.remove(&id);
             self.pending.remove(&id);
@@ -400,11 +358,7 @@ mod tests {
     }
 
     fn q() -> TileQueue {
-        TileQueue::new(QueuePolicy {
-            lease_timeout: Duration::from_secs(1),
-            duplicate_tail: 2,
-            max_copies: 2,
-        })
+        TileQueue::new(QueuePolicy { lease_timeout: Duration::from_secs(1), duplicate_tail: 2, max_copies: 2 })
     }
 
     #[test]
@@ -446,21 +400,11 @@ mod tests {
         assert_eq!(leases[3].frame_id, 0);
         assert_eq!(leases[4].frame_id, 1);
         for l in &leases[..3] {
-            assert!(matches!(
-                q.complete(1, l.job_id, now),
-                Completion::Accepted {
-                    frame_done: false,
-                    ..
-                }
-            ));
+            assert!(matches!(q.complete(1, l.job_id, now), Completion::Accepted { frame_done: false, .. }));
         }
         assert!(matches!(
             q.complete(1, leases[3].job_id, now),
-            Completion::Accepted {
-                frame_id: 0,
-                frame_done: true,
-                ..
-            }
+            Completion::Accepted { frame_id: 0, frame_done: true, .. }
         ));
         assert_eq!(q.complete(1, leases[3].job_id, now), Completion::Dropped);
         assert_eq!(q.frames_in_flight(), 1);
@@ -477,17 +421,8 @@ mod tests {
         assert_eq!(q.in_flight(1), 0);
         let again = q.next_job(2, now, false).unwrap();
         assert_eq!(again.job_id, a.job_id);
-        assert!(matches!(
-            q.complete(2, b.job_id, now),
-            Completion::Accepted { .. }
-        ));
-        assert!(matches!(
-            q.complete(2, a.job_id, now),
-            Completion::Accepted {
-                frame_done: true,
-                ..
-            }
-        ));
+        assert!(matches!(q.complete(2, b.job_id, now), Completion::Accepted { .. }));
+        assert!(matches!(q.complete(2, a.job_id, now), Completion::Accepted { frame_done: true, .. }));
         assert!(q.is_idle());
     }
 
@@ -507,19 +442,10 @@ mod tests {
         assert_eq!(q.in_flight(1), 1);
         assert_eq!(q.in_flight(2), 0);
         // The expired worker answers anyway: first result wins, the requeued copy is void.
-        assert!(matches!(
-            q.complete(2, c.job_id, now),
-            Completion::Accepted { .. }
-        ));
+        assert!(matches!(q.complete(2, c.job_id, now), Completion::Accepted { .. }));
         assert_eq!(q.pending_len(), 0);
         assert!(q.next_job(1, now, false).is_none());
-        assert!(matches!(
-            q.complete(1, b.job_id, now),
-            Completion::Accepted {
-                frame_done: true,
-                ..
-            }
-        ));
+        assert!(matches!(q.complete(1, b.job_id, now), Completion::Accepted { frame_done: true, .. }));
     }
 
     #[test]
@@ -542,10 +468,7 @@ mod tests {
         assert_eq!(e.job_id, _c.job_id);
         // Copies are capped: a third worker gets nothing.
         assert!(q.next_job(3, now, true).is_none());
-        assert!(matches!(
-            q.complete(2, d.job_id, now),
-            Completion::Accepted { .. }
-        ));
+        assert!(matches!(q.complete(2, d.job_id, now), Completion::Accepted { .. }));
         assert_eq!(q.complete(1, d.job_id, now), Completion::Dropped);
         assert_eq!(q.in_flight(1), 1);
         // A worker never gets two copies of the same job.
@@ -625,17 +548,9 @@ mod tests {
                     4..=7 if !held.is_empty() => {
                         let i = rng.next(held.len() as u64) as usize;
                         let (w, l) = held.swap_remove(i);
-                        if let Completion::Accepted {
-                            frame_id,
-                            tile,
-                            frame_done,
-                        } = q.complete(w, l.job_id, now)
-                        {
+                        if let Completion::Accepted { frame_id, tile, frame_done } = q.complete(w, l.job_id, now) {
                             assert_eq!((frame_id, tile), (l.frame_id, l.tile));
-                            assert!(
-                                accepted.entry(frame_id).or_default().insert(tile),
-                                "tile accepted twice"
-                            );
+                            assert!(accepted.entry(frame_id).or_default().insert(tile), "tile accepted twice");
                             if frame_done {
                                 assert_eq!(accepted[&frame_id].len(), tiles.len());
                                 assert!(done_frames.insert(frame_id));

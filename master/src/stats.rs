@@ -37,11 +37,7 @@ pub struct WorkerStats {
 impl WorkerStats {
     /// Seconds connected up to `now` (or until it left).
     fn seconds(&self, now: Instant) -> f64 {
-        self.left
-            .unwrap_or(now)
-            .saturating_duration_since(self.joined)
-            .as_secs_f64()
-            .max(1e-9)
+        self.left.unwrap_or(now).saturating_duration_since(self.joined).as_secs_f64().max(1e-9)
     }
 }
 
@@ -76,6 +72,8 @@ pub struct Stats {
     pub verify_mismatches: u64,
     /// Peers refused at the handshake (bad token, garbage, wrong version).
     pub rejected_peers: u64,
+    /// Workers that were sent the scene's files (they had no matching copy).
+    pub scene_uploads: u64,
     /// Per worker connection.
     workers: BTreeMap<WorkerId, WorkerStats>,
     /// State at the previous [`Stats::tick`]: time, frames, wire bytes, raw bytes.
@@ -122,6 +120,7 @@ impl Stats {
             verify_checked: 0,
             verify_mismatches: 0,
             rejected_peers: 0,
+            scene_uploads: 0,
             workers: BTreeMap::new(),
             last_tick: (now, 0, 0, 0),
         }
@@ -132,14 +131,7 @@ impl Stats {
         if self.workers.values().any(|w| w.name == name) {
             self.reconnects += 1;
         }
-        let ws = WorkerStats {
-            name: name.to_string(),
-            threads,
-            tiles: 0,
-            busy_us: 0,
-            joined: now,
-            left: None,
-        };
+        let ws = WorkerStats { name: name.to_string(), threads, tiles: 0, busy_us: 0, joined: now, left: None };
         self.workers.insert(id, ws);
     }
 
@@ -207,22 +199,14 @@ impl Stats {
         fps.sort_by(f64::total_cmp);
         let fps_mean = match (self.frame_shown.first(), self.frame_shown.last()) {
             (Some(a), Some(b)) if self.frame_shown.len() > 1 => {
-                (self.frame_shown.len() - 1) as f64
-                    / b.saturating_duration_since(*a).as_secs_f64().max(1e-9)
+                (self.frame_shown.len() - 1) as f64 / b.saturating_duration_since(*a).as_secs_f64().max(1e-9)
             }
             _ => 0.0,
         };
         let mut lat = self.latencies_ms.clone();
         lat.sort_by(f64::total_cmp);
-        let lat_mean = if lat.is_empty() {
-            0.0
-        } else {
-            lat.iter().sum::<f64>() / lat.len() as f64
-        };
-        let secs = now
-            .saturating_duration_since(self.started)
-            .as_secs_f64()
-            .max(1e-9);
+        let lat_mean = if lat.is_empty() { 0.0 } else { lat.iter().sum::<f64>() / lat.len() as f64 };
+        let secs = now.saturating_duration_since(self.started).as_secs_f64().max(1e-9);
         let workers: Vec<Value> = self
             .workers
             .values()
@@ -259,6 +243,7 @@ impl Stats {
             "verify_checked": self.verify_checked,
             "verify_mismatches": self.verify_mismatches,
             "rejected_peers": self.rejected_peers,
+            "scene_uploads": self.scene_uploads,
             "workers": workers,
         })
     }
@@ -287,10 +272,7 @@ mod tests {
         for i in 0..5u64 {
             s.result_received(2, 100, 300, 200_000);
             s.tile_accepted(2, i == 0);
-            s.frame_shown(
-                t + Duration::from_millis(100 * i),
-                Duration::from_millis(10 + i),
-            );
+            s.frame_shown(t + Duration::from_millis(100 * i), Duration::from_millis(10 + i));
         }
         let r = s.tick(t + Duration::from_secs(1));
         assert!((r.fps - 5.0).abs() < 1e-9);

@@ -1,0 +1,284 @@
+//! The command line and the run configuration it becomes.
+//!
+//! [`Args`] is what a user types (clap derive; `--help` explains every flag);
+//! [`Config`] is what [`crate::run`] needs, with files read and defaults
+//! resolved. Tests build a [`Config`] directly with [`Config::new`].
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::mpsc::Sender;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use clap::Parser;
+use rtrt_core::{CameraDesc, TraceMode};
+use rtrt_proto::Compression;
+
+use crate::assembler::Frame;
+use crate::camera_path::{parse_keyframes, Keyframe, DEFAULT_ORBIT_DEG, DEFAULT_PATH_FPS};
+use crate::queue::{QueuePolicy, TileOrder};
+use crate::stats::Rates;
+
+/// The default address: loopback only, a fixed port remote workers can be told.
+pub const DEFAULT_LISTEN: &str = "127.0.0.1:7878";
+
+/// rtrt master: serves a scene to render workers, assembles and shows the frames.
+///
+/// With no flags it starts two local workers on the bundled default scene and
+/// opens a window (or runs headless where no display is available).
+#[derive(Parser, Debug, Clone)]
+#[command(version, about, long_about = None)]
+pub struct Args {
+    /// Address to accept workers on. Loopback unless you give another
+    /// address (use 0.0.0.0:PORT to accept workers from other machines).
+    /// Without --listen the master picks a free loopback port for its local workers.
+    #[arg(long, value_name = "ADDR")]
+    pub listen: Option<SocketAddr>,
+    /// Scene to render: PATH/scenes.toml:NAME, PATH.obj, builtin:default,
+    /// builtin:cornell or builtin:terrain:N.
+    #[arg(long, default_value = "builtin:default")]
+    pub scene: String,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 512)]
+    pub width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 512)]
+    pub height: u32,
+    /// Tile edge in pixels (one job per tile).
+    #[arg(long, default_value_t = 32)]
+    pub tile_size: u32,
+    /// Reflection bounces after the primary hit.
+    #[arg(long, default_value_t = 3)]
+    pub max_depth: u32,
+    /// Shared secret workers must prove (prefer the RTRT_TOKEN environment
+    /// variable). Generated, and printed when --listen is given, if unset.
+    #[arg(long, env = "RTRT_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// rtrt-worker processes to start on this machine and stop on exit
+    /// [default: 2 without --listen, 0 with it].
+    #[arg(long, value_name = "N")]
+    pub local_workers: Option<usize>,
+    /// Render threads per local worker [default: cores / local workers].
+    #[arg(long, value_name = "T")]
+    pub worker_threads: Option<usize>,
+    /// Comma-separated trace mode per local worker (e.g. single,auto),
+    /// overriding --mode for that worker; for testing mixed clusters.
+    #[arg(long, value_name = "M,M,...", value_delimiter = ',')]
+    pub local_worker_modes: Vec<TraceMode>,
+    /// Trace mode requested from workers (single, auto, ...; auto = fastest).
+    #[arg(long, default_value = "auto")]
+    pub mode: TraceMode,
+    /// Never open a window.
+    #[arg(long)]
+    pub headless: bool,
+    /// Stop after this many frames [default: run until closed or Ctrl-C].
+    #[arg(long, value_name = "N")]
+    pub frames: Option<u64>,
+    /// Camera path file: one keyframe per line, `time ex ey ez lx ly lz ux uy
+    /// uz fov_deg` (seconds; eye, look-at, up, vertical fov); `#` comments;
+    /// interpolated with Catmull-Rom.
+    #[arg(long, value_name = "FILE")]
+    pub camera_path: Option<PathBuf>,
+    /// Frames per second of camera path time.
+    #[arg(long, default_value_t = DEFAULT_PATH_FPS)]
+    pub path_fps: f32,
+    /// Keep the scene's own view for every frame (unchanged tiles then cost no pixel bytes).
+    #[arg(long, conflicts_with = "camera_path")]
+    pub static_camera: bool,
+    /// Orbit speed of the default headless camera, degrees per frame about the
+    /// scene camera's up axis through its look-at point.
+    #[arg(long, default_value_t = DEFAULT_ORBIT_DEG)]
+    pub orbit_deg: f32,
+    /// Write the last frame to this PNG file at exit.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Write run statistics as JSON to this file at exit.
+    #[arg(long, value_name = "FILE")]
+    pub stats_json: Option<PathBuf>,
+    /// Re-render a sample of tiles on a second worker and compare pixel
+    /// hashes; mismatches are logged and counted.
+    #[arg(long)]
+    pub verify: bool,
+    /// With --verify: check one accepted tile in this many.
+    #[arg(long, default_value_t = 20, value_name = "N")]
+    pub verify_every: u64,
+    /// Frames whose tiles may be out at once (at least 2, so no worker idles
+    /// at a frame boundary).
+    #[arg(long, default_value_t = 2)]
+    pub pipeline: usize,
+    /// Jobs in flight per worker thread.
+    #[arg(long, default_value_t = 3)]
+    pub jobs_per_thread: usize,
+    /// Milliseconds a worker may go without delivering any result before its jobs are given to others.
+    #[arg(long, default_value_t = 10_000)]
+    pub lease_ms: u64,
+    /// Pixel compression workers use: lz4 or none.
+    #[arg(long, default_value = "lz4", value_parser = parse_compression)]
+    pub compression: Compression,
+}
+
+/// Parses `--compression`.
+fn parse_compression(s: &str) -> Result<Compression, String> {
+    match s {
+        "lz4" => Ok(Compression::Lz4),
+        "none" | "raw" => Ok(Compression::None),
+        _ => Err(format!("unknown compression '{s}' (expected lz4 or none)")),
+    }
+}
+
+/// Where frame cameras come from.
+#[derive(Clone, Debug)]
+pub enum CameraChoice {
+    /// The scene's own view.
+    Static,
+    /// Orbit the scene camera's look-at point, degrees per frame.
+    Orbit(f32),
+    /// Keyframes from a file.
+    Path {
+        /// The keyframes.
+        keys: Vec<Keyframe>,
+        /// Frames per second of path time.
+        fps: f32,
+    },
+    /// Steered from the window: the display writes, the master reads at each frame.
+    Interactive(SharedCamera),
+}
+
+/// A camera shared between the display (writer) and the frame producer
+/// (reader). `None` until the master has loaded the scene and set its view.
+pub type SharedCamera = Arc<Mutex<Option<CameraDesc>>>;
+
+/// A frame as shown, with the camera it was rendered with.
+#[derive(Clone, Debug)]
+pub struct ShownFrame {
+    /// The pixels.
+    pub frame: Frame,
+    /// Its camera.
+    pub camera: CameraDesc,
+}
+
+/// Everything [`crate::run`] needs.
+#[derive(Clone, Debug)]
+pub struct Config {
+    /// The scene spec.
+    pub scene: String,
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+    /// Tile edge.
+    pub tile_size: u32,
+    /// Reflection depth.
+    pub max_depth: u32,
+    /// Mode requested from workers.
+    pub mode: TraceMode,
+    /// Shared secret.
+    pub token: String,
+    /// Stop after this many frames.
+    pub frames: Option<u64>,
+    /// Camera source.
+    pub camera: CameraChoice,
+    /// Frames in flight at once.
+    pub pipeline: usize,
+    /// Jobs in flight per worker thread.
+    pub jobs_per_thread: usize,
+    /// Lease and duplicate policy.
+    pub policy: QueuePolicy,
+    /// Tile order within a frame.
+    pub tile_order: TileOrder,
+    /// Pixel compression.
+    pub compression: Compression,
+    /// Verify one accepted tile in this many.
+    pub verify_every: Option<u64>,
+    /// Interval of master heartbeats.
+    pub heartbeat: Duration,
+    /// Silence after which a worker counts as gone.
+    pub worker_timeout: Duration,
+    /// Interval of the statistics log line.
+    pub stats_interval: Duration,
+    /// Where to write the statistics JSON at exit.
+    pub stats_json: Option<PathBuf>,
+    /// Where to write the last frame at exit.
+    pub out: Option<PathBuf>,
+    /// Receives every frame as it is shown (the display, tests).
+    pub frame_sink: Option<Sender<ShownFrame>>,
+    /// Receives the rates once per statistics interval (the window title).
+    pub rates_sink: Option<Sender<Rates>>,
+}
+
+impl Config {
+    /// Defaults for `scene` and `token`: 512x512, orbit camera, forever.
+    pub fn new(scene: impl Into<String>, token: impl Into<String>) -> Self {
+        Config {
+            scene: scene.into(),
+            width: 512,
+            height: 512,
+            tile_size: 32,
+            max_depth: 3,
+            mode: TraceMode::Auto,
+            token: token.into(),
+            frames: None,
+            camera: CameraChoice::Orbit(DEFAULT_ORBIT_DEG),
+            pipeline: 2,
+            jobs_per_thread: 3,
+            policy: QueuePolicy::default(),
+            tile_order: TileOrder::Morton,
+            compression: Compression::Lz4,
+            verify_every: None,
+            heartbeat: Duration::from_secs(1),
+            worker_timeout: Duration::from_secs(15),
+            stats_interval: Duration::from_secs(1),
+            stats_json: None,
+            out: None,
+            frame_sink: None,
+            rates_sink: None,
+        }
+    }
+
+    /// The configuration `args` describe (reads the camera path file).
+    /// `token` is the resolved secret; `interactive` the window's camera, if any.
+    pub fn from_args(args: &Args, token: String, interactive: Option<SharedCamera>) -> Result<Self, String> {
+        if args.width == 0 || args.height == 0 {
+            return Err("--width and --height must be positive".into());
+        }
+        if args.tile_size == 0 {
+            return Err("--tile-size must be positive".into());
+        }
+        if u64::from(args.tile_size) * u64::from(args.tile_size) > rtrt_proto::MAX_TILE_PIXELS {
+            return Err("--tile-size is too large".into());
+        }
+        let camera = if let Some(path) = &args.camera_path {
+            let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let keys = parse_keyframes(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+            if !(args.path_fps.is_finite() && args.path_fps > 0.0) {
+                return Err("--path-fps must be positive".into());
+            }
+            CameraChoice::Path { keys, fps: args.path_fps }
+        } else if args.static_camera {
+            CameraChoice::Static
+        } else if let Some(shared) = interactive {
+            CameraChoice::Interactive(shared)
+        } else {
+            if !args.orbit_deg.is_finite() {
+                return Err("--orbit-deg must be a number".into());
+            }
+            CameraChoice::Orbit(args.orbit_deg)
+        };
+        let mut c = Config::new(args.scene.clone(), token);
+        c.width = args.width;
+        c.height = args.height;
+        c.tile_size = args.tile_size;
+        c.max_depth = args.max_depth;
+        c.mode = args.mode;
+        c.frames = args.frames;
+        c.camera = camera;
+        c.pipeline = args.pipeline.max(1);
+        c.jobs_per_thread = args.jobs_per_thread.max(1);
+        c.policy.lease_timeout = Duration::from_millis(args.lease_ms.max(1));
+        c.compression = args.compression;
+        c.verify_every = args.verify.then_some(args.verify_every.max(1));
+        c.stats_json = args.stats_json.clone();
+        c.out = args.out.clone();
+        Ok(c)
+    }
+}

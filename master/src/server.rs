@@ -1,0 +1,577 @@
+//! The TCP side: the accept loop, one task per worker connection, and the
+//! shared [`Hub`] (queue, assembler, statistics) they all work on.
+//!
+//! Concurrency rules: the hub sits behind a `std::sync::Mutex` that is only
+//! ever held for short, synchronous stretches (never across an `.await`);
+//! pixel decoding happens outside it. Each connection has a writer task fed by
+//! an unbounded channel, so a connection's reader never blocks on its own
+//! writes. Connections learn that new work exists through a `watch` counter
+//! the hub bumps (new frame, requeued jobs, a finished tile).
+
+use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Instant;
+
+use futures::{SinkExt, StreamExt};
+use rtrt_core::CameraDesc;
+use rtrt_proto::{
+    chunk_scene_files, server_handshake, CameraMsg, FrameCodec, FrameStart, MasterMsg, PixelEncoding, ProtoError,
+    RenderSettingsMsg, TileRect, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT,
+};
+use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::{mpsc, watch};
+use tokio_util::codec::Framed;
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
+use tracing::{debug, info, warn};
+
+use crate::assembler::FrameAssembler;
+use crate::camera_path::CameraPath;
+use crate::config::{CameraChoice, Config, ShownFrame};
+use crate::queue::{tiles_for, Completion, FrameId, JobId, Tile, TileQueue, WorkerId};
+use crate::scene::ServedScene;
+use crate::stats::Stats;
+
+/// The scene handle used on the wire (one scene per run).
+const SCENE_ID: u32 = 1;
+/// Verification jobs use job ids with this bit set, so they never collide with queue jobs.
+const VERIFY_BIT: u64 = 1 << 63;
+/// Frame records kept after display, for verification jobs of recent frames.
+const KEEP_SHOWN_FRAMES: u64 = 8;
+/// Verification jobs waiting at most; older ones are dropped.
+const MAX_VERIFY_QUEUE: usize = 64;
+
+/// Converts the master's tile to the wire's rect.
+fn to_rect(t: Tile) -> TileRect {
+    TileRect { x: t.x, y: t.y, w: t.w, h: t.h }
+}
+
+/// A tile to re-render on another worker and compare.
+#[derive(Clone, Copy, Debug)]
+struct VerifyJob {
+    /// Frame of the tile.
+    frame_id: FrameId,
+    /// The tile.
+    tile: Tile,
+    /// Hash of the accepted pixels.
+    hash: u64,
+    /// Worker whose result was accepted (the check must come from another).
+    by: WorkerId,
+}
+
+/// A frame the hub knows: how to tell workers about it.
+#[derive(Clone, Debug)]
+struct FrameRecord {
+    /// The message that starts it on a worker.
+    start: FrameStart,
+    /// Its camera, for the frame sink.
+    camera: CameraDesc,
+    /// When its first job went out (latency is measured from here).
+    first_out: Option<Instant>,
+}
+
+/// State shared by all connections; see the module docs.
+pub(crate) struct Hub {
+    /// The run's configuration.
+    cfg: Config,
+    /// Where frame cameras come from.
+    path: CameraPath,
+    /// The tiles of every frame, in queue order.
+    tiles: Vec<Tile>,
+    /// Jobs and leases.
+    pub(crate) queue: TileQueue,
+    /// Frames being filled.
+    assembler: FrameAssembler,
+    /// Counters.
+    pub(crate) stats: Stats,
+    /// Frames begun and not long shown.
+    frames: BTreeMap<FrameId, FrameRecord>,
+    /// The next frame to create.
+    next_frame: FrameId,
+    /// Frames shown so far.
+    shown: u64,
+    /// The last frame shown.
+    pub(crate) last_frame: Option<ShownFrame>,
+    /// Tiles waiting for a second opinion.
+    verify: VecDeque<VerifyJob>,
+    /// Next verification job number.
+    next_verify: u64,
+    /// Fires when the frame limit is reached.
+    finished: CancellationToken,
+}
+
+/// What the hub should do with a result (chosen when the job was sent).
+#[derive(Clone, Copy, Debug)]
+enum SentKind {
+    /// A queue job.
+    Queue,
+    /// A verification render.
+    Verify(VerifyJob),
+}
+
+impl Hub {
+    /// A hub serving `scene` under `cfg`.
+    pub(crate) fn new(cfg: Config, scene: &ServedScene, finished: CancellationToken) -> Self {
+        let path = match &cfg.camera {
+            CameraChoice::Static | CameraChoice::Interactive(_) => CameraPath::Static(scene.camera),
+            CameraChoice::Orbit(deg) => CameraPath::Orbit { base: scene.camera, deg_per_frame: *deg },
+            CameraChoice::Path { keys, fps } => CameraPath::Keyframes { keys: keys.clone(), fps: *fps },
+        };
+        if let CameraChoice::Interactive(shared) = &cfg.camera {
+            let mut c = shared.lock().unwrap_or_else(|e| e.into_inner());
+            c.get_or_insert(scene.camera);
+        }
+        let now = Instant::now();
+        Hub {
+            tiles: tiles_for(cfg.width, cfg.height, cfg.tile_size, cfg.tile_order),
+            queue: TileQueue::new(cfg.policy),
+            assembler: FrameAssembler::new(cfg.width, cfg.height, 0),
+            stats: Stats::new(now),
+            frames: BTreeMap::new(),
+            next_frame: 0,
+            shown: 0,
+            last_frame: None,
+            verify: VecDeque::new(),
+            next_verify: 0,
+            finished,
+            path,
+            cfg,
+        }
+    }
+
+    /// The camera for the next frame.
+    fn camera_for(&self, frame: FrameId) -> CameraDesc {
+        match &self.cfg.camera {
+            CameraChoice::Interactive(shared) => {
+                shared.lock().unwrap_or_else(|e| e.into_inner()).unwrap_or_else(|| self.path.at(frame))
+            }
+            _ => self.path.at(frame),
+        }
+    }
+
+    /// Starts frames until the pipeline is full or the frame limit is reached.
+    fn refill(&mut self, now: Instant) {
+        while self.assembler.in_progress() < self.cfg.pipeline
+            && !matches!(self.cfg.frames, Some(limit) if self.next_frame >= limit)
+            && !self.finished.is_cancelled()
+        {
+            let id = self.next_frame;
+            self.next_frame += 1;
+            let camera = self.camera_for(id);
+            let start = FrameStart {
+                frame_id: id,
+                scene_id: SCENE_ID,
+                camera: CameraMsg {
+                    eye: camera.eye.into(),
+                    look_at: camera.look_at.into(),
+                    up: camera.up.into(),
+                    fov_y_deg: camera.fov_y_deg,
+                },
+                settings: RenderSettingsMsg {
+                    width: self.cfg.width,
+                    height: self.cfg.height,
+                    max_depth: self.cfg.max_depth,
+                    tile_size: self.cfg.tile_size,
+                    mode: self.cfg.mode.to_string(),
+                    triangle_test: String::new(),
+                },
+                compression: self.cfg.compression,
+                allow_unchanged: true,
+            };
+            self.frames.insert(id, FrameRecord { start, camera, first_out: None });
+            self.queue.push_frame(id, &self.tiles);
+            self.assembler.begin(id, self.tiles.len(), now);
+        }
+    }
+
+    /// Hands `conn` jobs until its window is full; returns the messages to send.
+    fn fill(&mut self, conn: &mut ConnJobs, now: Instant) -> Vec<MasterMsg> {
+        self.refill(now);
+        let mut out = Vec::new();
+        let oldest = self.frames.keys().next().copied().unwrap_or(0);
+        conn.announced.retain(|&f| f >= oldest);
+        while conn.sent.len() < conn.window {
+            let idle = conn.sent.len() < conn.threads;
+            let (frame_id, job_id, tile, kind) = if let Some(v) = self.take_verify(conn.id) {
+                let id = VERIFY_BIT | self.next_verify;
+                self.next_verify += 1;
+                (v.frame_id, id, v.tile, SentKind::Verify(v))
+            } else if let Some(lease) = self.queue.next_job(conn.id, now, idle) {
+                self.stats.duplicates_sent += lease.duplicate as u64;
+                (lease.frame_id, lease.job_id, lease.tile, SentKind::Queue)
+            } else {
+                break;
+            };
+            let Some(record) = self.frames.get_mut(&frame_id) else { continue };
+            record.first_out.get_or_insert(now);
+            if conn.announced.insert(frame_id) {
+                out.push(MasterMsg::FrameStart(record.start.clone()));
+            }
+            conn.sent.insert(job_id, (frame_id, tile, kind));
+            out.push(MasterMsg::TileJob { frame_id, job_id, rect: to_rect(tile) });
+        }
+        out
+    }
+
+    /// A verification job `worker` may take (not its own, frame still known).
+    fn take_verify(&mut self, worker: WorkerId) -> Option<VerifyJob> {
+        self.verify.retain(|v| self.frames.contains_key(&v.frame_id));
+        let i = self.verify.iter().position(|v| v.by != worker)?;
+        self.verify.remove(i)
+    }
+
+    /// Records one decoded result. Returns whether other connections may
+    /// have new work (a frame finished or the tail changed).
+    #[allow(clippy::too_many_arguments)]
+    fn on_result(
+        &mut self,
+        worker: WorkerId,
+        kind: SentKind,
+        job_id: JobId,
+        rgb: &[u8],
+        hash: u64,
+        unchanged: bool,
+        now: Instant,
+    ) {
+        match kind {
+            SentKind::Verify(v) => {
+                self.stats.verify_checked += 1;
+                if v.hash != hash {
+                    self.stats.verify_mismatches += 1;
+                    warn!(
+                        frame = v.frame_id,
+                        tile = ?v.tile,
+                        "verification mismatch: worker {worker} rendered {hash:016x}, worker {} {:016x}",
+                        v.by,
+                        v.hash
+                    );
+                }
+            }
+            SentKind::Queue => match self.queue.complete(worker, job_id, now) {
+                Completion::Dropped => self.stats.results_dropped += 1,
+                Completion::Accepted { frame_id, tile, frame_done } => {
+                    if let Err(e) = self.assembler.insert(frame_id, tile, rgb) {
+                        warn!("tile from worker {worker} not assembled: {e}");
+                    }
+                    self.stats.tile_accepted(worker, unchanged);
+                    if let Some(every) = self.cfg.verify_every {
+                        if self.stats.tiles.is_multiple_of(every) {
+                            if self.verify.len() >= MAX_VERIFY_QUEUE {
+                                self.verify.pop_front();
+                            }
+                            self.verify.push_back(VerifyJob { frame_id, tile, hash, by: worker });
+                        }
+                    }
+                    if frame_done {
+                        self.release_frames(now);
+                    }
+                }
+            },
+        }
+    }
+
+    /// Shows every complete frame that is next in order.
+    fn release_frames(&mut self, now: Instant) {
+        while let Some((frame, _begun)) = self.assembler.pop_ready() {
+            let record = self.frames.get(&frame.id);
+            let camera = record.map_or(self.path.at(frame.id), |r| r.camera);
+            let latency = record.and_then(|r| r.first_out).map_or(Default::default(), |t| now - t);
+            self.stats.frame_shown(now, latency);
+            self.shown += 1;
+            let shown = ShownFrame { frame, camera };
+            if let Some(sink) = &self.cfg.frame_sink {
+                let _ = sink.send(shown.clone());
+            }
+            self.last_frame = Some(shown);
+            let keep_from = self.shown.saturating_sub(KEEP_SHOWN_FRAMES);
+            self.frames.retain(|&id, _| id >= keep_from);
+            if self.cfg.frames.is_some_and(|limit| self.shown >= limit) {
+                self.finished.cancel();
+            }
+        }
+    }
+
+    /// Per-tick housekeeping: takes back expired leases.
+    pub(crate) fn expire(&mut self, now: Instant) -> usize {
+        let expired = self.queue.expire(now);
+        if !expired.is_empty() {
+            debug!("{} leases expired", expired.len());
+        }
+        self.stats.lost_jobs += expired.len() as u64;
+        expired.len()
+    }
+}
+
+/// What one connection has been sent and not yet answered.
+struct ConnJobs {
+    /// The worker's id.
+    id: WorkerId,
+    /// Its render threads.
+    threads: usize,
+    /// Jobs it may hold at once.
+    window: usize,
+    /// Frames it has been told about.
+    announced: BTreeSet<FrameId>,
+    /// Jobs sent and not answered: frame, tile, and what the result is for.
+    sent: HashMap<JobId, (FrameId, Tile, SentKind)>,
+}
+
+/// Everything the connection tasks share.
+pub(crate) struct Shared {
+    /// The hub.
+    pub(crate) hub: Mutex<Hub>,
+    /// Bumped whenever there may be new work.
+    work: watch::Sender<u64>,
+    /// The scene served.
+    scene: ServedScene,
+    /// The shared secret.
+    token: String,
+    /// Next worker id.
+    next_id: AtomicU32,
+    /// Tells connections to say goodbye.
+    stop: CancellationToken,
+}
+
+impl Shared {
+    /// Shared state for a run.
+    pub(crate) fn new(hub: Hub, scene: ServedScene, token: String, stop: CancellationToken) -> Arc<Self> {
+        Arc::new(Shared {
+            hub: Mutex::new(hub),
+            work: watch::channel(0).0,
+            scene,
+            token,
+            next_id: AtomicU32::new(1),
+            stop,
+        })
+    }
+
+    /// The hub, even if a panicking holder poisoned the lock.
+    pub(crate) fn lock(&self) -> MutexGuard<'_, Hub> {
+        self.hub.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Wakes connections that wait for work.
+    pub(crate) fn bump(&self) {
+        self.work.send_modify(|g| *g = g.wrapping_add(1));
+    }
+}
+
+/// Accepts workers until `shared.stop` fires; each gets its own task.
+pub(crate) async fn accept_loop(listener: TcpListener, shared: Arc<Shared>, tracker: TaskTracker) {
+    loop {
+        let accepted = tokio::select! {
+            _ = shared.stop.cancelled() => break,
+            r = listener.accept() => r,
+        };
+        match accepted {
+            Ok((stream, peer)) => {
+                let _ = stream.set_nodelay(true);
+                let shared = shared.clone();
+                tracker.spawn(async move { serve(stream, peer, shared).await });
+            }
+            Err(e) => {
+                // E.g. out of file descriptors: back off instead of spinning.
+                warn!("accept failed: {e}");
+                tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+            }
+        }
+    }
+}
+
+/// Why a connection ended, for the log.
+enum ConnEnd {
+    /// We are shutting down.
+    Stopped,
+    /// The worker left or the connection broke.
+    Gone(String),
+    /// The worker misbehaved.
+    Failed(String),
+}
+
+/// One worker connection, from handshake to goodbye.
+async fn serve(mut stream: TcpStream, peer: SocketAddr, shared: Arc<Shared>) {
+    let id_source = &shared.next_id;
+    let handshake = tokio::select! {
+        _ = shared.stop.cancelled() => return,
+        r = server_handshake(&mut stream, &shared.token, DEFAULT_HANDSHAKE_TIMEOUT, |_| {
+            Ok(id_source.fetch_add(1, Ordering::Relaxed))
+        }) => r,
+    };
+    let (hello, wid) = match handshake {
+        Ok(v) => v,
+        Err(e) => {
+            warn!(%peer, "refused a peer: {e}");
+            shared.lock().stats.rejected_peers += 1;
+            return;
+        }
+    };
+    let id = WorkerId::from(wid);
+    let threads = hello.threads.clamp(1, 1024) as usize;
+    info!(%peer, worker = id, name = %hello.name, threads, simd = %hello.simd, "worker joined");
+    shared.lock().stats.worker_joined(id, &hello.name, threads as u32, Instant::now());
+
+    let (mut sink, mut source) = Framed::new(stream, FrameCodec::<WorkerMsg, MasterMsg>::new()).split();
+    let (tx, mut rx) = mpsc::unbounded_channel::<MasterMsg>();
+    let writer = tokio::spawn(async move {
+        while let Some(msg) = rx.recv().await {
+            let last = matches!(msg, MasterMsg::Shutdown { .. });
+            sink.feed(msg).await?;
+            while let Ok(more) = rx.try_recv() {
+                sink.feed(more).await?;
+            }
+            sink.flush().await?;
+            if last {
+                break;
+            }
+        }
+        Ok::<_, ProtoError>(())
+    });
+
+    let end = connection_loop(&shared, &hello.name, id, threads, &tx, &mut source).await;
+    match &end {
+        ConnEnd::Stopped => {
+            let _ = tx.send(MasterMsg::Shutdown { reason: "the master is shutting down".into() });
+        }
+        ConnEnd::Gone(why) => info!(worker = id, name = %hello.name, "worker left: {why}"),
+        ConnEnd::Failed(why) => {
+            warn!(worker = id, name = %hello.name, "dropping worker: {why}");
+            let _ = tx.send(MasterMsg::Shutdown { reason: why.clone() });
+        }
+    }
+    {
+        let mut hub = shared.lock();
+        let requeued = hub.queue.worker_gone(id);
+        hub.stats.lost_jobs += requeued as u64;
+        hub.stats.worker_left(id, Instant::now());
+        if requeued > 0 {
+            info!(worker = id, "{requeued} jobs back in the queue");
+        }
+    }
+    shared.bump();
+    drop(tx);
+    let _ = tokio::time::timeout(std::time::Duration::from_secs(2), writer).await;
+}
+
+/// The message loop of one authenticated connection.
+async fn connection_loop(
+    shared: &Shared,
+    name: &str,
+    id: WorkerId,
+    threads: usize,
+    tx: &mpsc::UnboundedSender<MasterMsg>,
+    source: &mut futures::stream::SplitStream<Framed<TcpStream, FrameCodec<WorkerMsg, MasterMsg>>>,
+) -> ConnEnd {
+    let scene = &shared.scene;
+    let _ = tx.send(MasterMsg::LoadScene {
+        scene_id: SCENE_ID,
+        spec: scene.scene_ref.clone(),
+        bundle: None,
+        hash: scene.hash,
+    });
+    let (heartbeat, timeout, window) = {
+        let hub = shared.lock();
+        (hub.cfg.heartbeat, hub.cfg.worker_timeout, hub.cfg.jobs_per_thread * threads)
+    };
+    let mut conn = ConnJobs { id, threads, window, announced: BTreeSet::new(), sent: HashMap::new() };
+    let mut mirror: HashMap<TileRect, Vec<u8>> = HashMap::new();
+    let mut ready = false;
+    let mut files_sent = false;
+    let mut work = shared.work.subscribe();
+    let mut tick = tokio::time::interval(heartbeat);
+    let mut seq = 0u64;
+    let mut last_heard = Instant::now();
+    loop {
+        if ready {
+            let msgs = shared.lock().fill(&mut conn, Instant::now());
+            for m in msgs {
+                let _ = tx.send(m);
+            }
+        }
+        let msg = tokio::select! {
+            _ = shared.stop.cancelled() => return ConnEnd::Stopped,
+            _ = tick.tick() => {
+                if last_heard.elapsed() > timeout {
+                    return ConnEnd::Failed(format!("silent for {timeout:?}"));
+                }
+                seq += 1;
+                let _ = tx.send(MasterMsg::Heartbeat { seq });
+                continue;
+            }
+            r = work.changed() => {
+                if r.is_err() {
+                    return ConnEnd::Stopped;
+                }
+                continue;
+            }
+            m = source.next() => m,
+        };
+        let msg = match msg {
+            None => return ConnEnd::Gone("connection closed".into()),
+            Some(Err(e)) => return ConnEnd::Failed(format!("bad data: {e}")),
+            Some(Ok(m)) => m,
+        };
+        last_heard = Instant::now();
+        match msg {
+            WorkerMsg::Heartbeat { .. } => {}
+            WorkerMsg::Goodbye => return ConnEnd::Gone("said goodbye".into()),
+            WorkerMsg::NeedSceneFiles { scene_id } => {
+                if scene_id != SCENE_ID || files_sent || scene.files.is_empty() {
+                    return ConnEnd::Failed("asked for scene files it cannot have".into());
+                }
+                files_sent = true;
+                shared.lock().stats.scene_uploads += 1;
+                let bytes: usize = scene.files.iter().map(|f| f.bytes.len()).sum();
+                info!(worker = id, name, "sending scene files ({} files, {bytes} bytes)", scene.files.len());
+                for chunk in chunk_scene_files(SCENE_ID, &scene.files) {
+                    let _ = tx.send(MasterMsg::SceneFileChunk(chunk));
+                }
+            }
+            WorkerMsg::SceneReady { scene_id, stats } => {
+                if scene_id != SCENE_ID {
+                    return ConnEnd::Failed(format!("ready with unknown scene {scene_id}"));
+                }
+                info!(worker = id, name, triangles = stats.triangles, build_ms = stats.build_ms, "worker ready");
+                ready = true;
+            }
+            WorkerMsg::SceneError { message, .. } => {
+                return ConnEnd::Failed(format!("could not load the scene: {message}"));
+            }
+            WorkerMsg::JobError { frame_id, job_id, message } => {
+                return ConnEnd::Failed(format!("job {job_id} of frame {frame_id} failed: {message}"));
+            }
+            WorkerMsg::TileResult(r) => {
+                let Some((frame_id, tile, kind)) = conn.sent.remove(&r.job_id) else {
+                    return ConnEnd::Failed(format!("result for job {} it was never sent", r.job_id));
+                };
+                if r.frame_id != frame_id || r.rect != to_rect(tile) {
+                    return ConnEnd::Failed(format!("result for job {} names the wrong frame or rect", r.job_id));
+                }
+                let mut rgb = vec![0u8; tile.pixels() * 3];
+                if let Err(e) = r.decode_into(&mut rgb, mirror.get(&r.rect).map(Vec::as_slice)) {
+                    return ConnEnd::Failed(format!("undecodable tile: {e}"));
+                }
+                let (wire, unchanged) = match &r.encoding {
+                    PixelEncoding::Raw(b) | PixelEncoding::Lz4(b) => (b.len() as u64, false),
+                    PixelEncoding::Unchanged => (0, true),
+                };
+                let now = Instant::now();
+                {
+                    let mut hub = shared.lock();
+                    hub.stats.result_received(id, wire, rgb.len() as u64, u64::from(r.render_us));
+                    hub.queue.renew(id, now);
+                    hub.on_result(id, kind, r.job_id, &rgb, r.pixels_hash, unchanged, now);
+                }
+                if !unchanged {
+                    mirror.insert(r.rect, rgb);
+                }
+                // Finished tiles change the tail (duplicates) and may start frames.
+                shared.bump();
+            }
+            other @ (WorkerMsg::Hello(_) | WorkerMsg::Proof { .. }) => {
+                return ConnEnd::Failed(format!("unexpected {} after the handshake", other.kind()));
+            }
+        }
+    }
+}

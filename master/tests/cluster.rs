@@ -1,0 +1,253 @@
+//! The real master and real workers over loopback TCP, in one process.
+//!
+//! Every test starts `rtrt_master::run` on 127.0.0.1:0 and
+//! `rtrt_worker::node::run` tasks against it, renders a few frames of a small
+//! scene, and checks the assembled frames against `rtrt_core::render_image`
+//! bit for bit.
+//!
+//! Tests:
+//! * `one_worker_orbit_matches_render_image`, `three_workers_static_matches_render_image`
+//! * `worker_killed_mid_run_loses_no_frame`
+//! * `wrong_token_is_rejected_and_others_keep_working`
+//! * `garbage_and_oversized_prefix_do_not_hurt_the_master`
+//! * `worker_joining_mid_run_gets_work`
+//! * `file_scene_is_uploaded_once_then_cached`
+//! * `worker_binary_with_wrong_token_exits_non_zero` (needs the rtrt-worker binary built)
+
+use std::sync::mpsc::Receiver;
+use std::time::Duration;
+
+use rtrt_core::{Camera, PreparedScene, RenderSettings, TraceMode};
+use rtrt_master::{CameraChoice, Config, RunSummary, ShownFrame};
+use rtrt_worker::node::{self, NodeConfig, NodeError};
+use tokio::io::AsyncWriteExt;
+use tokio::task::JoinHandle;
+use tokio_util::sync::CancellationToken;
+
+const TOKEN: &str = "test-token-0123456789";
+const SIZE: u32 = 128;
+
+/// A running master.
+struct Master {
+    addr: String,
+    handle: JoinHandle<anyhow::Result<RunSummary>>,
+    shutdown: CancellationToken,
+    frames: Receiver<ShownFrame>,
+}
+
+async fn start_master(scene: &str, frames: Option<u64>, camera: CameraChoice) -> Master {
+    let mut cfg = Config::new(scene, TOKEN);
+    cfg.width = SIZE;
+    cfg.height = SIZE;
+    cfg.frames = frames;
+    cfg.camera = camera;
+    cfg.policy.lease_timeout = Duration::from_secs(2);
+    let (tx, rx) = std::sync::mpsc::channel();
+    cfg.frame_sink = Some(tx);
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap().to_string();
+    let shutdown = CancellationToken::new();
+    let handle = tokio::spawn(rtrt_master::run(cfg, listener, shutdown.clone()));
+    Master { addr, handle, shutdown, frames: rx }
+}
+
+fn worker_config(addr: &str, token: &str, threads: usize, cache: &std::path::Path) -> NodeConfig {
+    let mut c = NodeConfig::new(addr, token);
+    c.threads = threads;
+    c.cache_dir = cache.to_path_buf();
+    c.retry_for = Duration::from_secs(2);
+    c
+}
+
+fn start_worker(cfg: NodeConfig) -> (JoinHandle<Result<(), NodeError>>, CancellationToken) {
+    let stop = CancellationToken::new();
+    (tokio::spawn(node::run(cfg, stop.clone())), stop)
+}
+
+async fn finish(m: Master) -> (RunSummary, Vec<ShownFrame>) {
+    let summary = tokio::time::timeout(Duration::from_secs(60), m.handle)
+        .await
+        .expect("the run finishes in time")
+        .unwrap()
+        .expect("the run succeeds");
+    (summary, m.frames.try_iter().collect())
+}
+
+/// Waits until `n` frames have been shown, collecting them.
+async fn wait_frames(rx: &Receiver<ShownFrame>, seen: &mut Vec<ShownFrame>, n: usize) {
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(30);
+    while seen.len() < n {
+        seen.extend(rx.try_iter());
+        assert!(tokio::time::Instant::now() < deadline, "only {} frames in time", seen.len());
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+}
+
+/// Every frame equals a whole-image render of its camera, bit for bit, and ids run 0.. in order.
+fn assert_frames_exact(spec: &str, frames: &[ShownFrame]) {
+    let desc = rtrt_scenes::load_scene(spec).unwrap().desc;
+    let scene = PreparedScene::build(desc).unwrap();
+    let settings = RenderSettings { width: SIZE, height: SIZE, mode: TraceMode::Single, ..Default::default() };
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f.frame.id, i as u64, "frames in order, none skipped");
+        let camera = Camera::new(&f.camera, SIZE, SIZE).unwrap();
+        let reference = rtrt_core::render_image(&scene, &camera, &settings, 2);
+        assert!(f.frame.pixels == reference, "frame {i} differs from render_image");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn one_worker_orbit_matches_render_image() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master("builtin:cornell", Some(4), CameraChoice::Orbit(5.0)).await;
+    let (w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+    let (summary, frames) = finish(m).await;
+    assert_eq!(frames.len(), 4);
+    assert_frames_exact("builtin:cornell", &frames);
+    assert_ne!(frames[0].frame.pixels, frames[3].frame.pixels, "the orbit moves the camera");
+    assert_eq!(summary.stats["frames"], 4);
+    // Dismissed by the master: the worker ends cleanly.
+    tokio::time::timeout(Duration::from_secs(10), w).await.unwrap().unwrap().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn three_workers_static_matches_render_image() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master("builtin:cornell", Some(5), CameraChoice::Static).await;
+    let workers: Vec<_> = (0..3).map(|_| start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()))).collect();
+    let (summary, frames) = finish(m).await;
+    assert_frames_exact("builtin:cornell", &frames);
+    let s = &summary.stats;
+    assert_eq!(s["frames"], 5);
+    assert!(s["tiles_unchanged"].as_u64().unwrap() > 0, "a static camera sends unchanged tiles: {s}");
+    assert!(s["compression_ratio"].as_f64().unwrap() > 1.0, "{s}");
+    assert_eq!(s["workers"].as_array().unwrap().len(), 3);
+    for (w, _) in workers {
+        tokio::time::timeout(Duration::from_secs(10), w).await.unwrap().unwrap().unwrap();
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn worker_killed_mid_run_loses_no_frame() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master("builtin:cornell", Some(8), CameraChoice::Orbit(3.0)).await;
+    let (victim, _) = start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()));
+    let others: Vec<_> = (0..2).map(|_| start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()))).collect();
+    let mut seen = Vec::new();
+    wait_frames(&m.frames, &mut seen, 2).await;
+    // Abrupt death: the task and its socket vanish without a goodbye.
+    victim.abort();
+    let (summary, rest) = finish(m).await;
+    seen.extend(rest);
+    assert_eq!(seen.len(), 8);
+    assert_frames_exact("builtin:cornell", &seen);
+    assert_eq!(summary.stats["frames"], 8);
+    drop(others);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn wrong_token_is_rejected_and_others_keep_working() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master("builtin:cornell", None, CameraChoice::Static).await;
+    let bad = node::run(worker_config(&m.addr, "not-the-token", 1, cache.path()), CancellationToken::new());
+    match tokio::time::timeout(Duration::from_secs(10), bad).await.unwrap() {
+        Err(NodeError::Rejected(reason)) => assert!(reason.contains("authentication"), "{reason}"),
+        other => panic!("expected a rejection, got {other:?}"),
+    }
+    let (_w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+    let mut seen = Vec::new();
+    wait_frames(&m.frames, &mut seen, 2).await;
+    m.shutdown.cancel();
+    let (summary, _) = finish(m).await;
+    assert!(summary.stats["rejected_peers"].as_u64().unwrap() >= 1);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn garbage_and_oversized_prefix_do_not_hurt_the_master() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master("builtin:cornell", Some(3), CameraChoice::Static).await;
+    let mut garbage = tokio::net::TcpStream::connect(&m.addr).await.unwrap();
+    let noise: Vec<u8> = (0..4096u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8).collect();
+    garbage.write_all(&noise).await.unwrap();
+    let mut huge = tokio::net::TcpStream::connect(&m.addr).await.unwrap();
+    huge.write_all(&u32::MAX.to_le_bytes()).await.unwrap();
+    huge.write_all(&[0u8; 64]).await.unwrap();
+    let mut half = tokio::net::TcpStream::connect(&m.addr).await.unwrap();
+    half.write_all(&[8, 0]).await.unwrap();
+    drop(half);
+    let (_w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+    let (summary, frames) = finish(m).await;
+    assert_frames_exact("builtin:cornell", &frames);
+    assert!(summary.stats["rejected_peers"].as_u64().unwrap() >= 2, "{}", summary.stats);
+    drop((garbage, huge));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn worker_joining_mid_run_gets_work() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master("builtin:cornell", None, CameraChoice::Orbit(1.0)).await;
+    let (_first, _) = start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()));
+    let mut seen = Vec::new();
+    wait_frames(&m.frames, &mut seen, 2).await;
+    let mut late = worker_config(&m.addr, TOKEN, 1, cache.path());
+    late.name = "late".into();
+    let (_second, _) = start_worker(late);
+    let target = seen.len() + 12;
+    wait_frames(&m.frames, &mut seen, target).await;
+    m.shutdown.cancel();
+    let (summary, _) = finish(m).await;
+    let workers = summary.stats["workers"].as_array().unwrap().clone();
+    let late = workers.iter().find(|w| w["name"] == "late").expect("the late worker is listed");
+    assert!(late["tiles"].as_u64().unwrap() > 0, "{workers:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn file_scene_is_uploaded_once_then_cached() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = dir.path().join("models").join("room.obj");
+    std::fs::create_dir_all(obj.parent().unwrap()).unwrap();
+    std::fs::write(
+        &obj,
+        "mtllib room.mtl\nv -1 0 -1\nv 1 0 -1\nv 1 0 1\nv -1 0 1\nv 0 1 0\n\
+         usemtl red\nf 1 2 3 4\nf 1 2 5\nf 2 3 5\n",
+    )
+    .unwrap();
+    std::fs::write(obj.with_extension("mtl"), "newmtl red\nKd 0.8 0.2 0.2\nKa 0.1 0.1 0.1\n").unwrap();
+    let spec = obj.display().to_string();
+    let cache = tempfile::tempdir().unwrap();
+    for round in 0..2 {
+        let m = start_master(&spec, Some(2), CameraChoice::Static).await;
+        let (w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+        let (summary, frames) = finish(m).await;
+        assert_frames_exact(&spec, &frames);
+        let uploads = summary.stats["scene_uploads"].as_u64().unwrap();
+        assert_eq!(uploads, if round == 0 { 1 } else { 0 }, "round {round}");
+        tokio::time::timeout(Duration::from_secs(10), w).await.unwrap().unwrap().unwrap();
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn worker_binary_with_wrong_token_exits_non_zero() {
+    let Some(bin) = worker_bin() else {
+        eprintln!("skipped: the rtrt-worker binary is not built (cargo build -p rtrt-worker)");
+        return;
+    };
+    let m = start_master("builtin:cornell", None, CameraChoice::Static).await;
+    let out = tokio::process::Command::new(bin)
+        .args(["--master", &m.addr, "--threads", "1"])
+        .env("RTRT_TOKEN", "wrong")
+        .output();
+    let out = tokio::time::timeout(Duration::from_secs(20), out).await.unwrap().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(stderr.contains("rejected by master"), "{stderr}");
+    m.shutdown.cancel();
+    finish(m).await;
+}
+
+/// `rtrt-worker` in the same target folder as this test's master binary.
+fn worker_bin() -> Option<std::path::PathBuf> {
+    let master = std::path::PathBuf::from(env!("CARGO_BIN_EXE_rtrt-master"));
+    let p = master.with_file_name(format!("rtrt-worker{}", std::env::consts::EXE_SUFFIX));
+    p.is_file().then_some(p)
+}

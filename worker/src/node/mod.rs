@@ -1,0 +1,475 @@
+//! The network render node: connect to a master, authenticate, load the
+//! scene it names, render the tile jobs it sends, stream the results back.
+//!
+//! Threads: the connection runs on tokio; scene loading and kd-tree builds run
+//! under `spawn_blocking`; tiles render on the node's rayon pool
+//! ([`tiles`]), never on the reactor. The master keeps several jobs in flight
+//! per node (a window of a few per thread), so the pool's queue never runs dry
+//! while a result travels.
+//!
+//! Lifetime: [`run`] connects with exponential backoff, and after a lost
+//! connection tries again for [`NodeConfig::retry_for`]. It returns `Ok` when
+//! the master says `Shutdown`, when the master stays unreachable (it went
+//! away), or when the caller's `shutdown` token fires; it returns
+//! [`NodeError::Rejected`] without retrying when the master refuses it (wrong
+//! token, wrong version), so a misconfigured node exits non-zero at once.
+
+pub mod scene_store;
+pub mod tiles;
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use futures::{SinkExt, StreamExt};
+use rtrt_core::{Camera, CameraDesc, RenderSettings, TraceMode};
+use rtrt_proto::{
+    client_handshake, ContentHash, FrameCodec, FrameStart, MasterMsg, ProtoError, SceneFileAssembler, SceneRef,
+    WorkerHello, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT, MAX_SCENE_BYTES, PROTOCOL_VERSION,
+};
+use tokio::net::TcpStream;
+use tokio::sync::mpsc;
+use tokio_util::codec::Framed;
+use tokio_util::sync::CancellationToken;
+use tracing::{debug, info, warn};
+
+use scene_store::{BuiltScene, LocalLoad};
+use tiles::{FrameCtx, SessionOut};
+
+/// Command-line options of the network node (`rtrt-worker --master HOST:PORT`).
+#[derive(Clone, Debug, clap::Args)]
+pub struct NodeArgs {
+    /// Master to serve, as HOST:PORT (e.g. 127.0.0.1:7878).
+    #[arg(long, value_name = "HOST:PORT")]
+    pub master: Option<String>,
+    /// Render threads [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Folder holding a copy of the master's scene files; a scene is used from
+    /// here only when its content hash matches the master's.
+    #[arg(long, value_name = "DIR")]
+    pub scenes_dir: Option<PathBuf>,
+    /// Where scene files received from the master are kept, one folder per
+    /// content hash, so a restarted node uploads nothing
+    /// [default: $XDG_CACHE_HOME/rtrt/scenes or ~/.cache/rtrt/scenes].
+    #[arg(long, value_name = "DIR")]
+    pub cache_dir: Option<PathBuf>,
+    /// Shared secret proving this node may serve the master (prefer the
+    /// RTRT_TOKEN environment variable: arguments are visible to other users).
+    #[arg(long, env = "RTRT_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Trace mode to use regardless of what the master asks (single, auto, ...).
+    #[arg(long)]
+    pub mode: Option<TraceMode>,
+    /// Name shown in the master's statistics [default: HOST-PID].
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Seconds to keep trying to reach the master before giving up.
+    #[arg(long, default_value_t = 30.0)]
+    pub retry_for: f64,
+}
+
+/// Everything [`run`] needs; built from [`NodeArgs`] or by tests.
+#[derive(Clone, Debug)]
+pub struct NodeConfig {
+    /// Master address, HOST:PORT.
+    pub master: String,
+    /// Render threads (at least 1).
+    pub threads: usize,
+    /// Optional local copy of the master's scene root.
+    pub scenes_dir: Option<PathBuf>,
+    /// Scene file cache, one folder per content hash.
+    pub cache_dir: PathBuf,
+    /// Shared secret for the handshake.
+    pub token: String,
+    /// Trace mode forced by the node's operator, overriding the master's.
+    pub mode: Option<TraceMode>,
+    /// Name announced to the master.
+    pub name: String,
+    /// How long to keep trying to (re)connect before concluding the master is gone.
+    pub retry_for: Duration,
+    /// Interval of the node's heartbeats.
+    pub heartbeat: Duration,
+    /// Silence from the master after which the connection counts as lost.
+    pub master_timeout: Duration,
+}
+
+impl NodeConfig {
+    /// A configuration with defaults for everything but address and token.
+    pub fn new(master: impl Into<String>, token: impl Into<String>) -> Self {
+        NodeConfig {
+            master: master.into(),
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            scenes_dir: None,
+            cache_dir: scene_store::default_cache_dir(),
+            token: token.into(),
+            mode: None,
+            name: default_name(),
+            retry_for: Duration::from_secs(30),
+            heartbeat: Duration::from_secs(1),
+            master_timeout: Duration::from_secs(15),
+        }
+    }
+
+    /// Checks and completes `args`.
+    pub fn from_args(args: NodeArgs) -> Result<Self, String> {
+        let master = args.master.ok_or("--master HOST:PORT is required")?;
+        let token = args.token.filter(|t| !t.is_empty()).ok_or("no token: pass --token or set RTRT_TOKEN")?;
+        let mut c = NodeConfig::new(master, token);
+        if let Some(t) = args.threads {
+            c.threads = t.max(1);
+        }
+        c.scenes_dir = args.scenes_dir;
+        if let Some(d) = args.cache_dir {
+            c.cache_dir = d;
+        }
+        c.mode = args.mode;
+        if let Some(n) = args.name {
+            c.name = n;
+        }
+        if !(args.retry_for.is_finite() && args.retry_for >= 0.0) {
+            return Err("--retry-for must be a non-negative number of seconds".into());
+        }
+        c.retry_for = Duration::from_secs_f64(args.retry_for);
+        Ok(c)
+    }
+}
+
+/// `HOST-PID`, unique per process on a machine and stable across reconnects.
+fn default_name() -> String {
+    let host = std::fs::read_to_string("/etc/hostname")
+        .ok()
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .unwrap_or_else(|| "worker".into());
+    format!("{host}-{}", std::process::id())
+}
+
+/// Why [`run`] failed.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// The master refused this node; retrying would not help.
+    #[error("rejected by master: {0}")]
+    Rejected(String),
+    /// Local setup failed (e.g. the render pool could not start).
+    #[error("{0}")]
+    Setup(String),
+}
+
+/// How a session (one connection) ended.
+#[derive(Debug)]
+enum SessionEnd {
+    /// The master said `Shutdown`.
+    Dismissed(String),
+    /// Our caller asked us to stop.
+    Stopped,
+    /// The connection broke; worth reconnecting.
+    Lost(String),
+}
+
+/// Serves the master at `config.master` until dismissed, stopped, or the
+/// master is gone; see the module docs.
+pub async fn run(config: NodeConfig, shutdown: CancellationToken) -> Result<(), NodeError> {
+    let pool = Arc::new(
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(config.threads.max(1))
+            .thread_name(|i| format!("rtrt-render-{i}"))
+            .build()
+            .map_err(|e| NodeError::Setup(format!("cannot start render threads: {e}")))?,
+    );
+    let mut built: Option<BuiltScene> = None;
+    let mut backoff = Duration::from_millis(50);
+    let mut trying_since = Instant::now();
+    loop {
+        let stream = tokio::select! {
+            _ = shutdown.cancelled() => return Ok(()),
+            r = TcpStream::connect(&config.master) => r,
+        };
+        let stream = match stream {
+            Ok(s) => s,
+            Err(e) => {
+                if trying_since.elapsed() >= config.retry_for {
+                    info!(master = %config.master, "master unreachable ({e}); giving up");
+                    return Ok(());
+                }
+                debug!(master = %config.master, "connect failed ({e}); retrying in {backoff:?}");
+                tokio::select! {
+                    _ = shutdown.cancelled() => return Ok(()),
+                    _ = tokio::time::sleep(backoff) => {}
+                }
+                backoff = (backoff * 2).min(Duration::from_secs(2));
+                continue;
+            }
+        };
+        backoff = Duration::from_millis(50);
+        let _ = stream.set_nodelay(true);
+        match session(&config, &pool, &mut built, stream, &shutdown).await? {
+            SessionEnd::Dismissed(reason) => {
+                info!("master dismissed us: {reason}");
+                return Ok(());
+            }
+            SessionEnd::Stopped => return Ok(()),
+            SessionEnd::Lost(why) => {
+                warn!("connection to the master lost: {why}; reconnecting");
+                trying_since = Instant::now();
+            }
+        }
+    }
+}
+
+/// What a blocking scene task reports back to the session loop.
+enum SceneOutcome {
+    /// Built (from a local copy or received files).
+    Built(u32, BuiltScene),
+    /// No local copy: the master must send the files.
+    NeedFiles(u32),
+    /// Could not load or build.
+    Failed(u32, String),
+}
+
+/// The scene a session is working with.
+struct SessionScene {
+    /// The master's handle for it.
+    scene_id: u32,
+    /// What to load.
+    spec: SceneRef,
+    /// Its content hash.
+    hash: ContentHash,
+    /// The transfer in progress, after `NeedSceneFiles`.
+    transfer: Option<SceneFileAssembler>,
+    /// Built and ready, once it is.
+    ready: Option<BuiltScene>,
+}
+
+/// One connection, from handshake to end.
+async fn session(
+    config: &NodeConfig,
+    pool: &Arc<rayon::ThreadPool>,
+    built: &mut Option<BuiltScene>,
+    mut stream: TcpStream,
+    shutdown: &CancellationToken,
+) -> Result<SessionEnd, NodeError> {
+    let hello = WorkerHello {
+        version: PROTOCOL_VERSION,
+        name: config.name.clone(),
+        threads: config.threads as u32,
+        simd: simd_name().into(),
+        cached_scenes: scene_store::cached_hashes(&config.cache_dir),
+    };
+    let worker_id = match client_handshake(&mut stream, &hello, &config.token, DEFAULT_HANDSHAKE_TIMEOUT).await {
+        Ok(id) => id,
+        Err(ProtoError::Rejected { reason }) => return Err(NodeError::Rejected(reason)),
+        Err(e) => return Ok(SessionEnd::Lost(format!("handshake failed: {e}"))),
+    };
+    info!(worker_id, master = %config.master, "connected");
+    let (mut sink, mut source) = Framed::new(stream, FrameCodec::<MasterMsg, WorkerMsg>::new()).split();
+    let (tx, mut rx) = mpsc::unbounded_channel::<WorkerMsg>();
+    let writer = tokio::spawn(async move {
+        while let Some(msg) = rx.recv().await {
+            let bye = matches!(msg, WorkerMsg::Goodbye);
+            sink.feed(msg).await?;
+            while let Ok(more) = rx.try_recv() {
+                sink.feed(more).await?;
+            }
+            sink.flush().await?;
+            if bye {
+                break;
+            }
+        }
+        Ok::<_, ProtoError>(())
+    });
+    let out = SessionOut::new(tx.clone());
+    let (scene_tx, mut scene_rx) = mpsc::unbounded_channel::<SceneOutcome>();
+    let mut scene: Option<SessionScene> = None;
+    let mut frames: BTreeMap<u64, Result<Arc<FrameCtx>, String>> = BTreeMap::new();
+    let mut cancelled_upto: Option<u64> = None;
+    let mut heartbeat = tokio::time::interval(config.heartbeat);
+    let mut last_seq = 0u64;
+    let mut last_heard = Instant::now();
+
+    let end = loop {
+        tokio::select! {
+            _ = shutdown.cancelled() => {
+                let _ = tx.send(WorkerMsg::Goodbye);
+                break SessionEnd::Stopped;
+            }
+            _ = heartbeat.tick() => {
+                if last_heard.elapsed() > config.master_timeout {
+                    break SessionEnd::Lost(format!("no word from the master for {:?}", config.master_timeout));
+                }
+                let jobs_in_flight = out.in_flight.load(Ordering::Relaxed);
+                let _ = tx.send(WorkerMsg::Heartbeat { seq: last_seq, jobs_in_flight });
+            }
+            Some(outcome) = scene_rx.recv() => {
+                let Some(s) = scene.as_mut() else { continue };
+                match outcome {
+                    SceneOutcome::Built(id, b) if id == s.scene_id => {
+                        info!(triangles = b.stats.triangles, build_ms = b.stats.build_ms, "scene ready");
+                        let _ = tx.send(WorkerMsg::SceneReady { scene_id: id, stats: b.stats });
+                        *built = Some(b.clone());
+                        s.ready = Some(b);
+                    }
+                    SceneOutcome::NeedFiles(id) if id == s.scene_id => {
+                        info!("scene not available locally; asking the master for its files");
+                        s.transfer = Some(SceneFileAssembler::new(id, MAX_SCENE_BYTES));
+                        let _ = tx.send(WorkerMsg::NeedSceneFiles { scene_id: id });
+                    }
+                    SceneOutcome::Failed(id, message) if id == s.scene_id => {
+                        warn!("scene failed: {message}");
+                        let _ = tx.send(WorkerMsg::SceneError { scene_id: id, message });
+                    }
+                    _ => {}
+                }
+            }
+            msg = source.next() => {
+                let msg = match msg {
+                    None => break SessionEnd::Lost("the master closed the connection".into()),
+                    Some(Err(e)) => break SessionEnd::Lost(e.to_string()),
+                    Some(Ok(m)) => m,
+                };
+                last_heard = Instant::now();
+                match msg {
+                    MasterMsg::Heartbeat { seq } => {
+                        last_seq = seq;
+                        let jobs_in_flight = out.in_flight.load(Ordering::Relaxed);
+                        let _ = tx.send(WorkerMsg::Heartbeat { seq, jobs_in_flight });
+                    }
+                    MasterMsg::Shutdown { reason } => {
+                        let _ = tx.send(WorkerMsg::Goodbye);
+                        break SessionEnd::Dismissed(reason);
+                    }
+                    MasterMsg::LoadScene { scene_id, spec, bundle, hash } => {
+                        frames.clear();
+                        let mut s = SessionScene { scene_id, spec: spec.clone(), hash, transfer: None, ready: None };
+                        if let Some(b) = built.as_ref().filter(|b| b.hash == hash) {
+                            let _ = tx.send(WorkerMsg::SceneReady { scene_id, stats: b.stats });
+                            s.ready = Some(b.clone());
+                        } else {
+                            let (cache, dir, stx) = (config.cache_dir.clone(), config.scenes_dir.clone(), scene_tx.clone());
+                            tokio::task::spawn_blocking(move || {
+                                let r = scene_store::load_local(&cache, dir.as_deref(), &spec, bundle.as_deref(), hash);
+                                let _ = stx.send(match r {
+                                    Ok(LocalLoad::Built(b)) => SceneOutcome::Built(scene_id, b),
+                                    Ok(LocalLoad::Missing) => SceneOutcome::NeedFiles(scene_id),
+                                    Err(e) => SceneOutcome::Failed(scene_id, e),
+                                });
+                            });
+                        }
+                        scene = Some(s);
+                    }
+                    MasterMsg::SceneFileChunk(chunk) => {
+                        let Some(s) = scene.as_mut() else {
+                            break SessionEnd::Lost("scene file chunk without a scene".into());
+                        };
+                        let Some(transfer) = s.transfer.as_mut() else {
+                            break SessionEnd::Lost("scene file chunk that was not asked for".into());
+                        };
+                        match transfer.push(chunk) {
+                            Ok(None) => {}
+                            Ok(Some(files)) => {
+                                s.transfer = None;
+                                let (cache, spec, hash, id, stx) =
+                                    (config.cache_dir.clone(), s.spec.clone(), s.hash, s.scene_id, scene_tx.clone());
+                                tokio::task::spawn_blocking(move || {
+                                    let r = scene_store::receive_into_cache(&cache, &spec, hash, files);
+                                    let _ = stx.send(match r {
+                                        Ok(b) => SceneOutcome::Built(id, b),
+                                        Err(e) => SceneOutcome::Failed(id, e),
+                                    });
+                                });
+                            }
+                            Err(e) => {
+                                let message = format!("scene transfer failed: {e}");
+                                let _ = tx.send(WorkerMsg::SceneError { scene_id: s.scene_id, message });
+                                s.transfer = None;
+                            }
+                        }
+                    }
+                    MasterMsg::FrameStart(fs) => {
+                        let id = fs.frame_id;
+                        frames.insert(id, frame_ctx(&fs, config.mode));
+                        // Keep a bounded history: jobs only ever name recent frames.
+                        while frames.len() > 64 {
+                            frames.pop_first();
+                        }
+                    }
+                    MasterMsg::TileJob { frame_id, job_id, rect } => {
+                        if cancelled_upto.is_some_and(|c| frame_id <= c) {
+                            continue;
+                        }
+                        let fail = |message: String| WorkerMsg::JobError { frame_id, job_id, message };
+                        let Some(ready) = scene.as_ref().and_then(|s| s.ready.as_ref()) else {
+                            let _ = tx.send(fail("no scene is ready".into()));
+                            continue;
+                        };
+                        let ctx = match frames.get(&frame_id) {
+                            None => Err(format!("unknown frame {frame_id}")),
+                            Some(Err(e)) => Err(e.clone()),
+                            Some(Ok(ctx)) if !rect.is_valid_job(ctx.settings.width, ctx.settings.height) => {
+                                Err(format!("job rect {rect:?} is not valid for this frame"))
+                            }
+                            Some(Ok(ctx)) => Ok(ctx.clone()),
+                        };
+                        match ctx {
+                            Ok(ctx) => tiles::spawn_job(pool, ready.scene.clone(), ctx, out.clone(), frame_id, job_id, rect),
+                            Err(e) => { let _ = tx.send(fail(e)); }
+                        }
+                    }
+                    MasterMsg::CancelFrame { frame_id } => {
+                        cancelled_upto = Some(cancelled_upto.map_or(frame_id, |c| c.max(frame_id)));
+                    }
+                    other @ (MasterMsg::Challenge { .. } | MasterMsg::Accept { .. } | MasterMsg::Reject { .. }) => {
+                        break SessionEnd::Lost(format!("unexpected {} after the handshake", other.kind()));
+                    }
+                }
+            }
+        }
+    };
+    drop(tx);
+    drop(out);
+    // Let the writer flush a final Goodbye, but never hang on a dead peer.
+    match end {
+        SessionEnd::Lost(_) => writer.abort(),
+        _ => {
+            let _ = tokio::time::timeout(Duration::from_secs(2), writer).await;
+        }
+    }
+    Ok(end)
+}
+
+/// Turns a `FrameStart` into what render jobs need, applying the node's mode override.
+fn frame_ctx(fs: &FrameStart, forced: Option<TraceMode>) -> Result<Arc<FrameCtx>, String> {
+    let s = &fs.settings;
+    let mode = match forced {
+        Some(m) => m,
+        None => s.mode.parse::<TraceMode>().unwrap_or_else(|e| {
+            warn!("{e}; using auto");
+            TraceMode::Auto
+        }),
+    };
+    let settings =
+        RenderSettings { width: s.width, height: s.height, max_depth: s.max_depth, tile_size: s.tile_size, mode };
+    let c = &fs.camera;
+    let desc = CameraDesc { eye: c.eye.into(), look_at: c.look_at.into(), up: c.up.into(), fov_y_deg: c.fov_y_deg };
+    let camera =
+        Camera::new(&desc, s.width, s.height).map_err(|e| format!("bad camera for frame {}: {e}", fs.frame_id))?;
+    Ok(Arc::new(FrameCtx { camera, settings, compression: fs.compression, allow_unchanged: fs.allow_unchanged }))
+}
+
+/// The widest SIMD instruction set this build can use, for the master's display.
+fn simd_name() -> &'static str {
+    if cfg!(target_feature = "avx512f") {
+        "avx512"
+    } else if cfg!(target_feature = "avx2") {
+        "avx2"
+    } else if cfg!(target_feature = "sse2") {
+        "sse2"
+    } else if cfg!(target_feature = "neon") {
+        "neon"
+    } else {
+        "scalar"
+    }
+}

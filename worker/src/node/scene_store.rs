@@ -1,0 +1,190 @@
+//! Finding, receiving and caching the scenes a master names.
+//!
+//! A master names a scene by [`SceneRef`] (paths relative to its scene root)
+//! and a [`ContentHash`] of the scene's files. The node looks, in order, in
+//! its cache (`CACHE/<hash>/`, written only by complete, verified transfers)
+//! and in its `--scenes-dir`, and uses a copy only if the hash of the files it
+//! would read matches. Otherwise it asks the master for the files
+//! ([`receive_into_cache`]); a restarted node finds them in the cache and
+//! uploads nothing.
+//!
+//! Everything here blocks (file I/O, parsing, kd-tree builds): call it from
+//! `spawn_blocking`, never on the reactor.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use rtrt_core::PreparedScene;
+use rtrt_proto::{content_hash_files, content_hash_scene_files, BuildStatsMsg, ContentHash, SceneFile, SceneRef};
+
+/// Marker file written last into a cache entry: the entry is complete.
+const COMPLETE_MARKER: &str = ".complete";
+
+/// A scene built and ready to render.
+#[derive(Clone, Debug)]
+pub struct BuiltScene {
+    /// The content hash it was loaded under.
+    pub hash: ContentHash,
+    /// The acceleration structure and shading data.
+    pub scene: Arc<PreparedScene>,
+    /// What to report in `SceneReady`.
+    pub stats: BuildStatsMsg,
+}
+
+/// What came of trying to load a scene from local copies.
+#[derive(Debug)]
+pub enum LocalLoad {
+    /// Found and built.
+    Built(BuiltScene),
+    /// No local copy with the right hash: ask the master for the files.
+    Missing,
+}
+
+/// The default cache directory: `$XDG_CACHE_HOME/rtrt/scenes`, else
+/// `$HOME/.cache/rtrt/scenes`, else `<temp>/rtrt-cache/scenes`.
+pub fn default_cache_dir() -> PathBuf {
+    if let Some(x) = std::env::var_os("XDG_CACHE_HOME").filter(|v| !v.is_empty()) {
+        return PathBuf::from(x).join("rtrt").join("scenes");
+    }
+    if let Some(h) = std::env::var_os("HOME").filter(|v| !v.is_empty()) {
+        return PathBuf::from(h).join(".cache").join("rtrt").join("scenes");
+    }
+    std::env::temp_dir().join("rtrt-cache").join("scenes")
+}
+
+/// Hashes of the complete entries in `cache_dir`, for the hello message.
+pub fn cached_hashes(cache_dir: &Path) -> Vec<ContentHash> {
+    let Ok(rd) = std::fs::read_dir(cache_dir) else { return Vec::new() };
+    rd.filter_map(|e| e.ok())
+        .filter(|e| e.path().join(COMPLETE_MARKER).is_file())
+        .filter_map(|e| e.file_name().to_str()?.parse::<ContentHash>().ok())
+        .collect()
+}
+
+/// The `rtrt_scenes` spec string for `spec` under `root`.
+fn spec_under(root: &Path, spec: &SceneRef) -> String {
+    match spec {
+        SceneRef::Builtin(name) => format!("builtin:{name}"),
+        SceneRef::Manifest { manifest_rel, name } => format!("{}:{name}", root.join(manifest_rel).display()),
+        SceneRef::Obj { rel } => root.join(rel).display().to_string(),
+    }
+}
+
+/// The path of `spec`'s main file under `root` (none for builtins).
+fn main_file(root: &Path, spec: &SceneRef) -> Option<PathBuf> {
+    match spec {
+        SceneRef::Builtin(_) => None,
+        SceneRef::Manifest { manifest_rel, .. } => Some(root.join(manifest_rel)),
+        SceneRef::Obj { rel } => Some(root.join(rel)),
+    }
+}
+
+/// The content hash of the files loading `spec` under `root` would read, or
+/// `None` if they cannot be listed, read, or do not all lie under `root`.
+fn local_hash(root: &Path, spec: &SceneRef) -> Option<ContentHash> {
+    let files = rtrt_scenes::scene_files(&spec_under(root, spec)).ok()?;
+    let root = root.canonicalize().ok()?;
+    let mut pairs = Vec::with_capacity(files.len());
+    for f in files {
+        let f = f.canonicalize().ok()?;
+        let rel = f.strip_prefix(&root).ok()?;
+        let rel: Vec<String> = rel.components().map(|c| c.as_os_str().to_string_lossy().into_owned()).collect();
+        pairs.push((rel.join("/"), std::fs::read(&f).ok()?));
+    }
+    Some(content_hash_files(&pairs))
+}
+
+/// Loads and builds `spec` under `root`.
+fn load_and_build(root: &Path, spec: &SceneRef, hash: ContentHash) -> Result<BuiltScene, String> {
+    let t0 = Instant::now();
+    let loaded = rtrt_scenes::load_scene(&spec_under(root, spec)).map_err(|e| e.to_string())?;
+    let load_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let t1 = Instant::now();
+    let scene = PreparedScene::build(loaded.desc).map_err(|e| e.to_string())?;
+    let build_ms = t1.elapsed().as_secs_f64() * 1e3;
+    let s = scene.stats();
+    let stats = BuildStatsMsg {
+        triangles: s.triangles as u64,
+        nodes: s.tree.nodes as u64,
+        leaves: s.tree.leaves as u64,
+        max_depth: s.tree.max_depth,
+        load_ms,
+        build_ms,
+        memory_bytes: (s.triaccel_bytes + s.tree.memory_bytes + s.shading_bytes) as u64,
+    };
+    Ok(BuiltScene { hash, scene: Arc::new(scene), stats })
+}
+
+/// Tries the cache, then the scenes directory; builds the first copy whose
+/// hash matches. Builtins are always local.
+pub fn load_local(
+    cache_dir: &Path,
+    scenes_dir: Option<&Path>,
+    spec: &SceneRef,
+    bundle: Option<&str>,
+    hash: ContentHash,
+) -> Result<LocalLoad, String> {
+    if let SceneRef::Builtin(_) = spec {
+        return load_and_build(Path::new("."), spec, hash).map(LocalLoad::Built);
+    }
+    let mut roots = vec![cache_dir.join(hash.to_hex())];
+    if let Some(dir) = scenes_dir {
+        if let Some(b) = bundle {
+            if rtrt_proto::validate_rel_path(b).is_ok() {
+                roots.push(dir.join(b));
+            }
+        }
+        roots.push(dir.to_path_buf());
+    }
+    for root in roots {
+        if !main_file(&root, spec).is_some_and(|f| f.is_file()) {
+            continue;
+        }
+        match local_hash(&root, spec) {
+            Some(h) if h == hash => return load_and_build(&root, spec, hash).map(LocalLoad::Built),
+            Some(_) => tracing::info!(root = %root.display(), "local copy of the scene differs from the master's"),
+            None => tracing::info!(root = %root.display(), "local copy of the scene is incomplete"),
+        }
+    }
+    Ok(LocalLoad::Missing)
+}
+
+/// Verifies received files against `hash`, stores them as the cache entry
+/// for `hash` (atomically: a temporary folder renamed into place) and builds
+/// the scene from there.
+pub fn receive_into_cache(
+    cache_dir: &Path,
+    spec: &SceneRef,
+    hash: ContentHash,
+    files: Vec<SceneFile>,
+) -> Result<BuiltScene, String> {
+    let got = content_hash_scene_files(&files);
+    if got != hash {
+        return Err(format!("received scene files hash to {got}, the master announced {hash}"));
+    }
+    let entry = cache_dir.join(hash.to_hex());
+    if !entry.join(COMPLETE_MARKER).is_file() {
+        let tmp = cache_dir.join(format!(".tmp-{}-{}", hash.to_hex(), std::process::id()));
+        let write = || -> std::io::Result<()> {
+            let _ = std::fs::remove_dir_all(&tmp);
+            for f in &files {
+                rtrt_proto::validate_rel_path(&f.rel_path)
+                    .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()))?;
+                let path = tmp.join(&f.rel_path);
+                if let Some(parent) = path.parent() {
+                    std::fs::create_dir_all(parent)?;
+                }
+                std::fs::write(&path, &f.bytes)?;
+            }
+            std::fs::write(tmp.join(COMPLETE_MARKER), hash.to_hex())?;
+            let _ = std::fs::remove_dir_all(&entry);
+            std::fs::rename(&tmp, &entry)
+        };
+        if let Err(e) = write() {
+            let _ = std::fs::remove_dir_all(&tmp);
+            return Err(format!("cannot write the scene cache at {}: {e}", entry.display()));
+        }
+    }
+    load_and_build(&entry, spec, hash)
+}

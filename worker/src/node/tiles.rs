@@ -1,0 +1,113 @@
+//! Rendering tile jobs on the node's own threads, off the async reactor.
+//!
+//! Each job is spawned onto a rayon pool with one reused [`TileScratch`] per
+//! thread. The finished pixels are encoded (unchanged / lz4 / raw) and the
+//! result is queued for the connection's writer from the render thread itself.
+//!
+//! "Unchanged" is decided against the last pixels *this connection* sent for
+//! the same rect. The master mirrors exactly that per connection, so the
+//! comparison, the cache update and the enqueueing of the result happen under
+//! one short lock: two jobs for the same rect (two frames in flight) then
+//! reach the wire in the order their cache updates happened.
+
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use rtrt_core::{Camera, PreparedScene, RenderSettings, TileScratch};
+use rtrt_proto::{encode_pixels, pixels_hash, Compression, PixelEncoding, TileRect, TileResult, WorkerMsg};
+use tokio::sync::mpsc::UnboundedSender;
+
+/// The single place that calls into the tracer, so a change of its tile
+/// entry point touches only this function.
+fn render_tile(
+    scene: &PreparedScene,
+    frame: &FrameCtx,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [[u8; 3]],
+) {
+    let rect = rtrt_core::TileRect { x: rect.x, y: rect.y, w: rect.w, h: rect.h };
+    rtrt_core::render_tile(scene, &frame.camera, &frame.settings, rect, scratch, out);
+}
+
+thread_local! {
+    /// Per render thread scratch, reused across tiles and frames.
+    static SCRATCH: RefCell<TileScratch> = RefCell::new(TileScratch::new());
+}
+
+/// What is fixed for one frame, shared by its jobs.
+#[derive(Debug)]
+pub struct FrameCtx {
+    /// The frame's camera, ready for ray generation.
+    pub camera: Camera,
+    /// Image size, depth and trace mode.
+    pub settings: RenderSettings,
+    /// How to compress pixels.
+    pub compression: Compression,
+    /// Whether "unchanged" may be sent.
+    pub allow_unchanged: bool,
+}
+
+/// State of one master connection shared with its render jobs.
+#[derive(Debug)]
+pub struct SessionOut {
+    /// Messages to the connection's writer.
+    pub tx: UnboundedSender<WorkerMsg>,
+    /// Last pixels sent per rect on this connection (the "unchanged" reference).
+    pub previous: Mutex<HashMap<TileRect, Vec<u8>>>,
+    /// Jobs received and not yet answered, reported in heartbeats.
+    pub in_flight: AtomicU32,
+}
+
+impl SessionOut {
+    /// A fresh session sink writing to `tx`.
+    pub fn new(tx: UnboundedSender<WorkerMsg>) -> Arc<Self> {
+        Arc::new(SessionOut { tx, previous: Mutex::new(HashMap::new()), in_flight: AtomicU32::new(0) })
+    }
+}
+
+/// Renders `rect` of `frame_id` on `pool` and queues the result on `out`.
+pub fn spawn_job(
+    pool: &rayon::ThreadPool,
+    scene: Arc<PreparedScene>,
+    frame: Arc<FrameCtx>,
+    out: Arc<SessionOut>,
+    frame_id: u64,
+    job_id: u64,
+    rect: TileRect,
+) {
+    out.in_flight.fetch_add(1, Ordering::Relaxed);
+    pool.spawn_fifo(move || {
+        if out.tx.is_closed() {
+            // The connection is gone; nobody wants these pixels.
+            out.in_flight.fetch_sub(1, Ordering::Relaxed);
+            return;
+        }
+        let start = Instant::now();
+        let mut px = vec![[0u8; 3]; rect.w as usize * rect.h as usize];
+        SCRATCH.with(|s| render_tile(&scene, &frame, rect, &mut s.borrow_mut(), &mut px));
+        let render_us = start.elapsed().as_micros().min(u32::MAX as u128) as u32;
+        let rgb = px.as_flattened();
+        let hash = pixels_hash(rgb);
+        let lock = || out.previous.lock().unwrap_or_else(|e| e.into_inner());
+        // Compress outside the lock unless the tile is probably unchanged.
+        let probably_unchanged = frame.allow_unchanged && lock().get(&rect).is_some_and(|p| p.as_slice() == rgb);
+        let packed = (!probably_unchanged).then(|| encode_pixels(rgb, None, false, frame.compression));
+        let mut previous = lock();
+        let unchanged = frame.allow_unchanged && previous.get(&rect).is_some_and(|p| p.as_slice() == rgb);
+        let encoding = if unchanged {
+            PixelEncoding::Unchanged
+        } else {
+            previous.insert(rect, rgb.to_vec());
+            packed.unwrap_or_else(|| encode_pixels(rgb, None, false, frame.compression))
+        };
+        let msg = WorkerMsg::TileResult(TileResult { frame_id, job_id, rect, encoding, pixels_hash: hash, render_us });
+        // A closed channel means the connection ended; the result is moot.
+        let _ = out.tx.send(msg);
+        drop(previous);
+        out.in_flight.fetch_sub(1, Ordering::Relaxed);
+    });
+}
