@@ -17,6 +17,23 @@
 //!
 //! Failure never panics: every problem is a [`LoadError`] naming the file
 //! and, where known, the line.
+//!
+//! ```
+//! let scene = rtrt_scenes::load_scene("builtin:cornell")?;
+//! assert!(scene.desc.camera.is_some() && scene.desc.validate().is_ok());
+//! let terrain = rtrt_scenes::load_scene("builtin:terrain:10000")?;
+//! assert_eq!(terrain.desc.triangles.len(), 10000);
+//! # Ok::<(), rtrt_scenes::LoadError>(())
+//! ```
+//!
+//! Conventions the tracer can rely on:
+//! - triangles are in file order, polygons fanned as (v0, vi, vi+1), so
+//!   triangle k is the same on every machine;
+//! - reflectivity comes from the MTL illumination model, see
+//!   [`reflectivity_from_mtl`];
+//! - texels are linear RGB ([`srgb_to_linear`] applied), row 0 at the top;
+//! - a missing MTL or texture is a warning (`tracing`), not an error: the
+//!   default material or the diffuse colour is used and [`LoadStats`] counts it.
 
 mod bundled;
 mod error;
@@ -97,11 +114,7 @@ pub fn load_scene(spec: &str) -> Result<LoadedScene, LoadError> {
         Spec::Builtin(Builtin::Terrain(n)) => from_desc(procedural::terrain::build(n)),
         Spec::Obj(path) => {
             let o = obj::load(&path, &Disk)?;
-            let mut l = LoadedScene {
-                desc: o.desc,
-                files: o.files,
-                stats: o.stats,
-            };
+            let mut l = LoadedScene { desc: o.desc, files: o.files, stats: o.stats };
             frame(&mut l.desc, None, &[]);
             l
         }
@@ -116,10 +129,7 @@ pub fn load_scene(spec: &str) -> Result<LoadedScene, LoadError> {
     loaded
         .desc
         .validate()
-        .map_err(|source| LoadError::Invalid {
-            path: loaded.files.first().cloned().unwrap_or(origin),
-            source,
-        })?;
+        .map_err(|source| LoadError::Invalid { path: loaded.files.first().cloned().unwrap_or(origin), source })?;
     loaded.stats.load_ms = start.elapsed().as_secs_f64() * 1e3;
     Ok(loaded)
 }
@@ -153,68 +163,52 @@ fn obj_files(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
     let text = String::from_utf8_lossy(&bytes);
     let dir = path.parent().unwrap_or(Path::new(""));
     let mut files = vec![path.to_path_buf()];
-    for lib in text
-        .lines()
-        .filter_map(|l| l.trim_start().strip_prefix("mtllib"))
-    {
-        let mtl_path = source::resolve(dir, lib);
-        let Ok(mtl_bytes) = std::fs::read(&mtl_path) else {
-            continue;
-        };
-        let mats = mtl::parse(&mtl_path, &String::from_utf8_lossy(&mtl_bytes))?;
-        files.push(mtl_path);
-        for m in mats {
-            if let Some(t) = m.map_kd {
-                let t = source::resolve(&m.dir, &t);
-                if t.is_file() && !files.contains(&t) {
-                    files.push(t);
-                }
-            }
+    let libs = text.lines().filter_map(|l| match l.trim().split_once(char::is_whitespace) {
+        Some(("mtllib", rest)) => Some(rest.trim()),
+        _ => None,
+    });
+    // Same order as a load: every MTL while parsing, then the textures.
+    let mut textures = Vec::new();
+    for lib in libs {
+        for mtl_path in source::mtl_paths(dir, lib, &Disk) {
+            let Ok(mtl_bytes) = std::fs::read(&mtl_path) else {
+                continue;
+            };
+            let mats = mtl::parse(&mtl_path, &String::from_utf8_lossy(&mtl_bytes))?;
+            files.push(mtl_path);
+            textures.extend(mats.into_iter().filter_map(|m| m.map_kd.map(|t| source::texture_path(&m.dir, &t, &Disk))));
+        }
+    }
+    for t in textures {
+        if t.is_file() && !files.contains(&t) {
+            files.push(t);
         }
     }
     Ok(files)
 }
 
 fn check_format(file: &Path) -> Result<(), LoadError> {
-    match file
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-    {
+    match file.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()) {
         Some(e) if e == "obj" => Ok(()),
-        e => Err(LoadError::Unsupported {
-            path: file.to_path_buf(),
-            format: e.unwrap_or_default(),
-        }),
+        e => Err(LoadError::Unsupported { path: file.to_path_buf(), format: e.unwrap_or_default() }),
     }
 }
 
 fn load_entry(entry: &ManifestEntry, src: &dyn FileSource) -> Result<LoadedScene, LoadError> {
     check_format(&entry.file)?;
     let o = obj::load(&entry.file, src)?;
-    let mut l = LoadedScene {
-        desc: o.desc,
-        files: o.files,
-        stats: o.stats,
-    };
+    let mut l = LoadedScene { desc: o.desc, files: o.files, stats: o.stats };
     l.desc.name = entry.name.clone();
     frame(&mut l.desc, entry.camera, &entry.lights);
     Ok(l)
 }
 
 /// Gives `desc` the camera and lights, falling back to automatic ones.
-fn frame(
-    desc: &mut SceneDesc,
-    camera: Option<rtrt_core::CameraDesc>,
-    lights: &[rtrt_core::PointLight],
-) {
+fn frame(desc: &mut SceneDesc, camera: Option<rtrt_core::CameraDesc>, lights: &[rtrt_core::PointLight]) {
     let (lo, hi) = desc.bounds();
     let cam = camera.unwrap_or_else(|| auto_camera(lo, hi));
     desc.camera = Some(cam);
-    desc.lights = if lights.is_empty() {
-        vec![auto_light(&cam, lo, hi)]
-    } else {
-        lights.to_vec()
-    };
+    desc.lights = if lights.is_empty() { vec![auto_light(&cam, lo, hi)] } else { lights.to_vec() };
 }
 
 fn from_desc(desc: SceneDesc) -> LoadedScene {
@@ -225,9 +219,5 @@ fn from_desc(desc: SceneDesc) -> LoadedScene {
         textures: desc.textures.len(),
         ..Default::default()
     };
-    LoadedScene {
-        desc,
-        files: Vec::new(),
-        stats,
-    }
+    LoadedScene { desc, files: Vec::new(), stats }
 }

@@ -17,9 +17,9 @@ use rtrt_core::{Material, SceneDesc, TriangleDesc, NO_INDEX};
 
 use crate::error::LoadError;
 use crate::mtl::{self, ParsedMaterial};
-use crate::objscan::{HAS_NORMALS, HAS_TEXCOORDS};
+use crate::objscan::{Fix, HAS_NORMALS, HAS_TEXCOORDS};
 use crate::progress::Progress;
-use crate::source::{resolve, FileSource};
+use crate::source::{mtl_paths, texture_path, FileSource};
 use crate::texture::TextureCache;
 use crate::LoadStats;
 
@@ -30,25 +30,25 @@ pub(crate) struct ObjScene {
     pub stats: LoadStats,
 }
 
+/// Files smaller than this load too fast for a spinner to be more than flicker.
+const SPINNER_MIN_BYTES: usize = 4 << 20;
+
 /// Loads `path` (and its MTL files and textures) from `src`.
 pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadError> {
     let start = Instant::now();
     let bytes = src.read(path).map_err(|e| LoadError::io(path, e))?;
-    let progress = Progress::spinner(format!(
-        "reading {} ({} MB)",
-        path.display(),
-        bytes.len() >> 20
-    ));
+    let progress = Progress::spinner(
+        bytes.len() > SPINNER_MIN_BYTES,
+        format!("reading {} ({} MB)", path.display(), bytes.len() >> 20),
+    );
     // Stray Latin-1 in comments should not reject a model; tobj needs UTF-8.
     let mut text = String::from_utf8_lossy(&bytes);
     let scan = crate::objscan::scan(path, &text)?;
     if scan.faces == 0 {
-        return Err(LoadError::Empty {
-            path: path.to_path_buf(),
-        });
+        return Err(LoadError::Empty { path: path.to_path_buf() });
     }
-    if !scan.polylines.is_empty() {
-        text = blank_lines(&text, &scan.polylines).into();
+    if !scan.fixes.is_empty() || scan.mixed_colours {
+        text = sanitize(&text, &scan.fixes, scan.mixed_colours).into();
     }
 
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
@@ -60,45 +60,36 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     let mtl_files: RefCell<Vec<PathBuf>> = RefCell::new(Vec::new());
     let mtl_error: RefCell<Option<LoadError>> = RefCell::new(None);
     let material_loader = |p: &Path| -> tobj::MTLLoadResult {
-        let mtl_path = resolve(&dir, &p.to_string_lossy());
-        let text = match src.read(&mtl_path) {
-            Ok(b) => b,
-            Err(e) => {
-                tracing::warn!(
-                    "{}: material library {} unreadable ({e}); using the default material",
-                    path.display(),
-                    mtl_path.display()
-                );
-                return Err(tobj::LoadError::OpenFileFailed);
+        let mut mats = Vec::new();
+        for mtl_path in mtl_paths(&dir, &p.to_string_lossy(), src) {
+            let text = match src.read(&mtl_path) {
+                Ok(b) => b,
+                Err(e) => {
+                    tracing::warn!(
+                        "{}: material library {} unreadable ({e}); using the default material",
+                        path.display(),
+                        mtl_path.display()
+                    );
+                    continue;
+                }
+            };
+            if src.on_disk() {
+                mtl_files.borrow_mut().push(mtl_path.clone());
             }
-        };
-        if src.on_disk() {
-            mtl_files.borrow_mut().push(mtl_path.clone());
-        }
-        match mtl::parse(&mtl_path, &String::from_utf8_lossy(&text)) {
-            Ok(mats) => {
-                // Hand tobj placeholders in the same order, so its material ids
-                // index our own list too.
-                let map = mats
-                    .iter()
-                    .enumerate()
-                    .map(|(i, m)| (m.name.clone(), i))
-                    .collect();
-                let tobj_mats = mats
-                    .iter()
-                    .map(|m| tobj::Material {
-                        name: m.name.clone(),
-                        ..Default::default()
-                    })
-                    .collect();
-                parsed.borrow_mut().extend(mats);
-                Ok((tobj_mats, map))
-            }
-            Err(e) => {
-                mtl_error.borrow_mut().get_or_insert(e);
-                Err(tobj::LoadError::MaterialParseError)
+            match mtl::parse(&mtl_path, &String::from_utf8_lossy(&text)) {
+                Ok(m) => mats.extend(m),
+                Err(e) => {
+                    mtl_error.borrow_mut().get_or_insert(e);
+                    return Err(tobj::LoadError::MaterialParseError);
+                }
             }
         }
+        // Hand tobj placeholders in the same order, so its material ids
+        // index our own list too.
+        let map = mats.iter().enumerate().map(|(i, m)| (m.name.clone(), i)).collect();
+        let tobj_mats = mats.iter().map(|m| tobj::Material { name: m.name.clone(), ..Default::default() }).collect();
+        parsed.borrow_mut().extend(mats);
+        Ok((tobj_mats, map))
     };
     // Other fields exist only with some tobj features, which another crate
     // in the build may switch on; the update keeps this compiling either way.
@@ -124,11 +115,10 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     let parsed = parsed.into_inner();
 
     let mut desc = SceneDesc {
-        name: path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        ambient: Vec3::splat(1.0),
+        name: path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+        // Exporters often write Ka = 1 (or Ka = Kd); a tenth keeps those from
+        // washing out while emitter-style Ka (the Cornell light's 20) still glows.
+        ambient: Vec3::splat(0.1),
         background: Vec3::splat(0.05),
         ..Default::default()
     };
@@ -137,26 +127,10 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     desc.triangles.reserve(n_tris);
     for model in &models {
         let mesh = &model.mesh;
-        let (bp, bn, bt) = (
-            desc.positions.len() as u32,
-            desc.normals.len() as u32,
-            desc.texcoords.len() as u32,
-        );
-        desc.positions.extend(
-            mesh.positions
-                .chunks_exact(3)
-                .map(|c| Vec3::new(c[0], c[1], c[2])),
-        );
-        desc.normals.extend(
-            mesh.normals
-                .chunks_exact(3)
-                .map(|c| Vec3::new(c[0], c[1], c[2])),
-        );
-        desc.texcoords.extend(
-            mesh.texcoords
-                .chunks_exact(2)
-                .map(|c| Vec2::new(c[0], c[1])),
-        );
+        let (bp, bn, bt) = (desc.positions.len() as u32, desc.normals.len() as u32, desc.texcoords.len() as u32);
+        desc.positions.extend(mesh.positions.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])));
+        desc.normals.extend(mesh.normals.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])));
+        desc.texcoords.extend(mesh.texcoords.chunks_exact(2).map(|c| Vec2::new(c[0], c[1])));
         let has_n = !mesh.normals.is_empty() && mesh.normal_indices.len() == mesh.indices.len();
         let has_t = !mesh.texcoords.is_empty() && mesh.texcoord_indices.len() == mesh.indices.len();
         let material = match mesh.material_id {
@@ -165,27 +139,14 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
             _ => *default_material.get_or_insert(u32::MAX),
         };
         for (k, tri) in mesh.indices.chunks_exact(3).enumerate() {
-            let attrs = scan
-                .tri_attrs
-                .get(desc.triangles.len())
-                .copied()
-                .unwrap_or(0);
+            let attrs = scan.tri_attrs.get(desc.triangles.len()).copied().unwrap_or(0);
             let has_n = has_n && attrs & HAS_NORMALS != 0;
             let has_t = has_t && attrs & HAS_TEXCOORDS != 0;
-            let at =
-                |v: &[u32], base: u32| [base + v[3 * k], base + v[3 * k + 1], base + v[3 * k + 2]];
+            let at = |v: &[u32], base: u32| [base + v[3 * k], base + v[3 * k + 1], base + v[3 * k + 2]];
             desc.triangles.push(TriangleDesc {
                 positions: [bp + tri[0], bp + tri[1], bp + tri[2]],
-                normals: if has_n {
-                    at(&mesh.normal_indices, bn)
-                } else {
-                    [NO_INDEX; 3]
-                },
-                texcoords: if has_t {
-                    at(&mesh.texcoord_indices, bt)
-                } else {
-                    [NO_INDEX; 3]
-                },
+                normals: if has_n { at(&mesh.normal_indices, bn) } else { [NO_INDEX; 3] },
+                texcoords: if has_t { at(&mesh.texcoord_indices, bt) } else { [NO_INDEX; 3] },
                 material,
             });
         }
@@ -196,17 +157,11 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
         return Err(LoadError::malformed(
             path,
             None,
-            format!(
-                "{} triangles read, {} expected from the faces",
-                desc.triangles.len(),
-                scan.tri_attrs.len()
-            ),
+            format!("{} triangles read, {} expected from the faces", desc.triangles.len(), scan.tri_attrs.len()),
         ));
     }
     if desc.triangles.is_empty() {
-        return Err(LoadError::Empty {
-            path: path.to_path_buf(),
-        });
+        return Err(LoadError::Empty { path: path.to_path_buf() });
     }
 
     progress.set_message(format!("loading textures for {}", path.display()));
@@ -214,7 +169,7 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     for pm in &parsed {
         let mut m = pm.to_material();
         if let Some(file) = &pm.map_kd {
-            m.diffuse_texture = cache.get(&resolve(&pm.dir, file), src);
+            m.diffuse_texture = cache.get(&texture_path(&pm.dir, file, src), src);
         }
         desc.materials.push(m);
     }
@@ -240,14 +195,36 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     Ok(ObjScene { desc, files, stats })
 }
 
-/// `text` with the given 1-based lines turned into comments.
-fn blank_lines(text: &str, lines: &[usize]) -> String {
-    let mut out = String::with_capacity(text.len() + lines.len());
-    let mut next = lines.iter().peekable();
+/// `text` with the scan's fixes applied and, if `strip_colours`, the RGB
+/// colours removed from `v` lines.
+fn sanitize(text: &str, fixes: &[(usize, Fix)], strip_colours: bool) -> String {
+    let mut out = String::with_capacity(text.len() + fixes.len());
+    let mut next = fixes.iter().peekable();
     for (i, line) in text.split_inclusive('\n').enumerate() {
-        if next.peek() == Some(&&(i + 1)) {
+        if let Some(&&(_, fix)) = next.peek().filter(|(ln, _)| *ln == i + 1) {
             next.next();
-            out.push('#');
+            match fix {
+                Fix::CommentOut => {
+                    out.push('#');
+                    out.push_str(line);
+                }
+                Fix::Normalise => {
+                    let t = line.trim();
+                    out.push_str(&t[..6]);
+                    out.push(' ');
+                    out.push_str(t[6..].trim());
+                    out.push('\n');
+                }
+            }
+            continue;
+        }
+        if strip_colours {
+            let words: Vec<&str> = line.split_whitespace().collect();
+            if words.len() == 7 && words[0] == "v" {
+                out.push_str(&words[..4].join(" "));
+                out.push('\n');
+                continue;
+            }
         }
         out.push_str(line);
     }

@@ -1,5 +1,12 @@
-//! `rtrt-worker` as a library: the render node that serves a master over TCP.
+//! `rtrt-worker`: the render node, and the single-machine `render` and
+//! `bench` commands.
 //!
-//! Start reading at [`node::run`].
+//! The binary (`main.rs`) only parses arguments; each command is a library
+//! function here so tests can call it. Start at [`render_cmd::run`] and
+//! [`bench::run`]; the network node that serves a master is [`node::run`].
 
+pub mod bench;
 pub mod node;
+pub mod pfm;
+pub mod render_cmd;
+pub mod scene_setup;

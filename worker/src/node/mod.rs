@@ -159,6 +159,23 @@ pub enum NodeError {
     Setup(String),
 }
 
+/// The `rtrt-worker --master HOST:PORT` command: runs the node on its own
+/// runtime until dismissed or Ctrl-C. Errors (a refusal included) carry the
+/// reason for the user; the binary turns them into a non-zero exit.
+pub fn run_cli(args: NodeArgs) -> anyhow::Result<()> {
+    let config = NodeConfig::from_args(args).map_err(anyhow::Error::msg)?;
+    let rt = tokio::runtime::Runtime::new()?;
+    let shutdown = CancellationToken::new();
+    let on_signal = shutdown.clone();
+    rt.spawn(async move {
+        if tokio::signal::ctrl_c().await.is_ok() {
+            on_signal.cancel();
+        }
+    });
+    rt.block_on(run(config, shutdown))?;
+    Ok(())
+}
+
 /// How a session (one connection) ended.
 #[derive(Debug)]
 enum SessionEnd {
