@@ -12,6 +12,8 @@
 //! * `garbage_and_oversized_prefix_do_not_hurt_the_master`
 //! * `worker_joining_mid_run_gets_work`
 //! * `file_scene_is_uploaded_once_then_cached`
+//! * `stalled_worker_loses_its_leases`, `tail_duplicates_route_around_a_stalled_worker`,
+//!   `verify_catches_a_lying_worker`, `verify_passes_honest_workers`
 //! * `worker_binary_with_wrong_token_exits_non_zero` (needs the rtrt-worker binary built)
 
 use std::sync::mpsc::Receiver;
@@ -36,6 +38,15 @@ struct Master {
 }
 
 async fn start_master(scene: &str, frames: Option<u64>, camera: CameraChoice) -> Master {
+    start_master_with(scene, frames, camera, |_| {}).await
+}
+
+async fn start_master_with(
+    scene: &str,
+    frames: Option<u64>,
+    camera: CameraChoice,
+    tweak: impl FnOnce(&mut Config),
+) -> Master {
     let mut cfg = Config::new(scene, TOKEN);
     cfg.width = SIZE;
     cfg.height = SIZE;
@@ -44,6 +55,7 @@ async fn start_master(scene: &str, frames: Option<u64>, camera: CameraChoice) ->
     cfg.policy.lease_timeout = Duration::from_secs(2);
     let (tx, rx) = std::sync::mpsc::channel();
     cfg.frame_sink = Some(tx);
+    tweak(&mut cfg);
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap().to_string();
     let shutdown = CancellationToken::new();
@@ -250,4 +262,122 @@ fn worker_bin() -> Option<std::path::PathBuf> {
     let master = std::path::PathBuf::from(env!("CARGO_BIN_EXE_rtrt-master"));
     let p = master.with_file_name(format!("rtrt-worker{}", std::env::consts::EXE_SUFFIX));
     p.is_file().then_some(p)
+}
+
+/// How a hand-made protocol peer misbehaves after joining properly.
+#[derive(Clone, Copy)]
+enum Fake {
+    /// Takes jobs and never answers (but keeps heartbeating).
+    Stall,
+    /// Answers every job at once with black pixels (correctly hashed).
+    Lie,
+}
+
+/// A worker written directly against rtrt-proto, to misbehave on purpose.
+async fn fake_worker(addr: &str, name: &str, how: Fake) -> JoinHandle<()> {
+    use futures::{SinkExt, StreamExt};
+    use rtrt_proto::*;
+    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let hello = WorkerHello {
+        version: PROTOCOL_VERSION,
+        name: name.into(),
+        threads: 1,
+        simd: "none".into(),
+        cached_scenes: vec![],
+    };
+    client_handshake(&mut s, &hello, TOKEN, Duration::from_secs(5)).await.unwrap();
+    let mut f = tokio_util::codec::Framed::new(s, FrameCodec::<MasterMsg, WorkerMsg>::new());
+    tokio::spawn(async move {
+        while let Some(Ok(msg)) = f.next().await {
+            let reply = match msg {
+                MasterMsg::LoadScene { scene_id, .. } => {
+                    Some(WorkerMsg::SceneReady { scene_id, stats: BuildStatsMsg::default() })
+                }
+                MasterMsg::Heartbeat { seq } => Some(WorkerMsg::Heartbeat { seq, jobs_in_flight: 0 }),
+                MasterMsg::TileJob { frame_id, job_id, rect } => match how {
+                    Fake::Stall => None,
+                    Fake::Lie => {
+                        let black = vec![0u8; rect.rgb_len().unwrap()];
+                        Some(WorkerMsg::TileResult(TileResult {
+                            frame_id,
+                            job_id,
+                            rect,
+                            pixels_hash: pixels_hash(&black),
+                            encoding: PixelEncoding::Raw(black),
+                            render_us: 1,
+                        }))
+                    }
+                },
+                MasterMsg::Shutdown { .. } => break,
+                _ => None,
+            };
+            if let Some(r) = reply {
+                if f.send(r).await.is_err() {
+                    break;
+                }
+            }
+        }
+    })
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stalled_worker_loses_its_leases() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master_with("builtin:cornell", Some(4), CameraChoice::Orbit(2.0), |c| {
+        c.policy.lease_timeout = Duration::from_millis(300);
+        // No tail duplicates: only lease expiry can free the hoarded jobs.
+        c.policy.duplicate_tail = 0;
+    })
+    .await;
+    // The staller joins first and grabs the first jobs of frame 0.
+    let staller = fake_worker(&m.addr, "staller", Fake::Stall).await;
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let (_w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+    let (summary, frames) = finish(m).await;
+    assert_frames_exact("builtin:cornell", &frames);
+    assert!(summary.stats["lost_jobs"].as_u64().unwrap() >= 1, "{}", summary.stats);
+    staller.abort();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tail_duplicates_route_around_a_stalled_worker() {
+    let cache = tempfile::tempdir().unwrap();
+    // Leases would take a minute to expire: duplicates must finish the frames.
+    let m = start_master_with("builtin:cornell", Some(3), CameraChoice::Orbit(2.0), |c| {
+        c.policy.lease_timeout = Duration::from_secs(60);
+    })
+    .await;
+    let staller = fake_worker(&m.addr, "staller", Fake::Stall).await;
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let (_w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+    let (summary, frames) = finish(m).await;
+    assert_frames_exact("builtin:cornell", &frames);
+    assert!(summary.stats["duplicates_sent"].as_u64().unwrap() >= 1, "{}", summary.stats);
+    assert_eq!(summary.stats["lost_jobs"], 0);
+    staller.abort();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn verify_catches_a_lying_worker() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master_with("builtin:cornell", Some(4), CameraChoice::Static, |c| c.verify_every = Some(1)).await;
+    let liar = fake_worker(&m.addr, "liar", Fake::Lie).await;
+    let (_w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+    let (summary, _) = finish(m).await;
+    let s = &summary.stats;
+    assert!(s["verify_checked"].as_u64().unwrap() > 0, "{s}");
+    assert!(s["verify_mismatches"].as_u64().unwrap() > 0, "{s}");
+    liar.abort();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn verify_passes_honest_workers() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master_with("builtin:cornell", Some(4), CameraChoice::Orbit(2.0), |c| c.verify_every = Some(2)).await;
+    let _workers: Vec<_> = (0..2).map(|_| start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()))).collect();
+    let (summary, frames) = finish(m).await;
+    assert_frames_exact("builtin:cornell", &frames);
+    let s = &summary.stats;
+    assert!(s["verify_checked"].as_u64().unwrap() > 0, "{s}");
+    assert_eq!(s["verify_mismatches"], 0, "{s}");
 }
