@@ -204,7 +204,12 @@ impl Hub {
             } else {
                 break;
             };
-            let Some(record) = self.frames.get_mut(&frame_id) else { continue };
+            // Queue jobs always belong to unshown frames, whose records are kept;
+            // verification jobs were filtered on the record in take_verify.
+            let Some(record) = self.frames.get_mut(&frame_id) else {
+                debug_assert!(false, "job {job_id} of frame {frame_id} without a frame record");
+                continue;
+            };
             record.first_out.get_or_insert(now);
             if conn.announced.insert(frame_id) {
                 out.push(MasterMsg::FrameStart(record.start.clone()));
@@ -443,9 +448,12 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, shared: Arc<Shared>) {
     {
         let mut hub = shared.lock();
         let requeued = hub.queue.worker_gone(id);
-        hub.stats.lost_jobs += requeued as u64;
+        if !matches!(end, ConnEnd::Stopped) {
+            // Jobs still out when the run ends are not lost, just unwanted.
+            hub.stats.lost_jobs += requeued as u64;
+        }
         hub.stats.worker_left(id, Instant::now());
-        if requeued > 0 {
+        if requeued > 0 && !matches!(end, ConnEnd::Stopped) {
             info!(worker = id, "{requeued} jobs back in the queue");
         }
     }

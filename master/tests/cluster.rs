@@ -12,6 +12,7 @@
 //! * `garbage_and_oversized_prefix_do_not_hurt_the_master`
 //! * `worker_joining_mid_run_gets_work`
 //! * `file_scene_is_uploaded_once_then_cached`
+//! * `worker_still_loading_does_not_hold_back_others`
 //! * `stalled_worker_loses_its_leases`, `tail_duplicates_route_around_a_stalled_worker`,
 //!   `verify_catches_a_lying_worker`, `verify_passes_honest_workers`
 //! * `worker_binary_with_wrong_token_exits_non_zero` (needs the rtrt-worker binary built)
@@ -47,6 +48,11 @@ async fn start_master_with(
     camera: CameraChoice,
     tweak: impl FnOnce(&mut Config),
 ) -> Master {
+    // RUST_LOG=debug shows the master's and workers' logs of a failing test.
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_test_writer()
+        .try_init();
     let mut cfg = Config::new(scene, TOKEN);
     cfg.width = SIZE;
     cfg.height = SIZE;
@@ -125,15 +131,16 @@ async fn one_worker_orbit_matches_render_image() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn three_workers_static_matches_render_image() {
     let cache = tempfile::tempdir().unwrap();
-    let m = start_master("builtin:cornell", Some(5), CameraChoice::Static).await;
+    let m = start_master("builtin:cornell", Some(10), CameraChoice::Static).await;
     let workers: Vec<_> = (0..3).map(|_| start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()))).collect();
     let (summary, frames) = finish(m).await;
     assert_frames_exact("builtin:cornell", &frames);
     let s = &summary.stats;
-    assert_eq!(s["frames"], 5);
+    assert_eq!(s["frames"], 10);
     assert!(s["tiles_unchanged"].as_u64().unwrap() > 0, "a static camera sends unchanged tiles: {s}");
     assert!(s["compression_ratio"].as_f64().unwrap() > 1.0, "{s}");
-    assert_eq!(s["workers"].as_array().unwrap().len(), 3);
+    // A fast run may end before the last worker has even connected.
+    assert!((1..=3).contains(&s["workers"].as_array().unwrap().len()), "{s}");
     for (w, _) in workers {
         tokio::time::timeout(Duration::from_secs(10), w).await.unwrap().unwrap().unwrap();
     }
@@ -226,14 +233,28 @@ async fn file_scene_is_uploaded_once_then_cached() {
     .unwrap();
     std::fs::write(obj.with_extension("mtl"), "newmtl red\nKd 0.8 0.2 0.2\nKa 0.1 0.1 0.1\n").unwrap();
     let spec = obj.display().to_string();
+    // A worker-side copy that differs from the master's (another colour).
+    // The master's scene root is the OBJ's folder (it holds every file).
+    let stale = tempfile::tempdir().unwrap();
+    std::fs::copy(&obj, stale.path().join("room.obj")).unwrap();
+    std::fs::write(stale.path().join("room.mtl"), "newmtl red\nKd 0.2 0.8 0.2\n").unwrap();
+    let root = obj.parent().unwrap();
     let cache = tempfile::tempdir().unwrap();
-    for round in 0..2 {
+    let empty_cache = tempfile::tempdir().unwrap();
+    // (scenes dir, cache, uploads expected)
+    let rounds = [
+        (Some(stale.path()), cache.path(), 1), // stale local copy: upload into the cache
+        (Some(stale.path()), cache.path(), 0), // restarted: found in the cache
+        (Some(root), empty_cache.path(), 0),   // matching local copy: used in place
+    ];
+    for (round, (scenes_dir, cache_dir, expected)) in rounds.into_iter().enumerate() {
         let m = start_master(&spec, Some(2), CameraChoice::Static).await;
-        let (w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+        let mut wc = worker_config(&m.addr, TOKEN, 2, cache_dir);
+        wc.scenes_dir = scenes_dir.map(|p| p.to_path_buf());
+        let (w, _) = start_worker(wc);
         let (summary, frames) = finish(m).await;
         assert_frames_exact(&spec, &frames);
-        let uploads = summary.stats["scene_uploads"].as_u64().unwrap();
-        assert_eq!(uploads, if round == 0 { 1 } else { 0 }, "round {round}");
+        assert_eq!(summary.stats["scene_uploads"], expected, "round {round}");
         tokio::time::timeout(Duration::from_secs(10), w).await.unwrap().unwrap().unwrap();
     }
 }
@@ -269,8 +290,10 @@ fn worker_bin() -> Option<std::path::PathBuf> {
 enum Fake {
     /// Takes jobs and never answers (but keeps heartbeating).
     Stall,
-    /// Answers every job at once with black pixels (correctly hashed).
+    /// Answers every job, a little slowly, with black pixels (correctly hashed).
     Lie,
+    /// Never finishes loading the scene.
+    NeverReady,
 }
 
 /// A worker written directly against rtrt-proto, to misbehave on purpose.
@@ -278,6 +301,8 @@ async fn fake_worker(addr: &str, name: &str, how: Fake) -> JoinHandle<()> {
     use futures::{SinkExt, StreamExt};
     use rtrt_proto::*;
     let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+    // As real workers do: without it Nagle holds small results for a delayed ACK.
+    s.set_nodelay(true).unwrap();
     let hello = WorkerHello {
         version: PROTOCOL_VERSION,
         name: name.into(),
@@ -290,13 +315,16 @@ async fn fake_worker(addr: &str, name: &str, how: Fake) -> JoinHandle<()> {
     tokio::spawn(async move {
         while let Some(Ok(msg)) = f.next().await {
             let reply = match msg {
-                MasterMsg::LoadScene { scene_id, .. } => {
-                    Some(WorkerMsg::SceneReady { scene_id, stats: BuildStatsMsg::default() })
-                }
+                MasterMsg::LoadScene { scene_id, .. } => match how {
+                    Fake::NeverReady => None,
+                    _ => Some(WorkerMsg::SceneReady { scene_id, stats: BuildStatsMsg::default() }),
+                },
                 MasterMsg::Heartbeat { seq } => Some(WorkerMsg::Heartbeat { seq, jobs_in_flight: 0 }),
                 MasterMsg::TileJob { frame_id, job_id, rect } => match how {
-                    Fake::Stall => None,
+                    Fake::Stall | Fake::NeverReady => None,
                     Fake::Lie => {
+                        // Slow enough that the honest worker gets ready and shares the work.
+                        tokio::time::sleep(Duration::from_millis(3)).await;
                         let black = vec![0u8; rect.rgb_len().unwrap()];
                         Some(WorkerMsg::TileResult(TileResult {
                             frame_id,
@@ -355,6 +383,18 @@ async fn tail_duplicates_route_around_a_stalled_worker() {
     assert!(summary.stats["duplicates_sent"].as_u64().unwrap() >= 1, "{}", summary.stats);
     assert_eq!(summary.stats["lost_jobs"], 0);
     staller.abort();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn worker_still_loading_does_not_hold_back_others() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master("builtin:cornell", Some(3), CameraChoice::Static).await;
+    let loader = fake_worker(&m.addr, "loader", Fake::NeverReady).await;
+    let (_w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+    let (summary, frames) = finish(m).await;
+    assert_frames_exact("builtin:cornell", &frames);
+    assert_eq!(summary.stats["lost_jobs"], 0);
+    loader.abort();
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
