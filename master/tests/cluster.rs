@@ -6,13 +6,14 @@
 //! bit for bit.
 //!
 //! Tests:
-//! * `one_worker_orbit_matches_render_image`, `three_workers_static_matches_render_image`
+//! * `one_worker_orbit_matches_render_image`, `three_workers_mixed_modes_static_matches_render_image`
 //! * `worker_killed_mid_run_loses_no_frame`
 //! * `wrong_token_is_rejected_and_others_keep_working`
 //! * `garbage_and_oversized_prefix_do_not_hurt_the_master`
 //! * `worker_joining_mid_run_gets_work`
 //! * `file_scene_is_uploaded_once_then_cached`
 //! * `worker_still_loading_does_not_hold_back_others`
+//! * `worker_reconnects_after_a_cut_connection`
 //! * `stalled_worker_loses_its_leases`, `tail_duplicates_route_around_a_stalled_worker`,
 //!   `verify_catches_a_lying_worker`, `verify_passes_honest_workers`
 //! * `worker_binary_with_wrong_token_exits_non_zero` (needs the rtrt-worker binary built)
@@ -129,10 +130,19 @@ async fn one_worker_orbit_matches_render_image() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn three_workers_static_matches_render_image() {
+async fn three_workers_mixed_modes_static_matches_render_image() {
     let cache = tempfile::tempdir().unwrap();
     let m = start_master("builtin:cornell", Some(10), CameraChoice::Static).await;
-    let workers: Vec<_> = (0..3).map(|_| start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()))).collect();
+    // Mixed trace modes (as --local-worker-modes gives): the pixels must not care.
+    let modes = [Some(TraceMode::Single), Some(TraceMode::Auto), None];
+    let workers: Vec<_> = modes
+        .into_iter()
+        .map(|mode| {
+            let mut c = worker_config(&m.addr, TOKEN, 1, cache.path());
+            c.mode = mode;
+            start_worker(c)
+        })
+        .collect();
     let (summary, frames) = finish(m).await;
     assert_frames_exact("builtin:cornell", &frames);
     let s = &summary.stats;
@@ -420,4 +430,46 @@ async fn verify_passes_honest_workers() {
     let s = &summary.stats;
     assert!(s["verify_checked"].as_u64().unwrap() > 0, "{s}");
     assert_eq!(s["verify_mismatches"], 0, "{s}");
+}
+
+/// A TCP proxy to `target`; notifying the returned `Notify` cuts every
+/// connection open at that moment (later ones pass normally).
+async fn cutting_proxy(target: String) -> (String, std::sync::Arc<tokio::sync::Notify>) {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap().to_string();
+    let cut = std::sync::Arc::new(tokio::sync::Notify::new());
+    let cut2 = cut.clone();
+    tokio::spawn(async move {
+        while let Ok((mut inbound, _)) = listener.accept().await {
+            let Ok(mut outbound) = tokio::net::TcpStream::connect(&target).await else { continue };
+            let _ = inbound.set_nodelay(true);
+            let _ = outbound.set_nodelay(true);
+            let cut = cut2.clone();
+            tokio::spawn(async move {
+                tokio::select! {
+                    _ = tokio::io::copy_bidirectional(&mut inbound, &mut outbound) => {}
+                    _ = cut.notified() => {}
+                }
+            });
+        }
+    });
+    (addr, cut)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn worker_reconnects_after_a_cut_connection() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master("builtin:cornell", None, CameraChoice::Orbit(2.0)).await;
+    let (proxy, cut) = cutting_proxy(m.addr.clone()).await;
+    let (_w, _) = start_worker(worker_config(&proxy, TOKEN, 2, cache.path()));
+    let mut seen = Vec::new();
+    wait_frames(&m.frames, &mut seen, 2).await;
+    cut.notify_waiters();
+    let target = seen.len() + 6;
+    wait_frames(&m.frames, &mut seen, target).await;
+    m.shutdown.cancel();
+    let (summary, rest) = finish(m).await;
+    seen.extend(rest);
+    assert_frames_exact("builtin:cornell", &seen);
+    assert!(summary.stats["reconnects"].as_u64().unwrap() >= 1, "{}", summary.stats);
 }

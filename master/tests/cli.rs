@@ -1,0 +1,150 @@
+//! The real `rtrt-master` binary with real `rtrt-worker` processes.
+//!
+//! These need the `rtrt-worker` binary in the same target folder (it is built
+//! by `cargo test --workspace`, or `cargo build -p rtrt-worker`); without it
+//! they print a notice and pass.
+//!
+//! Tests:
+//! * `headless_run_writes_stats_and_png`
+//! * `camera_path_file_is_followed_and_bad_files_are_reported`
+//! * `ctrl_c_stops_master_and_local_workers`
+
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn master_bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_rtrt-master"))
+}
+
+/// The worker binary beside the master's, if it has been built.
+fn have_worker() -> bool {
+    let p = master_bin().with_file_name(format!("rtrt-worker{}", std::env::consts::EXE_SUFFIX));
+    if !p.is_file() {
+        eprintln!("skipped: the rtrt-worker binary is not built (cargo build -p rtrt-worker)");
+    }
+    p.is_file()
+}
+
+fn small_run(dir: &std::path::Path) -> Command {
+    let mut c = Command::new(master_bin());
+    c.args(["--headless", "--scene", "builtin:cornell", "--width", "64", "--height", "48"])
+        .args(["--local-workers", "2", "--worker-threads", "1"])
+        .env_remove("RTRT_TOKEN")
+        .env("XDG_CACHE_HOME", dir.join("cache"))
+        .stdin(Stdio::null());
+    c
+}
+
+#[test]
+fn headless_run_writes_stats_and_png() {
+    if !have_worker() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (stats, png) = (dir.path().join("stats.json"), dir.path().join("last.png"));
+    let out = small_run(dir.path())
+        .args(["--frames", "6", "--local-worker-modes", "single,auto"])
+        .arg("--stats-json")
+        .arg(&stats)
+        .arg("--out")
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(s["frames"], 6);
+    for key in [
+        "fps_mean",
+        "fps_median",
+        "fps_p5",
+        "frame_latency_ms",
+        "wire_bytes",
+        "raw_bytes",
+        "wire_mb_per_s",
+        "raw_mb_per_s",
+        "compression_ratio",
+        "tiles_unchanged",
+        "lost_jobs",
+        "reconnects",
+        "duplicates_sent",
+        "verify_mismatches",
+    ] {
+        assert!(!s[key].is_null(), "{key} missing from {s}");
+    }
+    let workers = s["workers"].as_array().unwrap();
+    assert!(!workers.is_empty());
+    for w in workers {
+        for key in ["name", "tiles", "tiles_per_s", "busy_frac"] {
+            assert!(!w[key].is_null(), "{key} missing from {w}");
+        }
+    }
+    let img = image::open(&png).unwrap();
+    assert_eq!((img.width(), img.height()), (64, 48));
+}
+
+#[test]
+fn camera_path_file_is_followed_and_bad_files_are_reported() {
+    if !have_worker() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("path.txt");
+    std::fs::write(&path, "# t eye look up fov\n0 0 1 4 0 1 0 0 1 0 45\n1 4 1 0 0 1 0 0 1 0 45\n").unwrap();
+    let out = small_run(dir.path()).args(["--frames", "3", "--camera-path"]).arg(&path).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+
+    std::fs::write(&path, "0 0 1 4 0 1 0 0 1 0 45\n0.5 0 1 4\n").unwrap();
+    let out = small_run(dir.path()).args(["--frames", "3", "--camera-path"]).arg(&path).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("line 2"), "{stderr}");
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn ctrl_c_stops_master_and_local_workers() {
+    if !have_worker() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let stats = dir.path().join("stats.json");
+    let mut child = small_run(dir.path()).arg("--stats-json").arg(&stats).stderr(Stdio::null()).spawn().unwrap();
+    let pid = child.id() as libc::pid_t;
+    std::thread::sleep(Duration::from_millis(1500));
+    let workers = children_of(pid);
+    assert_eq!(workers.len(), 2, "two local workers run");
+    // SAFETY: sending a signal to our own child process.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGINT) }, 0);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "master did not stop on SIGINT");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(status.success(), "{status:?}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert!(s["frames"].as_u64().unwrap() > 0, "{s}");
+    // The master stopped and reaped its workers before exiting.
+    for w in workers {
+        assert!(!std::path::Path::new(&format!("/proc/{w}")).exists(), "worker {w} outlived the master");
+    }
+}
+
+/// Pids whose parent is `pid` (Linux /proc).
+#[cfg(target_os = "linux")]
+fn children_of(pid: libc::pid_t) -> Vec<String> {
+    std::fs::read_dir("/proc")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| {
+            let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) else { return false };
+            let ppid = stat.rsplit(')').next().and_then(|r| r.split_whitespace().nth(1));
+            ppid == Some(pid.to_string().as_str())
+        })
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect()
+}
