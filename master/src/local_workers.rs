@@ -8,12 +8,19 @@
 //! asks the kernel for `SIGTERM` when the master dies (`PR_SET_PDEATHSIG`),
 //! which covers a master killed outright. Spawn them from the main thread: the
 //! death signal follows the thread that forked.
+//!
+//! Where there is no worker binary (e.g. `cargo run -p rtrt-master` on a fresh
+//! clone builds only the master), [`spawn_in_process`] runs the same node code
+//! as tasks of the master's runtime instead; they render on their own rayon
+//! pools and stop with the run.
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
 use rtrt_core::TraceMode;
+use rtrt_worker::node::{self, NodeConfig};
+use tokio_util::sync::CancellationToken;
 use tracing::{info, warn};
 
 /// How to start the local workers.
@@ -103,6 +110,27 @@ impl Drop for LocalWorkers {
             let _ = child.wait();
         }
     }
+}
+
+/// Runs `spec.count` workers as tasks on the current tokio runtime until
+/// `stop` fires or the master dismisses them.
+pub fn spawn_in_process(spec: &LocalSpec, stop: &CancellationToken) -> Vec<tokio::task::JoinHandle<()>> {
+    (0..spec.count)
+        .map(|i| {
+            let mut c = NodeConfig::new(spec.master.to_string(), spec.token.clone());
+            c.threads = spec.threads.max(1);
+            c.name = format!("local-{i}");
+            c.mode = spec.modes.get(i).copied();
+            c.scenes_dir = spec.scenes_dir.clone();
+            c.retry_for = std::time::Duration::from_secs(5);
+            let stop = stop.clone();
+            tokio::spawn(async move {
+                if let Err(e) = node::run(c, stop).await {
+                    warn!("in-process worker {i} failed: {e}");
+                }
+            })
+        })
+        .collect()
 }
 
 /// Asks the kernel to send the child SIGTERM when this thread's process dies.

@@ -6,7 +6,7 @@ use std::sync::{Arc, Mutex};
 
 use clap::Parser;
 use rtrt_master::display::Display;
-use rtrt_master::local_workers::{worker_binary, LocalSpec, LocalWorkers};
+use rtrt_master::local_workers::{spawn_in_process, worker_binary, LocalSpec, LocalWorkers};
 use rtrt_master::{Args, Config};
 use tokio_util::sync::CancellationToken;
 use tracing::{info, warn};
@@ -72,24 +72,31 @@ fn real_main(args: Args) -> anyhow::Result<()> {
     };
 
     // Local workers, spawned from the main thread (see local_workers).
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let scenes_dir = rtrt_scenes::Spec::parse(&args.scene).ok().and_then(|s| match s {
+        rtrt_scenes::Spec::Manifest { path, .. } | rtrt_scenes::Spec::Obj(path) => {
+            path.canonicalize().ok()?.parent().map(|p| p.to_path_buf())
+        }
+        rtrt_scenes::Spec::Builtin(_) => None,
+    });
+    let spec = LocalSpec {
+        count: local,
+        threads: args.worker_threads.unwrap_or((cores / local.max(1)).max(1)),
+        modes: args.local_worker_modes.clone(),
+        master: addr,
+        token: token.clone(),
+        scenes_dir,
+    };
+    let mut in_process = false;
     let _workers = if local > 0 {
-        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-        let scenes_dir = rtrt_scenes::Spec::parse(&args.scene).ok().and_then(|s| match s {
-            rtrt_scenes::Spec::Manifest { path, .. } | rtrt_scenes::Spec::Obj(path) => {
-                path.canonicalize().ok()?.parent().map(|p| p.to_path_buf())
+        match worker_binary() {
+            Ok(bin) => Some(LocalWorkers::spawn(&bin, &spec).map_err(anyhow::Error::msg)?),
+            Err(e) => {
+                info!("{e}; running the {local} local workers in this process instead");
+                in_process = true;
+                None
             }
-            rtrt_scenes::Spec::Builtin(_) => None,
-        });
-        let spec = LocalSpec {
-            count: local,
-            threads: args.worker_threads.unwrap_or((cores / local).max(1)),
-            modes: args.local_worker_modes.clone(),
-            master: addr,
-            token: token.clone(),
-            scenes_dir,
-        };
-        let bin = worker_binary().map_err(anyhow::Error::msg)?;
-        Some(LocalWorkers::spawn(&bin, &spec).map_err(anyhow::Error::msg)?)
+        }
     } else {
         None
     };
@@ -103,6 +110,13 @@ fn real_main(args: Args) -> anyhow::Result<()> {
             on_signal.cancel();
         }
     });
+    let workers_stop = CancellationToken::new();
+    let in_process_workers = if in_process {
+        let _guard = runtime.enter();
+        spawn_in_process(&spec, &workers_stop)
+    } else {
+        Vec::new()
+    };
     let run_shutdown = shutdown.clone();
     let handle = runtime.spawn(async move {
         let listener = tokio::net::TcpListener::from_std(std_listener)?;
@@ -113,7 +127,12 @@ fn real_main(args: Args) -> anyhow::Result<()> {
             shutdown.cancel();
         }
     }
-    let summary = runtime.block_on(handle)??;
+    let summary = runtime.block_on(handle);
+    workers_stop.cancel();
+    for w in in_process_workers {
+        let _ = runtime.block_on(w);
+    }
+    let summary = summary??;
     info!(frames = summary.frames, "done");
     if summary.stats["verify_mismatches"].as_u64().unwrap_or(0) > 0 {
         warn!("verification found mismatching tiles");
