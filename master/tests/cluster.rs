@@ -266,7 +266,18 @@ async fn file_scene_is_uploaded_once_then_cached() {
         assert_frames_exact(&spec, &frames);
         assert_eq!(summary.stats["scene_uploads"], expected, "round {round}");
         tokio::time::timeout(Duration::from_secs(10), w).await.unwrap().unwrap().unwrap();
+        if round == 1 {
+            // Corrupt the cache entry: the next worker using it must notice and fetch again.
+            let entry = std::fs::read_dir(cache.path()).unwrap().flatten().find(|e| e.path().is_dir()).unwrap();
+            std::fs::write(entry.path().join("room.mtl"), "newmtl red\nKd 0 0 1\n").unwrap();
+        }
     }
+    let m = start_master(&spec, Some(2), CameraChoice::Static).await;
+    let (w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+    let (summary, frames) = finish(m).await;
+    assert_frames_exact(&spec, &frames);
+    assert_eq!(summary.stats["scene_uploads"], 1, "a corrupted cache entry is replaced");
+    tokio::time::timeout(Duration::from_secs(10), w).await.unwrap().unwrap().unwrap();
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

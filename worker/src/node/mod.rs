@@ -172,7 +172,10 @@ pub fn run_cli(args: NodeArgs) -> anyhow::Result<()> {
             on_signal.cancel();
         }
     });
-    rt.block_on(run(config, shutdown))?;
+    let result = rt.block_on(run(config, shutdown));
+    // A scene build may still be running on a blocking thread: do not wait for it.
+    rt.shutdown_timeout(std::time::Duration::from_millis(500));
+    result?;
     Ok(())
 }
 

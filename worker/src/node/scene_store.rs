@@ -164,7 +164,8 @@ pub fn receive_into_cache(
         return Err(format!("received scene files hash to {got}, the master announced {hash}"));
     }
     let entry = cache_dir.join(hash.to_hex());
-    if !entry.join(COMPLETE_MARKER).is_file() {
+    // Always rewrite: an existing entry did not match (or it would have been used).
+    {
         let tmp = cache_dir.join(format!(".tmp-{}-{}", hash.to_hex(), std::process::id()));
         let write = || -> std::io::Result<()> {
             let _ = std::fs::remove_dir_all(&tmp);
