@@ -19,9 +19,6 @@ use crate::camera_path::{parse_keyframes, Keyframe, DEFAULT_ORBIT_DEG, DEFAULT_P
 use crate::queue::{QueuePolicy, TileOrder};
 use crate::stats::Rates;
 
-/// The default address: loopback only, a fixed port remote workers can be told.
-pub const DEFAULT_LISTEN: &str = "127.0.0.1:7878";
-
 /// rtrt master: serves a scene to render workers, assembles and shows the frames.
 ///
 /// With no flags it starts two local workers on the bundled default scene and
@@ -102,8 +99,8 @@ pub struct Args {
     /// With --verify: check one accepted tile in this many.
     #[arg(long, default_value_t = 20, value_name = "N")]
     pub verify_every: u64,
-    /// Frames whose tiles may be out at once (at least 2, so no worker idles
-    /// at a frame boundary).
+    /// Frames in flight at once: 2 or more keep workers busy across frame
+    /// boundaries (more helps big clusters); 1 gives the lowest latency.
     #[arg(long, default_value_t = 2)]
     pub pipeline: usize,
     /// Jobs in flight per worker thread.
