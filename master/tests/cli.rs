@@ -44,7 +44,7 @@ fn headless_run_writes_stats_and_png() {
     let dir = tempfile::tempdir().unwrap();
     let (stats, png) = (dir.path().join("stats.json"), dir.path().join("last.png"));
     let out = small_run(dir.path())
-        .args(["--frames", "6", "--local-worker-modes", "single,auto"])
+        .args(["--frames", "6", "--local-worker-modes", "single,packet4"])
         .arg("--stats-json")
         .arg(&stats)
         .arg("--out")

@@ -133,8 +133,9 @@ async fn one_worker_orbit_matches_render_image() {
 async fn three_workers_mixed_modes_static_matches_render_image() {
     let cache = tempfile::tempdir().unwrap();
     let m = start_master("builtin:cornell", Some(10), CameraChoice::Static).await;
-    // Mixed trace modes (as --local-worker-modes gives): the pixels must not care.
-    let modes = [Some(TraceMode::Single), Some(TraceMode::Auto), None];
+    // Mixed trace modes (as --local-worker-modes gives; a mode the CPU lacks
+    // falls back to a narrower one): the pixels must not care.
+    let modes = [Some(TraceMode::Single), Some(TraceMode::Packet16), Some(TraceMode::Auto)];
     let workers: Vec<_> = modes
         .into_iter()
         .map(|mode| {

@@ -479,17 +479,7 @@ fn frame_ctx(fs: &FrameStart, forced: Option<TraceMode>) -> Result<Arc<FrameCtx>
     Ok(Arc::new(FrameCtx { camera, settings, compression: fs.compression, allow_unchanged: fs.allow_unchanged }))
 }
 
-/// The widest SIMD instruction set this build can use, for the master's display.
+/// The widest SIMD instruction set this CPU runs packets with, for the master's display.
 fn simd_name() -> &'static str {
-    if cfg!(target_feature = "avx512f") {
-        "avx512"
-    } else if cfg!(target_feature = "avx2") {
-        "avx2"
-    } else if cfg!(target_feature = "sse2") {
-        "sse2"
-    } else if cfg!(target_feature = "neon") {
-        "neon"
-    } else {
-        "scalar"
-    }
+    rtrt_core::simd::Isa::detect().name()
 }
