@@ -187,7 +187,14 @@ enum SessionEnd {
     /// Our caller asked us to stop.
     Stopped,
     /// The connection broke; worth reconnecting.
-    Lost(String),
+    Lost(Lost),
+}
+
+impl SessionEnd {
+    /// A connection lost after the handshake.
+    fn lost(reason: impl Into<String>) -> Self {
+        SessionEnd::Lost(Lost { reason: reason.into(), served: true })
+    }
 }
 
 /// Serves the master at `config.master` until dismissed, stopped, or the
@@ -208,36 +215,50 @@ pub async fn run(config: NodeConfig, shutdown: CancellationToken) -> Result<(), 
             _ = shutdown.cancelled() => return Ok(()),
             r = TcpStream::connect(&config.master) => r,
         };
-        let stream = match stream {
-            Ok(s) => s,
-            Err(e) => {
-                if trying_since.elapsed() >= config.retry_for {
-                    info!(master = %config.master, "master unreachable ({e}); giving up");
-                    return Ok(());
+        let failure = match stream {
+            Err(e) => format!("connect failed ({e})"),
+            Ok(stream) => {
+                let _ = stream.set_nodelay(true);
+                match session(&config, &pool, &mut built, stream, &shutdown).await? {
+                    SessionEnd::Dismissed(reason) => {
+                        info!("master dismissed us: {reason}");
+                        return Ok(());
+                    }
+                    SessionEnd::Stopped => return Ok(()),
+                    SessionEnd::Lost(why) => {
+                        // A session that got past the handshake restarts the clock and
+                        // the backoff; one that did not counts as a failed attempt.
+                        if why.served {
+                            warn!("connection to the master lost: {}; reconnecting", why.reason);
+                            trying_since = Instant::now();
+                            backoff = Duration::from_millis(50);
+                            continue;
+                        }
+                        why.reason
+                    }
                 }
-                debug!(master = %config.master, "connect failed ({e}); retrying in {backoff:?}");
-                tokio::select! {
-                    _ = shutdown.cancelled() => return Ok(()),
-                    _ = tokio::time::sleep(backoff) => {}
-                }
-                backoff = (backoff * 2).min(Duration::from_secs(2));
-                continue;
             }
         };
-        backoff = Duration::from_millis(50);
-        let _ = stream.set_nodelay(true);
-        match session(&config, &pool, &mut built, stream, &shutdown).await? {
-            SessionEnd::Dismissed(reason) => {
-                info!("master dismissed us: {reason}");
-                return Ok(());
-            }
-            SessionEnd::Stopped => return Ok(()),
-            SessionEnd::Lost(why) => {
-                warn!("connection to the master lost: {why}; reconnecting");
-                trying_since = Instant::now();
-            }
+        if trying_since.elapsed() >= config.retry_for {
+            info!(master = %config.master, "master unreachable: {failure}; giving up");
+            return Ok(());
         }
+        debug!(master = %config.master, "{failure}; retrying in {backoff:?}");
+        tokio::select! {
+            _ = shutdown.cancelled() => return Ok(()),
+            _ = tokio::time::sleep(backoff) => {}
+        }
+        backoff = (backoff * 2).min(Duration::from_secs(2));
     }
+}
+
+/// Why a connection was lost.
+#[derive(Debug)]
+struct Lost {
+    /// What happened, for the log.
+    reason: String,
+    /// Whether the handshake had succeeded (the master was really there).
+    served: bool,
 }
 
 /// What a blocking scene task reports back to the session loop.
@@ -282,7 +303,7 @@ async fn session(
     let worker_id = match client_handshake(&mut stream, &hello, &config.token, DEFAULT_HANDSHAKE_TIMEOUT).await {
         Ok(id) => id,
         Err(ProtoError::Rejected { reason }) => return Err(NodeError::Rejected(reason)),
-        Err(e) => return Ok(SessionEnd::Lost(format!("handshake failed: {e}"))),
+        Err(e) => return Ok(SessionEnd::Lost(Lost { reason: format!("handshake failed: {e}"), served: false })),
     };
     info!(worker_id, master = %config.master, "connected");
     let (mut sink, mut source) = Framed::new(stream, FrameCodec::<MasterMsg, WorkerMsg>::new()).split();
@@ -318,7 +339,7 @@ async fn session(
             }
             _ = heartbeat.tick() => {
                 if last_heard.elapsed() > config.master_timeout {
-                    break SessionEnd::Lost(format!("no word from the master for {:?}", config.master_timeout));
+                    break SessionEnd::lost(format!("no word from the master for {:?}", config.master_timeout));
                 }
                 let jobs_in_flight = out.in_flight.load(Ordering::Relaxed);
                 let _ = tx.send(WorkerMsg::Heartbeat { seq: last_seq, jobs_in_flight });
@@ -346,8 +367,8 @@ async fn session(
             }
             msg = source.next() => {
                 let msg = match msg {
-                    None => break SessionEnd::Lost("the master closed the connection".into()),
-                    Some(Err(e)) => break SessionEnd::Lost(e.to_string()),
+                    None => break SessionEnd::lost("the master closed the connection"),
+                    Some(Err(e)) => break SessionEnd::lost(e.to_string()),
                     Some(Ok(m)) => m,
                 };
                 last_heard = Instant::now();
@@ -382,10 +403,10 @@ async fn session(
                     }
                     MasterMsg::SceneFileChunk(chunk) => {
                         let Some(s) = scene.as_mut() else {
-                            break SessionEnd::Lost("scene file chunk without a scene".into());
+                            break SessionEnd::lost("scene file chunk without a scene");
                         };
                         let Some(transfer) = s.transfer.as_mut() else {
-                            break SessionEnd::Lost("scene file chunk that was not asked for".into());
+                            break SessionEnd::lost("scene file chunk that was not asked for");
                         };
                         match transfer.push(chunk) {
                             Ok(None) => {}
@@ -442,7 +463,7 @@ async fn session(
                         cancelled_upto = Some(cancelled_upto.map_or(frame_id, |c| c.max(frame_id)));
                     }
                     other @ (MasterMsg::Challenge { .. } | MasterMsg::Accept { .. } | MasterMsg::Reject { .. }) => {
-                        break SessionEnd::Lost(format!("unexpected {} after the handshake", other.kind()));
+                        break SessionEnd::lost(format!("unexpected {} after the handshake", other.kind()));
                     }
                 }
             }

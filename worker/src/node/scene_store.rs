@@ -189,3 +189,52 @@ pub fn receive_into_cache(
     }
     load_and_build(&entry, spec, hash)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OBJ: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+
+    fn files() -> Vec<SceneFile> {
+        vec![SceneFile { rel_path: "m/tri.obj".into(), bytes: OBJ.as_bytes().to_vec() }]
+    }
+
+    fn obj_ref() -> SceneRef {
+        SceneRef::Obj { rel: "m/tri.obj".into() }
+    }
+
+    #[test]
+    fn received_files_are_verified_cached_and_found_again() {
+        let cache = std::env::temp_dir().join(format!("rtrt-store-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&cache);
+        let hash = content_hash_scene_files(&files());
+        assert!(matches!(load_local(&cache, None, &obj_ref(), None, hash), Ok(LocalLoad::Missing)));
+        let wrong = rtrt_proto::content_hash_builtin("not these files");
+        let err = receive_into_cache(&cache, &obj_ref(), wrong, files()).unwrap_err();
+        assert!(err.contains("hash"), "{err}");
+        assert!(cached_hashes(&cache).is_empty(), "nothing is cached from a bad transfer");
+        let built = receive_into_cache(&cache, &obj_ref(), hash, files()).unwrap();
+        assert_eq!(built.stats.triangles, 1);
+        assert_eq!(cached_hashes(&cache), vec![hash]);
+        assert!(matches!(load_local(&cache, None, &obj_ref(), None, hash), Ok(LocalLoad::Built(_))));
+        // A scenes folder with different content is not used.
+        let other = cache.join("elsewhere");
+        std::fs::create_dir_all(other.join("m")).unwrap();
+        std::fs::write(other.join("m/tri.obj"), "v 0 0 0\nv 2 0 0\nv 0 2 0\nf 1 2 3\n").unwrap();
+        let empty = cache.join("empty-cache");
+        assert!(matches!(load_local(&empty, Some(&other), &obj_ref(), None, hash), Ok(LocalLoad::Missing)));
+        let _ = std::fs::remove_dir_all(&cache);
+    }
+
+    #[test]
+    fn unsafe_paths_are_refused() {
+        let cache = std::env::temp_dir().join(format!("rtrt-store-test-bad-{}", std::process::id()));
+        let bad = vec![SceneFile { rel_path: "../escape.obj".into(), bytes: OBJ.as_bytes().to_vec() }];
+        let hash = content_hash_scene_files(&bad);
+        let spec = SceneRef::Obj { rel: "../escape.obj".into() };
+        assert!(receive_into_cache(&cache, &spec, hash, bad).is_err());
+        assert!(!cache.parent().unwrap().join("escape.obj").exists());
+        let _ = std::fs::remove_dir_all(&cache);
+    }
+}
