@@ -23,8 +23,11 @@ use crate::stats::Rates;
 ///
 /// With no flags it starts two local workers on the bundled default scene and
 /// opens a window (or runs headless where no display is available).
+///
+/// Window controls: W/S or Up/Down move, A/D strafe, Q/E down/up, Left/Right
+/// turn, drag with the left mouse button to look, Esc quits.
 #[derive(Parser, Debug, Clone)]
-#[command(version, about, long_about = None)]
+#[command(version)]
 pub struct Args {
     /// Address to accept workers on. Loopback unless you give another
     /// address (use 0.0.0.0:PORT to accept workers from other machines).
@@ -51,18 +54,21 @@ pub struct Args {
     /// variable). Generated, and printed when --listen is given, if unset.
     #[arg(long, env = "RTRT_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
-    /// rtrt-worker processes to start on this machine and stop on exit
-    /// [default: 2 without --listen, 0 with it].
+    /// rtrt-worker processes to start on this machine and stop on exit (found
+    /// beside this executable or at RTRT_WORKER_BIN; without one they run
+    /// inside the master) [default: 2 without --listen, 0 with it].
     #[arg(long, value_name = "N")]
     pub local_workers: Option<usize>,
     /// Render threads per local worker [default: cores / local workers].
     #[arg(long, value_name = "T")]
     pub worker_threads: Option<usize>,
-    /// Comma-separated trace mode per local worker (e.g. single,auto),
+    /// Comma-separated trace mode per local worker (e.g. single,packet16),
     /// overriding --mode for that worker; for testing mixed clusters.
     #[arg(long, value_name = "M,M,...", value_delimiter = ',')]
     pub local_worker_modes: Vec<TraceMode>,
-    /// Trace mode requested from workers (single, auto, ...; auto = fastest).
+    /// Trace mode requested from workers: single, packet4, packet8, packet16 or
+    /// auto (the fastest the worker's CPU runs; a mode it lacks falls back).
+    /// The pixels are the same in every mode.
     #[arg(long, default_value = "auto")]
     pub mode: TraceMode,
     /// Never open a window.
