@@ -14,6 +14,7 @@
 //! * `file_scene_is_uploaded_once_then_cached`
 //! * `worker_still_loading_does_not_hold_back_others`
 //! * `worker_reconnects_after_a_cut_connection`
+//! * `worker_exits_cleanly_when_the_master_vanishes`
 //! * `stalled_worker_loses_its_leases`, `tail_duplicates_route_around_a_stalled_worker`,
 //!   `verify_catches_a_lying_worker`, `verify_passes_honest_workers`
 //! * `worker_binary_with_wrong_token_exits_non_zero` (needs the rtrt-worker binary built)
@@ -160,18 +161,23 @@ async fn three_workers_mixed_modes_static_matches_render_image() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn worker_killed_mid_run_loses_no_frame() {
     let cache = tempfile::tempdir().unwrap();
-    let m = start_master("builtin:cornell", Some(8), CameraChoice::Orbit(3.0)).await;
-    let (victim, _) = start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()));
+    let m = start_master("builtin:cornell", None, CameraChoice::Orbit(3.0)).await;
+    let mut vc = worker_config(&m.addr, TOKEN, 1, cache.path());
+    vc.name = "victim".into();
+    let (victim, _) = start_worker(vc);
     let others: Vec<_> = (0..2).map(|_| start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()))).collect();
     let mut seen = Vec::new();
-    wait_frames(&m.frames, &mut seen, 2).await;
+    wait_frames(&m.frames, &mut seen, 3).await;
     // Abrupt death: the task and its socket vanish without a goodbye.
     victim.abort();
+    let target = seen.len() + 8;
+    wait_frames(&m.frames, &mut seen, target).await;
+    m.shutdown.cancel();
     let (summary, rest) = finish(m).await;
     seen.extend(rest);
-    assert_eq!(seen.len(), 8);
     assert_frames_exact("builtin:cornell", &seen);
-    assert_eq!(summary.stats["frames"], 8);
+    let workers = summary.stats["workers"].as_array().unwrap().clone();
+    assert!(workers.iter().any(|w| w["name"] == "victim"), "{workers:?}");
     drop(others);
 }
 
@@ -422,7 +428,12 @@ async fn worker_still_loading_does_not_hold_back_others() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn verify_catches_a_lying_worker() {
     let cache = tempfile::tempdir().unwrap();
-    let m = start_master_with("builtin:cornell", Some(4), CameraChoice::Static, |c| c.verify_every = Some(1)).await;
+    let m = start_master_with("builtin:cornell", Some(4), CameraChoice::Static, |c| {
+        c.verify_every = Some(1);
+        // No tail duplicates: the liar's tiles must be its own, however slow.
+        c.policy.duplicate_tail = 0;
+    })
+    .await;
     let liar = fake_worker(&m.addr, "liar", Fake::Lie).await;
     let (_w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
     let (summary, _) = finish(m).await;
@@ -446,12 +457,12 @@ async fn verify_passes_honest_workers() {
 
 /// A TCP proxy to `target`; notifying the returned `Notify` cuts every
 /// connection open at that moment (later ones pass normally).
-async fn cutting_proxy(target: String) -> (String, std::sync::Arc<tokio::sync::Notify>) {
+async fn cutting_proxy(target: String) -> (String, std::sync::Arc<tokio::sync::Notify>, JoinHandle<()>) {
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap().to_string();
     let cut = std::sync::Arc::new(tokio::sync::Notify::new());
     let cut2 = cut.clone();
-    tokio::spawn(async move {
+    let acceptor = tokio::spawn(async move {
         while let Ok((mut inbound, _)) = listener.accept().await {
             let Ok(mut outbound) = tokio::net::TcpStream::connect(&target).await else { continue };
             let _ = inbound.set_nodelay(true);
@@ -465,14 +476,14 @@ async fn cutting_proxy(target: String) -> (String, std::sync::Arc<tokio::sync::N
             });
         }
     });
-    (addr, cut)
+    (addr, cut, acceptor)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn worker_reconnects_after_a_cut_connection() {
     let cache = tempfile::tempdir().unwrap();
     let m = start_master("builtin:cornell", None, CameraChoice::Orbit(2.0)).await;
-    let (proxy, cut) = cutting_proxy(m.addr.clone()).await;
+    let (proxy, cut, _acceptor) = cutting_proxy(m.addr.clone()).await;
     let (_w, _) = start_worker(worker_config(&proxy, TOKEN, 2, cache.path()));
     let mut seen = Vec::new();
     wait_frames(&m.frames, &mut seen, 2).await;
@@ -484,4 +495,25 @@ async fn worker_reconnects_after_a_cut_connection() {
     seen.extend(rest);
     assert_frames_exact("builtin:cornell", &seen);
     assert!(summary.stats["reconnects"].as_u64().unwrap() >= 1, "{}", summary.stats);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn worker_exits_cleanly_when_the_master_vanishes() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master("builtin:cornell", None, CameraChoice::Static).await;
+    // The worker sees the master only through a proxy, which can vanish.
+    let (proxy, cut, acceptor) = cutting_proxy(m.addr.clone()).await;
+    let mut wc = worker_config(&proxy, TOKEN, 1, cache.path());
+    wc.retry_for = Duration::from_millis(500);
+    let (w, _) = start_worker(wc);
+    let mut seen = Vec::new();
+    wait_frames(&m.frames, &mut seen, 1).await;
+    // No Shutdown message: the port closes and the connection drops.
+    acceptor.abort();
+    let _ = acceptor.await;
+    cut.notify_waiters();
+    let r = tokio::time::timeout(Duration::from_secs(10), w).await.expect("the worker gives up in time");
+    assert!(r.unwrap().is_ok(), "a vanished master is not an error");
+    m.shutdown.cancel();
+    finish(m).await;
 }
