@@ -421,9 +421,12 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, shared: Arc<Shared>) {
     let (tx, mut rx) = mpsc::unbounded_channel::<MasterMsg>();
     let writer = tokio::spawn(async move {
         while let Some(msg) = rx.recv().await {
-            let last = matches!(msg, MasterMsg::Shutdown { .. });
+            // Batch what is queued into one flush; stop after a shutdown.
+            let mut last = matches!(msg, MasterMsg::Shutdown { .. });
             sink.feed(msg).await?;
-            while let Ok(more) = rx.try_recv() {
+            while !last {
+                let Ok(more) = rx.try_recv() else { break };
+                last = matches!(more, MasterMsg::Shutdown { .. });
                 sink.feed(more).await?;
             }
             sink.flush().await?;

@@ -173,6 +173,7 @@ pub fn run_cli(args: NodeArgs) -> anyhow::Result<()> {
         }
     });
     let result = rt.block_on(run(config, shutdown));
+    debug!("node stopped: {result:?}");
     // A scene build may still be running on a blocking thread: do not wait for it.
     rt.shutdown_timeout(std::time::Duration::from_millis(500));
     result?;
@@ -310,9 +311,12 @@ async fn session(
     let (tx, mut rx) = mpsc::unbounded_channel::<WorkerMsg>();
     let writer = tokio::spawn(async move {
         while let Some(msg) = rx.recv().await {
-            let bye = matches!(msg, WorkerMsg::Goodbye);
+            // Batch what is queued into one flush; stop after the goodbye.
+            let mut bye = matches!(msg, WorkerMsg::Goodbye);
             sink.feed(msg).await?;
-            while let Ok(more) = rx.try_recv() {
+            while !bye {
+                let Ok(more) = rx.try_recv() else { break };
+                bye = matches!(more, WorkerMsg::Goodbye);
                 sink.feed(more).await?;
             }
             sink.flush().await?;
@@ -469,6 +473,7 @@ async fn session(
             }
         }
     };
+    debug!("session ended: {end:?}");
     drop(tx);
     drop(out);
     // Let the writer flush a final Goodbye, but never hang on a dead peer.
