@@ -1,5 +1,5 @@
 //! The TCP side: the accept loop, one task per worker connection, and the
-//! shared [`Hub`] (queue, assembler, statistics) they all work on.
+//! shared `Hub` (queue, assembler, statistics) they all work on.
 //!
 //! Concurrency rules: the hub sits behind a `std::sync::Mutex` that is only
 //! ever held for short, synchronous stretches (never across an `.await`);
