@@ -496,8 +496,15 @@ fn frame_ctx(fs: &FrameStart, forced: Option<TraceMode>) -> Result<Arc<FrameCtx>
             TraceMode::Auto
         }),
     };
-    let settings =
-        RenderSettings { width: s.width, height: s.height, max_depth: s.max_depth, tile_size: s.tile_size, mode };
+    let settings = RenderSettings {
+        width: s.width,
+        height: s.height,
+        max_depth: s.max_depth,
+        tile_size: s.tile_size,
+        mode,
+        // Everything else (e.g. forced work for benchmarks) stays at its default.
+        ..RenderSettings::default()
+    };
     let c = &fs.camera;
     let desc = CameraDesc { eye: c.eye.into(), look_at: c.look_at.into(), up: c.up.into(), fov_y_deg: c.fov_y_deg };
     let camera =
