@@ -3,9 +3,10 @@
 //!
 //! The binary (`main.rs`) only parses arguments; each command is a library
 //! function here so tests can call it. Start at [`render_cmd::run`] and
-//! [`bench::run`].
+//! [`bench::run`]; the network node that serves a master is [`node::run`].
 
 pub mod bench;
+pub mod node;
 pub mod pfm;
 pub mod render_cmd;
 pub mod scene_setup;

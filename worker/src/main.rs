@@ -3,16 +3,19 @@
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use rtrt_core::TraceMode;
-use rtrt_worker::{bench, render_cmd};
+use rtrt_worker::{bench, node, render_cmd};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// rtrt render node, and single-machine render and bench commands.
 #[derive(Parser, Debug)]
-#[command(name = "rtrt-worker", version, about)]
+#[command(name = "rtrt-worker", version, about, args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    /// Without a subcommand: serve the master given by --master as a render node.
+    #[command(flatten)]
+    node: node::NodeArgs,
 }
 
 #[derive(Subcommand, Debug)]
@@ -21,6 +24,8 @@ enum Command {
     Render(RenderArgs),
     /// Measure primary-ray throughput and shaded frame cost.
     Bench(BenchArgs),
+    /// Serve a master as a render node (the same as `rtrt-worker --master HOST:PORT`).
+    Node(node::NodeArgs),
 }
 
 /// Options shared by the single-machine commands.
@@ -116,6 +121,8 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Some(Command::Node(a)) => node::run_cli(a),
+        None if cli.node.master.is_some() => node::run_cli(cli.node),
         None => {
             use clap::CommandFactory;
             Cli::command().print_help()?;
