@@ -532,6 +532,7 @@ fn tile_large<F: Real, const L: bool, const X: bool, const R: bool, const N: boo
 }
 
 #[inline(always)]
+#[allow(clippy::needless_range_loop)] // several arrays indexed by sub-packet
 fn primary_large<F: Real>(
     scene: &PreparedScene,
     camera: &Camera,

@@ -142,7 +142,8 @@ impl KdTree {
             dir[lane0].z.lane_bits(l0) >> 31 != 0,
         ];
         let mut terminated = [F::M::from_bits(0); S];
-        let mut stack: [(u32, [u32; S], [F; S], [F; S]); MAX_STACK] = [(0, [0; S], [zero; S], [zero; S]); MAX_STACK];
+        type Entry<F, const S: usize> = (u32, [u32; S], [F; S], [F; S]);
+        let mut stack: [Entry<F, S>; MAX_STACK] = [(0, [0; S], [zero; S], [zero; S]); MAX_STACK];
         let mut sp = 0;
         let mut node = 0usize;
         loop {
