@@ -256,6 +256,7 @@ pub fn packet_shape(mode: TraceMode) -> &'static str {
         TraceMode::Packet4 => "2x2",
         TraceMode::Packet8 => "4x2",
         TraceMode::Packet16 => "4x4",
+        TraceMode::Large => "8x8",
         _ => "?",
     }
 }
