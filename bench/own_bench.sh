@@ -6,7 +6,7 @@
 # Environment: BIN (the rtrt-worker binary; default: $CARGO_TARGET_DIR or target, release),
 # SCENES (manifest scene names, default all eight), TERRAIN (terrain sizes, empty for none),
 # ONE_LIGHT (0 skips the one-light conference run),
-# ARGS (extra bench options for every run), TERRAIN_ARGS (for the terrain runs; default --runs 3 --min-time 0.3).
+# WAIT_IDLE (seconds to wait for an idle machine before each run, default 60), RETRY (reruns of a disturbed run, default 1), ARGS (extra bench options for every run), TERRAIN_ARGS (for the terrain runs; default --runs 3 --min-time 0.3).
 set -euo pipefail
 MANIFEST="${1:-../shared/scenes/scenes.toml}"
 OUT="${2:-target/bench-results}"
@@ -17,12 +17,14 @@ ARGS="${ARGS:-}"
 TERRAIN_ARGS="${TERRAIN_ARGS:---runs 3 --min-time 0.3}"
 mkdir -p "$OUT"
 say() { echo "[own_bench] $*" >&2; }
-# Each run's wall time goes to OUT/wall_s.txt (the default bench should stay under ~2 minutes).
+# Each run waits for an idle machine and is repeated once if other processes used more than 0.25 CPUs
+# meanwhile (bench/probe_run.py); OUT/probe.txt gets "name wall_s other_cpus waited_s attempt" per run.
+WAIT_IDLE="${WAIT_IDLE:-60}"
+RETRY="${RETRY:-1}"
 timed() {
   local name="$1"; shift
-  local t0=$SECONDS
-  "$@"
-  echo "$name $((SECONDS - t0))" >>"$OUT/wall_s.txt"
+  python3 "$(dirname "$0")/probe_run.py" --wait-idle "$WAIT_IDLE" --retry "$RETRY" --out "$OUT/$name.json" --log "$OUT/probe.txt" \
+    --name "$name" -- "$@"
 }
 for s in $SCENES; do
   say "scene $s"

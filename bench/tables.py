@@ -117,6 +117,23 @@ def main():
                     "yes" if x >= 15 else "**no**"))
     print()
 
+    print("### Build times (ms, median, same session)\n")
+    print("| scene | triangles | rtrt 1 thread | rtrt 2 threads | Embree 3 MEDIUM 1t | Embree 3 HIGH 1t | Embree 3 MEDIUM 2t"
+          " | bvh crate build (1t) | bvh crate build_par (2t) | rtrt peak RSS MB | rtrt bytes/tri |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for res in results:
+        r = peer(res, name) or {}
+        e = peer(res, "embree3") or {}
+        bv = peer(res, "rust_bvh") or {}
+        rb = {b["build_threads"]: b["median_ms"] for b in r.get("builds", [])}
+        eb = {(b.get("quality"), b["build_threads"]): b["median_ms"] for b in e.get("builds", [])}
+        bb = {(b["kind"], b["build_threads"]): b["median_ms"] for b in bv.get("builds", [])}
+        print("| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+            res["scene"], res.get("triangles"), f(rb.get(1)), f(rb.get(2)), f(eb.get(("medium", 1))),
+            f(eb.get(("high", 1))), f(eb.get(("medium", 2))), f(bb.get(("build", 1))), f(bb.get(("build_par", 2))),
+            f(r["peak_rss_bytes"] / 1e6 if r.get("peak_rss_bytes") else None, 1), f(r.get("bytes_per_triangle"), 1)))
+    print()
+
     print("### Accuracy against Embree 3's rtcIntersect1 hits (harness)\n")
     print("| scene | pixels | primIDs differ | hit/miss differ | median rel. t diff | max rel. t diff |")
     print("|---|---|---|---|---|---|")
