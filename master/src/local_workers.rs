@@ -93,6 +93,16 @@ impl LocalWorkers {
         Ok(workers)
     }
 
+    /// How many worker processes were started.
+    pub fn len(&self) -> usize {
+        self.children.len()
+    }
+
+    /// Whether no worker process was started.
+    pub fn is_empty(&self) -> bool {
+        self.children.is_empty()
+    }
+
     /// Local workers that have exited so far, with their status.
     pub fn exited(&mut self) -> Vec<(u32, std::process::ExitStatus)> {
         self.children.iter_mut().filter_map(|c| Some((c.id(), c.try_wait().ok()??))).collect()

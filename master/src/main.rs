@@ -90,7 +90,9 @@ fn real_main(args: Args) -> anyhow::Result<()> {
     let mut in_process = false;
     let _workers = if local > 0 {
         match worker_binary() {
-            Ok(bin) => Some(LocalWorkers::spawn(&bin, &spec).map_err(anyhow::Error::msg)?),
+            Ok(bin) => Some(std::sync::Arc::new(std::sync::Mutex::new(
+                LocalWorkers::spawn(&bin, &spec).map_err(anyhow::Error::msg)?,
+            ))),
             Err(e) => {
                 info!("{e}; running the {local} local workers in this process instead");
                 in_process = true;
@@ -127,8 +129,31 @@ fn real_main(args: Args) -> anyhow::Result<()> {
             shutdown.cancel();
         }
     }
+    // Local worker processes that all die (a broken or stale binary, a crash)
+    // would leave a master without workers waiting forever: stop with an error.
+    let all_local_died = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    if let (Some(w), None) = (&_workers, &args.listen) {
+        let (w, stop, flag) = (w.clone(), shutdown.clone(), all_local_died.clone());
+        std::thread::spawn(move || {
+            while !stop.is_cancelled() {
+                std::thread::sleep(std::time::Duration::from_millis(200));
+                let mut w = w.lock().unwrap_or_else(|e| e.into_inner());
+                let exited = w.exited();
+                if exited.len() == w.len() {
+                    for (pid, status) in exited {
+                        tracing::error!(pid, %status, "local worker exited");
+                    }
+                    flag.store(true, std::sync::atomic::Ordering::SeqCst);
+                    stop.cancel();
+                }
+            }
+        });
+    }
     let summary = runtime.block_on(handle);
     workers_stop.cancel();
+    if all_local_died.load(std::sync::atomic::Ordering::SeqCst) {
+        anyhow::bail!("all {local} local workers exited; see the log above (is the rtrt-worker binary current?)");
+    }
     for w in in_process_workers {
         let _ = runtime.block_on(w);
     }
