@@ -149,6 +149,53 @@ pub fn intersect<F: Real>(tri: &TriAccel, org: &V3<F>, dir: &V3<F>, t_min: F, t_
     TriHit { mask: in_range.and(inside), inside, t, u: lambda, v: mue }
 }
 
+/// A ray/triangle test that traversal can be instantiated with.
+///
+/// The traversal calls [`TriangleTest::prepare`] once per ray (or packet)
+/// and [`TriangleTest::intersect`] per candidate triangle, on the test's own
+/// per-triangle records, so tests with different precomputations (the
+/// paper's projected plane records, or raw vertices for the watertight test)
+/// share one traversal. `intersect` must be a pure function of its inputs:
+/// the kd-tree and brute force then agree bit for bit.
+pub trait TriangleTest<F: Real> {
+    /// The per-triangle record, indexed by triangle (prim) number.
+    type Tri;
+    /// What the test precomputes per ray before traversal.
+    type Ray: Copy;
+    /// The per-ray precomputation for rays `org + t dir`.
+    fn prepare(org: &V3<F>, dir: &V3<F>) -> Self::Ray;
+    /// Tests `tri` for `t` in the open interval `(t_min, t_max)`; two-sided,
+    /// edges and vertices count as inside.
+    fn intersect(tri: &Self::Tri, ray: &Self::Ray, t_min: F, t_max: F) -> TriHit<F>;
+}
+
+/// The paper's projected barycentric test ([`intersect`] on [`TriAccel`]):
+/// the default everywhere.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Barycentric;
+
+/// The ray as [`Barycentric`] needs it: origin and direction, nothing precomputed.
+#[derive(Clone, Copy, Debug)]
+pub struct BaryRay<F: Real> {
+    /// Origin.
+    pub org: V3<F>,
+    /// Direction.
+    pub dir: V3<F>,
+}
+
+impl<F: Real> TriangleTest<F> for Barycentric {
+    type Tri = TriAccel;
+    type Ray = BaryRay<F>;
+    #[inline(always)]
+    fn prepare(org: &V3<F>, dir: &V3<F>) -> BaryRay<F> {
+        BaryRay { org: *org, dir: *dir }
+    }
+    #[inline(always)]
+    fn intersect(tri: &TriAccel, ray: &BaryRay<F>, t_min: F, t_max: F) -> TriHit<F> {
+        intersect(tri, &ray.org, &ray.dir, t_min, t_max)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -10,7 +10,7 @@
 
 use super::KdTree;
 use crate::lanes::{Real, V3};
-use crate::tri::{intersect, TriAccel};
+use crate::tri::{Barycentric, TriAccel, TriangleTest};
 
 /// Depth of the traversal stack; the build never makes deeper trees.
 pub const MAX_STACK: usize = 64;
@@ -112,13 +112,28 @@ pub(crate) fn clip_to_box<F: Real>(
 
 impl KdTree {
     /// The nearest hit with `t` in `(t_min, t_max)`; among equal `t` the lower
-    /// triangle index wins.
+    /// triangle index wins. The paper's test: [`KdTree::intersect_with`] with
+    /// [`Barycentric`].
     pub fn intersect(&self, tris: &[TriAccel], ray: &TravRay, t_min: f32, t_max: f32, mb: &mut Mailbox) -> Option<Hit> {
+        self.intersect_with::<Barycentric>(tris, ray, t_min, t_max, mb)
+    }
+
+    /// [`KdTree::intersect`] with the triangle test `T` on its records `tris`
+    /// (indexed like the tree's items).
+    pub fn intersect_with<T: TriangleTest<f32>>(
+        &self,
+        tris: &[T::Tri],
+        ray: &TravRay,
+        t_min: f32,
+        t_max: f32,
+        mb: &mut Mailbox,
+    ) -> Option<Hit> {
         let (mut tn, mut tf) = clip_to_box(&ray.org, &ray.inv, self.bounds.min, self.bounds.max, t_min, t_max);
         if !(tn <= tf) {
             return None;
         }
         mb.next_ray();
+        let tray = T::prepare(&ray.org, &ray.dir);
         let mut best = Hit { t: t_max, prim: u32::MAX, u: 0.0, v: 0.0 };
         let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_STACK];
         let mut sp = 0;
@@ -154,7 +169,7 @@ impl KdTree {
                     if mb.check_and_mark(prim) {
                         continue;
                     }
-                    let h = intersect::<f32>(&tris[prim as usize], &ray.org, &ray.dir, t_min, best.t);
+                    let h = T::intersect(&tris[prim as usize], &tray, t_min, best.t);
                     // Equal t: the lower triangle index wins, whatever the test order.
                     let tie = h.inside && h.t == best.t && best.prim != u32::MAX && prim < best.prim;
                     if h.mask || tie {
@@ -177,13 +192,27 @@ impl KdTree {
         (best.prim != u32::MAX).then_some(best)
     }
 
-    /// Whether anything blocks the ray within `(t_min, t_max)`; stops at the first blocker.
+    /// Whether anything blocks the ray within `(t_min, t_max)`; stops at the
+    /// first blocker. The paper's test: [`KdTree::occluded_with`] with [`Barycentric`].
     pub fn occluded(&self, tris: &[TriAccel], ray: &TravRay, t_min: f32, t_max: f32, mb: &mut Mailbox) -> bool {
+        self.occluded_with::<Barycentric>(tris, ray, t_min, t_max, mb)
+    }
+
+    /// [`KdTree::occluded`] with the triangle test `T` on its records `tris`.
+    pub fn occluded_with<T: TriangleTest<f32>>(
+        &self,
+        tris: &[T::Tri],
+        ray: &TravRay,
+        t_min: f32,
+        t_max: f32,
+        mb: &mut Mailbox,
+    ) -> bool {
         let (mut tn, mut tf) = clip_to_box(&ray.org, &ray.inv, self.bounds.min, self.bounds.max, t_min, t_max);
         if !(tn <= tf) {
             return false;
         }
         mb.next_ray();
+        let tray = T::prepare(&ray.org, &ray.dir);
         let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_STACK];
         let mut sp = 0;
         let mut node = 0usize;
@@ -218,7 +247,7 @@ impl KdTree {
                     if mb.check_and_mark(prim) {
                         continue;
                     }
-                    if intersect::<f32>(&tris[prim as usize], &ray.org, &ray.dir, t_min, t_max).mask {
+                    if T::intersect(&tris[prim as usize], &tray, t_min, t_max).mask {
                         return true;
                     }
                 }
