@@ -14,12 +14,14 @@ pub mod camera;
 pub mod kdtree;
 pub mod lanes;
 pub mod prepared;
+pub mod reference;
 pub mod render;
 pub mod scene;
 pub mod shade;
 pub mod srgb;
 mod texture;
 pub mod tri;
+pub mod watertight;
 
 pub use camera::{Camera, CameraError};
 pub use kdtree::{BuildOptions, KdTree, TreeStats};

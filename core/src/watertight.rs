@@ -1,0 +1,298 @@
+//! The watertight ray/triangle test of Woop, Benthin and Wald, "Watertight
+//! Ray/Triangle Intersection" (JCGT 2013), in f32 and generic over lanes.
+//!
+//! Per ray, the axis `kz` of the direction's largest magnitude becomes the
+//! ray's z axis, `kx` and `ky` follow it cyclically (swapped when `dir[kz]`
+//! is negative, which keeps the winding), and a shear `(Sx, Sy, Sz)` maps the
+//! direction to +z. Per triangle the vertices are moved to the ray origin,
+//! sheared, and the three 2D edge functions `U, V, W` decide the hit. An edge
+//! function depends only on the edge's two vertices and the ray, so two
+//! triangles sharing an edge compute the same value with opposite sign: a ray
+//! can not slip between them (no cracks), which the projected barycentric
+//! test of [`crate::tri`] does not promise. An edge function that rounds to
+//! exactly 0 is recomputed in f64, as in the paper, so that its sign is right.
+//!
+//! In a packet the lanes can have different `kz`: [`WatertightRay`] keeps the
+//! axis choice per lane as masks and picks components with selects; when all
+//! lanes agree (always for one ray, usually for coherent packets) it records
+//! the common axes and picks components directly.
+//!
+//! The test works on raw vertices ([`WatertightTri`], 36 bytes), kept apart
+//! from shading data; [`triangles`] builds them for a [`PreparedScene`] in
+//! its triangle order, so hit `prim` numbers are the same as the paper's test.
+
+use crate::lanes::{Mask, Real, V3};
+use crate::prepared::PreparedScene;
+use crate::tri::{TriHit, TriangleTest};
+use glam::Vec3;
+
+/// One triangle's vertices, as the watertight test reads them (36 bytes).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
+pub struct WatertightTri {
+    /// Vertex A (barycentric weight `1 - u - v`).
+    pub a: Vec3,
+    /// Vertex B (weight `u`).
+    pub b: Vec3,
+    /// Vertex C (weight `v`).
+    pub c: Vec3,
+}
+
+const _: () = assert!(std::mem::size_of::<WatertightTri>() == 36);
+
+/// The watertight records of `scene`'s kept triangles, indexed like `scene.tris`.
+pub fn triangles(scene: &PreparedScene) -> Vec<WatertightTri> {
+    let sh = &scene.shading;
+    sh.tri_positions
+        .iter()
+        .map(|t| WatertightTri {
+            a: sh.positions[t[0] as usize],
+            b: sh.positions[t[1] as usize],
+            c: sh.positions[t[2] as usize],
+        })
+        .collect()
+}
+
+/// The watertight test, for [`crate::KdTree::intersect_with`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Watertight;
+
+/// Which axis a per-lane choice stands for: masks for axis 0 and axis 1
+/// (neither set means axis 2).
+#[derive(Clone, Copy, Debug)]
+struct AxisLanes<M> {
+    is0: M,
+    is1: M,
+}
+
+/// The per-ray precomputation of the watertight test.
+#[derive(Clone, Copy, Debug)]
+pub struct WatertightRay<F: Real> {
+    /// Ray origin.
+    pub org: V3<F>,
+    kx: AxisLanes<F::M>,
+    ky: AxisLanes<F::M>,
+    kz: AxisLanes<F::M>,
+    /// `(kx, ky, kz)` when every lane chose the same axes.
+    uniform: Option<[u8; 3]>,
+    /// Shear `dir[kx] / dir[kz]`.
+    pub sx: F,
+    /// Shear `dir[ky] / dir[kz]`.
+    pub sy: F,
+    /// Scale `1 / dir[kz]`.
+    pub sz: F,
+}
+
+impl<F: Real> WatertightRay<F> {
+    #[inline(always)]
+    fn pick(v: &V3<F>, k: &AxisLanes<F::M>) -> F {
+        F::select(k.is0, v.x, F::select(k.is1, v.y, v.z))
+    }
+
+    /// Components `(kx, ky, kz)` of `v`.
+    #[inline(always)]
+    fn permute(&self, v: &V3<F>) -> (F, F, F) {
+        match self.uniform {
+            Some([x, y, z]) => (v.axis(x as usize), v.axis(y as usize), v.axis(z as usize)),
+            None => (Self::pick(v, &self.kx), Self::pick(v, &self.ky), Self::pick(v, &self.kz)),
+        }
+    }
+}
+
+/// `x` in f32 with its sign kept: a nonzero value that underflows becomes
+/// the smallest subnormal, so the edge test still sees which side it is on.
+#[inline]
+fn f32_keep_sign(x: f64) -> f32 {
+    let f = x as f32;
+    if f == 0.0 && x != 0.0 {
+        if x > 0.0 {
+            f32::from_bits(1)
+        } else {
+            -f32::from_bits(1)
+        }
+    } else {
+        f
+    }
+}
+
+/// `p * q - r * s` with the products exact (f32 products fit f64 exactly).
+#[inline]
+fn diff_of_products_f64(p: f32, q: f32, r: f32, s: f32) -> f32 {
+    f32_keep_sign(p as f64 * q as f64 - r as f64 * s as f64)
+}
+
+impl<F: Real> TriangleTest<F> for Watertight {
+    type Tri = WatertightTri;
+    type Ray = WatertightRay<F>;
+
+    #[inline(always)]
+    fn prepare(org: &V3<F>, dir: &V3<F>) -> WatertightRay<F> {
+        let (ax, ay, az) = (dir.x.abs(), dir.y.abs(), dir.z.abs());
+        // The paper's max_dim: x on ties with y or z, then y on ties with z.
+        let kz0 = ax.ge(ay).and(ax.ge(az));
+        let kz1 = ay.ge(az).and_not(kz0);
+        let kz2 = F::M::from_bits(!(kz0.bits() | kz1.bits()) & lane_bits::<F>());
+        let dz = F::select(kz0, dir.x, F::select(kz1, dir.y, dir.z));
+        let swap = dz.lt(F::splat(0.0));
+        // (kz, swap) -> (kx, ky): (0,-) (1,2), (0,s) (2,1), (1,-) (2,0),
+        // (1,s) (0,2), (2,-) (0,1), (2,s) (1,0).
+        let kx = AxisLanes { is0: kz1.and(swap).or(kz2.and_not(swap)), is1: kz0.and_not(swap).or(kz2.and(swap)) };
+        let ky = AxisLanes { is0: kz1.and_not(swap).or(kz2.and(swap)), is1: kz0.and(swap).or(kz2.and_not(swap)) };
+        let kz = AxisLanes { is0: kz0, is1: kz1 };
+        let all = lane_bits::<F>();
+        let axis_of = |k: &AxisLanes<F::M>| -> Option<u8> {
+            match (k.is0.bits() & all, k.is1.bits() & all) {
+                (b, 0) if b == all => Some(0),
+                (0, b) if b == all => Some(1),
+                (0, 0) => Some(2),
+                _ => None,
+            }
+        };
+        let uniform = match (axis_of(&kx), axis_of(&ky), axis_of(&kz)) {
+            (Some(x), Some(y), Some(z)) => Some([x, y, z]),
+            _ => None,
+        };
+        let mut r = WatertightRay { org: *org, kx, ky, kz, uniform, sx: dz, sy: dz, sz: dz };
+        let (dx, dy, dz) = r.permute(dir);
+        r.sx = dx / dz;
+        r.sy = dy / dz;
+        r.sz = F::splat(1.0) / dz;
+        r
+    }
+
+    #[inline(always)]
+    fn intersect(tri: &WatertightTri, ray: &WatertightRay<F>, t_min: F, t_max: F) -> TriHit<F> {
+        let zero = F::splat(0.0);
+        let (a_x, a_y, a_z) = ray.permute(&V3::<F>::splat(tri.a).sub(ray.org));
+        let (b_x, b_y, b_z) = ray.permute(&V3::<F>::splat(tri.b).sub(ray.org));
+        let (c_x, c_y, c_z) = ray.permute(&V3::<F>::splat(tri.c).sub(ray.org));
+        let ax = a_x - ray.sx * a_z;
+        let ay = a_y - ray.sy * a_z;
+        let bx = b_x - ray.sx * b_z;
+        let by = b_y - ray.sy * b_z;
+        let cx = c_x - ray.sx * c_z;
+        let cy = c_y - ray.sy * c_z;
+        let mut eu = cx * by - cy * bx;
+        let mut ev = ax * cy - ay * cx;
+        let mut ew = bx * ay - by * ax;
+        let on_edge = eu.eq(zero).or(ev.eq(zero)).or(ew.eq(zero));
+        if on_edge.any() {
+            // Rounded to exactly zero: the sign is unknown in f32, exact in f64.
+            let m = on_edge.bits();
+            let redo =
+                |e: F, f: &dyn Fn(usize) -> f32| F::from_fn(|i| if m & (1 << i) != 0 { f(i) } else { e.lane(i) });
+            let l = |x: F, i: usize| x.lane(i);
+            eu = redo(eu, &|i| diff_of_products_f64(l(cx, i), l(by, i), l(cy, i), l(bx, i)));
+            ev = redo(ev, &|i| diff_of_products_f64(l(ax, i), l(cy, i), l(ay, i), l(cx, i)));
+            ew = redo(ew, &|i| diff_of_products_f64(l(bx, i), l(ay, i), l(by, i), l(ax, i)));
+        }
+        // Two-sided: all edge functions of one sign. NaN compares false: a miss.
+        let front = eu.ge(zero).and(ev.ge(zero)).and(ew.ge(zero));
+        let back = eu.le(zero).and(ev.le(zero)).and(ew.le(zero));
+        let det = eu + ev + ew;
+        let inside = front.or(back).and_not(det.eq(zero));
+        if !inside.any() {
+            return TriHit { mask: inside, inside, t: zero, u: zero, v: zero };
+        }
+        let az = ray.sz * a_z;
+        let bz = ray.sz * b_z;
+        let cz = ray.sz * c_z;
+        let tn = eu * az + ev * bz + ew * cz;
+        // A true division, not the paper's deferred sign test: the hit t must
+        // not depend on the t_max it was tested against, or the kd-tree and
+        // brute force would disagree by test order.
+        let t = tn / det;
+        let inv = F::splat(1.0) / det;
+        let mask = inside.and(t.gt(t_min)).and(t.lt(t_max));
+        TriHit { mask, inside, t, u: ev * inv, v: ew * inv }
+    }
+}
+
+#[inline(always)]
+fn lane_bits<F: Real>() -> u32 {
+    if F::LANES >= 32 {
+        u32::MAX
+    } else {
+        (1u32 << F::LANES) - 1
+    }
+}
+
+/// Nearest hit by testing every triangle (lower index on equal `t`): the
+/// oracle the kd-tree is compared with.
+pub fn brute_force_intersect(
+    tris: &[WatertightTri],
+    org: Vec3,
+    dir: Vec3,
+    t_min: f32,
+    t_max: f32,
+) -> Option<(f32, u32, f32, f32)> {
+    let ray = <Watertight as TriangleTest<f32>>::prepare(&V3::splat(org), &V3::splat(dir));
+    let mut best: Option<(f32, u32, f32, f32)> = None;
+    for (i, tri) in tris.iter().enumerate() {
+        let h = <Watertight as TriangleTest<f32>>::intersect(tri, &ray, t_min, best.map_or(t_max, |b| b.0));
+        if h.mask {
+            best = Some((h.t, i as u32, h.u, h.v));
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hit(tri: &WatertightTri, o: Vec3, d: Vec3) -> Option<(f32, f32, f32)> {
+        let ray = <Watertight as TriangleTest<f32>>::prepare(&V3::splat(o), &V3::splat(d));
+        let h = <Watertight as TriangleTest<f32>>::intersect(tri, &ray, 0.0, f32::INFINITY);
+        h.mask.then_some((h.t, h.u, h.v))
+    }
+
+    fn unit() -> WatertightTri {
+        WatertightTri { a: Vec3::ZERO, b: Vec3::X, c: Vec3::Y }
+    }
+
+    #[test]
+    fn hits_inside_with_barycentrics_both_sides() {
+        for (o, d) in [(Vec3::new(0.25, 0.5, 1.0), -Vec3::Z), (Vec3::new(0.25, 0.5, -2.0), Vec3::Z)] {
+            let (t, u, v) = hit(&unit(), o, d).unwrap();
+            assert_eq!(t, o.z.abs());
+            assert!((u - 0.25).abs() < 1e-6 && (v - 0.5).abs() < 1e-6, "{u} {v}");
+        }
+    }
+
+    #[test]
+    fn misses_outside_behind_and_parallel() {
+        assert!(hit(&unit(), Vec3::new(0.8, 0.8, 1.0), -Vec3::Z).is_none());
+        assert!(hit(&unit(), Vec3::new(0.2, 0.2, -1.0), -Vec3::Z).is_none());
+        assert!(hit(&unit(), Vec3::new(-1.0, 0.2, 0.0), Vec3::X).is_none());
+        assert!(hit(&unit(), Vec3::new(0.2, 0.2, 1.0), Vec3::ZERO).is_none());
+        assert!(hit(&unit(), Vec3::new(0.2, 0.2, 1.0), Vec3::new(f32::NAN, 0.0, -1.0)).is_none());
+    }
+
+    #[test]
+    fn edges_and_vertices_count_and_every_axis_works() {
+        for p in
+            [Vec3::new(0.5, 0.0, 1.0), Vec3::new(0.0, 0.5, 1.0), Vec3::new(0.5, 0.5, 1.0), Vec3::new(1.0, 0.0, 1.0)]
+        {
+            assert!(hit(&unit(), p, -Vec3::Z).is_some(), "{p}");
+        }
+        for d in [Vec3::new(0.3, 0.2, -1.0), Vec3::new(0.9, 0.1, -0.5), Vec3::new(-0.1, -0.9, -0.5)] {
+            let target = Vec3::new(0.2, 0.3, 0.0);
+            let (t, _, _) = hit(&unit(), target - d * 3.0, d).unwrap();
+            assert!((t - 3.0).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn shared_edge_is_never_missed() {
+        // Two triangles sharing the diagonal of a unit square; rays through points on it.
+        let t0 = WatertightTri { a: Vec3::ZERO, b: Vec3::X, c: Vec3::ONE.with_z(0.0) };
+        let t1 = WatertightTri { a: Vec3::ZERO, b: Vec3::ONE.with_z(0.0), c: Vec3::Y };
+        for i in 0..=1000 {
+            let s = i as f32 / 1000.0;
+            let o = Vec3::new(s + 0.37, s - 0.21, 1.0);
+            let d = Vec3::new(s, s, 0.0) - o;
+            assert!(hit(&t0, o, d).is_some() || hit(&t1, o, d).is_some(), "{s}");
+        }
+    }
+}
