@@ -5,6 +5,7 @@
 //! function here so tests can call it. Start at [`render_cmd::run`] and
 //! [`bench::run`].
 
+pub mod accuracy;
 pub mod bench;
 pub mod pfm;
 pub mod render_cmd;

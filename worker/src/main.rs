@@ -3,7 +3,7 @@
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use rtrt_core::TraceMode;
-use rtrt_worker::{bench, render_cmd};
+use rtrt_worker::{accuracy, bench, render_cmd};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -21,6 +21,8 @@ enum Command {
     Render(RenderArgs),
     /// Measure primary-ray throughput and shaded frame cost.
     Bench(BenchArgs),
+    /// Measure each triangle test's error against the double-precision reference.
+    Accuracy(AccuracyArgs),
 }
 
 /// Options shared by the single-machine commands.
@@ -84,6 +86,36 @@ struct BenchArgs {
     json: bool,
 }
 
+#[derive(Args, Debug)]
+struct AccuracyArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Threads (0 = one per core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Triangle tests to measure, comma-separated: bary, watertight (default: both).
+    #[arg(long, value_delimiter = ',')]
+    triangle_test: Vec<accuracy::TriangleTestKind>,
+    /// Mirror-reflection bounces of the shaded images.
+    #[arg(long, default_value_t = 3)]
+    max_depth: u32,
+    /// Add this to every coordinate (scene, camera, lights) before the build.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    translate: f32,
+    /// Multiply every coordinate by this (before translating).
+    #[arg(long, default_value_t = 1.0)]
+    scale: f32,
+    /// Random rays from inside the scene bounds for the escape count.
+    #[arg(long, default_value_t = 100_000)]
+    random_rays: usize,
+    /// Seconds of timing per throughput figure.
+    #[arg(long, default_value_t = 0.5)]
+    min_time: f64,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Some(Command::Render(a)) => render_cmd::run(&render_cmd::RenderOptions {
@@ -112,6 +144,28 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", serde_json::to_string_pretty(&r)?);
             } else {
                 print!("{}", bench::table(&r));
+            }
+            Ok(())
+        }
+        Some(Command::Accuracy(a)) => {
+            let tests =
+                if a.triangle_test.is_empty() { accuracy::TriangleTestKind::ALL.to_vec() } else { a.triangle_test };
+            let r = accuracy::run(&accuracy::AccuracyOptions {
+                scene: a.scene.scene,
+                width: a.scene.width,
+                height: a.scene.height,
+                threads: a.threads,
+                max_depth: a.max_depth,
+                tests,
+                translate: a.translate,
+                scale: a.scale,
+                random_rays: a.random_rays,
+                min_time_s: a.min_time,
+            })?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                print!("{}", accuracy::table(&r));
             }
             Ok(())
         }
