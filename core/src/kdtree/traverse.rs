@@ -2,20 +2,29 @@
 //!
 //! Per interior node the ray's segment `[t_min, t_max]` is cut at the split
 //! plane: the near child (by the sign of the direction) gets
-//! `[t_min, min(t_split, t_max)]`, the far child `[max(t_split, t_min), t_max]`,
-//! and a child is visited when its segment is not empty. The packet paths
-//! apply exactly this rule per lane, so every ray visits the same leaves in
-//! the same order whatever path traces it. A NaN `t_split` (a ray lying in the
-//! split plane) makes both segments whole, so such a ray visits both sides.
+//! `[t_min, min(t_split + pad, t_max)]`, the far child
+//! `[max(t_split - pad, t_min), t_max]` (`pad` = [`SPLIT_PAD`] times the far
+//! end of the ray's segment in the scene bounds, once per ray), and a child is
+//! visited when its segment is not empty. After a leaf, traversal resumes with
+//! the next stacked subtree that starts at or before the best hit (clamped to
+//! it) and ends when none is left. The packet paths apply exactly these rules
+//! per lane, so every ray visits the same leaves in the same order whatever
+//! path traces it. A NaN `t_split` (a ray lying in the split plane) makes both
+//! segments whole, so such a ray visits both sides.
 
 use super::KdTree;
-use crate::lanes::{Real, V3};
+use crate::lanes::{Mask, Real, V3};
 use crate::tri::{Barycentric, TriAccel, TriangleTest};
 
 /// Depth of the traversal stack; the build never makes deeper trees.
 pub const MAX_STACK: usize = 64;
 
 const MAILBOX_SLOTS: usize = 256;
+
+/// Overlap of the two child segments at a split, relative to the far end of
+/// the ray's segment in the scene bounds (finite: the ray was clipped to
+/// them), computed once per ray.
+pub const SPLIT_PAD: f32 = 1.0 / 1048576.0;
 
 /// A per-thread mailbox (Wald 2001, section 2.3): a small hashed table of
 /// (triangle, ray) pairs, so that a triangle referenced by several leaves is
@@ -104,8 +113,12 @@ pub(crate) fn clip_to_box<F: Real>(
     for k in 0..3 {
         let a = (F::splat(lo[k]) - org.axis(k)) * inv.axis(k);
         let b = (F::splat(hi[k]) - org.axis(k)) * inv.axis(k);
-        t0 = a.min(b).max(t0);
-        t1 = a.max(b).min(t1);
+        // A NaN (0 * inf: the ray lies in this face plane, so in the closed
+        // slab) must not constrain. `min`/`max` alone do not ignore it: with
+        // the origin on the low face, a.min(b) would give +inf.
+        let ok = a.eq(a).and(b.eq(b));
+        t0 = F::select(ok, a.min(b).max(t0), t0);
+        t1 = F::select(ok, a.max(b).min(t1), t1);
     }
     (t0, t1)
 }
@@ -134,6 +147,7 @@ impl KdTree {
         }
         mb.next_ray();
         let tray = T::prepare(&ray.org, &ray.dir);
+        let pad = tf * SPLIT_PAD;
         let mut best = Hit { t: t_max, prim: u32::MAX, u: 0.0, v: 0.0 };
         let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_STACK];
         let mut sp = 0;
@@ -144,8 +158,12 @@ impl KdTree {
             if !n.is_leaf() {
                 let k = n.axis();
                 let t_split = (n.split() - ray.org.axis(k)) * ray.inv.axis(k);
-                let near_hi = t_split.min(tf);
-                let far_lo = t_split.max(tn);
+                // Padded so both children overlap a little: where the ray passes
+                // through a point shared by several split planes (a mesh vertex,
+                // with perfect splits), rounding must not make the one cell that
+                // holds the vertex's triangles look empty.
+                let near_hi = (t_split + pad).min(tf);
+                let far_lo = (t_split - pad).max(tn);
                 let first = n.first_child();
                 let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
                 let go_near = tn <= near_hi;
@@ -176,20 +194,27 @@ impl KdTree {
                         best = Hit { t: h.t, prim, u: h.u, v: h.v };
                     }
                 }
-                if best.prim != u32::MAX && best.t <= tf {
-                    return Some(best);
+            }
+            // Resume with the next subtree that can still hold a nearer or tied
+            // hit, rather than stopping at the first leaf whose range holds the
+            // hit: a ray lying in a split plane (NaN t_split) gives both
+            // children the whole segment, so the stack can hold a sibling that
+            // starts before the hit; and with padded segments a triangle of the
+            // next leaf may round to a t just before the hit.
+            loop {
+                if sp == 0 {
+                    return (best.prim != u32::MAX).then_some(best);
+                }
+                sp -= 1;
+                let (nd, a, b) = stack[sp];
+                if a <= best.t {
+                    node = nd as usize;
+                    tn = a;
+                    tf = b.min(best.t);
+                    break;
                 }
             }
-            if sp == 0 {
-                break;
-            }
-            sp -= 1;
-            let (nd, a, b) = stack[sp];
-            node = nd as usize;
-            tn = a;
-            tf = b;
         }
-        (best.prim != u32::MAX).then_some(best)
     }
 
     /// Whether anything blocks the ray within `(t_min, t_max)`; stops at the
@@ -213,6 +238,7 @@ impl KdTree {
         }
         mb.next_ray();
         let tray = T::prepare(&ray.org, &ray.dir);
+        let pad = tf * SPLIT_PAD;
         let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_STACK];
         let mut sp = 0;
         let mut node = 0usize;
@@ -222,8 +248,12 @@ impl KdTree {
             if !n.is_leaf() {
                 let k = n.axis();
                 let t_split = (n.split() - ray.org.axis(k)) * ray.inv.axis(k);
-                let near_hi = t_split.min(tf);
-                let far_lo = t_split.max(tn);
+                // Padded so both children overlap a little: where the ray passes
+                // through a point shared by several split planes (a mesh vertex,
+                // with perfect splits), rounding must not make the one cell that
+                // holds the vertex's triangles look empty.
+                let near_hi = (t_split + pad).min(tf);
+                let far_lo = (t_split - pad).max(tn);
                 let first = n.first_child();
                 let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
                 let go_near = tn <= near_hi;
