@@ -82,7 +82,7 @@ pub struct AccuracyOptions {
     pub scale: f32,
     /// Random rays from inside the scene bounds for the false-miss count.
     pub random_rays: usize,
-    /// Seconds of timing per throughput figure (at least 3 passes).
+    /// Seconds of timing per throughput figure (at least 5 passes, interleaved).
     pub min_time_s: f64,
 }
 
@@ -116,6 +116,23 @@ pub struct Variant {
     pub rmse: f64,
     /// PSNR of the same, dB (+inf is printed as null in JSON).
     pub psnr_db: Option<f64>,
+    /// Fraction of pixels darker than the reference by more than 2 codes in
+    /// some channel: false shadows (acne, self-shadowing at seams).
+    pub darker_px_frac: f64,
+    /// Fraction of pixels brighter than the reference by more than 2 codes:
+    /// missing shadows (light leaking through cracks), or other hits.
+    pub brighter_px_frac: f64,
+}
+
+/// Fractions of pixels of `ours` darker and brighter than `reference` by more than 2 sRGB8 codes.
+pub fn darker_brighter(ours: &[[u8; 3]], reference: &[[u8; 3]]) -> (f64, f64) {
+    let n = ours.len().max(1) as f64;
+    let (mut d, mut b) = (0usize, 0usize);
+    for (o, r) in ours.iter().zip(reference) {
+        d += (0..3).any(|c| (o[c] as i32) < r[c] as i32 - 2) as usize;
+        b += (0..3).any(|c| (o[c] as i32) > r[c] as i32 + 2) as usize;
+    }
+    (d as f64 / n, b as f64 / n)
 }
 
 /// The whole accuracy result (`--json` prints it).
@@ -351,20 +368,6 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
-/// Median seconds of `f` over at least 3 passes and `min_time_s` seconds, after a warm-up.
-fn time_it(min_time_s: f64, mut f: impl FnMut()) -> f64 {
-    f();
-    let (mut v, mut total) = (Vec::new(), 0.0);
-    while v.len() < 3 || (total < min_time_s && v.len() < 100) {
-        let t = Instant::now();
-        f();
-        let s = t.elapsed().as_secs_f64();
-        v.push(s);
-        total += s;
-    }
-    median(&mut v)
-}
-
 /// Runs the measurement.
 pub fn run(o: &AccuracyOptions) -> Result<AccuracyReport> {
     if o.width == 0 || o.height == 0 {
@@ -389,56 +392,73 @@ pub fn run(o: &AccuracyOptions) -> Result<AccuracyReport> {
     });
     let count_escapes = |hits: Vec<bool>| hits.iter().zip(&rand_ref).filter(|(&h, &r)| r && !h).count() as u64;
     let rays = o.width as u64 * o.height as u64;
-    let mut variants = Vec::new();
+    let mut jobs = Vec::new();
     for &test in &o.tests {
         for mode in TraceMode::ALL {
             let resolved = mode.resolve();
-            let settings =
-                RenderSettings { width: o.width, height: o.height, mode, max_depth: o.max_depth, ..Default::default() };
-            let (secs, hits, pixels, escapes) = match test {
-                // The renderer's own entry points: what the bench measures, in every mode.
-                TriangleTestKind::Bary => pool.install(|| {
-                    let mut hits = Vec::new();
-                    let secs = time_it(o.min_time_s, || hits = trace_primary_image(&pool, &scene, &camera, &settings));
-                    let pixels = render_image_in(&pool, &scene, &camera, &settings, false).pixels;
-                    let esc = count_escapes(trace_random::<Barycentric>(&scene, &scene.tris, &rand));
-                    (secs, hits, pixels, esc)
-                }),
-                TriangleTestKind::Watertight => {
-                    if resolved != TraceMode::Single {
-                        eprintln!(
-                            "accuracy: mode {mode} resolves to {resolved}, which has no watertight path yet: skipped"
-                        );
-                        continue;
-                    }
-                    pool.install(|| {
-                        let mut hits = Vec::new();
-                        let secs = time_it(o.min_time_s, || hits = primary_hits::<Watertight>(&scene, &wt, &camera));
-                        let pixels = shaded_image::<Watertight>(&scene, &wt, &camera, o.max_depth);
-                        let esc = count_escapes(trace_random::<Watertight>(&scene, &wt, &rand));
-                        (secs, hits, pixels, esc)
-                    })
-                }
-            };
-            let e = compare_hits(&hits, &reference.primary);
-            let rmse = refimage::rmse(&pixels, &ref_px);
-            let psnr = refimage::psnr_db(rmse);
-            variants.push(Variant {
-                triangle_test: test.name().into(),
-                mode: mode.name().into(),
-                resolved_mode: resolved.name().into(),
-                mrays_per_s: rays as f64 / secs / 1e6,
-                hitmiss_frac: e.hitmiss_frac,
-                prim_mismatch_frac: e.prim_mismatch_frac,
-                depth_rel_p99: e.depth_rel_p99,
-                depth_rel_max: e.depth_rel_max,
-                escapes,
-                escape_rays: rand.len() as u64,
-                primary_false_misses: e.false_misses,
-                rmse,
-                psnr_db: psnr.is_finite().then_some(psnr),
-            });
+            if test == TriangleTestKind::Watertight && resolved != TraceMode::Single {
+                eprintln!("accuracy: mode {mode} resolves to {resolved}, which has no watertight path yet: skipped");
+                continue;
+            }
+            jobs.push((test, mode, resolved));
         }
+    }
+    let settings =
+        |mode| RenderSettings { width: o.width, height: o.height, mode, max_depth: o.max_depth, ..Default::default() };
+    let primary_pass = |test: TriangleTestKind, mode: TraceMode| match test {
+        // The renderer's own entry point: what the bench measures, in every mode.
+        TriangleTestKind::Bary => trace_primary_image(&pool, &scene, &camera, &settings(mode)),
+        TriangleTestKind::Watertight => pool.install(|| primary_hits::<Watertight>(&scene, &wt, &camera)),
+    };
+    // Interleaved, round after round, so a slow spell of a shared machine hits every variant alike.
+    let mut samples = vec![Vec::new(); jobs.len()];
+    let mut hits = vec![Vec::new(); jobs.len()];
+    for (i, &(test, mode, _)) in jobs.iter().enumerate() {
+        hits[i] = primary_pass(test, mode);
+    }
+    let mut timed = vec![0.0; jobs.len()];
+    while samples.iter().zip(&timed).any(|(s, &t)| s.len() < 5 || t < o.min_time_s) && samples[0].len() < 100 {
+        for (i, &(test, mode, _)) in jobs.iter().enumerate() {
+            let t0 = Instant::now();
+            hits[i] = primary_pass(test, mode);
+            let dt = t0.elapsed().as_secs_f64();
+            samples[i].push(dt);
+            timed[i] += dt;
+        }
+    }
+    let mut variants = Vec::new();
+    for (i, &(test, mode, resolved)) in jobs.iter().enumerate() {
+        let (pixels, escapes) = match test {
+            TriangleTestKind::Bary => pool.install(|| {
+                let pixels = render_image_in(&pool, &scene, &camera, &settings(mode), false).pixels;
+                (pixels, count_escapes(trace_random::<Barycentric>(&scene, &scene.tris, &rand)))
+            }),
+            TriangleTestKind::Watertight => pool.install(|| {
+                let pixels = shaded_image::<Watertight>(&scene, &wt, &camera, o.max_depth);
+                (pixels, count_escapes(trace_random::<Watertight>(&scene, &wt, &rand)))
+            }),
+        };
+        let e = compare_hits(&hits[i], &reference.primary);
+        let rmse = refimage::rmse(&pixels, &ref_px);
+        let psnr = refimage::psnr_db(rmse);
+        let (darker, brighter) = darker_brighter(&pixels, &ref_px);
+        variants.push(Variant {
+            triangle_test: test.name().into(),
+            mode: mode.name().into(),
+            resolved_mode: resolved.name().into(),
+            mrays_per_s: rays as f64 / median(&mut samples[i]) / 1e6,
+            hitmiss_frac: e.hitmiss_frac,
+            prim_mismatch_frac: e.prim_mismatch_frac,
+            depth_rel_p99: e.depth_rel_p99,
+            depth_rel_max: e.depth_rel_max,
+            escapes,
+            escape_rays: rand.len() as u64,
+            primary_false_misses: e.false_misses,
+            rmse,
+            psnr_db: psnr.is_finite().then_some(psnr),
+            darker_px_frac: darker,
+            brighter_px_frac: brighter,
+        });
     }
     Ok(AccuracyReport {
         scene: o.scene.clone(),
@@ -464,7 +484,7 @@ where
 /// The report as an aligned table.
 pub fn table(r: &AccuracyReport) -> String {
     let mut s = format!(
-        "scene {} ({} triangles, {}x{}, scale {}, translate {})\n{:<10} {:<7} {:>8} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8} {:>7}\n",
+        "scene {} ({} triangles, {}x{}, scale {}, translate {})\n{:<10} {:<7} {:>8} {:>10} {:>10} {:>10} {:>10} {:>9} {:>8} {:>7} {:>9} {:>9}\n",
         r.scene,
         r.triangles,
         r.width,
@@ -480,11 +500,13 @@ pub fn table(r: &AccuracyReport) -> String {
         "depth max",
         "escapes",
         "RMSE",
-        "PSNR"
+        "PSNR",
+        "darker",
+        "brighter"
     );
     for v in &r.variants {
         s += &format!(
-            "{:<10} {:<7} {:>8.2} {:>10.2e} {:>10.2e} {:>10.2e} {:>10.2e} {:>9} {:>8.4} {:>7}\n",
+            "{:<10} {:<7} {:>8.2} {:>10.2e} {:>10.2e} {:>10.2e} {:>10.2e} {:>9} {:>8.4} {:>7} {:>9.2e} {:>9.2e}\n",
             v.triangle_test,
             v.mode,
             v.mrays_per_s,
@@ -494,7 +516,9 @@ pub fn table(r: &AccuracyReport) -> String {
             v.depth_rel_max,
             format!("{}/{}", v.escapes, v.escape_rays),
             v.rmse,
-            v.psnr_db.map_or("inf".to_string(), |p| format!("{p:.1}"))
+            v.psnr_db.map_or("inf".to_string(), |p| format!("{p:.1}")),
+            v.darker_px_frac,
+            v.brighter_px_frac
         );
     }
     s
