@@ -38,8 +38,8 @@ def main():
     out, paths = sys.argv[1], sys.argv[2:]
     data = list(rows(paths))
     print("| scene | tris | test | mode | Mrays/s | hit/miss | other tri | depth rel p99 | depth rel max "
-          "| escapes | primary false misses | RMSE | PSNR dB |")
-    print("|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| escapes | primary false misses | RMSE | PSNR dB | darker px | brighter px |")
+    print("|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r, v in data:
         extra = ""
         if r.get("translate", 0) or r.get("scale", 1) != 1:
@@ -48,7 +48,8 @@ def main():
         print(f"| {scene_name(r['scene'])}{extra} | {r['triangles']} | {v['triangle_test']} | {v['resolved_mode']} "
               f"| {v['mrays_per_s']:.2f} | {fmt(v['hitmiss_frac'])} | {fmt(v['prim_mismatch_frac'])} "
               f"| {fmt(v['depth_rel_p99'])} | {fmt(v['depth_rel_max'])} | {v['escapes']}/{v['escape_rays']} "
-              f"| {v['primary_false_misses']} | {v['rmse']:.3f} | {psnr} |")
+              f"| {v['primary_false_misses']} | {v['rmse']:.3f} | {psnr} "
+              f"| {fmt(v.get('darker_px_frac', 0))} | {fmt(v.get('brighter_px_frac', 0))} |")
     fig, axes = plt.subplots(1, 2, figsize=(12, 5))
     colors = {"bary": "tab:blue", "watertight": "tab:orange"}
     base = [(r, v) for r, v in data if not r.get("translate", 0) and r.get("scale", 1) == 1]

@@ -12,6 +12,9 @@
 //! test of [`crate::tri`] does not promise. An edge function that rounds to
 //! exactly 0 is recomputed in f64, as in the paper, so that its sign is right.
 //!
+//! Hits nearer than a conservative bound on the rounding error of `t` (PBRT
+//! 3's `deltaT`) are rejected, so rays leaving a surface do not re-hit it.
+//!
 //! In a packet the lanes can have different `kz`: [`WatertightRay`] keeps the
 //! axis choice per lane as masks and picks components with selects; when all
 //! lanes agree (always for one ray, usually for coherent packets) it records
@@ -203,9 +206,35 @@ impl<F: Real> TriangleTest<F> for Watertight {
         // brute force would disagree by test order.
         let t = tn / det;
         let inv = F::splat(1.0) / det;
-        let mask = inside.and(t.gt(t_min)).and(t.lt(t_max));
+        // A hit closer than the rounding error of t itself is the ray's own
+        // surface (a shadow or reflection ray leaving it): rejected, with the
+        // conservative bound of Pharr, Jakob and Humphreys (PBRT 3, 3.9.2).
+        // Without it a ray leaving a large triangle at a grazing angle
+        // re-hits it: the shear of vertices ~1000 units away rounds by more
+        // than offset_origin's 256 ulps of the hit point.
+        let max3 = |a: F, b: F, c: F| a.abs().max(b.abs()).max(c.abs());
+        let max_zt = max3(az, bz, cz);
+        let max_xt = max3(ax, bx, cx);
+        let max_yt = max3(ay, by, cy);
+        let max_e = max3(eu, ev, ew);
+        let g2 = F::splat(gamma(2));
+        let g3 = F::splat(gamma(3));
+        let g5 = F::splat(gamma(5));
+        let delta_z = g3 * max_zt;
+        let delta_x = g5 * (max_xt + max_zt);
+        let delta_y = g5 * (max_yt + max_zt);
+        let delta_e = F::splat(2.0) * (g2 * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
+        let delta_t = F::splat(3.0) * (g3 * max_e * max_zt + delta_e * max_zt + delta_z * max_e) * inv.abs();
+        let mask = inside.and(t.gt(t_min)).and(t.gt(delta_t)).and(t.lt(t_max));
         TriHit { mask, inside, t, u: ev * inv, v: ew * inv }
     }
+}
+
+/// PBRT's `gamma(n) = n u / (1 - n u)`, `u` the f32 unit roundoff: the
+/// relative error bound of `n` chained roundings.
+const fn gamma(n: u32) -> f32 {
+    let u = f32::EPSILON * 0.5;
+    (n as f32 * u) / (1.0 - n as f32 * u)
 }
 
 #[inline(always)]
@@ -281,6 +310,28 @@ mod tests {
             let (t, _, _) = hit(&unit(), target - d * 3.0, d).unwrap();
             assert!((t - 3.0).abs() < 1e-5);
         }
+    }
+
+    #[test]
+    fn rays_leaving_a_large_triangle_do_not_rehit_it() {
+        // A 2600-unit floor (as in the conference scene) and shadow rays from
+        // offset hit points at grazing angles: the shear rounds by more than the offset.
+        let floor = WatertightTri {
+            a: Vec3::new(-946.888, -1.57216, -1016.1),
+            b: Vec3::new(-946.888, -1.57216, 668.489),
+            c: Vec3::new(1653.25, -1.57216, -1016.1),
+        };
+        let mut rehits = 0;
+        for i in 0..2000 {
+            let f = i as f32 / 2000.0;
+            let p = Vec3::new(-800.0 + 1500.0 * f, -1.57216, -1000.0 + 900.0 * (1.0 - f));
+            let o = crate::shade::offset_origin(p, Vec3::Y);
+            let d = Vec3::new(1.0 - f, 0.02 + 0.1 * f, f - 0.5).normalize();
+            rehits += hit(&floor, o, d).is_some() as usize;
+        }
+        assert_eq!(rehits, 0);
+        // Rays arriving from above still hit it.
+        assert!(hit(&floor, Vec3::new(0.0, 10.0, 0.0), Vec3::new(0.3, -1.0, 0.1)).is_some());
     }
 
     #[test]
