@@ -22,7 +22,7 @@ use rtrt_core::tri::{Barycentric, TriangleTest};
 use rtrt_core::watertight::{self, Watertight};
 use rtrt_core::{
     render_image_in, srgb, thread_pool, trace_primary_image, Camera, PreparedScene, PrimaryHit, RenderSettings,
-    SceneDesc, TraceMode,
+    SceneDesc, TileRect, TraceMode,
 };
 use serde::Serialize;
 use std::time::Instant;
@@ -222,15 +222,34 @@ pub fn primary_hits<T: TriangleTest<f32>>(scene: &PreparedScene, tris: &[T::Tri]
 where
     T::Tri: Sync,
 {
-    let w = camera.width;
-    (0..camera.height)
-        .into_par_iter()
+    // The renderer's tiling (32 x 32, row by row inside a tile), so the
+    // throughput compares with `trace_primary_image` on equal terms.
+    let (w, h) = (camera.width, camera.height);
+    let tiles = TileRect::grid(w, h, RenderSettings::default().tile_size);
+    let done: Vec<(TileRect, Vec<PrimaryHit>)> = tiles
+        .par_iter()
         .map_init(
             || TestTracer::<T>::new(scene, tris),
-            |tr, y| (0..w).map(|x| tr.primary(camera.eye, camera.direction(x, y))).collect::<Vec<_>>(),
+            |tr, &r| {
+                let mut out = Vec::with_capacity(r.pixels());
+                for y in r.y..r.y + r.h {
+                    for x in r.x..r.x + r.w {
+                        let dir = camera.directions::<f32>(x as f32, y as f32).lane(0);
+                        out.push(tr.primary(camera.eye, dir));
+                    }
+                }
+                (r, out)
+            },
         )
-        .flatten_iter()
-        .collect()
+        .collect();
+    let mut img = vec![PrimaryHit { prim: u32::MAX, t: f32::INFINITY }; w as usize * h as usize];
+    for (r, px) in done {
+        for row in 0..r.h as usize {
+            let dst = (r.y as usize + row) * w as usize + r.x as usize;
+            img[dst..dst + r.w as usize].copy_from_slice(&px[row * r.w as usize..(row + 1) * r.w as usize]);
+        }
+    }
+    img
 }
 
 /// The shaded image with test `T` (the renderer's shading, single-ray path),
