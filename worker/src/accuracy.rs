@@ -110,6 +110,9 @@ pub struct Variant {
     pub escapes: u64,
     /// Random rays tested for escapes.
     pub escape_rays: u64,
+    /// The largest reference `t` among the escapes (0 when none): tiny values
+    /// mean rays starting on a surface, not cracks.
+    pub escape_ref_t_max: f64,
     /// Primary rays the reference sees hit and this variant misses.
     pub primary_false_misses: u64,
     /// RMSE of the shaded sRGB8 image against the reference image, 8-bit units.
@@ -406,10 +409,18 @@ pub fn run(o: &AccuracyOptions) -> Result<AccuracyReport> {
     let wt = watertight::triangles(&scene);
     let (lo, hi) = (scene.tree.bounds.min, scene.tree.bounds.max);
     let rand = random_rays(lo, hi, o.random_rays, 0x5eed);
-    let rand_ref: Vec<bool> = pool.install(|| {
-        rand.par_iter().map(|&(p, d)| rs.intersect(p.as_dvec3(), d.as_dvec3(), 0.0, f64::INFINITY).is_some()).collect()
+    let rand_ref: Vec<Option<f64>> = pool.install(|| {
+        rand.par_iter()
+            .map(|&(p, d)| rs.intersect(p.as_dvec3(), d.as_dvec3(), 0.0, f64::INFINITY).map(|h| h.t))
+            .collect()
     });
-    let count_escapes = |hits: Vec<bool>| hits.iter().zip(&rand_ref).filter(|(&h, &r)| r && !h).count() as u64;
+    // (escapes, the largest reference t among them)
+    let count_escapes = |hits: Vec<bool>| {
+        hits.iter()
+            .zip(&rand_ref)
+            .filter_map(|(&h, r)| r.filter(|_| !h))
+            .fold((0u64, 0.0f64), |(n, m), t| (n + 1, m.max(t)))
+    };
     let rays = o.width as u64 * o.height as u64;
     let mut jobs = Vec::new();
     for &test in &o.tests {
@@ -447,7 +458,7 @@ pub fn run(o: &AccuracyOptions) -> Result<AccuracyReport> {
     }
     let mut variants = Vec::new();
     for (i, &(test, mode, resolved)) in jobs.iter().enumerate() {
-        let (pixels, escapes) = match test {
+        let (pixels, (escapes, escape_ref_t_max)) = match test {
             TriangleTestKind::Bary => pool.install(|| {
                 let pixels = render_image_in(&pool, &scene, &camera, &settings(mode), false).pixels;
                 (pixels, count_escapes(trace_random::<Barycentric>(&scene, &scene.tris, &rand)))
@@ -472,6 +483,7 @@ pub fn run(o: &AccuracyOptions) -> Result<AccuracyReport> {
             depth_rel_max: e.depth_rel_max,
             escapes,
             escape_rays: rand.len() as u64,
+            escape_ref_t_max,
             primary_false_misses: e.false_misses,
             rmse,
             psnr_db: psnr.is_finite().then_some(psnr),
