@@ -50,7 +50,7 @@ def main():
               f"| {fmt(v['depth_rel_p99'])} | {fmt(v['depth_rel_max'])} | {v['escapes']}/{v['escape_rays']} "
               f"| {v['primary_false_misses']} | {v['rmse']:.3f} | {psnr} "
               f"| {fmt(v.get('darker_px_frac', 0))} | {fmt(v.get('brighter_px_frac', 0))} |")
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    fig, axes = plt.subplots(1, 2, figsize=(14, 6))
     colors = {"bary": "tab:blue", "watertight": "tab:orange"}
     base = [(r, v) for r, v in data if not r.get("translate", 0) and r.get("scale", 1) == 1]
     for ax, key, label in [
@@ -62,6 +62,16 @@ def main():
             ax.scatter([p[0] for p in pts], [p[1] for p in pts], color=c, label=test)
             for x, y, n in pts:
                 ax.annotate(n, (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        # Translated or scaled runs: crosses, labelled with the placement.
+        moved = [(r, v) for r, v in data if r.get("translate", 0) or r.get("scale", 1) != 1]
+        for test, c in colors.items():
+            pts = [(v["mrays_per_s"], key(v), f"{scene_name(r['scene'])} x{r['scale']:g}+{r['translate']:g}")
+                   for r, v in moved if v["triangle_test"] == test]
+            if pts:
+                ax.scatter([p[0] for p in pts], [p[1] for p in pts], color=c, marker="x", s=18,
+                           label=f"{test}, translated/scaled")
+                for x, y, n in pts:
+                    ax.annotate(n, (x, y), fontsize=5, color=c, xytext=(2, -6), textcoords="offset points")
         # Pair each scene's two tests with a line: the cost of the switch.
         by_scene = {}
         for r, v in base:
@@ -74,7 +84,7 @@ def main():
         ax.set_xlabel("primary Mrays/s (1 thread, single-ray path)")
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-        ax.legend()
+        ax.legend(fontsize=7)
     fig.suptitle("rtrt: throughput against error, paper's test (bary) vs watertight, 512x512")
     fig.tight_layout()
     os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
