@@ -133,10 +133,12 @@ fn real_main(args: Args) -> anyhow::Result<()> {
     // would leave a master without workers waiting forever: stop with an error.
     let all_local_died = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     if let (Some(w), None) = (&_workers, &args.listen) {
-        let (w, stop, flag) = (w.clone(), shutdown.clone(), all_local_died.clone());
+        // A weak handle: the main thread's drop must still kill and reap the workers.
+        let (w, stop, flag) = (std::sync::Arc::downgrade(w), shutdown.clone(), all_local_died.clone());
         std::thread::spawn(move || {
             while !stop.is_cancelled() {
                 std::thread::sleep(std::time::Duration::from_millis(200));
+                let Some(w) = w.upgrade() else { return };
                 let mut w = w.lock().unwrap_or_else(|e| e.into_inner());
                 let exited = w.exited();
                 if exited.len() == w.len() {

@@ -14,7 +14,7 @@
 //! for every ray in between (they are positive combinations of the corners)
 //! and none of them hits. The same holds for `mu` and `1 - lambda - mu`.
 
-use super::traverse::{clip_to_box, MAX_STACK};
+use super::traverse::{clip_to_box, MAX_STACK, SPLIT_PAD};
 use super::KdTree;
 use crate::lanes::{Mask, Real, V3};
 use crate::tri::{intersect, TriAccel, MOD3};
@@ -141,7 +141,10 @@ impl KdTree {
             dir[lane0].y.lane_bits(l0) >> 31 != 0,
             dir[lane0].z.lane_bits(l0) >> 31 != 0,
         ];
-        let mut terminated = [F::M::from_bits(0); S];
+        let mut pad = [zero; S];
+        for s in 0..S {
+            pad[s] = tf[s] * F::splat(SPLIT_PAD);
+        }
         type Entry<F, const S: usize> = (u32, [u32; S], [F; S], [F; S]);
         let mut stack: [Entry<F, S>; MAX_STACK] = [(0, [0; S], [zero; S], [zero; S]); MAX_STACK];
         let mut sp = 0;
@@ -162,8 +165,8 @@ impl KdTree {
                         continue;
                     }
                     let t_split = (split - ok) * inv[s].axis(k);
-                    near_hi[s] = t_split.min(tf[s]);
-                    far_lo[s] = t_split.max(tn[s]);
+                    near_hi[s] = (t_split + pad[s]).min(tf[s]);
+                    far_lo[s] = (t_split - pad[s]).max(tn[s]);
                     go_near[s] = alive[s].and(tn[s].le(near_hi[s]));
                     go_far[s] = alive[s].and(far_lo[s].le(tf[s]));
                     any_near |= go_near[s].any();
@@ -236,9 +239,6 @@ impl KdTree {
                         }
                     }
                 }
-                for s in 0..S {
-                    terminated[s] = terminated[s].or(alive[s].and(out[s].mask).and(out[s].t.le(tf[s])));
-                }
             }
             loop {
                 if sp == 0 {
@@ -248,13 +248,15 @@ impl KdTree {
                 let (nd, m, a, b) = stack[sp];
                 let mut any = false;
                 for s in 0..S {
-                    alive[s] = F::M::from_bits(m[s]).and_not(terminated[s]);
+                    alive[s] = F::M::from_bits(m[s]).and(a[s].le(out[s].t));
                     any |= alive[s].any();
                 }
                 if any {
                     node = nd as usize;
                     tn = a;
-                    tf = b;
+                    for s in 0..S {
+                        tf[s] = b[s].min(out[s].t);
+                    }
                     break;
                 }
             }
