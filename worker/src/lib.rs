@@ -10,4 +10,5 @@ pub mod bench;
 pub mod node;
 pub mod pfm;
 pub mod render_cmd;
+pub mod rss;
 pub mod scene_setup;
