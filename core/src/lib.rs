@@ -15,6 +15,7 @@ pub mod camera;
 pub mod kdtree;
 pub mod lanes;
 pub mod prepared;
+pub mod reference;
 pub mod render;
 pub mod scene;
 pub mod shade;
@@ -22,6 +23,7 @@ pub mod simd;
 pub mod srgb;
 mod texture;
 pub mod tri;
+pub mod watertight;
 
 pub use camera::{Camera, CameraError};
 pub use kdtree::{BuildOptions, KdTree, TreeStats};

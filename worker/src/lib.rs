@@ -5,6 +5,7 @@
 //! function here so tests can call it. Start at [`render_cmd::run`] and
 //! [`bench::run`]; the network node that serves a master is [`node::run`].
 
+pub mod accuracy;
 pub mod bench;
 pub mod node;
 pub mod pfm;

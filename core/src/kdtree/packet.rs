@@ -11,7 +11,7 @@
 //! for bit the same. Mailboxing is per packet, remembering which lanes tested
 //! a triangle.
 
-use super::traverse::{clip_to_box, MAX_STACK};
+use super::traverse::{clip_to_box, MAX_STACK, SPLIT_PAD};
 use super::KdTree;
 use crate::lanes::{Mask, Real, V3};
 use crate::tri::{intersect, TriAccel};
@@ -105,7 +105,7 @@ impl KdTree {
         }
         mb.next_packet();
         let neg = direction_signs(dir, alive);
-        let mut terminated = F::M::from_bits(0);
+        let pad = tf * F::splat(SPLIT_PAD);
         let mut stack: [(u32, u32, F, F); MAX_STACK] = [(0, 0, zero, zero); MAX_STACK];
         let mut sp = 0;
         let mut node = 0usize;
@@ -114,8 +114,8 @@ impl KdTree {
             if !n.is_leaf() {
                 let k = n.axis();
                 let t_split = (F::splat(n.split()) - org.axis(k)) * inv.axis(k);
-                let near_hi = t_split.min(tf);
-                let far_lo = t_split.max(tn);
+                let near_hi = (t_split + pad).min(tf);
+                let far_lo = (t_split - pad).max(tn);
                 let go_near = alive.and(tn.le(near_hi));
                 let go_far = alive.and(far_lo.le(tf));
                 let first = n.first_child();
@@ -165,20 +165,20 @@ impl KdTree {
                         }
                     }
                 }
-                terminated = terminated.or(alive.and(out.mask).and(out.t.le(tf)));
             }
-            // Pop the next subtree some unfinished lane still needs.
+            // Pop the next subtree that starts at or before a lane's best hit
+            // (clamped to it), as the single-ray traversal does per ray.
             loop {
                 if sp == 0 {
                     return out;
                 }
                 sp -= 1;
                 let (nd, m, a, b) = stack[sp];
-                alive = F::M::from_bits(m).and_not(terminated);
+                alive = F::M::from_bits(m).and(a.le(out.t));
                 if alive.any() {
                     node = nd as usize;
                     tn = a;
-                    tf = b;
+                    tf = b.min(out.t);
                     break;
                 }
             }
@@ -207,6 +207,7 @@ impl KdTree {
         }
         mb.next_packet();
         let neg = direction_signs(dir, alive);
+        let pad = tf * F::splat(SPLIT_PAD);
         let mut stack: [(u32, u32, F, F); MAX_STACK] = [(0, 0, zero, zero); MAX_STACK];
         let mut sp = 0;
         let mut node = 0usize;
@@ -215,8 +216,8 @@ impl KdTree {
             if !n.is_leaf() {
                 let k = n.axis();
                 let t_split = (F::splat(n.split()) - org.axis(k)) * inv.axis(k);
-                let near_hi = t_split.min(tf);
-                let far_lo = t_split.max(tn);
+                let near_hi = (t_split + pad).min(tf);
+                let far_lo = (t_split - pad).max(tn);
                 let go_near = alive.and(tn.le(near_hi));
                 let go_far = alive.and(far_lo.le(tf));
                 let first = n.first_child();
