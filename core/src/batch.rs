@@ -4,7 +4,8 @@
 //! Consecutive groups of `LANES` rays are traced together as a packet (split
 //! by direction signs, tiny groups as single rays), so a batch in a coherent
 //! order (e.g. 4x4 pixel blocks) gets packet speed and a random batch falls
-//! back to single rays. Results do not depend on the mode.
+//! back to single rays. Results do not depend on the mode. The large-packet
+//! mode traces batches as 4x4 packets: its frustum test needs one origin.
 
 use crate::kdtree::Mailbox;
 use crate::lanes::{Mask, Real, V3};
@@ -125,7 +126,7 @@ pub fn trace_occlusion(scene: &PreparedScene, mode: TraceMode, b: &RayBatch, s: 
         #[cfg(target_arch = "x86_64")]
         TraceMode::Packet8 => unsafe { occ_avx2(scene, b, s, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet16 => unsafe { occ_avx512(scene, b, s, out) },
+        TraceMode::Packet16 | TraceMode::Large => unsafe { occ_avx512(scene, b, s, out) },
         _ => {
             for (i, o) in out.iter_mut().enumerate() {
                 let ray = crate::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
@@ -152,7 +153,7 @@ pub fn trace_nearest(
         #[cfg(target_arch = "x86_64")]
         TraceMode::Packet8 => unsafe { near_avx2(scene, b, s, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet16 => unsafe { near_avx512(scene, b, s, out) },
+        TraceMode::Packet16 | TraceMode::Large => unsafe { near_avx512(scene, b, s, out) },
         _ => {
             for (i, o) in out.iter_mut().enumerate() {
                 let ray = crate::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
