@@ -320,7 +320,11 @@ fn partition(ctx: &Ctx, input: NodeInput, s: Split) -> (NodeInput, NodeInput) {
     // New local indices in each child; u32::MAX = not there.
     let mut left_idx = vec![u32::MAX; n];
     let mut right_idx = vec![u32::MAX; n];
-    let (mut ltris, mut rtris) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    // Tight capacities (at most two events per axis per one-sided triangle):
+    // sizing both children like the parent made the build page-fault-bound.
+    let left_only = side.iter().filter(|&&sd| sd == LEFT).count();
+    let right_only = side.iter().filter(|&&sd| sd == RIGHT).count();
+    let (mut ltris, mut rtris) = (Vec::with_capacity(n - right_only), Vec::with_capacity(n - left_only));
     for (t, &sd) in side.iter().enumerate() {
         if sd != RIGHT {
             left_idx[t] = ltris.len() as u32;
@@ -351,8 +355,7 @@ fn partition(ctx: &Ctx, input: NodeInput, s: Split) -> (NodeInput, NodeInput) {
         rnew[k].sort_unstable();
     }
     let split_axis = |k: usize| {
-        let cap = input.events[k].len();
-        let (mut lk, mut rk) = (Vec::with_capacity(cap), Vec::with_capacity(cap));
+        let (mut lk, mut rk) = (Vec::with_capacity(2 * left_only), Vec::with_capacity(2 * right_only));
         for &e in &input.events[k] {
             let t = e.tri();
             match side[t] {
