@@ -83,3 +83,24 @@ fn degenerate_triangles_are_dropped_and_counted() {
     assert_eq!(s.stats().triangles, 50);
     assert_eq!(s.shading.source_index[49], 49);
 }
+
+#[test]
+fn the_bundled_scene_matches_brute_force() {
+    let desc = rtrt_scenes::load_scene("builtin:default").expect("the bundled scene loads").desc;
+    let scene = PreparedScene::build(desc).unwrap();
+    let (lo, hi) = (scene.tree.bounds.min, scene.tree.bounds.max);
+    let mut r = common::rng(2024);
+    let mut mb = Mailbox::default();
+    let mut hits = 0;
+    for _ in 0..10_000 {
+        let (o01, d) = common::random_ray(&mut r);
+        // Origins spread over the scene's bounds (random_ray gives [-0.5, 1.5]^3).
+        let o = lo + (hi - lo) * ((o01 + Vec3::splat(0.5)) * 0.5);
+        let ray = TravRay::new(V3::splat(o), V3::splat(d));
+        let k = scene.tree.intersect(&scene.tris, &ray, 0.0, f32::INFINITY, &mut mb).map(|h| (h.t, h.prim));
+        let b = brute(&scene.tris, o, d);
+        assert_eq!(k, b, "ray {o} {d}");
+        hits += b.is_some() as usize;
+    }
+    assert!(hits > 5000, "rays from inside the scene mostly hit ({hits})");
+}
