@@ -74,7 +74,8 @@ pub struct Args {
     /// Never open a window.
     #[arg(long)]
     pub headless: bool,
-    /// Stop after this many frames [default: run until closed or Ctrl-C].
+    /// Stop after this many frames [default: run until closed or Ctrl-C; headless
+    /// without --listen: 300].
     #[arg(long, value_name = "N")]
     pub frames: Option<u64>,
     /// Camera path file: one keyframe per line, `time ex ey ez lx ly lz ux uy

@@ -27,6 +27,9 @@ fn main() -> ExitCode {
     }
 }
 
+/// Frames a headless master on local workers renders when `--frames` is not given.
+const HEADLESS_DEFAULT_FRAMES: u64 = 300;
+
 fn real_main(args: Args) -> anyhow::Result<()> {
     let local = args.local_workers.unwrap_or(if args.listen.is_some() { 0 } else { 2 });
     let token = match args.token.clone().filter(|t| !t.is_empty()) {
@@ -61,6 +64,12 @@ fn real_main(args: Args) -> anyhow::Result<()> {
     };
     let shared_camera = display.as_ref().map(|_| Arc::new(Mutex::new(None)));
     let mut config = Config::from_args(&args, token.clone(), shared_camera.clone()).map_err(anyhow::Error::msg)?;
+    // Headless on local workers only (the main job on a machine without a
+    // display): a walkthrough of HEADLESS_DEFAULT_FRAMES frames, then exit.
+    if display.is_none() && config.frames.is_none() && args.listen.is_none() {
+        info!(frames = HEADLESS_DEFAULT_FRAMES, "headless without --frames: rendering a fixed walkthrough");
+        config.frames = Some(HEADLESS_DEFAULT_FRAMES);
+    }
     let (frame_rx, rates_rx) = if display.is_some() {
         let (ftx, frx) = std::sync::mpsc::channel();
         let (rtx, rrx) = std::sync::mpsc::channel();

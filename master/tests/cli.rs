@@ -109,7 +109,13 @@ fn ctrl_c_stops_master_and_local_workers() {
     }
     let dir = tempfile::tempdir().unwrap();
     let stats = dir.path().join("stats.json");
-    let mut child = small_run(dir.path()).arg("--stats-json").arg(&stats).stderr(Stdio::null()).spawn().unwrap();
+    // Many frames: the run must still be going when Ctrl-C arrives.
+    let mut child = small_run(dir.path())
+        .args(["--frames", "100000000", "--stats-json"])
+        .arg(&stats)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
     let pid = child.id() as libc::pid_t;
     // Wait (generously: CI machines are slow and shared) until both workers run.
     let start = Instant::now();
