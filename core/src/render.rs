@@ -7,7 +7,7 @@
 
 use crate::camera::Camera;
 use crate::kdtree::traverse::TravRay;
-use crate::kdtree::{Frustum, LargeMailbox, Mailbox, OctantGroups, PacketHit, PacketMailbox};
+use crate::kdtree::{Frustum, Mailbox, OctantGroups, PacketHit, PacketMailbox};
 use crate::lanes::{Mask, Real, V3};
 use crate::prepared::PreparedScene;
 use crate::shade::{shade, HitLanes, RayTracer, Shaded, MAX_LANES};
@@ -228,7 +228,6 @@ impl RayCounters {
 pub struct TileScratch {
     mailbox: Mailbox,
     packet_mailbox: PacketMailbox,
-    large_mailbox: LargeMailbox,
     /// Rays traced with this scratch so far.
     pub counters: RayCounters,
 }
@@ -481,7 +480,7 @@ fn tile_large<F: Real, const L: bool, const X: bool, const R: bool, const N: boo
                     &blk.dirs,
                     blk.active,
                     &blk.frustum,
-                    &mut scratch.large_mailbox,
+                    &mut scratch.packet_mailbox,
                 );
                 Some(h)
             } else {
@@ -555,7 +554,7 @@ fn primary_large<F: Real>(
                     &blk.dirs,
                     blk.active,
                     &blk.frustum,
-                    &mut scratch.large_mailbox,
+                    &mut scratch.packet_mailbox,
                 );
                 for s in 0..LARGE_SUBS {
                     scratch.counters.primary += blk.active[s].bits().count_ones() as u64;

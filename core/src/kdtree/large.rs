@@ -20,47 +20,6 @@ use crate::lanes::{Mask, Real, V3};
 use crate::tri::{intersect, TriAccel, MOD3};
 use glam::Vec3;
 
-const SLOTS: usize = 256;
-
-/// Per-thread mailbox for large packets (up to 64 lanes).
-#[derive(Clone)]
-pub struct LargeMailbox {
-    keys: Box<[u64; SLOTS]>,
-    lanes: Box<[u64; SLOTS]>,
-    packet: u32,
-}
-
-impl Default for LargeMailbox {
-    fn default() -> Self {
-        LargeMailbox { keys: Box::new([u64::MAX; SLOTS]), lanes: Box::new([0; SLOTS]), packet: 0 }
-    }
-}
-
-impl LargeMailbox {
-    #[inline(always)]
-    fn next_packet(&mut self) {
-        self.packet = self.packet.wrapping_add(1);
-        if self.packet == u32::MAX {
-            self.keys.fill(u64::MAX);
-            self.packet = 0;
-        }
-    }
-    #[inline(always)]
-    fn check_and_mark(&mut self, tri: u32, lanes: u64) -> bool {
-        let key = ((tri as u64) << 32) | self.packet as u64;
-        let s = tri as usize & (SLOTS - 1);
-        if self.keys[s] == key {
-            let seen = self.lanes[s];
-            self.lanes[s] = seen | lanes;
-            lanes & !seen == 0
-        } else {
-            self.keys[s] = key;
-            self.lanes[s] = lanes;
-            false
-        }
-    }
-}
-
 /// The corner directions of a common-origin packet, for the whole-packet test.
 #[derive(Clone, Copy, Debug)]
 pub struct Frustum {
@@ -107,7 +66,7 @@ impl KdTree {
         dir: &[V3<F>; S],
         active: [F::M; S],
         frustum: &Frustum,
-        mb: &mut LargeMailbox,
+        mb: &mut super::PacketMailbox,
     ) -> [super::PacketHit<F>; S] {
         let zero = F::splat(0.0);
         let inf = F::splat(f32::INFINITY);

@@ -9,7 +9,7 @@ pub mod traverse;
 
 pub use aabb::Aabb;
 pub use build::{build, BuildOptions, KdTree, TreeStats};
-pub use large::{Frustum, LargeMailbox};
+pub use large::Frustum;
 pub use node::KdNode;
 pub use packet::{OctantGroups, PacketHit, PacketMailbox};
 pub use traverse::{Mailbox, MAX_STACK};

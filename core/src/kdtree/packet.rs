@@ -18,12 +18,12 @@ use crate::tri::{intersect, TriAccel};
 
 const SLOTS: usize = 256;
 
-/// Per-thread mailbox for packets: (triangle, packet) keys with the lanes
-/// that tested the triangle.
+/// Per-thread mailbox for packets (up to 64 lanes, so large packets share
+/// it): (triangle, packet) keys with the lanes that tested the triangle.
 #[derive(Clone)]
 pub struct PacketMailbox {
     keys: Box<[u64; SLOTS]>,
-    lanes: Box<[u32; SLOTS]>,
+    lanes: Box<[u64; SLOTS]>,
     packet: u32,
 }
 
@@ -35,7 +35,7 @@ impl Default for PacketMailbox {
 
 impl PacketMailbox {
     #[inline(always)]
-    fn next_packet(&mut self) {
+    pub(crate) fn next_packet(&mut self) {
         self.packet = self.packet.wrapping_add(1);
         if self.packet == u32::MAX {
             self.keys.fill(u64::MAX);
@@ -45,7 +45,7 @@ impl PacketMailbox {
 
     /// Whether every lane of `lanes` already tested `tri`; records them as tested.
     #[inline(always)]
-    fn check_and_mark(&mut self, tri: u32, lanes: u32) -> bool {
+    pub(crate) fn check_and_mark(&mut self, tri: u32, lanes: u64) -> bool {
         let key = ((tri as u64) << 32) | self.packet as u64;
         let s = tri as usize & (SLOTS - 1);
         if self.keys[s] == key {
@@ -139,7 +139,7 @@ impl KdTree {
                 let (o, c) = (n.items_offset(), n.items_count());
                 let bits = alive.bits();
                 for &prim in &self.items[o..o + c] {
-                    if mb.check_and_mark(prim, bits) {
+                    if mb.check_and_mark(prim, bits as u64) {
                         continue;
                     }
                     let h = intersect::<F>(&tris[prim as usize], org, dir, zero, out.t);
@@ -240,7 +240,7 @@ impl KdTree {
             } else {
                 let (o, c) = (n.items_offset(), n.items_count());
                 for &prim in &self.items[o..o + c] {
-                    if mb.check_and_mark(prim, alive.bits()) {
+                    if mb.check_and_mark(prim, alive.bits() as u64) {
                         continue;
                     }
                     let h = intersect::<F>(&tris[prim as usize], org, dir, zero, t_max);
