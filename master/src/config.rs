@@ -119,6 +119,14 @@ pub struct Args {
     /// Pixel compression workers use: lz4 or none.
     #[arg(long, default_value = "lz4", value_parser = parse_compression)]
     pub compression: Compression,
+    /// Always send a tile's pixels, even when they equal what the worker sent
+    /// for that tile last (for measuring the bytes that "unchanged" saves).
+    #[arg(long)]
+    pub no_unchanged_tiles: bool,
+    /// Milliseconds of silence (no message at all, heartbeats included) after
+    /// which a worker's connection is dropped; it may connect again.
+    #[arg(long, default_value_t = 15_000)]
+    pub worker_timeout_ms: u64,
 }
 
 /// Parses `--compression`.
@@ -192,6 +200,8 @@ pub struct Config {
     pub tile_order: TileOrder,
     /// Pixel compression.
     pub compression: Compression,
+    /// Whether workers may send "unchanged" instead of a tile's pixels.
+    pub allow_unchanged: bool,
     /// Verify one accepted tile in this many.
     pub verify_every: Option<u64>,
     /// Interval of master heartbeats.
@@ -228,6 +238,7 @@ impl Config {
             policy: QueuePolicy::default(),
             tile_order: TileOrder::Morton,
             compression: Compression::Lz4,
+            allow_unchanged: true,
             verify_every: None,
             heartbeat: Duration::from_secs(1),
             worker_timeout: Duration::from_secs(15),
@@ -280,6 +291,8 @@ impl Config {
         c.jobs_per_thread = args.jobs_per_thread.max(1);
         c.policy.lease_timeout = Duration::from_millis(args.lease_ms.max(1));
         c.compression = args.compression;
+        c.allow_unchanged = !args.no_unchanged_tiles;
+        c.worker_timeout = Duration::from_millis(args.worker_timeout_ms.max(1));
         c.verify_every = args.verify.then_some(args.verify_every.max(1));
         c.stats_json = args.stats_json.clone();
         c.out = args.out.clone();

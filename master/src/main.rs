@@ -116,10 +116,9 @@ fn real_main(args: Args) -> anyhow::Result<()> {
     let shutdown = CancellationToken::new();
     let on_signal = shutdown.clone();
     runtime.spawn(async move {
-        if tokio::signal::ctrl_c().await.is_ok() {
-            info!("Ctrl-C");
-            on_signal.cancel();
-        }
+        let which = stop_signal().await;
+        info!("{which}: stopping");
+        on_signal.cancel();
     });
     let workers_stop = CancellationToken::new();
     let in_process_workers = if in_process {
@@ -174,4 +173,26 @@ fn real_main(args: Args) -> anyhow::Result<()> {
         warn!("verification found mismatching tiles");
     }
     Ok(())
+}
+
+/// Waits for Ctrl-C (SIGINT) or SIGTERM, the signal `docker stop` and
+/// service managers send, and names the one that came. A master that is PID 1
+/// in a container gets no default action for SIGTERM, so it must handle it to
+/// write its statistics and stop its workers.
+async fn stop_signal() -> &'static str {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => tokio::select! {
+                _ = tokio::signal::ctrl_c() => "Ctrl-C",
+                _ = term.recv() => "SIGTERM",
+            },
+            Err(_) => tokio::signal::ctrl_c().await.map_or("signal error", |_| "Ctrl-C"),
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        tokio::signal::ctrl_c().await.map_or("signal error", |_| "Ctrl-C")
+    }
 }

@@ -178,7 +178,7 @@ impl Hub {
                     triangle_test: String::new(),
                 },
                 compression: self.cfg.compression,
-                allow_unchanged: true,
+                allow_unchanged: self.cfg.allow_unchanged,
             };
             self.frames.insert(id, FrameRecord { start, camera, first_out: None });
             self.queue.push_frame(id, &self.tiles);

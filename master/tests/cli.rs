@@ -7,7 +7,7 @@
 //! Tests:
 //! * `headless_run_writes_stats_and_png`
 //! * `camera_path_file_is_followed_and_bad_files_are_reported`
-//! * `ctrl_c_stops_master_and_local_workers`
+//! * `ctrl_c_stops_master_and_local_workers`, `sigterm_stops_master_and_local_workers`
 
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -104,6 +104,19 @@ fn camera_path_file_is_followed_and_bad_files_are_reported() {
 #[cfg(target_os = "linux")]
 #[test]
 fn ctrl_c_stops_master_and_local_workers() {
+    signal_stops_master_and_local_workers(libc::SIGINT);
+}
+
+/// `docker stop` sends SIGTERM to the container's PID 1: the master must stop
+/// as on Ctrl-C, statistics written, rather than be killed after the grace period.
+#[cfg(target_os = "linux")]
+#[test]
+fn sigterm_stops_master_and_local_workers() {
+    signal_stops_master_and_local_workers(libc::SIGTERM);
+}
+
+#[cfg(target_os = "linux")]
+fn signal_stops_master_and_local_workers(signal: libc::c_int) {
     if !have_worker() {
         return;
     }
@@ -129,13 +142,13 @@ fn ctrl_c_stops_master_and_local_workers() {
     assert_eq!(workers.len(), 2, "two local workers run");
     std::thread::sleep(Duration::from_millis(1500));
     // SAFETY: sending a signal to our own child process.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGINT) }, 0);
+    assert_eq!(unsafe { libc::kill(pid, signal) }, 0);
     let deadline = Instant::now() + Duration::from_secs(30);
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        assert!(Instant::now() < deadline, "master did not stop on SIGINT");
+        assert!(Instant::now() < deadline, "master did not stop on signal {signal}");
         std::thread::sleep(Duration::from_millis(20));
     };
     assert!(status.success(), "{status:?}");

@@ -69,6 +69,10 @@ pub struct NodeArgs {
     /// Seconds to keep trying to reach the master before giving up.
     #[arg(long, default_value_t = 30.0)]
     pub retry_for: f64,
+    /// Seconds without any word from the master (heartbeats included) after
+    /// which the connection counts as lost and the node reconnects.
+    #[arg(long, default_value_t = 15.0)]
+    pub master_timeout: f64,
 }
 
 /// Everything [`run`] needs; built from [`NodeArgs`] or by tests.
@@ -133,6 +137,10 @@ impl NodeConfig {
             return Err("--retry-for must be a non-negative number of seconds".into());
         }
         c.retry_for = Duration::from_secs_f64(args.retry_for);
+        if !(args.master_timeout.is_finite() && args.master_timeout > 0.0) {
+            return Err("--master-timeout must be a positive number of seconds".into());
+        }
+        c.master_timeout = Duration::from_secs_f64(args.master_timeout);
         Ok(c)
     }
 }
@@ -168,9 +176,8 @@ pub fn run_cli(args: NodeArgs) -> anyhow::Result<()> {
     let shutdown = CancellationToken::new();
     let on_signal = shutdown.clone();
     rt.spawn(async move {
-        if tokio::signal::ctrl_c().await.is_ok() {
-            on_signal.cancel();
-        }
+        stop_signal().await;
+        on_signal.cancel();
     });
     let result = rt.block_on(run(config, shutdown));
     debug!("node stopped: {result:?}");
@@ -178,6 +185,24 @@ pub fn run_cli(args: NodeArgs) -> anyhow::Result<()> {
     rt.shutdown_timeout(std::time::Duration::from_millis(500));
     result?;
     Ok(())
+}
+
+/// Returns on Ctrl-C (SIGINT) or SIGTERM. A node that is PID 1 in a container
+/// gets no default action for SIGTERM (`docker stop`), so it handles it and
+/// says goodbye to the master instead of being killed after the grace period.
+async fn stop_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        if let Ok(mut term) = signal(SignalKind::terminate()) {
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => {}
+                _ = term.recv() => {}
+            }
+            return;
+        }
+    }
+    let _ = tokio::signal::ctrl_c().await;
 }
 
 /// How a session (one connection) ended.

@@ -1,0 +1,252 @@
+#!/usr/bin/env python3
+"""Network-bound frame rates of the container cluster (the paper's Table 5, measured).
+
+For each scene, image size, worker count, link cap and pixel encoding this brings up the
+docker-compose cluster (one master, N workers), caps the master's link with
+docker/shape-link.sh, renders headless until the master exits, and records what the master
+measured: frames per second, wire bytes per frame, wire MB/s while frames were flowing, and
+the link bound (link bytes/s divided by wire bytes per frame).
+
+Encodings:
+  raw        --compression none --no-unchanged-tiles, a panning camera: the eye stays at the
+             scene's, the view swings +-8 degrees (every frame differs, and an interior view
+             such as the conference room stays inside, which an orbit would leave)
+  lz4        --compression lz4  --no-unchanged-tiles, the same pan
+  unchanged  --compression lz4, static camera: tiles equal to the last sent cost no pixel bytes
+
+Run on the Docker host as root (tc and nsenter), after docker/build-images.sh:
+  python3 bench/compose_network.py --scenes-dir ../shared/scenes \\
+      --scenes conference,bunny,sponza --sizes 640x480,512x512,1024x1024 \\
+      --workers 1,2,3,4 --links 100mbit,1gbit --json target/network.json
+  python3 bench/compose_network.py --table target/network.json     # Markdown table only
+"""
+import argparse
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PROJECT = "rtrtnet"
+LINK_BITS = {"100mbit": 100e6, "1gbit": 1e9, "10mbit": 10e6, "off": None}
+ENCODINGS = {
+    "raw": (["--compression=none", "--no-unchanged-tiles"], False),
+    "lz4": (["--compression=lz4", "--no-unchanged-tiles"], False),
+    "unchanged": (["--compression=lz4"], True),
+}
+
+
+def sh(args, check=True, **kw):
+    return subprocess.run(args, check=check, text=True, capture_output=True, cwd=ROOT, **kw)
+
+
+def compose(env, override, *args, check=True):
+    cmd = ["docker-compose", "-p", PROJECT, "-f", "docker-compose.yml", "-f", override, *args]
+    return sh(cmd, check=check, env=env)
+
+
+PATH_FPS = 30.0
+
+
+def pan_path(camera, frames, out_dir):
+    """Writes a camera path (the master's keyframe format) that swings the view +-8 degrees
+    about the up axis through the scene's eye; returns its path inside the container."""
+    import math
+
+    eye, look, up = camera["eye"], camera["look_at"], camera.get("up", [0.0, 1.0, 0.0])
+    d = [look[i] - eye[i] for i in range(3)]
+    n = math.sqrt(sum(u * u for u in up))
+    k = [u / n for u in up]
+    lines = ["# time ex ey ez lx ly lz ux uy uz fov_deg: a pan about the eye"]
+    for t in range(int(frames / PATH_FPS) + 2):
+        a = math.radians(8.0) * math.sin(t)
+        c, s_ = math.cos(a), math.sin(a)
+        kd = sum(k[i] * d[i] for i in range(3))
+        kxd = [k[1] * d[2] - k[2] * d[1], k[2] * d[0] - k[0] * d[2], k[0] * d[1] - k[1] * d[0]]
+        r = [d[i] * c + kxd[i] * s_ + k[i] * kd * (1 - c) for i in range(3)]  # Rodrigues
+        lines.append(" ".join(str(v) for v in [t, *eye, *[eye[i] + r[i] for i in range(3)], *up, camera["fov_y_deg"]]))
+    with open(os.path.join(out_dir, "pan.path"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    return "/out/pan.path"
+
+
+def override_file(scene, width, height, frames, enc, threads, camera_flags):
+    flags, static = ENCODINGS[enc]
+    cmd = [
+        "--listen=0.0.0.0:7878",
+        "--headless",
+        f"--scene={scene}",
+        f"--width={width}",
+        f"--height={height}",
+        f"--frames={frames}",
+        "--stats-json=/out/stats.json",
+        *flags,
+    ]
+    cmd += ["--static-camera"] if static else camera_flags
+    worker = ["--master=master:7878", f"--threads={threads}", "--scenes-dir=/scenes", "--cache-dir=/cache"]
+    text = "version: \"3.8\"\nservices:\n  master:\n    command: %s\n  worker:\n    command: %s\n" % (
+        json.dumps(cmd),
+        json.dumps(worker),
+    )
+    f = tempfile.NamedTemporaryFile("w", suffix=".yml", delete=False, dir=os.path.join(ROOT, "target"))
+    f.write(text)
+    f.close()
+    return f.name
+
+
+STATS_LINE = re.compile(r"stats fps=([\d.]+) wire_mb_s=([\d.]+) raw_mb_s=([\d.]+) workers=(\d+) frames=(\d+)")
+
+
+def steady_wire_mb_s(log):
+    """Median of the master's once-a-second wire MB/s while all workers were in and frames flowed
+    (the first and last second are partial)."""
+    samples = [(float(m.group(2)), int(m.group(4))) for m in STATS_LINE.finditer(log)]
+    if len(samples) > 2:
+        samples = samples[1:-1]
+    top = max((w for _, w in samples), default=0)
+    vals = [mb for mb, w in samples if w == top]
+    return statistics.median(vals) if vals else None
+
+
+def run_one(a, scene, size, workers, link, enc):
+    width, height = map(int, size.split("x"))
+    frames = a.frames_for(size, link, enc)
+    out_dir = tempfile.mkdtemp(prefix="rtrtnet-", dir=os.path.join(ROOT, "target"))
+    env = dict(os.environ, RTRT_TOKEN="bench-" + str(os.getpid()), RTRT_SCENES_DIR=a.scenes_dir, RTRT_OUT_DIR=out_dir)
+    camera = a.cameras.get(scene)
+    camera_flags = [f"--camera-path={pan_path(camera, frames, out_dir)}", f"--path-fps={PATH_FPS}"] if camera else []
+    override = override_file(scene, width, height, frames, enc, a.threads, camera_flags)
+    try:
+        compose(env, override, "up", "-d", "master")
+        master = compose(env, override, "ps", "-q", "master").stdout.strip()
+        if LINK_BITS[link] is not None:
+            sh([os.path.join(ROOT, "docker/shape-link.sh"), master, link])
+        compose(env, override, "up", "-d", "--no-recreate", "--scale", f"worker={workers}", "worker")
+        sh(["timeout", str(a.timeout), "docker", "wait", master])
+        log = sh(["docker", "logs", master]).stderr + sh(["docker", "logs", master]).stdout
+        with open(os.path.join(out_dir, "stats.json")) as f:
+            st = json.load(f)
+    finally:
+        compose(env, override, "down", "-v", "--remove-orphans", check=False)
+        os.unlink(override)
+    per_frame = st["wire_bytes"] / max(st["frames"], 1)
+    bits = LINK_BITS[link]
+    bound = bits / 8 / per_frame if bits else None
+    steady = steady_wire_mb_s(log)
+    row = {
+        "scene": scene.split(":")[-1],
+        "size": size,
+        "workers": workers,
+        "link": link,
+        "encoding": enc,
+        "frames": st["frames"],
+        "fps": st["fps_median"],
+        "wire_bytes_per_frame": per_frame,
+        "raw_bytes_per_frame": st["raw_bytes"] / max(st["frames"], 1),
+        "compression_ratio": st["compression_ratio"],
+        "wire_mb_per_s": steady,
+        "link_share": steady * 1e6 * 8 / bits if bits and steady else None,
+        "bound_fps": bound,
+        "fps_over_bound": st["fps_median"] / bound if bound else None,
+    }
+    print(json.dumps(row), flush=True)
+    return row
+
+
+def fmt(v, spec):
+    return "-" if v is None else format(v, spec)
+
+
+def table(rows):
+    out = [
+        "| scene | size | workers | link | pixels | fps | wire KB/frame | ratio | wire MB/s | link used | bound fps | fps / bound |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        out.append(
+            "| %s | %s | %d | %s | %s | %s | %s | %s | %s | %s | %s | %s |"
+            % (
+                r["scene"],
+                r["size"],
+                r["workers"],
+                r["link"],
+                r["encoding"],
+                fmt(r["fps"], ".1f"),
+                fmt(r["wire_bytes_per_frame"] / 1e3, ".0f"),
+                fmt(r["compression_ratio"], ".2f"),
+                fmt(r["wire_mb_per_s"], ".3g"),
+                fmt(r["link_share"] and r["link_share"] * 100, ".0f") + ("%" if r["link_share"] else ""),
+                fmt(r["bound_fps"], ".1f"),
+                fmt(r["fps_over_bound"], ".2f"),
+            )
+        )
+    return "\n".join(out)
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scenes-dir", default=os.path.join(ROOT, "scenes/assets"))
+    p.add_argument("--scenes", default="conference,bunny,sponza",
+                   help="manifest entries of SCENES_DIR/scenes.toml, or specs with ':' (builtin:default)")
+    p.add_argument("--sizes", default="640x480,512x512,1024x1024")
+    p.add_argument("--workers", default="1,2,3,4")
+    p.add_argument("--links", default="100mbit,1gbit")
+    p.add_argument("--encodings", default="raw,lz4,unchanged")
+    p.add_argument("--threads", type=int, default=1, help="render threads per worker container")
+    p.add_argument("--seconds", type=float, default=6.0, help="rough length of each run")
+    p.add_argument("--timeout", type=int, default=300)
+    p.add_argument("--json", help="append result rows to this file (JSON lines)")
+    p.add_argument("--table", help="print the Markdown table of a results file and exit")
+    a = p.parse_args()
+    if a.table:
+        with open(a.table) as f:
+            print(table([json.loads(line) for line in f if line.strip()]))
+        return
+    a.scenes_dir = os.path.abspath(a.scenes_dir)
+
+    def frames_for(size, link, enc):
+        # Enough frames for about `seconds` of steady state: the raw link bound at a capped
+        # link, a generous compute estimate otherwise (the master stops at the count).
+        w, h = map(int, size.split("x"))
+        bits = LINK_BITS[link]
+        fps = 40.0 * (512 * 512) / (w * h)
+        if bits and enc == "raw":
+            fps = min(fps, bits / 8 / (w * h * 3))
+        return max(10, int(fps * a.seconds))
+
+    a.frames_for = frames_for
+    # Scene cameras, for the panning path (builtins without one orbit instead).
+    a.cameras = {}
+    manifest = os.path.join(a.scenes_dir, "scenes.toml")
+    if os.path.exists(manifest):
+        import tomllib
+
+        with open(manifest, "rb") as f:
+            for entry in tomllib.load(f).get("scene", []):
+                if "camera" in entry:
+                    a.cameras[f"/scenes/scenes.toml:{entry['name']}"] = entry["camera"]
+    rows = []
+    for scene in a.scenes.split(","):
+        spec = scene if ":" in scene else f"/scenes/scenes.toml:{scene}"
+        for size in a.sizes.split(","):
+            for workers in map(int, a.workers.split(",")):
+                for link in a.links.split(","):
+                    for enc in a.encodings.split(","):
+                        try:
+                            row = run_one(a, spec, size, workers, link, enc)
+                        except subprocess.CalledProcessError as e:
+                            print(f"run failed: {e.cmd}: {e.stderr}", file=sys.stderr)
+                            continue
+                        rows.append(row)
+                        if a.json:
+                            with open(a.json, "a") as f:
+                                f.write(json.dumps(row) + "\n")
+    print(table(rows))
+
+
+if __name__ == "__main__":
+    main()

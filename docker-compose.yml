@@ -1,0 +1,62 @@
+# A render cluster of containers: one headless master and a scalable worker
+# service on a private network. Build the image first (it pulls nothing):
+#
+#   docker/build-images.sh
+#   RTRT_TOKEN=secret docker-compose up --scale worker=4      # or `docker compose`
+#   cat compose-out/stats.json                                # at exit; last.png beside it
+#   docker-compose down
+#
+# Settings come from the environment (defaults after ':-'):
+#   RTRT_TOKEN        shared secret (required; never on the command line)
+#   RTRT_SCENES_DIR   host folder mounted read-only at /scenes (./scenes/assets)
+#   RTRT_SCENE        scene spec as the master sees it, e.g. /scenes/scenes.toml:conference
+#   RTRT_WIDTH, RTRT_HEIGHT, RTRT_FRAMES, RTRT_COMPRESSION (lz4 | none)
+#   RTRT_WORKER_THREADS  render threads per worker container (1)
+#   RTRT_OUT_DIR      host folder for stats.json and last.png (./compose-out)
+#   RTRT_IMAGE        image to run (rtrt:local)
+#
+# Link shaping (100 Mbit/s, 1 Gbit/s, added latency) is applied from the host:
+# see docker/shape-link.sh and BENCHMARKS.md.
+version: "3.8"
+
+x-rtrt: &rtrt
+  image: ${RTRT_IMAGE:-rtrt:local}
+  environment:
+    RTRT_TOKEN: ${RTRT_TOKEN:?set RTRT_TOKEN to the cluster's shared secret}
+    RUST_LOG: ${RUST_LOG:-info}
+  volumes:
+    - ${RTRT_SCENES_DIR:-./scenes/assets}:/scenes:ro
+  networks: [cluster]
+
+services:
+  master:
+    <<: *rtrt
+    entrypoint: ["rtrt-master"]
+    command:
+      - --listen=0.0.0.0:7878
+      - --headless
+      - --scene=${RTRT_SCENE:-builtin:default}
+      - --width=${RTRT_WIDTH:-512}
+      - --height=${RTRT_HEIGHT:-512}
+      - --frames=${RTRT_FRAMES:-300}
+      - --compression=${RTRT_COMPRESSION:-lz4}
+      - --stats-json=/out/stats.json
+      - --out=/out/last.png
+    volumes:
+      - ${RTRT_SCENES_DIR:-./scenes/assets}:/scenes:ro
+      - ${RTRT_OUT_DIR:-./compose-out}:/out
+
+  worker:
+    <<: *rtrt
+    entrypoint: ["rtrt-worker"]
+    command:
+      - --master=master:7878
+      - --threads=${RTRT_WORKER_THREADS:-1}
+      - --scenes-dir=/scenes
+      - --cache-dir=/cache
+    depends_on: [master]
+
+networks:
+  # Private: the containers reach each other and nothing else.
+  cluster:
+    internal: true

@@ -1,0 +1,196 @@
+#!/usr/bin/env bash
+# End-to-end test of the container cluster: builds the image, brings up a
+# master and 3 workers with docker-compose, renders a fixed number of frames
+# headless, and on the way
+#   1. kills one worker container mid-run: every frame must still complete;
+#   2. cuts another worker off the network for a few seconds: its jobs must go
+#      back to the queue (lost jobs) and it must rejoin (a reconnect);
+#   3. compares the final frame with `rtrt-worker render` of the same view,
+#      pixel for pixel.
+# Everything is torn down at the end, also on failure. Needs a Docker engine
+# with Compose; the master's link is capped with docker/shape-link.sh (root,
+# tc) so the run lasts long enough for the faults whatever the CPU: where that
+# is not possible the test renders more frames instead.
+#
+#   tests/compose/run.sh            # exit status 0 = passed
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+root="$PWD"
+
+project="rtrtci$$"
+work="$(mktemp -d)"
+export RTRT_TOKEN="ci-$$-$RANDOM"
+export RTRT_OUT_DIR="$work/out"
+export RTRT_IMAGE="rtrt:ci"
+mkdir -p "$RTRT_OUT_DIR"
+width=512 height=384
+override="$work/override.yml"
+
+say() { printf 'compose test: %s\n' "$*"; }
+fail() {
+    say "FAILED: $*"
+    exit 1
+}
+dc() { docker-compose -p "$project" -f docker-compose.yml -f "$override" "$@"; }
+cleanup() {
+    status=$?
+    if [ "$status" -ne 0 ] && [ -f "$override" ]; then
+        say "logs of the failed run:"
+        cat "$work/compose.log" 2>/dev/null || true
+        dc logs --no-color --tail=40 2>/dev/null || true
+    fi
+    [ -f "$override" ] && dc down -v --remove-orphans >/dev/null 2>&1 || true
+    rm -rf "$work"
+    exit "$status"
+}
+trap cleanup EXIT
+
+if ! command -v docker-compose >/dev/null; then
+    # The Compose plugin (`docker compose`) where the standalone tool is absent.
+    docker-compose() { docker compose "$@"; }
+fi
+
+say "building the image"
+RTRT_IMAGE="$RTRT_IMAGE" docker/build-images.sh >"$work/build.log" 2>&1 || { cat "$work/build.log"; fail "image build"; }
+target="${CARGO_TARGET_DIR:-target}"
+
+say "reference frame from rtrt-worker render"
+"$target/release/rtrt-worker" render --scene builtin:default --width "$width" --height "$height" \
+    --out "$work/reference.png" >/dev/null
+
+# Capping the master's link at 20 Mbit/s paces the raw frames (590 KB each)
+# at about 4 a second, so 120 frames give ~30 s for the faults below.
+frames=120
+can_shape=yes
+if [ "$(id -u)" != 0 ] || ! command -v tc >/dev/null || ! command -v nsenter >/dev/null; then
+    can_shape=no
+    frames=1500
+fi
+
+# Short timeouts, so a partition of a few seconds is noticed on both sides.
+cat >"$override" <<EOF
+version: "3.8"
+services:
+  master:
+    command: ["--listen=0.0.0.0:7878", "--headless", "--scene=builtin:default",
+              "--width=$width", "--height=$height", "--frames=$frames", "--static-camera",
+              "--compression=none", "--no-unchanged-tiles",
+              "--lease-ms=1500", "--worker-timeout-ms=3000",
+              "--stats-json=/out/stats.json", "--out=/out/last.png"]
+  worker:
+    command: ["--master=master:7878", "--threads=1", "--cache-dir=/cache",
+              "--master-timeout=3", "--retry-for=60"]
+EOF
+
+say "starting the master"
+dc up -d master >>"$work/compose.log" 2>&1
+master="$(dc ps -q master)"
+if [ "$can_shape" = yes ]; then
+    if ! docker/shape-link.sh "$master" 20mbit >/dev/null; then
+        say "could not cap the master's link; rendering more frames instead"
+        dc down -v >/dev/null 2>&1
+        sed -i "s/--frames=$frames/--frames=1500/" "$override"
+        frames=1500
+        dc up -d master >>"$work/compose.log" 2>&1
+        master="$(dc ps -q master)"
+    fi
+fi
+say "starting 3 workers ($frames frames to render)"
+dc up -d --no-recreate --scale worker=3 worker >>"$work/compose.log" 2>&1
+mapfile -t workers < <(dc ps -q worker)
+[ "${#workers[@]}" -eq 3 ] || fail "expected 3 worker containers, got ${#workers[@]}"
+
+# The frame count the master last logged (its once-a-second stats line).
+frames_shown() {
+    docker logs "$master" 2>&1 | sed -n 's/.*stats fps=.* frames=\([0-9]*\) .*/\1/p' | tail -1
+}
+wait_frames() { # wait_frames N SECONDS
+    local deadline=$((SECONDS + $2)) n
+    while :; do
+        n="$(frames_shown)"
+        [ "${n:-0}" -ge "$1" ] && return 0
+        [ "$(docker inspect -f '{{.State.Running}}' "$master")" = true ] || return 1
+        [ "$SECONDS" -lt "$deadline" ] || return 1
+        sleep 0.5
+    done
+}
+
+wait_frames 10 120 || fail "the cluster did not render 10 frames"
+say "killing worker ${workers[0]:0:12} at frame $(frames_shown)"
+docker kill "${workers[0]}" >/dev/null
+start="$(frames_shown)"
+wait_frames $((start + 10)) 60 || fail "no progress after a worker was killed"
+
+network="$(docker inspect -f '{{range $k, $v := .NetworkSettings.Networks}}{{$k}}{{end}}' "${workers[1]}")"
+say "cutting worker ${workers[1]:0:12} off $network for 6 s at frame $(frames_shown)"
+docker network disconnect "$network" "${workers[1]}"
+sleep 6
+docker network connect "$network" "${workers[1]}"
+name="$(docker inspect -f '{{.Config.Hostname}}' "${workers[1]}")-1"
+deadline=$((SECONDS + 60))
+until [ "$(docker logs "$master" 2>&1 | grep -c "worker joined.*name=$name ")" -ge 2 ]; do
+    [ "$SECONDS" -lt "$deadline" ] || fail "the cut-off worker ($name) did not rejoin"
+    [ "$(docker inspect -f '{{.State.Running}}' "$master")" = true ] || fail "the master ended before the worker rejoined"
+    sleep 0.5
+done
+say "worker $name rejoined at frame $(frames_shown)"
+
+code="$(timeout 600 docker wait "$master")" || fail "the master did not finish"
+[ "$code" = 0 ] || fail "the master exited with status $code"
+
+python3 - "$RTRT_OUT_DIR/stats.json" "$frames" "$name" <<'EOF' || fail "statistics"
+import json, sys
+st = json.load(open(sys.argv[1]))
+frames, name = int(sys.argv[2]), sys.argv[3]
+assert st["frames"] == frames, f"{st['frames']} frames shown, {frames} requested"
+assert st["lost_jobs"] >= 1, "no job was taken back from the killed or cut-off worker"
+assert st["reconnects"] >= 1, "no worker reconnected"
+mine = [w for w in st["workers"] if w["name"] == name]
+assert mine and mine[0]["tiles"] > 0, f"the cut-off worker {name} rendered nothing"
+print(f"compose test: {st['frames']} frames, {st['lost_jobs']} lost jobs re-queued, "
+      f"{st['reconnects']} reconnects, {st['fps_median']:.1f} fps, {st['wire_mb_per_s']:.2f} MB/s")
+EOF
+
+python3 - "$work/reference.png" "$RTRT_OUT_DIR/last.png" <<'EOF' || fail "the final frame differs from rtrt-worker render"
+# PNG decoding with the standard library only (8-bit RGB/RGBA, no interlace).
+import struct, sys, zlib
+
+def pixels(path):
+    data = open(path, "rb").read()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path}: not a PNG"
+    pos, idat = 8, b""
+    while pos < len(data):
+        n, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + n]
+        if kind == b"IHDR":
+            w, h, depth, color, _, _, interlace = struct.unpack(">IIBBBBB", body)
+            assert depth == 8 and color in (2, 6) and interlace == 0, f"{path}: unsupported PNG"
+            bpp = 3 if color == 2 else 4
+        elif kind == b"IDAT":
+            idat += body
+        pos += 12 + n
+    raw, stride, out, prev = zlib.decompress(idat), w * bpp, [], bytearray(w * bpp)
+    for y in range(h):
+        f, line = raw[y * (stride + 1)], bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
+        for i in range(stride):
+            a = line[i - bpp] if i >= bpp else 0
+            b, c = prev[i], prev[i - bpp] if i >= bpp else 0
+            if f == 1: line[i] = (line[i] + a) & 255
+            elif f == 2: line[i] = (line[i] + b) & 255
+            elif f == 3: line[i] = (line[i] + (a + b) // 2) & 255
+            elif f == 4:
+                p = a + b - c
+                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+                line[i] = (line[i] + (a if pa <= pb and pa <= pc else b if pb <= pc else c)) & 255
+        out.append(bytes(line[j] for j in range(stride) if bpp == 3 or j % 4 != 3))
+        prev = line
+    return w, h, b"".join(out)
+
+ref, got = pixels(sys.argv[1]), pixels(sys.argv[2])
+assert ref[:2] == got[:2], f"sizes differ: {ref[:2]} vs {got[:2]}"
+diff = sum(1 for i in range(0, len(ref[2]), 3) if ref[2][i:i + 3] != got[2][i:i + 3])
+assert diff == 0, f"{diff} pixels differ"
+print(f"compose test: the final {ref[0]}x{ref[1]} frame equals rtrt-worker render")
+EOF
+
+say "passed"
