@@ -12,12 +12,15 @@
 #   RTRT_SCENE        scene spec as the master sees it, e.g. /scenes/scenes.toml:conference
 #   RTRT_WIDTH, RTRT_HEIGHT, RTRT_FRAMES, RTRT_COMPRESSION (lz4 | none)
 #   RTRT_WORKER_THREADS  render threads per worker container (1)
+#   RTRT_MASTER_ADDR  where workers connect (master:7878; relay:7878 with the relay)
 #   RTRT_OUT_DIR      host folder for stats.json and last.png (./compose-out)
 #   RTRT_IMAGE        image to run (rtrt:local)
 #
-# Link shaping (100 Mbit/s, 1 Gbit/s, added latency) is applied from the host:
-# see docker/shape-link.sh and BENCHMARKS.md.
-version: "3.8"
+# Link shaping (100 Mbit/s, 1 Gbit/s) is applied from the host: see
+# docker/shape-link.sh and BENCHMARKS.md. Added latency: the `relay` profile
+# puts rtrt-relay between the workers and the master, RTRT_DELAY_MS each way:
+#   RTRT_DELAY_MS=5 RTRT_MASTER_ADDR=relay:7878 docker-compose --profile relay up --scale worker=4
+version: "3.9"
 
 x-rtrt: &rtrt
   image: ${RTRT_IMAGE:-rtrt:local}
@@ -50,11 +53,20 @@ services:
     <<: *rtrt
     entrypoint: ["rtrt-worker"]
     command:
-      - --master=master:7878
+      - --master=${RTRT_MASTER_ADDR:-master:7878}
       - --threads=${RTRT_WORKER_THREADS:-1}
       - --scenes-dir=/scenes
       - --cache-dir=/cache
     depends_on: [master]
+
+  relay:
+    <<: *rtrt
+    profiles: [relay]
+    entrypoint: ["rtrt-relay"]
+    command:
+      - --listen=0.0.0.0:7878
+      - --to=master:7878
+      - --delay-ms=${RTRT_DELAY_MS:-0}
 
 networks:
   # Private: the containers reach each other and nothing else.

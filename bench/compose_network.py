@@ -18,6 +18,7 @@ Run on the Docker host as root (tc and nsenter), after docker/build-images.sh:
   python3 bench/compose_network.py --scenes-dir ../shared/scenes \\
       --scenes conference,bunny,sponza --sizes 640x480,512x512,1024x1024 \\
       --workers 1,2,3,4 --links 100mbit,1gbit --json target/network.json
+  ... --delays 0,5,20        # also with 5 and 20 ms added each way (rtrt-relay)
   python3 bench/compose_network.py --table target/network.json     # Markdown table only
 """
 import argparse
@@ -74,7 +75,7 @@ def pan_path(camera, frames, out_dir):
     return "/out/pan.path"
 
 
-def override_file(scene, width, height, frames, enc, threads, camera_flags):
+def override_file(scene, width, height, frames, enc, threads, camera_flags, master_addr):
     flags, static = ENCODINGS[enc]
     cmd = [
         "--listen=0.0.0.0:7878",
@@ -87,7 +88,7 @@ def override_file(scene, width, height, frames, enc, threads, camera_flags):
         *flags,
     ]
     cmd += ["--static-camera"] if static else camera_flags
-    worker = ["--master=master:7878", f"--threads={threads}", "--scenes-dir=/scenes", "--cache-dir=/cache"]
+    worker = [f"--master={master_addr}", f"--threads={threads}", "--scenes-dir=/scenes", "--cache-dir=/cache"]
     text = "version: \"3.8\"\nservices:\n  master:\n    command: %s\n  worker:\n    command: %s\n" % (
         json.dumps(cmd),
         json.dumps(worker),
@@ -112,16 +113,21 @@ def steady_wire_mb_s(log):
     return statistics.median(vals) if vals else None
 
 
-def run_one(a, scene, size, workers, link, enc):
+def run_one(a, scene, size, workers, link, enc, delay_ms=0.0):
     width, height = map(int, size.split("x"))
     frames = a.frames_for(size, link, enc)
     out_dir = tempfile.mkdtemp(prefix="rtrtnet-", dir=os.path.join(ROOT, "target"))
-    env = dict(os.environ, RTRT_TOKEN="bench-" + str(os.getpid()), RTRT_SCENES_DIR=a.scenes_dir, RTRT_OUT_DIR=out_dir)
+    env = dict(os.environ, RTRT_TOKEN="bench-" + str(os.getpid()), RTRT_SCENES_DIR=a.scenes_dir, RTRT_OUT_DIR=out_dir,
+               RTRT_DELAY_MS=str(delay_ms))
+    # Added latency: workers reach the master through rtrt-relay (each way delay_ms).
+    relay = delay_ms > 0
     camera = a.cameras.get(scene)
     camera_flags = [f"--camera-path={pan_path(camera, frames, out_dir)}", f"--path-fps={PATH_FPS}"] if camera else []
-    override = override_file(scene, width, height, frames, enc, a.threads, camera_flags)
+    override = override_file(scene, width, height, frames, enc, a.threads, camera_flags,
+                             "relay:7878" if relay else "master:7878")
+    profile = ["--profile", "relay"] if relay else []
     try:
-        compose(env, override, "up", "-d", "master")
+        compose(env, override, *profile, "up", "-d", "master", *(["relay"] if relay else []))
         master = compose(env, override, "ps", "-q", "master").stdout.strip()
         if LINK_BITS[link] is not None:
             sh([os.path.join(ROOT, "docker/shape-link.sh"), master, link])
@@ -131,7 +137,7 @@ def run_one(a, scene, size, workers, link, enc):
         with open(os.path.join(out_dir, "stats.json")) as f:
             st = json.load(f)
     finally:
-        compose(env, override, "down", "-v", "--remove-orphans", check=False)
+        compose(env, override, *profile, "down", "-v", "--remove-orphans", check=False)
         os.unlink(override)
     per_frame = st["wire_bytes"] / max(st["frames"], 1)
     bits = LINK_BITS[link]
@@ -143,6 +149,7 @@ def run_one(a, scene, size, workers, link, enc):
         "workers": workers,
         "link": link,
         "encoding": enc,
+        "delay_ms": delay_ms,
         "frames": st["frames"],
         "fps": st["fps_median"],
         "wire_bytes_per_frame": per_frame,
@@ -163,17 +170,18 @@ def fmt(v, spec):
 
 def table(rows):
     out = [
-        "| scene | size | workers | link | pixels | fps | wire KB/frame | ratio | wire MB/s | link used | bound fps | fps / bound |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| scene | size | workers | link | delay ms | pixels | fps | wire KB/frame | ratio | wire MB/s | link used | bound fps | fps / bound |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         out.append(
-            "| %s | %s | %d | %s | %s | %s | %s | %s | %s | %s | %s | %s |"
+            "| %s | %s | %d | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |"
             % (
                 r["scene"],
                 r["size"],
                 r["workers"],
                 r["link"],
+                fmt(r.get("delay_ms", 0.0), "g"),
                 r["encoding"],
                 fmt(r["fps"], ".1f"),
                 fmt(r["wire_bytes_per_frame"] / 1e3, ".0f"),
@@ -196,6 +204,7 @@ def main():
     p.add_argument("--workers", default="1,2,3,4")
     p.add_argument("--links", default="100mbit,1gbit")
     p.add_argument("--encodings", default="raw,lz4,unchanged")
+    p.add_argument("--delays", default="0", help="added latency each way, ms (through rtrt-relay)")
     p.add_argument("--threads", type=int, default=1, help="render threads per worker container")
     p.add_argument("--seconds", type=float, default=6.0, help="rough length of each run")
     p.add_argument("--timeout", type=int, default=300)
@@ -235,9 +244,9 @@ def main():
         for size in a.sizes.split(","):
             for workers in map(int, a.workers.split(",")):
                 for link in a.links.split(","):
-                    for enc in a.encodings.split(","):
+                    for enc, delay in [(e, float(d)) for d in a.delays.split(",") for e in a.encodings.split(",")]:
                         try:
-                            row = run_one(a, spec, size, workers, link, enc)
+                            row = run_one(a, spec, size, workers, link, enc, delay)
                         except subprocess.CalledProcessError as e:
                             print(f"run failed: {e.cmd}: {e.stderr}", file=sys.stderr)
                             continue

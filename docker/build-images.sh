@@ -6,19 +6,20 @@
 #   docker/build-images.sh            # cargo build --release, then the image
 #   RTRT_IMAGE=name:tag docker/build-images.sh
 #
-# The one image holds both programs; docker-compose.yml picks the entry point.
+# The one image holds all three programs (master, worker, and the latency
+# relay); docker-compose.yml picks the entry point.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 image="${RTRT_IMAGE:-rtrt:local}"
 
-cargo build --release -p rtrt-master -p rtrt-worker
+cargo build --release -p rtrt-master -p rtrt-worker -p rtrt-relay
 target="${CARGO_TARGET_DIR:-target}"
 
 ctx="$(mktemp -d)"
 trap 'rm -rf "$ctx"' EXIT
 root="$ctx/rootfs"
 mkdir -p "$root/usr/local/bin" "$root/tmp" "$root/cache" "$root/out" "$root/etc"
-install -m 0755 "$target/release/rtrt-master" "$target/release/rtrt-worker" "$root/usr/local/bin/"
+install -m 0755 "$target/release/rtrt-master" "$target/release/rtrt-worker" "$target/release/rtrt-relay" "$root/usr/local/bin/"
 # Debug info stays in the build tree; the image carries only code.
 strip --strip-debug "$root"/usr/local/bin/*
 

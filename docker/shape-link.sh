@@ -53,7 +53,8 @@ shape() { # shape RUNNER... DEV
     if [ -n "$delay" ]; then
         # Latency needs netem, a kernel module not every host has.
         if ! "${run[@]}" tc qdisc add dev "$dev" root handle 1: netem delay "$delay" limit 100000; then
-            echo "shape-link: this kernel has no netem qdisc: cannot add latency" >&2
+            echo "shape-link: this kernel has no netem qdisc: cannot add latency here" >&2
+            echo "shape-link: (the compose file's relay profile adds it: RTRT_DELAY_MS)" >&2
             exit 1
         fi
         "${run[@]}" tc qdisc add dev "$dev" parent 1:1 handle 10: tbf rate "$rate" burst "$burst" latency 100ms
