@@ -96,6 +96,12 @@ pub struct Args {
     /// Write the last frame to this PNG file at exit.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// Write the last frame's AOVs at exit: DIR/depth.pfm (primary-hit
+    /// distance, +inf on a miss) and DIR/normal.pfm (shading normal), as
+    /// `rtrt-worker render --aov-dir` writes them. Workers then send the AOVs
+    /// of every tile (16 more bytes per pixel before compression).
+    #[arg(long, value_name = "DIR")]
+    pub aov_dir: Option<PathBuf>,
     /// Write run statistics as JSON to this file at exit.
     #[arg(long, value_name = "FILE")]
     pub stats_json: Option<PathBuf>,
@@ -204,6 +210,8 @@ pub struct Config {
     pub stats_json: Option<PathBuf>,
     /// Where to write the last frame at exit.
     pub out: Option<PathBuf>,
+    /// Where to write the last frame's AOVs at exit; frames then ask workers for them.
+    pub aov_dir: Option<PathBuf>,
     /// Receives every frame as it is shown (the display, tests).
     pub frame_sink: Option<Sender<ShownFrame>>,
     /// Receives the rates once per statistics interval (the window title).
@@ -234,6 +242,7 @@ impl Config {
             stats_interval: Duration::from_secs(1),
             stats_json: None,
             out: None,
+            aov_dir: None,
             frame_sink: None,
             rates_sink: None,
         }
@@ -250,6 +259,11 @@ impl Config {
         }
         if u64::from(args.tile_size) * u64::from(args.tile_size) > rtrt_proto::MAX_TILE_PIXELS {
             return Err("--tile-size is too large".into());
+        }
+        if args.aov_dir.is_some()
+            && u64::from(args.tile_size) * u64::from(args.tile_size) > rtrt_proto::MAX_AOV_TILE_PIXELS
+        {
+            return Err("--tile-size is too large for --aov-dir".into());
         }
         let camera = if let Some(path) = &args.camera_path {
             let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -283,6 +297,7 @@ impl Config {
         c.verify_every = args.verify.then_some(args.verify_every.max(1));
         c.stats_json = args.stats_json.clone();
         c.out = args.out.clone();
+        c.aov_dir = args.aov_dir.clone();
         Ok(c)
     }
 }

@@ -49,7 +49,7 @@ pub struct RunSummary {
 
 /// Serves `config.scene` to workers connecting to `listener` until
 /// `config.frames` frames are shown or `shutdown` fires; then dismisses the
-/// workers, writes `--stats-json`/`--out` if configured, and returns.
+/// workers, writes `--stats-json`/`--out`/`--aov-dir` if configured, and returns.
 pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationToken) -> anyhow::Result<RunSummary> {
     let spec = config.scene.clone();
     let scene = tokio::task::spawn_blocking(move || scene::prepare(&spec))
@@ -64,6 +64,7 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
         "serving"
     );
     let (stats_json, out, stats_interval) = (config.stats_json.clone(), config.out.clone(), config.stats_interval);
+    let aov_dir = config.aov_dir.clone();
     let rates_sink = config.rates_sink.clone();
     let finished = CancellationToken::new();
     let stop = CancellationToken::new();
@@ -143,5 +144,32 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
             .await?
             .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
     }
+    if let Some(dir) = aov_dir {
+        match &last_frame {
+            Some(f) => {
+                let frame = f.frame.clone();
+                tokio::task::spawn_blocking(move || write_aovs(&dir, &frame)).await??;
+            }
+            None => warn!("no frame was finished: no AOVs to write to {}", dir.display()),
+        }
+    }
     Ok(RunSummary { stats, frames, last_frame })
+}
+
+/// Writes `frame`'s AOVs as `dir/depth.pfm` and `dir/normal.pfm`, with the
+/// writer `rtrt-worker render --aov-dir` uses, so the files are byte for byte
+/// the same for the same scene, camera and size.
+fn write_aovs(dir: &std::path::Path, frame: &assembler::Frame) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let (Some(depth), Some(normal)) = (&frame.depth, &frame.normal) else {
+        anyhow::bail!("frame {} carries no AOVs", frame.id);
+    };
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let (w, h) = (frame.width, frame.height);
+    rtrt_worker::pfm::write_gray(&dir.join("depth.pfm"), w, h, depth)
+        .with_context(|| format!("cannot write {}", dir.join("depth.pfm").display()))?;
+    rtrt_worker::pfm::write_rgb(&dir.join("normal.pfm"), w, h, normal)
+        .with_context(|| format!("cannot write {}", dir.join("normal.pfm").display()))?;
+    info!(dir = %dir.display(), frame = frame.id, "wrote the last frame's depth.pfm and normal.pfm");
+    Ok(())
 }

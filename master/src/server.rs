@@ -16,9 +16,10 @@ use std::time::Instant;
 
 use futures::{SinkExt, StreamExt};
 use rtrt_core::CameraDesc;
+use rtrt_proto::aovs::{DEPTH_BYTES_PER_PIXEL, NORMAL_BYTES_PER_PIXEL};
 use rtrt_proto::{
-    chunk_scene_files, server_handshake, CameraMsg, FrameCodec, FrameStart, MasterMsg, PixelEncoding, ProtoError,
-    RenderSettingsMsg, TileRect, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT,
+    chunk_scene_files, server_handshake, AovPlanes, CameraMsg, FrameCodec, FrameStart, MasterMsg, PixelEncoding,
+    ProtoError, RenderSettingsMsg, TileAovs, TileRect, TileResult, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT,
 };
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{mpsc, watch};
@@ -32,7 +33,7 @@ use crate::camera_path::CameraPath;
 use crate::config::{CameraChoice, Config, ShownFrame};
 use crate::queue::{tiles_for, Completion, FrameId, JobId, Tile, TileQueue, WorkerId};
 use crate::scene::ServedScene;
-use crate::stats::Stats;
+use crate::stats::{ResultBytes, Stats};
 
 /// The scene handle used on the wire (one scene per run).
 const SCENE_ID: u32 = 1;
@@ -151,6 +152,11 @@ impl Hub {
         }
     }
 
+    /// Whether frames ask workers for their AOVs (only when they are to be written).
+    fn wants_aovs(&self) -> bool {
+        self.cfg.aov_dir.is_some()
+    }
+
     /// Starts frames until the pipeline is full or the frame limit is reached.
     fn refill(&mut self, now: Instant) {
         while self.assembler.in_progress() < self.cfg.pipeline
@@ -179,10 +185,11 @@ impl Hub {
                 },
                 compression: self.cfg.compression,
                 allow_unchanged: true,
+                aovs: self.wants_aovs(),
             };
             self.frames.insert(id, FrameRecord { start, camera, first_out: None });
             self.queue.push_frame(id, &self.tiles);
-            self.assembler.begin(id, self.tiles.len(), now);
+            self.assembler.begin(id, self.tiles.len(), self.wants_aovs(), now);
         }
     }
 
@@ -236,6 +243,7 @@ impl Hub {
         kind: SentKind,
         job_id: JobId,
         rgb: &[u8],
+        aovs: Option<&AovPlanes>,
         hash: u64,
         unchanged: bool,
         now: Instant,
@@ -257,7 +265,7 @@ impl Hub {
             SentKind::Queue => match self.queue.complete(worker, job_id, now) {
                 Completion::Dropped => self.stats.results_dropped += 1,
                 Completion::Accepted { frame_id, tile, frame_done } => {
-                    if let Err(e) = self.assembler.insert(frame_id, tile, rgb) {
+                    if let Err(e) = self.assembler.insert(frame_id, tile, rgb, aovs) {
                         warn!("tile from worker {worker} not assembled: {e}");
                     }
                     self.stats.tile_accepted(worker, unchanged);
@@ -317,6 +325,8 @@ struct ConnJobs {
     threads: usize,
     /// Jobs it may hold at once.
     window: usize,
+    /// Whether its results must carry AOVs (every frame asks for them, or none).
+    aovs: bool,
     /// Frames it has been told about.
     announced: BTreeSet<FrameId>,
     /// Jobs sent and not answered: frame, tile, and what the result is for.
@@ -481,11 +491,11 @@ async fn connection_loop(
         bundle: None,
         hash: scene.hash,
     });
-    let (heartbeat, timeout, window) = {
+    let (heartbeat, timeout, window, aovs) = {
         let hub = shared.lock();
-        (hub.cfg.heartbeat, hub.cfg.worker_timeout, hub.cfg.jobs_per_thread * threads)
+        (hub.cfg.heartbeat, hub.cfg.worker_timeout, hub.cfg.jobs_per_thread * threads, hub.wants_aovs())
     };
-    let mut conn = ConnJobs { id, threads, window, announced: BTreeSet::new(), sent: HashMap::new() };
+    let mut conn = ConnJobs { id, threads, window, aovs, announced: BTreeSet::new(), sent: HashMap::new() };
     let mut mirror: HashMap<TileRect, Vec<u8>> = HashMap::new();
     let mut ready = false;
     let mut files_sent = false;
@@ -553,36 +563,72 @@ async fn connection_loop(
                 return ConnEnd::Failed(format!("job {job_id} of frame {frame_id} failed: {message}"));
             }
             WorkerMsg::TileResult(r) => {
-                let Some((frame_id, tile, kind)) = conn.sent.remove(&r.job_id) else {
-                    return ConnEnd::Failed(format!("result for job {} it was never sent", r.job_id));
-                };
-                if r.frame_id != frame_id || r.rect != to_rect(tile) {
-                    return ConnEnd::Failed(format!("result for job {} names the wrong frame or rect", r.job_id));
+                if let Err(end) = take_result(shared, &mut conn, &mut mirror, r, None) {
+                    return end;
                 }
-                let mut rgb = vec![0u8; tile.pixels() * 3];
-                if let Err(e) = r.decode_into(&mut rgb, mirror.get(&r.rect).map(Vec::as_slice)) {
-                    return ConnEnd::Failed(format!("undecodable tile: {e}"));
+            }
+            WorkerMsg::TileResultWithAovs(r, a) => {
+                if let Err(end) = take_result(shared, &mut conn, &mut mirror, r, Some(a)) {
+                    return end;
                 }
-                let (wire, unchanged) = match &r.encoding {
-                    PixelEncoding::Raw(b) | PixelEncoding::Lz4(b) => (b.len() as u64, false),
-                    PixelEncoding::Unchanged => (0, true),
-                };
-                let now = Instant::now();
-                {
-                    let mut hub = shared.lock();
-                    hub.stats.result_received(id, wire, rgb.len() as u64, u64::from(r.render_us));
-                    hub.queue.renew(id, now);
-                    hub.on_result(id, kind, r.job_id, &rgb, r.pixels_hash, unchanged, now);
-                }
-                if !unchanged {
-                    mirror.insert(r.rect, rgb);
-                }
-                // Finished tiles change the tail (duplicates) and may start frames.
-                shared.bump();
             }
             other @ (WorkerMsg::Hello(_) | WorkerMsg::Proof { .. }) => {
                 return ConnEnd::Failed(format!("unexpected {} after the handshake", other.kind()));
             }
         }
     }
+}
+
+/// Checks, decodes and records one tile result of `conn` (outside the hub's
+/// lock but for the bookkeeping). An error ends the connection.
+fn take_result(
+    shared: &Shared,
+    conn: &mut ConnJobs,
+    mirror: &mut HashMap<TileRect, Vec<u8>>,
+    r: TileResult,
+    aovs: Option<TileAovs>,
+) -> Result<(), ConnEnd> {
+    let Some((frame_id, tile, kind)) = conn.sent.remove(&r.job_id) else {
+        return Err(ConnEnd::Failed(format!("result for job {} it was never sent", r.job_id)));
+    };
+    if r.frame_id != frame_id || r.rect != to_rect(tile) {
+        return Err(ConnEnd::Failed(format!("result for job {} names the wrong frame or rect", r.job_id)));
+    }
+    if aovs.is_some() != conn.aovs {
+        let what = if conn.aovs { "without the AOVs its frame asked for" } else { "with AOVs nobody asked for" };
+        return Err(ConnEnd::Failed(format!("result for job {} {what}", r.job_id)));
+    }
+    let mut rgb = vec![0u8; tile.pixels() * 3];
+    if let Err(e) = r.decode_into(&mut rgb, mirror.get(&r.rect).map(Vec::as_slice)) {
+        return Err(ConnEnd::Failed(format!("undecodable tile: {e}")));
+    }
+    let planes = match aovs.as_ref().map(|a| a.decode(tile.pixels())).transpose() {
+        Ok(p) => p,
+        Err(e) => return Err(ConnEnd::Failed(format!("undecodable AOVs: {e}"))),
+    };
+    let (wire, unchanged) = match &r.encoding {
+        PixelEncoding::Raw(b) | PixelEncoding::Lz4(b) => (b.len() as u64, false),
+        PixelEncoding::Unchanged => (0, true),
+    };
+    let bytes = ResultBytes {
+        wire,
+        raw: rgb.len() as u64,
+        aov_wire: aovs.as_ref().map_or(0, |a| a.wire_len() as u64),
+        aov_raw: planes
+            .as_ref()
+            .map_or(0, |_| (tile.pixels() * (DEPTH_BYTES_PER_PIXEL + NORMAL_BYTES_PER_PIXEL)) as u64),
+    };
+    let now = Instant::now();
+    {
+        let mut hub = shared.lock();
+        hub.stats.result_received(conn.id, bytes, u64::from(r.render_us));
+        hub.queue.renew(conn.id, now);
+        hub.on_result(conn.id, kind, r.job_id, &rgb, planes.as_ref(), r.pixels_hash, unchanged, now);
+    }
+    if !unchanged {
+        mirror.insert(r.rect, rgb);
+    }
+    // Finished tiles change the tail (duplicates) and may start frames.
+    shared.bump();
+    Ok(())
 }

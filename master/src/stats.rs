@@ -54,6 +54,10 @@ pub struct Stats {
     pub wire_bytes: u64,
     /// The same tiles as plain RGB8.
     pub raw_bytes: u64,
+    /// AOV plane payload bytes received.
+    pub aov_wire_bytes: u64,
+    /// The same AOVs as plain `f32` (16 bytes per pixel).
+    pub aov_raw_bytes: u64,
     /// Accepted tiles sent as "unchanged".
     pub tiles_unchanged: u64,
     /// Accepted tiles in total.
@@ -78,6 +82,19 @@ pub struct Stats {
     workers: BTreeMap<WorkerId, WorkerStats>,
     /// State at the previous [`Stats::tick`]: time, frames, wire bytes, raw bytes.
     last_tick: (Instant, usize, u64, u64),
+}
+
+/// What one tile result brought, in bytes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ResultBytes {
+    /// Pixel payload as it arrived (lz4 or raw; zero for "unchanged").
+    pub wire: u64,
+    /// The pixels as plain RGB8.
+    pub raw: u64,
+    /// AOV plane payload as it arrived (zero without AOVs).
+    pub aov_wire: u64,
+    /// The AOVs as plain `f32` (zero without AOVs).
+    pub aov_raw: u64,
 }
 
 /// The numbers of the last second, for the log and the window title.
@@ -111,6 +128,8 @@ impl Stats {
             latencies_ms: Vec::new(),
             wire_bytes: 0,
             raw_bytes: 0,
+            aov_wire_bytes: 0,
+            aov_raw_bytes: 0,
             tiles_unchanged: 0,
             tiles: 0,
             lost_jobs: 0,
@@ -148,9 +167,11 @@ impl Stats {
     }
 
     /// A tile result was received (accepted or not): traffic and busy time.
-    pub fn result_received(&mut self, id: WorkerId, wire: u64, raw: u64, render_us: u64) {
-        self.wire_bytes += wire;
-        self.raw_bytes += raw;
+    pub fn result_received(&mut self, id: WorkerId, bytes: ResultBytes, render_us: u64) {
+        self.wire_bytes += bytes.wire;
+        self.raw_bytes += bytes.raw;
+        self.aov_wire_bytes += bytes.aov_wire;
+        self.aov_raw_bytes += bytes.aov_raw;
         if let Some(w) = self.workers.get_mut(&id) {
             w.busy_us += render_us;
         }
@@ -235,6 +256,8 @@ impl Stats {
             "wire_mb_per_s": self.wire_bytes as f64 / secs / 1e6,
             "raw_mb_per_s": self.raw_bytes as f64 / secs / 1e6,
             "compression_ratio": if self.wire_bytes == 0 { 0.0 } else { self.raw_bytes as f64 / self.wire_bytes as f64 },
+            "aov_wire_bytes": self.aov_wire_bytes,
+            "aov_raw_bytes": self.aov_raw_bytes,
             "tiles_unchanged": self.tiles_unchanged,
             "lost_jobs": self.lost_jobs,
             "reconnects": self.reconnects,
@@ -270,7 +293,7 @@ mod tests {
         s.worker_left(1, t + Duration::from_secs(1));
         s.worker_joined(2, "a", 2, t + Duration::from_secs(1));
         for i in 0..5u64 {
-            s.result_received(2, 100, 300, 200_000);
+            s.result_received(2, ResultBytes { wire: 100, raw: 300, ..Default::default() }, 200_000);
             s.tile_accepted(2, i == 0);
             s.frame_shown(t + Duration::from_millis(100 * i), Duration::from_millis(10 + i));
         }
@@ -298,6 +321,8 @@ mod tests {
             "lost_jobs",
             "duplicates_sent",
             "verify_mismatches",
+            "aov_wire_bytes",
+            "aov_raw_bytes",
         ] {
             assert!(!j[key].is_null(), "{key}");
         }

@@ -7,6 +7,7 @@
 //! Tests:
 //! * `headless_run_writes_stats_and_png`
 //! * `camera_path_file_is_followed_and_bad_files_are_reported`
+//! * `aov_dir_matches_worker_render_byte_for_byte`
 //! * `ctrl_c_stops_master_and_local_workers`
 
 use std::path::PathBuf;
@@ -81,6 +82,49 @@ fn headless_run_writes_stats_and_png() {
     }
     let img = image::open(&png).unwrap();
     assert_eq!((img.width(), img.height()), (64, 48));
+}
+
+#[test]
+fn aov_dir_matches_worker_render_byte_for_byte() {
+    if !have_worker() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (cluster, single) = (dir.path().join("cluster"), dir.path().join("render"));
+    let size = ["--width", "96", "--height", "64"];
+    let out = Command::new(master_bin())
+        .args(["--headless", "--scene", "builtin:default", "--static-camera", "--frames", "3"])
+        .args(size)
+        .args(["--local-workers", "2", "--worker-threads", "1", "--local-worker-modes", "single,auto"])
+        .arg("--aov-dir")
+        .arg(&cluster)
+        .arg("--out")
+        .arg(dir.path().join("cluster.png"))
+        .env_remove("RTRT_TOKEN")
+        .env("XDG_CACHE_HOME", dir.path().join("cache"))
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let worker = master_bin().with_file_name(format!("rtrt-worker{}", std::env::consts::EXE_SUFFIX));
+    let out = Command::new(worker)
+        .args(["render", "--scene", "builtin:default"])
+        .args(size)
+        .arg("--aov-dir")
+        .arg(&single)
+        .arg("--out")
+        .arg(dir.path().join("render.png"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for file in ["depth.pfm", "normal.pfm"] {
+        let (a, b) = (std::fs::read(cluster.join(file)).unwrap(), std::fs::read(single.join(file)).unwrap());
+        assert_eq!(a.len(), b.len(), "{file} sizes");
+        assert!(a == b, "{file} differs between rtrt-master --aov-dir and rtrt-worker render --aov-dir");
+    }
+    let (a, b) =
+        (image::open(dir.path().join("cluster.png")).unwrap(), image::open(dir.path().join("render.png")).unwrap());
+    assert!(a.to_rgb8() == b.to_rgb8(), "the pixels agree too");
 }
 
 #[test]

@@ -17,6 +17,7 @@
 //! * `worker_exits_cleanly_when_the_master_vanishes`
 //! * `stalled_worker_loses_its_leases`, `tail_duplicates_route_around_a_stalled_worker`,
 //!   `verify_catches_a_lying_worker`, `verify_passes_honest_workers`
+//! * `aovs_of_every_frame_match_render_image`, `result_without_asked_aovs_costs_the_connection`
 //! * `worker_binary_with_wrong_token_exits_non_zero` (needs the rtrt-worker binary built)
 
 use std::sync::mpsc::Receiver;
@@ -126,6 +127,9 @@ async fn one_worker_orbit_matches_render_image() {
     assert_frames_exact("builtin:cornell", &frames);
     assert_ne!(frames[0].frame.pixels, frames[3].frame.pixels, "the orbit moves the camera");
     assert_eq!(summary.stats["frames"], 4);
+    // Nobody asked for AOVs: none were rendered or sent.
+    assert!(frames.iter().all(|f| f.frame.depth.is_none() && f.frame.normal.is_none()));
+    assert_eq!(summary.stats["aov_wire_bytes"], 0);
     // Dismissed by the master: the worker ends cleanly.
     tokio::time::timeout(Duration::from_secs(10), w).await.unwrap().unwrap().unwrap();
 }
@@ -453,6 +457,67 @@ async fn verify_passes_honest_workers() {
     let s = &summary.stats;
     assert!(s["verify_checked"].as_u64().unwrap() > 0, "{s}");
     assert_eq!(s["verify_mismatches"], 0, "{s}");
+}
+
+/// The bits of a float plane, so that comparisons are bit for bit (NaN and -0 included).
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn aovs_of_every_frame_match_render_image() {
+    let cache = tempfile::tempdir().unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let dir = out.path().join("aov");
+    let d = dir.clone();
+    let m = start_master_with("builtin:cornell", Some(3), CameraChoice::Orbit(20.0), |c| c.aov_dir = Some(d)).await;
+    let _workers: Vec<_> = (0..2).map(|_| start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()))).collect();
+    let (summary, frames) = finish(m).await;
+    assert_frames_exact("builtin:cornell", &frames);
+    let scene = PreparedScene::build(rtrt_scenes::load_scene("builtin:cornell").unwrap().desc).unwrap();
+    let settings = RenderSettings { width: SIZE, height: SIZE, mode: TraceMode::Single, ..Default::default() };
+    let pool = rtrt_core::thread_pool(2);
+    for f in &frames {
+        let camera = Camera::new(&f.camera, SIZE, SIZE).unwrap();
+        let reference = rtrt_core::render_image_in(&pool, &scene, &camera, &settings, true);
+        let (depth, normal) = (f.frame.depth.as_ref().unwrap(), f.frame.normal.as_ref().unwrap());
+        assert_eq!(bits(depth), bits(reference.depth.as_ref().unwrap()), "frame {} depth", f.frame.id);
+        assert_eq!(
+            bits(normal.as_flattened()),
+            bits(reference.normal.as_ref().unwrap().as_flattened()),
+            "frame {} normals",
+            f.frame.id
+        );
+    }
+    // The files hold the last frame.
+    let last = &frames.last().unwrap().frame;
+    let (w, h, c, depth) = rtrt_worker::pfm::read(&dir.join("depth.pfm")).unwrap();
+    assert_eq!((w, h, c), (SIZE, SIZE, 1));
+    assert_eq!(bits(&depth), bits(last.depth.as_ref().unwrap()));
+    let (_, _, c, normal) = rtrt_worker::pfm::read(&dir.join("normal.pfm")).unwrap();
+    assert_eq!(c, 3);
+    assert_eq!(bits(&normal), bits(last.normal.as_ref().unwrap().as_flattened()));
+    let s = &summary.stats;
+    assert!(s["aov_wire_bytes"].as_u64().unwrap() > 0, "{s}");
+    // Every tile once, tail duplicates on top.
+    assert!(s["aov_raw_bytes"].as_u64().unwrap() >= 3 * 16 * u64::from(SIZE * SIZE), "{s}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn result_without_asked_aovs_costs_the_connection() {
+    let cache = tempfile::tempdir().unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let d = out.path().to_path_buf();
+    let m = start_master_with("builtin:cornell", Some(3), CameraChoice::Static, |c| c.aov_dir = Some(d)).await;
+    // Answers with plain results (and black pixels): dropped at its first result.
+    let liar = fake_worker(&m.addr, "no-aovs", Fake::Lie).await;
+    let (_w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+    let (summary, frames) = finish(m).await;
+    assert_frames_exact("builtin:cornell", &frames);
+    assert!(frames.iter().all(|f| f.frame.depth.is_some()));
+    let s = &summary.stats;
+    assert!(s["workers"].as_array().unwrap().iter().any(|w| w["name"] == "no-aovs" && w["tiles"] == 0), "{s}");
+    liar.abort();
 }
 
 /// A TCP proxy to `target`; notifying the returned `Notify` cuts every

@@ -133,9 +133,16 @@ pub fn content_hash_builtin(name: &str) -> ContentHash {
 /// accidental differences; it is not a defence against a malicious peer
 /// (authentication is what keeps those out).
 pub fn pixels_hash(bytes: &[u8]) -> u64 {
-    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+    pixels_hash_continue(FNV_OFFSET, bytes)
+}
+
+/// The FNV-1a 64 offset basis: the state [`pixels_hash`] starts from.
+pub(crate) const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// [`pixels_hash`] continued from state `h` over more bytes, so that
+/// hashing `a` then `b` equals `pixels_hash` of their concatenation.
+pub(crate) fn pixels_hash_continue(mut h: u64, bytes: &[u8]) -> u64 {
     const PRIME: u64 = 0x0000_0100_0000_01b3;
-    let mut h = OFFSET;
     for &b in bytes {
         h ^= u64::from(b);
         h = h.wrapping_mul(PRIME);

@@ -5,7 +5,7 @@
 //! bincode, a length-prefixed framing with a hard size limit
 //! ([`FrameCodec`], [`read_msg`], [`write_msg`], [`MAX_FRAME_BYTES`]), tile
 //! pixel encoding ([`encode_pixels`], [`decode_pixels`], [`pixels_hash`]),
-//! chunked scene-file transfer ([`scene_files`]), content hashes
+//! tile AOV planes ([`aovs`]), chunked scene-file transfer ([`scene_files`]), content hashes
 //! ([`ContentHash`]), and shared-token authentication ([`auth`],
 //! [`handshake`]). Every decode of peer data returns a [`ProtoError`]
 //! rather than panicking, and no length read from the wire can make it
@@ -20,6 +20,7 @@
 //! Where to start reading: [`messages`] (the conversation, in order), then
 //! [`handshake`] (how a connection begins), then [`framing`].
 
+pub mod aovs;
 pub mod auth;
 pub mod error;
 pub mod framing;
@@ -29,6 +30,7 @@ pub mod messages;
 pub mod pixels;
 pub mod scene_files;
 
+pub use aovs::{decode_plane, encode_plane, AovPlanes};
 pub use error::{ProtoError, Result};
 pub use framing::{
     decode_payload, encode_frame, encode_payload, read_frame, read_msg, write_msg, FrameCodec, FRAME_HEADER_BYTES,

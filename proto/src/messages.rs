@@ -12,7 +12,8 @@
 //!    [`WorkerMsg::SceneReady`] or [`WorkerMsg::SceneError`].
 //! 3. per frame: [`MasterMsg::FrameStart`], then any number of
 //!    [`MasterMsg::TileJob`]s, each answered by a [`WorkerMsg::TileResult`]
-//!    (or [`WorkerMsg::JobError`]).
+//!    (or [`WorkerMsg::JobError`]); in a frame whose [`FrameStart::aovs`] is
+//!    set, by a [`WorkerMsg::TileResultWithAovs`] instead.
 //! 4. [`MasterMsg::Heartbeat`]/[`WorkerMsg::Heartbeat`] at any time;
 //!    [`MasterMsg::Shutdown`] / [`WorkerMsg::Goodbye`] to leave.
 //!
@@ -27,13 +28,22 @@ use crate::hash::ContentHash;
 use crate::pixels::Compression;
 
 /// The protocol version spoken by this crate. Peers must match exactly.
-pub const PROTOCOL_VERSION: u32 = 1;
+///
+/// History: 2 added [`FrameStart::aovs`] and [`WorkerMsg::TileResultWithAovs`].
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// Most pixels a [`MasterMsg::TileJob`] rect may cover (4 Mi pixels, 12 MiB
 /// of RGB8), so that even a `Raw` [`TileResult`] always fits in a frame of
 /// [`crate::MAX_FRAME_BYTES`]. Masters must not send larger jobs; workers
 /// should answer larger ones with [`WorkerMsg::JobError`].
 pub const MAX_TILE_PIXELS: u64 = 4 * 1024 * 1024;
+
+/// Most pixels a job of a frame with [`FrameStart::aovs`] may cover (512 Ki
+/// pixels): a raw tile then carries 19 bytes per pixel (RGB8, an `f32` depth
+/// and three `f32` normal components), 9.5 MiB, still inside a frame of
+/// [`crate::MAX_FRAME_BYTES`]. Masters must not send larger AOV jobs; workers
+/// should answer larger ones with [`WorkerMsg::JobError`].
+pub const MAX_AOV_TILE_PIXELS: u64 = 512 * 1024;
 
 /// Messages a worker sends to the master.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -84,6 +94,10 @@ pub enum WorkerMsg {
     },
     /// The worker is leaving on purpose; the connection closes next.
     Goodbye,
+    /// The answer to a [`MasterMsg::TileJob`] of a frame whose
+    /// [`FrameStart::aovs`] is set: the pixels and the tile's AOVs. (A
+    /// separate variant, so that results without AOVs carry no extra byte.)
+    TileResultWithAovs(TileResult, TileAovs),
 }
 
 /// What a worker says about itself when it connects.
@@ -247,6 +261,9 @@ pub struct FrameStart {
     /// Whether [`crate::PixelEncoding::Unchanged`] may be used this frame.
     /// The master clears it when it no longer holds the previous frame.
     pub allow_unchanged: bool,
+    /// Whether the master wants the depth and normal AOVs of this frame: the
+    /// jobs are then answered with [`WorkerMsg::TileResultWithAovs`].
+    pub aovs: bool,
 }
 
 /// A pinhole camera as plain data (right-handed, world units).
@@ -310,6 +327,12 @@ impl TileRect {
         self.w > 0 && self.h > 0 && self.pixels() <= MAX_TILE_PIXELS && self.fits_in(width, height)
     }
 
+    /// Whether a job of this rect is allowed in a frame that asks for AOVs:
+    /// [`TileRect::is_valid_job`] and at most [`MAX_AOV_TILE_PIXELS`].
+    pub fn is_valid_aov_job(&self, width: u32, height: u32) -> bool {
+        self.is_valid_job(width, height) && self.pixels() <= MAX_AOV_TILE_PIXELS
+    }
+
     /// Whether the rect lies entirely inside a `width` × `height` image.
     pub fn fits_in(&self, width: u32, height: u32) -> bool {
         u64::from(self.x) + u64::from(self.w) <= u64::from(width)
@@ -349,6 +372,48 @@ pub enum PixelEncoding {
     Unchanged,
 }
 
+/// The arbitrary output variables (AOVs) of one tile: what the primary ray
+/// of each pixel hit, as raw `f32` bits, so they arrive bit for bit.
+/// See [`TileAovs::encode`] / [`TileAovs::decode`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TileAovs {
+    /// Distance to the primary hit per pixel (`+inf` on a miss), row-major,
+    /// each an `f32` little-endian: `rect.pixels() * 4` bytes decoded.
+    pub depth: PlaneEncoding,
+    /// Shading normal at the primary hit per pixel (zero on a miss),
+    /// row-major, x, y, z as `f32` little-endian: `rect.pixels() * 12` bytes decoded.
+    pub normal: PlaneEncoding,
+    /// [`crate::pixels_hash`] of the decoded depth bytes followed by the decoded normal bytes.
+    pub hash: u64,
+}
+
+/// How one AOV plane travels: like [`PixelEncoding`], without "unchanged".
+#[derive(Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PlaneEncoding {
+    /// The plane's bytes as they are.
+    Raw(Vec<u8>),
+    /// lz4_flex block format (no size prefix) of the bytes; the length is known from the rect.
+    Lz4(Vec<u8>),
+}
+
+impl PlaneEncoding {
+    /// Bytes this plane occupies in the message (its payload).
+    pub fn wire_len(&self) -> usize {
+        match self {
+            PlaneEncoding::Raw(b) | PlaneEncoding::Lz4(b) => b.len(),
+        }
+    }
+}
+
+impl std::fmt::Debug for PlaneEncoding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PlaneEncoding::Raw(b) => write!(f, "Raw({} bytes)", b.len()),
+            PlaneEncoding::Lz4(b) => write!(f, "Lz4({} bytes)", b.len()),
+        }
+    }
+}
+
 impl std::fmt::Debug for PixelEncoding {
     // Summarise: a tile's bytes in a log line help nobody.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -373,6 +438,7 @@ impl WorkerMsg {
             WorkerMsg::JobError { .. } => "JobError",
             WorkerMsg::Heartbeat { .. } => "Heartbeat",
             WorkerMsg::Goodbye => "Goodbye",
+            WorkerMsg::TileResultWithAovs(..) => "TileResultWithAovs",
         }
     }
 }

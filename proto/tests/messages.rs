@@ -59,6 +59,17 @@ fn worker_msgs() -> Vec<WorkerMsg> {
             render_us: u32::MAX,
         }),
         WorkerMsg::JobError { frame_id: 1, job_id: 5, message: "unknown frame".into() },
+        WorkerMsg::TileResultWithAovs(
+            TileResult {
+                frame_id: 2,
+                job_id: 6,
+                rect: rect(),
+                encoding: PixelEncoding::Unchanged,
+                pixels_hash: 44,
+                render_us: 77,
+            },
+            TileAovs { depth: PlaneEncoding::Lz4(vec![0x10, 0, 0]), normal: PlaneEncoding::Raw(vec![0; 12]), hash: 45 },
+        ),
         WorkerMsg::Heartbeat { seq: 99, jobs_in_flight: 3 },
         WorkerMsg::Goodbye,
     ]
@@ -109,6 +120,23 @@ fn master_msgs() -> Vec<MasterMsg> {
             },
             compression: Compression::Lz4,
             allow_unchanged: true,
+            aovs: false,
+        }),
+        MasterMsg::FrameStart(FrameStart {
+            frame_id: 11,
+            scene_id: 3,
+            camera: CameraMsg { eye: [0.0, 1.0, 5.0], look_at: [0.0, 0.5, 0.0], up: [0.0, 1.0, 0.0], fov_y_deg: 45.0 },
+            settings: RenderSettingsMsg {
+                width: 96,
+                height: 64,
+                max_depth: 0,
+                tile_size: 16,
+                mode: "single".into(),
+                triangle_test: "".into(),
+            },
+            compression: Compression::None,
+            allow_unchanged: false,
+            aovs: true,
         }),
         MasterMsg::TileJob { frame_id: 10, job_id: 77, rect: rect() },
         MasterMsg::CancelFrame { frame_id: 9 },
@@ -122,8 +150,9 @@ fn every_worker_variant_round_trips() {
     let msgs = worker_msgs();
     // Keep this list complete: one sample per variant.
     let mut kinds: Vec<_> = msgs.iter().map(WorkerMsg::kind).collect();
+    kinds.sort();
     kinds.dedup();
-    assert_eq!(kinds.len(), 9);
+    assert_eq!(kinds.len(), 10);
     for msg in msgs {
         let payload = encode_payload(&msg).expect("encodes");
         let back: WorkerMsg = decode_payload(&payload).expect("decodes");
@@ -138,6 +167,7 @@ fn every_worker_variant_round_trips() {
 fn every_master_variant_round_trips() {
     let msgs = master_msgs();
     let mut kinds: Vec<_> = msgs.iter().map(MasterMsg::kind).collect();
+    kinds.sort();
     kinds.dedup();
     assert_eq!(kinds.len(), 10);
     for msg in msgs {
@@ -210,4 +240,41 @@ fn oversized_message_refused_on_send() {
         render_us: 0,
     });
     assert!(matches!(encode_frame(&msg), Err(ProtoError::TooLarge { .. })));
+}
+
+#[test]
+fn results_without_aovs_cost_no_extra_byte() {
+    // The AOVs ride in their own variant: a plain result is as long as in protocol 1.
+    let r = TileResult {
+        frame_id: 1,
+        job_id: 2,
+        rect: rect(),
+        encoding: PixelEncoding::Unchanged,
+        pixels_hash: 3,
+        render_us: 4,
+    };
+    // variant index, frame, job, rect, encoding index, hash, render time
+    assert_eq!(encode_payload(&WorkerMsg::TileResult(r)).unwrap().len(), 4 + 8 + 8 + 16 + 4 + 8 + 4);
+}
+
+#[test]
+fn largest_allowed_raw_aov_tile_fits_a_frame() {
+    let side = 724u32; // 724 * 724 <= MAX_AOV_TILE_PIXELS
+    let rect = TileRect { x: 0, y: 0, w: side, h: side };
+    assert!(rect.is_valid_aov_job(side, side) && !TileRect { w: side + 1, ..rect }.is_valid_aov_job(side + 1, side));
+    let n = rect.pixels() as usize;
+    let aovs = TileAovs::encode(&vec![f32::NAN; n], &vec![[1.0, -0.0, f32::INFINITY]; n], Compression::None);
+    let msg = WorkerMsg::TileResultWithAovs(
+        TileResult {
+            frame_id: u64::MAX,
+            job_id: u64::MAX,
+            rect,
+            encoding: PixelEncoding::Raw(vec![0xFF; rect.rgb_len().unwrap()]),
+            pixels_hash: 0,
+            render_us: 0,
+        },
+        aovs,
+    );
+    let frame = encode_frame(&msg).expect("a maximal raw AOV tile fits");
+    assert!(frame.len() <= MAX_FRAME_BYTES as usize + FRAME_HEADER_BYTES);
 }

@@ -120,3 +120,51 @@ fn pixels_hash_is_a_fixed_function() {
     assert_eq!(pixels_hash(&bytes), 0x4242dc5249c33625);
     assert_eq!(pixels_hash(&flat(TILE)), 0xc5d9c5234e679325);
 }
+
+#[test]
+fn aovs_round_trip_bit_for_bit() {
+    let n = 32 * 32;
+    // Every bit pattern survives: infinities of misses, NaN payloads, signed zeros.
+    let mut depth: Vec<f32> = (0..n).map(|i| 1.0 + i as f32 / 7.0).collect();
+    depth[0] = f32::INFINITY;
+    depth[1] = f32::from_bits(0x7fc0_1234);
+    depth[2] = -0.0;
+    let normal: Vec<[f32; 3]> = (0..n).map(|i| [0.0, (i as f32).sin(), -(i as f32).cos()]).collect();
+    for c in [Compression::None, Compression::Lz4] {
+        let a = TileAovs::encode(&depth, &normal, c);
+        let back = a.decode(n).expect("decodes");
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&back.depth), bits(&depth));
+        assert_eq!(bits(back.normal.as_flattened()), bits(normal.as_flattened()));
+        assert_eq!(a.wire_len(), a.depth.wire_len() + a.normal.wire_len());
+    }
+    // A flat plane compresses; noise-like values stay raw.
+    let flat = TileAovs::encode(&vec![f32::INFINITY; n], &vec![[0.0; 3]; n], Compression::Lz4);
+    assert!(matches!(flat.depth, PlaneEncoding::Lz4(_)) && matches!(flat.normal, PlaneEncoding::Lz4(_)));
+    assert!(flat.wire_len() < n);
+    let raw = TileAovs::encode(&vec![f32::INFINITY; n], &vec![[0.0; 3]; n], Compression::None);
+    assert_eq!(raw.wire_len(), n * 16);
+}
+
+#[test]
+fn aov_decode_checks_lengths_and_hash() {
+    let n = 64;
+    let a = TileAovs::encode(&vec![2.5; n], &vec![[0.0, 1.0, 0.0]; n], Compression::Lz4);
+    assert!(a.decode(n).is_ok());
+    assert!(matches!(a.decode(n - 1), Err(ProtoError::Pixels(_))));
+    assert!(matches!(a.decode(n + 1), Err(ProtoError::Pixels(_))));
+    let mut bad = a.clone();
+    bad.hash ^= 1;
+    assert!(matches!(bad.decode(n), Err(ProtoError::Pixels(_))));
+    let raw = TileAovs { depth: PlaneEncoding::Raw(vec![0; n * 4 - 1]), ..a.clone() };
+    assert!(raw.decode(n).is_err());
+    let garbage = TileAovs { normal: PlaneEncoding::Lz4(vec![0xFF; 7]), ..a };
+    assert!(garbage.decode(n).is_err());
+    // The hash is pixels_hash over depth bytes then normal bytes.
+    let one = TileAovs::encode(&[1.0], &[[0.0, 0.0, -1.0]], Compression::None);
+    let mut cat = 1.0f32.to_le_bytes().to_vec();
+    for v in [0.0f32, 0.0, -1.0] {
+        cat.extend_from_slice(&v.to_le_bytes());
+    }
+    assert_eq!(one.hash, pixels_hash(&cat));
+}

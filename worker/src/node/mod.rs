@@ -456,6 +456,9 @@ async fn session(
                             Some(Ok(ctx)) if !rect.is_valid_job(ctx.settings.width, ctx.settings.height) => {
                                 Err(format!("job rect {rect:?} is not valid for this frame"))
                             }
+                            Some(Ok(ctx)) if ctx.aovs && !rect.is_valid_aov_job(ctx.settings.width, ctx.settings.height) => {
+                                Err(format!("job rect {rect:?} is too large for a frame with AOVs"))
+                            }
                             Some(Ok(ctx)) => Ok(ctx.clone()),
                         };
                         match ctx {
@@ -509,7 +512,13 @@ fn frame_ctx(fs: &FrameStart, forced: Option<TraceMode>) -> Result<Arc<FrameCtx>
     let desc = CameraDesc { eye: c.eye.into(), look_at: c.look_at.into(), up: c.up.into(), fov_y_deg: c.fov_y_deg };
     let camera =
         Camera::new(&desc, s.width, s.height).map_err(|e| format!("bad camera for frame {}: {e}", fs.frame_id))?;
-    Ok(Arc::new(FrameCtx { camera, settings, compression: fs.compression, allow_unchanged: fs.allow_unchanged }))
+    Ok(Arc::new(FrameCtx {
+        camera,
+        settings,
+        compression: fs.compression,
+        allow_unchanged: fs.allow_unchanged,
+        aovs: fs.aovs,
+    }))
 }
 
 /// The widest SIMD instruction set this CPU runs packets with, for the master's display.

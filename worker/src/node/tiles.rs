@@ -1,8 +1,10 @@
 //! Rendering tile jobs on the node's own threads, off the async reactor.
 //!
 //! Each job is spawned onto a rayon pool with one reused [`TileScratch`] per
-//! thread. The finished pixels are encoded (unchanged / lz4 / raw) and the
-//! result is queued for the connection's writer from the render thread itself.
+//! thread. The finished pixels are encoded (unchanged / lz4 / raw), the AOV
+//! planes too when the frame asks for them (lz4 / raw, never "unchanged"),
+//! and the result is queued for the connection's writer from the render
+//! thread itself.
 //!
 //! "Unchanged" is decided against the last pixels *this connection* sent for
 //! the same rect. The master mirrors exactly that per connection, so the
@@ -16,21 +18,26 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use rtrt_core::{Camera, PreparedScene, RenderSettings, TileScratch};
-use rtrt_proto::{encode_pixels, pixels_hash, Compression, PixelEncoding, TileRect, TileResult, WorkerMsg};
+use rtrt_core::{Aov, Camera, PreparedScene, RenderSettings, TileScratch};
+use rtrt_proto::{
+    encode_pixels, pixels_hash, AovPlanes, Compression, PixelEncoding, TileAovs, TileRect, TileResult, WorkerMsg,
+};
 use tokio::sync::mpsc::UnboundedSender;
 
 /// The single place that calls into the tracer, so a change of its tile
-/// entry point touches only this function.
+/// entry point touches only this function. `aovs`, when given, receives the
+/// depth and normal planes of the tile.
 fn render_tile(
     scene: &PreparedScene,
     frame: &FrameCtx,
     rect: TileRect,
     scratch: &mut TileScratch,
     out: &mut [[u8; 3]],
+    aovs: Option<&mut AovPlanes>,
 ) {
     let rect = rtrt_core::TileRect { x: rect.x, y: rect.y, w: rect.w, h: rect.h };
-    rtrt_core::render_tile(scene, &frame.camera, &frame.settings, rect, scratch, out);
+    let aov = aovs.map(|a| Aov { depth: &mut a.depth, normal: &mut a.normal });
+    rtrt_core::render_tile_aov(scene, &frame.camera, &frame.settings, rect, scratch, out, aov);
 }
 
 thread_local! {
@@ -49,6 +56,8 @@ pub struct FrameCtx {
     pub compression: Compression,
     /// Whether "unchanged" may be sent.
     pub allow_unchanged: bool,
+    /// Whether results carry the depth and normal AOVs.
+    pub aovs: bool,
 }
 
 /// State of one master connection shared with its render jobs.
@@ -87,8 +96,10 @@ pub fn spawn_job(
             return;
         }
         let start = Instant::now();
-        let mut px = vec![[0u8; 3]; rect.w as usize * rect.h as usize];
-        SCRATCH.with(|s| render_tile(&scene, &frame, rect, &mut s.borrow_mut(), &mut px));
+        let n = rect.w as usize * rect.h as usize;
+        let mut px = vec![[0u8; 3]; n];
+        let mut aovs = frame.aovs.then(|| AovPlanes { depth: vec![0.0; n], normal: vec![[0.0; 3]; n] });
+        SCRATCH.with(|s| render_tile(&scene, &frame, rect, &mut s.borrow_mut(), &mut px, aovs.as_mut()));
         let render_us = start.elapsed().as_micros().min(u32::MAX as u128) as u32;
         let rgb = px.as_flattened();
         let hash = pixels_hash(rgb);
@@ -96,6 +107,7 @@ pub fn spawn_job(
         // Compress outside the lock unless the tile is probably unchanged.
         let probably_unchanged = frame.allow_unchanged && lock().get(&rect).is_some_and(|p| p.as_slice() == rgb);
         let packed = (!probably_unchanged).then(|| encode_pixels(rgb, None, false, frame.compression));
+        let aovs = aovs.map(|a| TileAovs::encode(&a.depth, &a.normal, frame.compression));
         let mut previous = lock();
         let unchanged = frame.allow_unchanged && previous.get(&rect).is_some_and(|p| p.as_slice() == rgb);
         let encoding = if unchanged {
@@ -104,7 +116,11 @@ pub fn spawn_job(
             previous.insert(rect, rgb.to_vec());
             packed.unwrap_or_else(|| encode_pixels(rgb, None, false, frame.compression))
         };
-        let msg = WorkerMsg::TileResult(TileResult { frame_id, job_id, rect, encoding, pixels_hash: hash, render_us });
+        let result = TileResult { frame_id, job_id, rect, encoding, pixels_hash: hash, render_us };
+        let msg = match aovs {
+            Some(a) => WorkerMsg::TileResultWithAovs(result, a),
+            None => WorkerMsg::TileResult(result),
+        };
         // A closed channel means the connection ended; the result is moot.
         let _ = out.tx.send(msg);
         drop(previous);
