@@ -101,10 +101,17 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
             }
             if let Some(r) = rates {
                 let (frames, lost, unchanged, tiles) = extra;
+                let p = r.per_frame.unwrap_or_default();
+                let bound = |b: Option<f64>| b.map_or_else(|| "-".to_string(), |v| format!("{v:.0}"));
                 info!(
                     fps = format_args!("{:.1}", r.fps),
                     wire_mb_s = format_args!("{:.2}", r.wire_mb_per_s),
                     raw_mb_s = format_args!("{:.2}", r.raw_mb_per_s),
+                    wire_kb_frame = format_args!("{:.1}", p.wire_bytes / 1e3),
+                    raw_kb_frame = format_args!("{:.1}", p.raw_bytes / 1e3),
+                    msg_kb_frame = format_args!("{:.1}", p.message_bytes / 1e3),
+                    fps_bound_100mbit = %bound(p.link_bound_fps_100mbit),
+                    fps_bound_1gbit = %bound(p.link_bound_fps_1gbit),
                     workers = r.workers,
                     frames,
                     lost_jobs = lost,

@@ -18,8 +18,8 @@ use futures::{SinkExt, StreamExt};
 use rtrt_core::CameraDesc;
 use rtrt_proto::aovs::{DEPTH_BYTES_PER_PIXEL, NORMAL_BYTES_PER_PIXEL};
 use rtrt_proto::{
-    chunk_scene_files, server_handshake, AovPlanes, CameraMsg, FrameCodec, FrameStart, MasterMsg, PixelEncoding,
-    ProtoError, RenderSettingsMsg, TileAovs, TileRect, TileResult, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT,
+    chunk_scene_files, frame_len, server_handshake, AovPlanes, CameraMsg, FrameCodec, FrameStart, MasterMsg,
+    PixelEncoding, ProtoError, RenderSettingsMsg, TileAovs, TileRect, TileResult, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT,
 };
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{mpsc, watch};
@@ -534,6 +534,11 @@ async fn connection_loop(
             Some(Ok(m)) => m,
         };
         last_heard = Instant::now();
+        // What the link carried for a result, for the statistics (cheap: no encoding).
+        let message_bytes = match &msg {
+            WorkerMsg::TileResult(_) | WorkerMsg::TileResultWithAovs(..) => frame_len(&msg).unwrap_or(0),
+            _ => 0,
+        };
         match msg {
             WorkerMsg::Heartbeat { .. } => {}
             WorkerMsg::Goodbye => return ConnEnd::Gone("said goodbye".into()),
@@ -563,12 +568,12 @@ async fn connection_loop(
                 return ConnEnd::Failed(format!("job {job_id} of frame {frame_id} failed: {message}"));
             }
             WorkerMsg::TileResult(r) => {
-                if let Err(end) = take_result(shared, &mut conn, &mut mirror, r, None) {
+                if let Err(end) = take_result(shared, &mut conn, &mut mirror, r, None, message_bytes) {
                     return end;
                 }
             }
             WorkerMsg::TileResultWithAovs(r, a) => {
-                if let Err(end) = take_result(shared, &mut conn, &mut mirror, r, Some(a)) {
+                if let Err(end) = take_result(shared, &mut conn, &mut mirror, r, Some(a), message_bytes) {
                     return end;
                 }
             }
@@ -587,6 +592,7 @@ fn take_result(
     mirror: &mut HashMap<TileRect, Vec<u8>>,
     r: TileResult,
     aovs: Option<TileAovs>,
+    message_bytes: u64,
 ) -> Result<(), ConnEnd> {
     let Some((frame_id, tile, kind)) = conn.sent.remove(&r.job_id) else {
         return Err(ConnEnd::Failed(format!("result for job {} it was never sent", r.job_id)));
@@ -617,6 +623,7 @@ fn take_result(
         aov_raw: planes
             .as_ref()
             .map_or(0, |_| (tile.pixels() * (DEPTH_BYTES_PER_PIXEL + NORMAL_BYTES_PER_PIXEL)) as u64),
+        message: message_bytes,
     };
     let now = Instant::now();
     {

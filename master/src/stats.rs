@@ -9,6 +9,11 @@
 //! `wire_bytes` counts the pixel payload bytes of tile results as they
 //! arrived (lz4 or raw; zero for "unchanged"), `raw_bytes` what the same
 //! tiles weigh as plain RGB8, so `compression_ratio = raw_bytes / wire_bytes`.
+//! `message_bytes` counts the whole framed result messages (payloads, AOV
+//! planes, header fields and length prefixes): what the link from the
+//! workers carries, before TCP/IP. The link bounds divide a link's bytes per
+//! second by the message bytes per frame shown: the frame rate a 100 Mbit/s
+//! or 1 Gbit/s link would allow if it carried nothing else.
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -58,6 +63,8 @@ pub struct Stats {
     pub aov_wire_bytes: u64,
     /// The same AOVs as plain `f32` (16 bytes per pixel).
     pub aov_raw_bytes: u64,
+    /// Framed result messages received, in bytes (see the module docs).
+    pub message_bytes: u64,
     /// Accepted tiles sent as "unchanged".
     pub tiles_unchanged: u64,
     /// Accepted tiles in total.
@@ -80,9 +87,29 @@ pub struct Stats {
     pub scene_uploads: u64,
     /// Per worker connection.
     workers: BTreeMap<WorkerId, WorkerStats>,
-    /// State at the previous [`Stats::tick`]: time, frames, wire bytes, raw bytes.
-    last_tick: (Instant, usize, u64, u64),
+    /// State at the previous [`Stats::tick`].
+    last_tick: Mark,
 }
+
+/// The counters [`Stats::tick`] takes differences of.
+#[derive(Clone, Copy, Debug)]
+struct Mark {
+    /// When.
+    at: Instant,
+    /// Frames shown.
+    frames: usize,
+    /// Pixel payload bytes.
+    wire: u64,
+    /// Plain RGB8 bytes.
+    raw: u64,
+    /// Framed result message bytes.
+    message: u64,
+}
+
+/// Bytes per second of a 100 Mbit/s link.
+pub const LINK_100MBIT_BYTES_PER_S: f64 = 100e6 / 8.0;
+/// Bytes per second of a 1 Gbit/s link.
+pub const LINK_1GBIT_BYTES_PER_S: f64 = 1e9 / 8.0;
 
 /// What one tile result brought, in bytes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -95,6 +122,42 @@ pub struct ResultBytes {
     pub aov_wire: u64,
     /// The AOVs as plain `f32` (zero without AOVs).
     pub aov_raw: u64,
+    /// The whole framed message, length prefix included.
+    pub message: u64,
+}
+
+/// Bytes per frame over an interval, and the frame rates links would bound.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PerFrame {
+    /// Pixel payload bytes per frame.
+    pub wire_bytes: f64,
+    /// Plain RGB8 bytes per frame.
+    pub raw_bytes: f64,
+    /// Framed result message bytes per frame.
+    pub message_bytes: f64,
+    /// Frames per second a 100 Mbit/s link would carry (`None` if nothing was sent).
+    pub link_bound_fps_100mbit: Option<f64>,
+    /// Frames per second a 1 Gbit/s link would carry (`None` if nothing was sent).
+    pub link_bound_fps_1gbit: Option<f64>,
+}
+
+impl PerFrame {
+    /// The byte counts over `frames` frames; `None` without frames.
+    fn new(frames: usize, wire: u64, raw: u64, message: u64) -> Option<PerFrame> {
+        if frames == 0 {
+            return None;
+        }
+        let f = frames as f64;
+        let message_bytes = message as f64 / f;
+        let bound = |link: f64| (message_bytes > 0.0).then(|| link / message_bytes);
+        Some(PerFrame {
+            wire_bytes: wire as f64 / f,
+            raw_bytes: raw as f64 / f,
+            message_bytes,
+            link_bound_fps_100mbit: bound(LINK_100MBIT_BYTES_PER_S),
+            link_bound_fps_1gbit: bound(LINK_1GBIT_BYTES_PER_S),
+        })
+    }
 }
 
 /// The numbers of the last second, for the log and the window title.
@@ -108,6 +171,9 @@ pub struct Rates {
     pub raw_mb_per_s: f64,
     /// Workers connected now.
     pub workers: usize,
+    /// Bytes per frame and link bounds of the frames shown in the interval
+    /// (`None` if none was).
+    pub per_frame: Option<PerFrame>,
 }
 
 /// The value at quantile `q` (0..=1) of `sorted` (nearest rank).
@@ -130,6 +196,7 @@ impl Stats {
             raw_bytes: 0,
             aov_wire_bytes: 0,
             aov_raw_bytes: 0,
+            message_bytes: 0,
             tiles_unchanged: 0,
             tiles: 0,
             lost_jobs: 0,
@@ -141,7 +208,7 @@ impl Stats {
             rejected_peers: 0,
             scene_uploads: 0,
             workers: BTreeMap::new(),
-            last_tick: (now, 0, 0, 0),
+            last_tick: Mark { at: now, frames: 0, wire: 0, raw: 0, message: 0 },
         }
     }
 
@@ -172,6 +239,7 @@ impl Stats {
         self.raw_bytes += bytes.raw;
         self.aov_wire_bytes += bytes.aov_wire;
         self.aov_raw_bytes += bytes.aov_raw;
+        self.message_bytes += bytes.message;
         if let Some(w) = self.workers.get_mut(&id) {
             w.busy_us += render_us;
         }
@@ -199,14 +267,27 @@ impl Stats {
 
     /// The rates since the previous call.
     pub fn tick(&mut self, now: Instant) -> Rates {
-        let (t, frames, wire, raw) = self.last_tick;
-        let dt = now.saturating_duration_since(t).as_secs_f64().max(1e-9);
-        self.last_tick = (now, self.frames(), self.wire_bytes, self.raw_bytes);
+        let last = self.last_tick;
+        let dt = now.saturating_duration_since(last.at).as_secs_f64().max(1e-9);
+        self.last_tick = Mark {
+            at: now,
+            frames: self.frames(),
+            wire: self.wire_bytes,
+            raw: self.raw_bytes,
+            message: self.message_bytes,
+        };
+        let frames = self.frames() - last.frames;
         Rates {
-            fps: (self.frames() - frames) as f64 / dt,
-            wire_mb_per_s: (self.wire_bytes - wire) as f64 / dt / 1e6,
-            raw_mb_per_s: (self.raw_bytes - raw) as f64 / dt / 1e6,
+            fps: frames as f64 / dt,
+            wire_mb_per_s: (self.wire_bytes - last.wire) as f64 / dt / 1e6,
+            raw_mb_per_s: (self.raw_bytes - last.raw) as f64 / dt / 1e6,
             workers: self.workers_connected(),
+            per_frame: PerFrame::new(
+                frames,
+                self.wire_bytes - last.wire,
+                self.raw_bytes - last.raw,
+                self.message_bytes - last.message,
+            ),
         }
     }
 
@@ -228,6 +309,7 @@ impl Stats {
         lat.sort_by(f64::total_cmp);
         let lat_mean = if lat.is_empty() { 0.0 } else { lat.iter().sum::<f64>() / lat.len() as f64 };
         let secs = now.saturating_duration_since(self.started).as_secs_f64().max(1e-9);
+        let per_frame = PerFrame::new(self.frames(), self.wire_bytes, self.raw_bytes, self.message_bytes);
         let workers: Vec<Value> = self
             .workers
             .values()
@@ -256,6 +338,12 @@ impl Stats {
             "wire_mb_per_s": self.wire_bytes as f64 / secs / 1e6,
             "raw_mb_per_s": self.raw_bytes as f64 / secs / 1e6,
             "compression_ratio": if self.wire_bytes == 0 { 0.0 } else { self.raw_bytes as f64 / self.wire_bytes as f64 },
+            "wire_bytes_per_frame": per_frame.map(|p| p.wire_bytes),
+            "raw_bytes_per_frame": per_frame.map(|p| p.raw_bytes),
+            "message_bytes": self.message_bytes,
+            "message_bytes_per_frame": per_frame.map(|p| p.message_bytes),
+            "link_bound_fps_100mbit": per_frame.and_then(|p| p.link_bound_fps_100mbit),
+            "link_bound_fps_1gbit": per_frame.and_then(|p| p.link_bound_fps_1gbit),
             "aov_wire_bytes": self.aov_wire_bytes,
             "aov_raw_bytes": self.aov_raw_bytes,
             "tiles_unchanged": self.tiles_unchanged,
@@ -286,6 +374,16 @@ mod tests {
     }
 
     #[test]
+    fn no_frames_no_per_frame_figures() {
+        let t = Instant::now();
+        let j = Stats::new(t).summary(t);
+        for key in ["wire_bytes_per_frame", "message_bytes_per_frame", "link_bound_fps_100mbit", "link_bound_fps_1gbit"]
+        {
+            assert!(j[key].is_null(), "{key}: {j}");
+        }
+    }
+
+    #[test]
     fn summary_has_the_documented_fields() {
         let t = Instant::now();
         let mut s = Stats::new(t);
@@ -293,13 +391,19 @@ mod tests {
         s.worker_left(1, t + Duration::from_secs(1));
         s.worker_joined(2, "a", 2, t + Duration::from_secs(1));
         for i in 0..5u64 {
-            s.result_received(2, ResultBytes { wire: 100, raw: 300, ..Default::default() }, 200_000);
+            s.result_received(2, ResultBytes { wire: 100, raw: 300, message: 150, ..Default::default() }, 200_000);
             s.tile_accepted(2, i == 0);
             s.frame_shown(t + Duration::from_millis(100 * i), Duration::from_millis(10 + i));
         }
         let r = s.tick(t + Duration::from_secs(1));
         assert!((r.fps - 5.0).abs() < 1e-9);
         assert_eq!(r.workers, 1);
+        let p = r.per_frame.unwrap();
+        assert_eq!((p.wire_bytes, p.raw_bytes, p.message_bytes), (100.0, 300.0, 150.0));
+        assert!((p.link_bound_fps_100mbit.unwrap() - 12.5e6 / 150.0).abs() < 1e-6);
+        assert!((p.link_bound_fps_1gbit.unwrap() - 125e6 / 150.0).abs() < 1e-6);
+        // A second without frames has no per-frame figures.
+        assert_eq!(s.tick(t + Duration::from_secs(2)).per_frame, None);
         let j = s.summary(t + Duration::from_secs(2));
         assert_eq!(j["frames"], 5);
         assert_eq!(j["reconnects"], 1);
@@ -308,6 +412,11 @@ mod tests {
         assert!((j["frame_latency_ms"]["median"].as_f64().unwrap() - 12.0).abs() < 1e-9);
         assert_eq!(j["compression_ratio"], 3.0);
         assert_eq!(j["tiles_unchanged"], 1);
+        assert_eq!(j["wire_bytes_per_frame"], 100.0);
+        assert_eq!(j["raw_bytes_per_frame"], 300.0);
+        assert_eq!(j["message_bytes_per_frame"], 150.0);
+        assert!((j["link_bound_fps_1gbit"].as_f64().unwrap() - 125e6 / 150.0).abs() < 1e-6);
+        assert!((j["link_bound_fps_100mbit"].as_f64().unwrap() - 12.5e6 / 150.0).abs() < 1e-6);
         let w = &j["workers"][1];
         assert_eq!(w["name"], "a");
         assert_eq!(w["tiles"], 5);
@@ -321,6 +430,7 @@ mod tests {
             "lost_jobs",
             "duplicates_sent",
             "verify_mismatches",
+            "message_bytes",
             "aov_wire_bytes",
             "aov_raw_bytes",
         ] {

@@ -70,6 +70,11 @@ fn headless_run_writes_stats_and_png() {
         "reconnects",
         "duplicates_sent",
         "verify_mismatches",
+        "wire_bytes_per_frame",
+        "raw_bytes_per_frame",
+        "message_bytes_per_frame",
+        "link_bound_fps_100mbit",
+        "link_bound_fps_1gbit",
     ] {
         assert!(!s[key].is_null(), "{key} missing from {s}");
     }

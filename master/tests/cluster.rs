@@ -130,6 +130,7 @@ async fn one_worker_orbit_matches_render_image() {
     // Nobody asked for AOVs: none were rendered or sent.
     assert!(frames.iter().all(|f| f.frame.depth.is_none() && f.frame.normal.is_none()));
     assert_eq!(summary.stats["aov_wire_bytes"], 0);
+    assert!(summary.stats["message_bytes_per_frame"].as_f64().unwrap() > 0.0);
     // Dismissed by the master: the worker ends cleanly.
     tokio::time::timeout(Duration::from_secs(10), w).await.unwrap().unwrap().unwrap();
 }

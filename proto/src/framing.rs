@@ -60,6 +60,12 @@ pub fn decode_payload<T: DeserializeOwned>(payload: &[u8]) -> Result<T> {
     opts().deserialize(payload).map_err(ProtoError::Decode)
 }
 
+/// Bytes `msg` occupies as a frame on the wire (prefix and payload),
+/// computed without encoding it: what a link carries for it, before TCP/IP.
+pub fn frame_len<T: Serialize>(msg: &T) -> Result<u64> {
+    Ok(opts().serialized_size(msg).map_err(map_encode_err)? + FRAME_HEADER_BYTES as u64)
+}
+
 /// Serialises one message as a complete frame (prefix and payload).
 pub fn encode_frame<T: Serialize>(msg: &T) -> Result<Vec<u8>> {
     let mut buf = BytesMut::new();

@@ -243,6 +243,13 @@ fn oversized_message_refused_on_send() {
 }
 
 #[test]
+fn frame_len_is_the_encoded_frame_length() {
+    for msg in worker_msgs() {
+        assert_eq!(frame_len(&msg).expect("sizes"), encode_frame(&msg).expect("frames").len() as u64, "{msg:?}");
+    }
+}
+
+#[test]
 fn results_without_aovs_cost_no_extra_byte() {
     // The AOVs ride in their own variant: a plain result is as long as in protocol 1.
     let r = TileResult {
