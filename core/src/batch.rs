@@ -12,6 +12,8 @@ use crate::lanes::{Mask, Real, V3};
 use crate::prepared::PreparedScene;
 use crate::render::{PacketTracer, PrimaryHit, RayCounters, TraceMode};
 use crate::shade::RayTracer;
+use crate::tri::{Barycentric, TriangleTest, TriangleTestKind};
+use crate::watertight::Watertight;
 use glam::Vec3;
 
 /// Rays to trace: origins, unit directions and the far end of each segment.
@@ -62,8 +64,13 @@ fn load<F: Real>(b: &RayBatch, start: usize) -> (V3<F>, V3<F>, F, F::M) {
 }
 
 #[inline(always)]
-fn occluded_generic<F: Real>(scene: &PreparedScene, b: &RayBatch, s: &mut BatchScratch, out: &mut [bool]) {
-    let mut tracer = PacketTracer::new(scene, &mut s.mailbox, &mut s.packet_mailbox, &mut s.counters);
+fn occluded_generic<F: Real, T: TriangleTest>(
+    scene: &PreparedScene,
+    b: &RayBatch,
+    s: &mut BatchScratch,
+    out: &mut [bool],
+) {
+    let mut tracer = PacketTracer::<T>::new(scene, &mut s.mailbox, &mut s.packet_mailbox, &mut s.counters);
     let mut start = 0;
     while start < b.len() {
         let (org, dir, t_max, active) = load::<F>(b, start);
@@ -76,8 +83,13 @@ fn occluded_generic<F: Real>(scene: &PreparedScene, b: &RayBatch, s: &mut BatchS
 }
 
 #[inline(always)]
-fn nearest_generic<F: Real>(scene: &PreparedScene, b: &RayBatch, s: &mut BatchScratch, out: &mut [PrimaryHit]) {
-    let mut tracer = PacketTracer::new(scene, &mut s.mailbox, &mut s.packet_mailbox, &mut s.counters);
+fn nearest_generic<F: Real, T: TriangleTest>(
+    scene: &PreparedScene,
+    b: &RayBatch,
+    s: &mut BatchScratch,
+    out: &mut [PrimaryHit],
+) {
+    let mut tracer = PacketTracer::<T>::new(scene, &mut s.mailbox, &mut s.packet_mailbox, &mut s.counters);
     let mut start = 0;
     while start < b.len() {
         let (org, dir, _t_max, active) = load::<F>(b, start);
@@ -100,15 +112,20 @@ macro_rules! batch_entries {
         /// The CPU must support the instruction set (checked by [`TraceMode::resolve`]).
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $feature)]
-        unsafe fn $occ(scene: &PreparedScene, b: &RayBatch, s: &mut BatchScratch, out: &mut [bool]) {
-            occluded_generic::<$lanes>(scene, b, s, out)
+        unsafe fn $occ<T: TriangleTest>(scene: &PreparedScene, b: &RayBatch, s: &mut BatchScratch, out: &mut [bool]) {
+            occluded_generic::<$lanes, T>(scene, b, s, out)
         }
         /// # Safety
         /// As above.
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $feature)]
-        unsafe fn $near(scene: &PreparedScene, b: &RayBatch, s: &mut BatchScratch, out: &mut [PrimaryHit]) {
-            nearest_generic::<$lanes>(scene, b, s, out)
+        unsafe fn $near<T: TriangleTest>(
+            scene: &PreparedScene,
+            b: &RayBatch,
+            s: &mut BatchScratch,
+            out: &mut [PrimaryHit],
+        ) {
+            nearest_generic::<$lanes, T>(scene, b, s, out)
         }
     };
 }
@@ -116,49 +133,87 @@ batch_entries!(occ_sse41, near_sse41, "sse4.1", crate::simd::sse::F32x4);
 batch_entries!(occ_avx2, near_avx2, "avx2", crate::simd::avx2::F32x8);
 batch_entries!(occ_avx512, near_avx512, "avx512f", crate::simd::avx512::F32x16);
 
-/// For each ray of `b`, whether something blocks it within `(0, t_max)`.
-pub fn trace_occlusion(scene: &PreparedScene, mode: TraceMode, b: &RayBatch, s: &mut BatchScratch, out: &mut [bool]) {
+/// For each ray of `b`, whether something blocks it within `(0, t_max)`,
+/// with the triangle test `test`.
+pub fn trace_occlusion(
+    scene: &PreparedScene,
+    mode: TraceMode,
+    test: TriangleTestKind,
+    b: &RayBatch,
+    s: &mut BatchScratch,
+    out: &mut [bool],
+) {
     assert_eq!(out.len(), b.len(), "result buffer size");
+    match test {
+        TriangleTestKind::Bary => occlusion_with::<Barycentric>(scene, mode, b, s, out),
+        TriangleTestKind::Watertight => occlusion_with::<Watertight>(scene, mode, b, s, out),
+    }
+}
+
+fn occlusion_with<T: TriangleTest>(
+    scene: &PreparedScene,
+    mode: TraceMode,
+    b: &RayBatch,
+    s: &mut BatchScratch,
+    out: &mut [bool],
+) {
     match mode.resolve() {
         // SAFETY (all three): `resolve` returns only modes this CPU supports.
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet4 => unsafe { occ_sse41(scene, b, s, out) },
+        TraceMode::Packet4 => unsafe { occ_sse41::<T>(scene, b, s, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet8 => unsafe { occ_avx2(scene, b, s, out) },
+        TraceMode::Packet8 => unsafe { occ_avx2::<T>(scene, b, s, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet16 | TraceMode::Large => unsafe { occ_avx512(scene, b, s, out) },
+        TraceMode::Packet16 | TraceMode::Large => unsafe { occ_avx512::<T>(scene, b, s, out) },
         _ => {
+            let tris = T::records(scene);
             for (i, o) in out.iter_mut().enumerate() {
                 let ray = crate::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
                 s.counters.shadow += 1;
-                *o = scene.tree.occluded(&scene.tris, &ray, 0.0, b.t_max[i], &mut s.mailbox);
+                *o = scene.tree.occluded_with::<T>(tris, &ray, 0.0, b.t_max[i], &mut s.mailbox);
             }
         }
     }
 }
 
-/// For each ray of `b`, the nearest hit in `(0, inf)` (`t_max` is ignored).
+/// For each ray of `b`, the nearest hit in `(0, inf)` (`t_max` is ignored),
+/// with the triangle test `test`.
 pub fn trace_nearest(
+    scene: &PreparedScene,
+    mode: TraceMode,
+    test: TriangleTestKind,
+    b: &RayBatch,
+    s: &mut BatchScratch,
+    out: &mut [PrimaryHit],
+) {
+    assert_eq!(out.len(), b.len(), "result buffer size");
+    match test {
+        TriangleTestKind::Bary => nearest_with::<Barycentric>(scene, mode, b, s, out),
+        TriangleTestKind::Watertight => nearest_with::<Watertight>(scene, mode, b, s, out),
+    }
+}
+
+fn nearest_with<T: TriangleTest>(
     scene: &PreparedScene,
     mode: TraceMode,
     b: &RayBatch,
     s: &mut BatchScratch,
     out: &mut [PrimaryHit],
 ) {
-    assert_eq!(out.len(), b.len(), "result buffer size");
     match mode.resolve() {
         // SAFETY (all three): `resolve` returns only modes this CPU supports.
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet4 => unsafe { near_sse41(scene, b, s, out) },
+        TraceMode::Packet4 => unsafe { near_sse41::<T>(scene, b, s, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet8 => unsafe { near_avx2(scene, b, s, out) },
+        TraceMode::Packet8 => unsafe { near_avx2::<T>(scene, b, s, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet16 | TraceMode::Large => unsafe { near_avx512(scene, b, s, out) },
+        TraceMode::Packet16 | TraceMode::Large => unsafe { near_avx512::<T>(scene, b, s, out) },
         _ => {
+            let tris = T::records(scene);
             for (i, o) in out.iter_mut().enumerate() {
                 let ray = crate::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
                 s.counters.secondary += 1;
-                *o = match scene.tree.intersect(&scene.tris, &ray, 0.0, f32::INFINITY, &mut s.mailbox) {
+                *o = match scene.tree.intersect_with::<T>(tris, &ray, 0.0, f32::INFINITY, &mut s.mailbox) {
                     Some(h) => PrimaryHit { prim: h.prim, t: h.t },
                     None => PrimaryHit { prim: u32::MAX, t: f32::INFINITY },
                 };

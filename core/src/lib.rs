@@ -34,3 +34,4 @@ pub use render::{
     TraceMode,
 };
 pub use scene::{CameraDesc, Material, PointLight, SceneDesc, SceneError, Texture, TriangleDesc, NO_INDEX};
+pub use tri::TriangleTestKind;

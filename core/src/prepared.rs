@@ -8,6 +8,7 @@ use crate::kdtree::{self, BuildOptions, KdTree, TreeStats};
 use crate::scene::{CameraDesc, Material, PointLight, SceneDesc, SceneError, Texture, NO_INDEX};
 use crate::tri::TriAccel;
 use glam::{Vec2, Vec3};
+use std::sync::OnceLock;
 use std::time::Instant;
 
 /// Per-triangle data a shader needs, indexed like the [`TriAccel`] array.
@@ -99,6 +100,8 @@ pub struct PreparedScene {
     pub camera: CameraDesc,
     /// Scene name.
     pub name: String,
+    /// The watertight test's records, made on first use.
+    watertight: OnceLock<Vec<crate::watertight::WatertightTri>>,
     stats: BuildStats,
 }
 
@@ -185,8 +188,15 @@ impl PreparedScene {
             features,
             camera,
             name: desc.name,
+            watertight: OnceLock::new(),
             stats,
         })
+    }
+
+    /// The watertight test's records ([`crate::watertight::triangles`]),
+    /// indexed like `tris`; made on the first call (36 bytes per triangle).
+    pub fn watertight_tris(&self) -> &[crate::watertight::WatertightTri] {
+        self.watertight.get_or_init(|| crate::watertight::triangles(self))
     }
 
     /// Statistics of the preparation and the build.

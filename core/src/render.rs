@@ -13,7 +13,10 @@ use crate::prepared::PreparedScene;
 use crate::shade::{shade, HitLanes, RayTracer, Shaded, MAX_LANES};
 use crate::simd::Isa;
 use crate::srgb;
+use crate::tri::{Barycentric, TriangleTest, TriangleTestKind};
+use crate::watertight::Watertight;
 use rayon::prelude::*;
+use std::marker::PhantomData;
 
 /// One sRGB8 pixel.
 pub type Rgb8 = [u8; 3];
@@ -128,6 +131,9 @@ pub struct RenderSettings {
     pub tile_size: u32,
     /// How rays are traced (does not change the pixels).
     pub mode: TraceMode,
+    /// The ray/triangle test (changes the pixels, a little: each test gives
+    /// the same pixels in every mode).
+    pub triangle_test: TriangleTestKind,
     /// Shading work to do even where the scene does not need it (to measure
     /// what each specialisation saves; the pixels do not change).
     pub force: ForceWork,
@@ -162,6 +168,7 @@ impl Default for RenderSettings {
             max_depth: 3,
             tile_size: 32,
             mode: TraceMode::Auto,
+            triangle_test: TriangleTestKind::Bary,
             force: ForceWork::default(),
         }
     }
@@ -247,15 +254,23 @@ pub struct Aov<'a> {
     pub normal: &'a mut [[f32; 3]],
 }
 
-/// The single-ray path as a one-lane [`RayTracer`].
-struct SingleTracer<'a> {
+/// The single-ray path as a one-lane [`RayTracer`], with triangle test `T`.
+struct SingleTracer<'a, T: TriangleTest> {
     scene: &'a PreparedScene,
+    tris: &'a [T::Tri],
     mailbox: &'a mut Mailbox,
     counters: &'a mut RayCounters,
     depth0: bool,
 }
 
-impl RayTracer<f32> for SingleTracer<'_> {
+impl<'a, T: TriangleTest> SingleTracer<'a, T> {
+    #[inline(always)]
+    fn new(scene: &'a PreparedScene, mailbox: &'a mut Mailbox, counters: &'a mut RayCounters) -> Self {
+        SingleTracer { scene, tris: T::records(scene), mailbox, counters, depth0: true }
+    }
+}
+
+impl<T: TriangleTest> RayTracer<f32> for SingleTracer<'_, T> {
     #[inline]
     fn intersect(&mut self, org: &V3<f32>, dir: &V3<f32>, active: bool) -> HitLanes<f32> {
         let mut out = HitLanes { mask: false, t: f32::INFINITY, u: 0.0, v: 0.0, prim: [0; MAX_LANES] };
@@ -269,7 +284,7 @@ impl RayTracer<f32> for SingleTracer<'_> {
             self.counters.secondary += 1;
         }
         let ray = TravRay::new(*org, *dir);
-        if let Some(h) = self.scene.tree.intersect(&self.scene.tris, &ray, 0.0, f32::INFINITY, self.mailbox) {
+        if let Some(h) = self.scene.tree.intersect_with::<T>(self.tris, &ray, 0.0, f32::INFINITY, self.mailbox) {
             out = HitLanes { mask: true, t: h.t, u: h.u, v: h.v, prim: [0; MAX_LANES] };
             out.prim[0] = h.prim;
         }
@@ -283,36 +298,59 @@ impl RayTracer<f32> for SingleTracer<'_> {
         }
         self.counters.shadow += 1;
         let ray = TravRay::new(*org, *dir);
-        self.scene.tree.occluded(&self.scene.tris, &ray, 0.0, t_max, self.mailbox)
+        self.scene.tree.occluded_with::<T>(self.tris, &ray, 0.0, t_max, self.mailbox)
     }
 }
 
 /// Lanes below this count are traced as single rays rather than as a packet.
 const MIN_PACKET_LANES: u32 = 2;
 
-/// A packet path as a [`RayTracer`]: lanes are grouped by direction signs,
-/// groups traced as packets, tiny groups as single rays.
-pub(crate) struct PacketTracer<'a> {
+/// A packet path as a [`RayTracer`] with triangle test `T`: lanes are
+/// grouped by direction signs, groups traced as packets, tiny groups as
+/// single rays (by the same test).
+pub(crate) struct PacketTracer<'a, T: TriangleTest> {
     scene: &'a PreparedScene,
+    tris: &'a [T::Tri],
     mailbox: &'a mut Mailbox,
     packet_mailbox: &'a mut PacketMailbox,
     counters: &'a mut RayCounters,
     depth0: bool,
+    test: PhantomData<T>,
 }
 
-impl<'a> PacketTracer<'a> {
+impl<'a, T: TriangleTest> PacketTracer<'a, T> {
     /// A tracer whose rays all count as secondary (for batches).
+    #[inline(always)]
     pub(crate) fn new(
         scene: &'a PreparedScene,
         mailbox: &'a mut Mailbox,
         packet_mailbox: &'a mut PacketMailbox,
         counters: &'a mut RayCounters,
     ) -> Self {
-        PacketTracer { scene, mailbox, packet_mailbox, counters, depth0: false }
+        PacketTracer {
+            scene,
+            tris: T::records(scene),
+            mailbox,
+            packet_mailbox,
+            counters,
+            depth0: false,
+            test: PhantomData,
+        }
+    }
+
+    /// A tracer whose first traced vector counts as primary rays.
+    #[inline(always)]
+    fn primary(
+        scene: &'a PreparedScene,
+        mailbox: &'a mut Mailbox,
+        packet_mailbox: &'a mut PacketMailbox,
+        counters: &'a mut RayCounters,
+    ) -> Self {
+        PacketTracer { depth0: true, ..Self::new(scene, mailbox, packet_mailbox, counters) }
     }
 }
 
-impl<F: Real> RayTracer<F> for PacketTracer<'_> {
+impl<F: Real, T: TriangleTest> RayTracer<F> for PacketTracer<'_, T> {
     #[inline(always)]
     fn intersect(&mut self, org: &V3<F>, dir: &V3<F>, active: F::M) -> HitLanes<F> {
         let zero = F::splat(0.0);
@@ -329,7 +367,7 @@ impl<F: Real> RayTracer<F> for PacketTracer<'_> {
             return out;
         }
         let inv = V3::new(F::splat(1.0) / dir.x, F::splat(1.0) / dir.y, F::splat(1.0) / dir.z);
-        let (scene, mb, pmb) = (self.scene, &mut *self.mailbox, &mut *self.packet_mailbox);
+        let (scene, tris, mb, pmb) = (self.scene, self.tris, &mut *self.mailbox, &mut *self.packet_mailbox);
         let mut prim_bits = F::splat_bits(0);
         let mut groups = OctantGroups::new(dir, active);
         while let Some(group) = groups.next_group() {
@@ -339,7 +377,7 @@ impl<F: Real> RayTracer<F> for PacketTracer<'_> {
                         continue;
                     }
                     let ray = TravRay::new(V3::splat(org.lane(i)), V3::splat(dir.lane(i)));
-                    if let Some(h) = scene.tree.intersect(&scene.tris, &ray, 0.0, f32::INFINITY, mb) {
+                    if let Some(h) = scene.tree.intersect_with::<T>(tris, &ray, 0.0, f32::INFINITY, mb) {
                         let m = F::M::from_bits(1 << i);
                         out.mask = out.mask.or(m);
                         out.t = F::select(m, F::splat(h.t), out.t);
@@ -349,7 +387,7 @@ impl<F: Real> RayTracer<F> for PacketTracer<'_> {
                     }
                 }
             } else {
-                let h = scene.tree.intersect_packet(&scene.tris, org, dir, &inv, group, pmb);
+                let h = scene.tree.intersect_packet_with::<F, T>(tris, org, dir, &inv, group, pmb);
                 let m = h.mask;
                 out.mask = out.mask.or(m);
                 out.t = F::select(m, h.t, out.t);
@@ -369,7 +407,7 @@ impl<F: Real> RayTracer<F> for PacketTracer<'_> {
     fn occluded(&mut self, org: &V3<F>, dir: &V3<F>, t_max: F, active: F::M) -> F::M {
         self.counters.shadow += active.bits().count_ones() as u64;
         let inv = V3::new(F::splat(1.0) / dir.x, F::splat(1.0) / dir.y, F::splat(1.0) / dir.z);
-        let (scene, mb, pmb) = (self.scene, &mut *self.mailbox, &mut *self.packet_mailbox);
+        let (scene, tris, mb, pmb) = (self.scene, self.tris, &mut *self.mailbox, &mut *self.packet_mailbox);
         let mut blocked = F::M::from_bits(0);
         let mut groups = OctantGroups::new(dir, active);
         while let Some(group) = groups.next_group() {
@@ -379,12 +417,12 @@ impl<F: Real> RayTracer<F> for PacketTracer<'_> {
                         continue;
                     }
                     let ray = TravRay::new(V3::splat(org.lane(i)), V3::splat(dir.lane(i)));
-                    if scene.tree.occluded(&scene.tris, &ray, 0.0, t_max.lane(i), mb) {
+                    if scene.tree.occluded_with::<T>(tris, &ray, 0.0, t_max.lane(i), mb) {
                         blocked = blocked.or(F::M::from_bits(1 << i));
                     }
                 }
             } else {
-                blocked = blocked.or(scene.tree.occluded_packet(&scene.tris, org, dir, &inv, t_max, group, pmb));
+                blocked = blocked.or(scene.tree.occluded_packet_with::<F, T>(tris, org, dir, &inv, t_max, group, pmb));
             }
         }
         blocked
@@ -459,7 +497,7 @@ fn to_hit_lanes<F: Real>(h: &PacketHit<F>) -> HitLanes<F> {
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn tile_large<F: Real, const L: bool, const X: bool, const R: bool, const N: bool>(
+fn tile_large<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
     scene: &PreparedScene,
     camera: &Camera,
     settings: &RenderSettings,
@@ -474,8 +512,9 @@ fn tile_large<F: Real, const L: bool, const X: bool, const R: bool, const N: boo
         for bx in (0..rect.w).step_by(8) {
             let blk = large_block::<F>(camera, rect, bx, by);
             let hits = if blk.uniform {
-                let h = scene.tree.intersect_large::<F, LARGE_SUBS>(
+                let h = scene.tree.intersect_large::<F, LARGE_SUBS, T>(
                     &scene.tris,
+                    T::records(scene),
                     &eye,
                     &blk.dirs,
                     blk.active,
@@ -495,13 +534,13 @@ fn tile_large<F: Real, const L: bool, const X: bool, const R: bool, const N: boo
                 if first.is_some() {
                     scratch.counters.primary += active.bits().count_ones() as u64;
                 }
-                let mut tracer = PacketTracer {
+                let mut tracer = PacketTracer::<T>::new(
                     scene,
-                    mailbox: &mut scratch.mailbox,
-                    packet_mailbox: &mut scratch.packet_mailbox,
-                    counters: &mut scratch.counters,
-                    depth0: first.is_none(),
-                };
+                    &mut scratch.mailbox,
+                    &mut scratch.packet_mailbox,
+                    &mut scratch.counters,
+                );
+                tracer.depth0 = first.is_none();
                 let sh = shade::<F, _, L, X, R, N>(
                     scene,
                     &mut tracer,
@@ -532,7 +571,7 @@ fn tile_large<F: Real, const L: bool, const X: bool, const R: bool, const N: boo
 
 #[inline(always)]
 #[allow(clippy::needless_range_loop)] // several arrays indexed by sub-packet
-fn primary_large<F: Real>(
+fn primary_large<F: Real, T: TriangleTest>(
     scene: &PreparedScene,
     camera: &Camera,
     rect: TileRect,
@@ -548,8 +587,9 @@ fn primary_large<F: Real>(
             let miss = HitLanes { mask: F::M::from_bits(0), t: zero, u: zero, v: zero, prim: [0; MAX_LANES] };
             let mut hits = [miss; LARGE_SUBS];
             if blk.uniform {
-                let h = scene.tree.intersect_large::<F, LARGE_SUBS>(
+                let h = scene.tree.intersect_large::<F, LARGE_SUBS, T>(
                     &scene.tris,
+                    T::records(scene),
                     &eye,
                     &blk.dirs,
                     blk.active,
@@ -561,13 +601,12 @@ fn primary_large<F: Real>(
                     hits[s] = to_hit_lanes(&h[s]);
                 }
             } else {
-                let mut t = PacketTracer {
+                let mut t = PacketTracer::<T>::primary(
                     scene,
-                    mailbox: &mut scratch.mailbox,
-                    packet_mailbox: &mut scratch.packet_mailbox,
-                    counters: &mut scratch.counters,
-                    depth0: true,
-                };
+                    &mut scratch.mailbox,
+                    &mut scratch.packet_mailbox,
+                    &mut scratch.counters,
+                );
                 for s in 0..LARGE_SUBS {
                     t.depth0 = true;
                     hits[s] = t.intersect(&eye, &blk.dirs[s], blk.active[s]);
@@ -597,7 +636,7 @@ fn primary_large<F: Real>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn tile_large_avx512<const L: bool, const X: bool, const R: bool, const N: bool>(
+unsafe fn tile_large_avx512<T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
     scene: &PreparedScene,
     camera: &Camera,
     settings: &RenderSettings,
@@ -606,21 +645,21 @@ unsafe fn tile_large_avx512<const L: bool, const X: bool, const R: bool, const N
     out: &mut [Rgb8],
     aov: Option<Aov>,
 ) {
-    tile_large::<crate::simd::avx512::F32x16, L, X, R, N>(scene, camera, settings, rect, scratch, out, aov)
+    tile_large::<crate::simd::avx512::F32x16, T, L, X, R, N>(scene, camera, settings, rect, scratch, out, aov)
 }
 
 /// # Safety
 /// The CPU must support AVX-512F (checked by [`TraceMode::resolve`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn primary_large_avx512(
+unsafe fn primary_large_avx512<T: TriangleTest>(
     scene: &PreparedScene,
     camera: &Camera,
     rect: TileRect,
     scratch: &mut TileScratch,
     out: &mut [PrimaryHit],
 ) {
-    primary_large::<crate::simd::avx512::F32x16>(scene, camera, rect, scratch, out)
+    primary_large::<crate::simd::avx512::F32x16, T>(scene, camera, rect, scratch, out)
 }
 
 /// Packet shape (width x height in pixels) for a lane count.
@@ -635,7 +674,7 @@ const fn packet_shape(lanes: usize) -> (u32, u32) {
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn tile_packets<F: Real, const L: bool, const X: bool, const R: bool, const N: bool>(
+fn tile_packets<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
     scene: &PreparedScene,
     camera: &Camera,
     settings: &RenderSettings,
@@ -663,13 +702,12 @@ fn tile_packets<F: Real, const L: bool, const X: bool, const R: bool, const N: b
             let px = lx + F::splat((rect.x + x) as f32);
             let py = ly + F::splat((rect.y + y) as f32);
             let dir = camera.directions::<F>(px, py);
-            let mut tracer = PacketTracer {
+            let mut tracer = PacketTracer::<T>::primary(
                 scene,
-                mailbox: &mut scratch.mailbox,
-                packet_mailbox: &mut scratch.packet_mailbox,
-                counters: &mut scratch.counters,
-                depth0: true,
-            };
+                &mut scratch.mailbox,
+                &mut scratch.packet_mailbox,
+                &mut scratch.counters,
+            );
             let s = shade::<F, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, active, settings.max_depth, None);
             for i in 0..F::LANES as u32 {
                 if bits >> i & 1 == 0 {
@@ -698,7 +736,7 @@ macro_rules! packet_entry {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $feature)]
         #[allow(clippy::too_many_arguments)]
-        unsafe fn $name<const L: bool, const X: bool, const R: bool, const N: bool>(
+        unsafe fn $name<T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
             scene: &PreparedScene,
             camera: &Camera,
             settings: &RenderSettings,
@@ -707,7 +745,7 @@ macro_rules! packet_entry {
             out: &mut [Rgb8],
             aov: Option<Aov>,
         ) {
-            tile_packets::<$lanes, L, X, R, N>(scene, camera, settings, rect, scratch, out, aov)
+            tile_packets::<$lanes, T, L, X, R, N>(scene, camera, settings, rect, scratch, out, aov)
         }
     };
 }
@@ -727,7 +765,7 @@ fn store<F: Real>(s: &Shaded<F>, lanes: usize, base: usize, out: &mut [Rgb8], ao
 }
 
 #[allow(clippy::too_many_arguments)]
-fn tile_single<const L: bool, const X: bool, const R: bool, const N: bool>(
+fn tile_single<T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
     scene: &PreparedScene,
     camera: &Camera,
     settings: &RenderSettings,
@@ -741,8 +779,7 @@ fn tile_single<const L: bool, const X: bool, const R: bool, const N: bool>(
         for x in 0..rect.w {
             let (px, py) = ((rect.x + x) as f32, (rect.y + y) as f32);
             let dir = camera.directions::<f32>(px, py);
-            let mut tracer =
-                SingleTracer { scene, mailbox: &mut scratch.mailbox, counters: &mut scratch.counters, depth0: true };
+            let mut tracer = SingleTracer::<T>::new(scene, &mut scratch.mailbox, &mut scratch.counters);
             let s = shade::<f32, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, true, settings.max_depth, None);
             store(&s, 1, (y * rect.w + x) as usize, out, &mut aov);
         }
@@ -779,12 +816,30 @@ pub fn render_tile_aov(
     if let Some(a) = &aov {
         assert!(a.depth.len() == rect.pixels() && a.normal.len() == rect.pixels(), "AOV buffer size");
     }
-    let f = scene.features;
-    let force = settings.force;
-    if !force.empty_tiles && tile_misses_scene(scene, camera, rect) {
+    if !settings.force.empty_tiles && tile_misses_scene(scene, camera, rect) {
         fill_background(scene, rect, scratch, out, aov);
         return;
     }
+    match settings.triangle_test {
+        TriangleTestKind::Bary => tile_with::<Barycentric>(scene, camera, settings, rect, scratch, out, aov),
+        TriangleTestKind::Watertight => tile_with::<Watertight>(scene, camera, settings, rect, scratch, out, aov),
+    }
+}
+
+/// [`render_tile_aov`] specialised for the triangle test `T`, then for the
+/// scene's features and the trace mode.
+#[allow(clippy::too_many_arguments)]
+fn tile_with<T: TriangleTest>(
+    scene: &PreparedScene,
+    camera: &Camera,
+    settings: &RenderSettings,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [Rgb8],
+    aov: Option<Aov>,
+) {
+    let f = scene.features;
+    let force = settings.force;
     let mode = settings.mode.resolve();
     macro_rules! go {
         ($l:literal, $x:literal, $r:literal, $n:literal) => {
@@ -792,21 +847,21 @@ pub fn render_tile_aov(
                 // SAFETY (all three): `resolve` returns only modes this CPU supports.
                 #[cfg(target_arch = "x86_64")]
                 TraceMode::Packet4 => unsafe {
-                    tile_sse41::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+                    tile_sse41::<T, $l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
                 },
                 #[cfg(target_arch = "x86_64")]
                 TraceMode::Packet8 => unsafe {
-                    tile_avx2::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+                    tile_avx2::<T, $l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
                 },
                 #[cfg(target_arch = "x86_64")]
                 TraceMode::Packet16 => unsafe {
-                    tile_avx512::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+                    tile_avx512::<T, $l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
                 },
                 #[cfg(target_arch = "x86_64")]
                 TraceMode::Large => unsafe {
-                    tile_large_avx512::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+                    tile_large_avx512::<T, $l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
                 },
-                _ => tile_single::<$l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov),
+                _ => tile_single::<T, $l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov),
             }
         };
     }
@@ -992,27 +1047,42 @@ pub fn trace_primary_tile(
     scene: &PreparedScene,
     camera: &Camera,
     mode: TraceMode,
+    test: TriangleTestKind,
     rect: TileRect,
     scratch: &mut TileScratch,
     out: &mut [PrimaryHit],
 ) {
     assert_eq!(out.len(), rect.pixels(), "tile buffer size");
+    match test {
+        TriangleTestKind::Bary => primary_with::<Barycentric>(scene, camera, mode, rect, scratch, out),
+        TriangleTestKind::Watertight => primary_with::<Watertight>(scene, camera, mode, rect, scratch, out),
+    }
+}
+
+fn primary_with<T: TriangleTest>(
+    scene: &PreparedScene,
+    camera: &Camera,
+    mode: TraceMode,
+    rect: TileRect,
+    scratch: &mut TileScratch,
+    out: &mut [PrimaryHit],
+) {
     match mode.resolve() {
         // SAFETY (all three): `resolve` returns only modes this CPU supports.
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet4 => unsafe { primary_sse41(scene, camera, rect, scratch, out) },
+        TraceMode::Packet4 => unsafe { primary_sse41::<T>(scene, camera, rect, scratch, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet8 => unsafe { primary_avx2(scene, camera, rect, scratch, out) },
+        TraceMode::Packet8 => unsafe { primary_avx2::<T>(scene, camera, rect, scratch, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet16 => unsafe { primary_avx512(scene, camera, rect, scratch, out) },
+        TraceMode::Packet16 => unsafe { primary_avx512::<T>(scene, camera, rect, scratch, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Large => unsafe { primary_large_avx512(scene, camera, rect, scratch, out) },
-        _ => primary_packets::<f32>(scene, camera, rect, scratch, out),
+        TraceMode::Large => unsafe { primary_large_avx512::<T>(scene, camera, rect, scratch, out) },
+        _ => primary_packets::<f32, T>(scene, camera, rect, scratch, out),
     }
 }
 
 #[inline(always)]
-fn primary_packets<F: Real>(
+fn primary_packets<F: Real, T: TriangleTest>(
     scene: &PreparedScene,
     camera: &Camera,
     rect: TileRect,
@@ -1035,24 +1105,18 @@ fn primary_packets<F: Real>(
             }
             let dir = camera.directions::<F>(lx + F::splat((rect.x + x) as f32), ly + F::splat((rect.y + y) as f32));
             let h = if F::LANES == 1 {
-                let mut t = SingleTracer {
-                    scene,
-                    mailbox: &mut scratch.mailbox,
-                    counters: &mut scratch.counters,
-                    depth0: true,
-                };
+                let mut t = SingleTracer::<T>::new(scene, &mut scratch.mailbox, &mut scratch.counters);
                 // One lane: the single-ray path (F is f32 here).
                 let (o, d) = (eye.lane(0), dir.lane(0));
                 let r = t.intersect(&V3::splat(o), &V3::splat(d), true);
                 (r.mask as u32, [r.t; 16], r.prim)
             } else {
-                let mut t = PacketTracer {
+                let mut t = PacketTracer::<T>::primary(
                     scene,
-                    mailbox: &mut scratch.mailbox,
-                    packet_mailbox: &mut scratch.packet_mailbox,
-                    counters: &mut scratch.counters,
-                    depth0: true,
-                };
+                    &mut scratch.mailbox,
+                    &mut scratch.packet_mailbox,
+                    &mut scratch.counters,
+                );
                 let r = t.intersect(&eye, &dir, F::M::from_bits(bits));
                 let mut ts = [0.0; 16];
                 for (i, v) in ts.iter_mut().enumerate().take(F::LANES) {
@@ -1083,14 +1147,14 @@ macro_rules! primary_entry {
         /// The CPU must support the instruction set (checked by [`TraceMode::resolve`]).
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $feature)]
-        unsafe fn $name(
+        unsafe fn $name<T: TriangleTest>(
             scene: &PreparedScene,
             camera: &Camera,
             rect: TileRect,
             scratch: &mut TileScratch,
             out: &mut [PrimaryHit],
         ) {
-            primary_packets::<$lanes>(scene, camera, rect, scratch, out)
+            primary_packets::<$lanes, T>(scene, camera, rect, scratch, out)
         }
     };
 }
@@ -1112,7 +1176,7 @@ pub fn trace_primary_image(
             .par_iter()
             .map_init(TileScratch::new, |scratch, &rect| {
                 let mut out = vec![PrimaryHit { prim: 0, t: 0.0 }; rect.pixels()];
-                trace_primary_tile(scene, camera, settings.mode, rect, scratch, &mut out);
+                trace_primary_tile(scene, camera, settings.mode, settings.triangle_test, rect, scratch, &mut out);
                 (rect, out)
             })
             .collect()

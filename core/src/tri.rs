@@ -9,6 +9,7 @@
 //! line, nothing a shader needs (that lives in [`crate::prepared`]).
 
 use crate::lanes::{Mask, Real, V3};
+use crate::prepared::PreparedScene;
 use glam::Vec3;
 
 /// One triangle's intersection data (48 bytes, 16-byte aligned).
@@ -155,18 +156,24 @@ pub fn intersect<F: Real>(tri: &TriAccel, org: &V3<F>, dir: &V3<F>, t_min: F, t_
 /// and [`TriangleTest::intersect`] per candidate triangle, on the test's own
 /// per-triangle records, so tests with different precomputations (the
 /// paper's projected plane records, or raw vertices for the watertight test)
-/// share one traversal. `intersect` must be a pure function of its inputs:
-/// the kd-tree and brute force then agree bit for bit.
-pub trait TriangleTest<F: Real> {
+/// share one traversal. Both are generic over the lane type, so the
+/// single-ray and every packet path run the same operations: `intersect` must
+/// be a pure, lane-wise function of its inputs (IEEE-exact [`Real`]
+/// operations only), and the kd-tree, brute force and every packet width then
+/// agree bit for bit. A test is chosen at compile time (a type parameter of
+/// the traversal and the renderer), never per ray.
+pub trait TriangleTest {
     /// The per-triangle record, indexed by triangle (prim) number.
-    type Tri;
-    /// What the test precomputes per ray before traversal.
-    type Ray: Copy;
+    type Tri: Copy + Send + Sync;
+    /// What the test precomputes per ray (or per lane of a packet) before traversal.
+    type Ray<F: Real>: Copy;
     /// The per-ray precomputation for rays `org + t dir`.
-    fn prepare(org: &V3<F>, dir: &V3<F>) -> Self::Ray;
+    fn prepare<F: Real>(org: &V3<F>, dir: &V3<F>) -> Self::Ray<F>;
     /// Tests `tri` for `t` in the open interval `(t_min, t_max)`; two-sided,
     /// edges and vertices count as inside.
-    fn intersect(tri: &Self::Tri, ray: &Self::Ray, t_min: F, t_max: F) -> TriHit<F>;
+    fn intersect<F: Real>(tri: &Self::Tri, ray: &Self::Ray<F>, t_min: F, t_max: F) -> TriHit<F>;
+    /// The scene's records for this test, indexed like `scene.tris`.
+    fn records(scene: &PreparedScene) -> &[Self::Tri];
 }
 
 /// The paper's projected barycentric test ([`intersect`] on [`TriAccel`]):
@@ -183,16 +190,61 @@ pub struct BaryRay<F: Real> {
     pub dir: V3<F>,
 }
 
-impl<F: Real> TriangleTest<F> for Barycentric {
+impl TriangleTest for Barycentric {
     type Tri = TriAccel;
-    type Ray = BaryRay<F>;
+    type Ray<F: Real> = BaryRay<F>;
     #[inline(always)]
-    fn prepare(org: &V3<F>, dir: &V3<F>) -> BaryRay<F> {
+    fn prepare<F: Real>(org: &V3<F>, dir: &V3<F>) -> BaryRay<F> {
         BaryRay { org: *org, dir: *dir }
     }
     #[inline(always)]
-    fn intersect(tri: &TriAccel, ray: &BaryRay<F>, t_min: F, t_max: F) -> TriHit<F> {
+    fn intersect<F: Real>(tri: &TriAccel, ray: &BaryRay<F>, t_min: F, t_max: F) -> TriHit<F> {
         intersect(tri, &ray.org, &ray.dir, t_min, t_max)
+    }
+    #[inline(always)]
+    fn records(scene: &PreparedScene) -> &[TriAccel] {
+        &scene.tris
+    }
+}
+
+/// Which ray/triangle test the renderer runs: a render setting, dispatched
+/// once per tile to code specialised for the test.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum TriangleTestKind {
+    /// The paper's projected barycentric test ([`Barycentric`], on `TriAccel`).
+    #[default]
+    Bary,
+    /// Woop, Benthin and Wald's watertight test ([`crate::watertight::Watertight`]).
+    Watertight,
+}
+
+impl TriangleTestKind {
+    /// Both tests.
+    pub const ALL: [TriangleTestKind; 2] = [TriangleTestKind::Bary, TriangleTestKind::Watertight];
+
+    /// The name the CLI and the JSON use.
+    pub fn name(self) -> &'static str {
+        match self {
+            TriangleTestKind::Bary => "bary",
+            TriangleTestKind::Watertight => "watertight",
+        }
+    }
+}
+
+impl std::fmt::Display for TriangleTestKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for TriangleTestKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "bary" => Ok(TriangleTestKind::Bary),
+            "watertight" => Ok(TriangleTestKind::Watertight),
+            o => Err(format!("unknown triangle test '{o}' (expected one of: bary, watertight)")),
+        }
     }
 }
 

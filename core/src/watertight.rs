@@ -18,7 +18,11 @@
 //! In a packet the lanes can have different `kz`: [`WatertightRay`] keeps the
 //! axis choice per lane as masks and picks components with selects; when all
 //! lanes agree (always for one ray, usually for coherent packets) it records
-//! the common axes and picks components directly.
+//! the common axes and picks components directly. Either way each lane gets
+//! the very values of its single ray (a select is exact), and the f64
+//! recomputation of zero edge functions runs per lane on stored lanes, so the
+//! single-ray path and every packet width (the renderer's `--triangle-test
+//! watertight`) give the same hits bit for bit.
 //!
 //! The test works on raw vertices ([`WatertightTri`], 36 bytes), kept apart
 //! from shading data; [`triangles`] builds them for a [`PreparedScene`] in
@@ -124,12 +128,49 @@ fn diff_of_products_f64(p: f32, q: f32, r: f32, s: f32) -> f32 {
     f32_keep_sign(p as f64 * q as f64 - r as f64 * s as f64)
 }
 
-impl<F: Real> TriangleTest<F> for Watertight {
+/// The axis every lane of `k` stands for, or `None` when the lanes differ.
+#[inline(always)]
+fn common_axis<M: Mask>(k: &AxisLanes<M>, all: u32) -> Option<u8> {
+    match (k.is0.bits() & all, k.is1.bits() & all) {
+        (b, 0) if b == all => Some(0),
+        (0, b) if b == all => Some(1),
+        (0, 0) => Some(2),
+        _ => None,
+    }
+}
+
+#[inline(always)]
+fn max3<F: Real>(a: F, b: F, c: F) -> F {
+    a.abs().max(b.abs()).max(c.abs())
+}
+
+/// The edge functions `(p * q - r * s)` of the lanes in `redo`, recomputed
+/// with exact products (their f32 value rounded to zero, which loses the
+/// sign); the other lanes keep `e`. Plain loops over stored lanes, no
+/// closures: this runs inside the packet paths' `#[target_feature]` kernels.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // five lane arrays indexed alike
+fn redo_lanes<F: Real>(redo: u32, e: F, p: F, q: F, r: F, s: F) -> F {
+    let mut b = [[0.0f32; 16]; 5];
+    e.store(&mut b[0]);
+    p.store(&mut b[1]);
+    q.store(&mut b[2]);
+    r.store(&mut b[3]);
+    s.store(&mut b[4]);
+    for i in 0..F::LANES {
+        if redo >> i & 1 != 0 {
+            b[0][i] = diff_of_products_f64(b[1][i], b[2][i], b[3][i], b[4][i]);
+        }
+    }
+    F::load(&b[0])
+}
+
+impl TriangleTest for Watertight {
     type Tri = WatertightTri;
-    type Ray = WatertightRay<F>;
+    type Ray<F: Real> = WatertightRay<F>;
 
     #[inline(always)]
-    fn prepare(org: &V3<F>, dir: &V3<F>) -> WatertightRay<F> {
+    fn prepare<F: Real>(org: &V3<F>, dir: &V3<F>) -> WatertightRay<F> {
         let (ax, ay, az) = (dir.x.abs(), dir.y.abs(), dir.z.abs());
         // The paper's max_dim: x on ties with y or z, then y on ties with z.
         let kz0 = ax.ge(ay).and(ax.ge(az));
@@ -143,15 +184,7 @@ impl<F: Real> TriangleTest<F> for Watertight {
         let ky = AxisLanes { is0: kz1.and_not(swap).or(kz2.and(swap)), is1: kz0.and(swap).or(kz2.and_not(swap)) };
         let kz = AxisLanes { is0: kz0, is1: kz1 };
         let all = lane_bits::<F>();
-        let axis_of = |k: &AxisLanes<F::M>| -> Option<u8> {
-            match (k.is0.bits() & all, k.is1.bits() & all) {
-                (b, 0) if b == all => Some(0),
-                (0, b) if b == all => Some(1),
-                (0, 0) => Some(2),
-                _ => None,
-            }
-        };
-        let uniform = match (axis_of(&kx), axis_of(&ky), axis_of(&kz)) {
+        let uniform = match (common_axis(&kx, all), common_axis(&ky, all), common_axis(&kz, all)) {
             (Some(x), Some(y), Some(z)) => Some([x, y, z]),
             _ => None,
         };
@@ -164,7 +197,7 @@ impl<F: Real> TriangleTest<F> for Watertight {
     }
 
     #[inline(always)]
-    fn intersect(tri: &WatertightTri, ray: &WatertightRay<F>, t_min: F, t_max: F) -> TriHit<F> {
+    fn intersect<F: Real>(tri: &WatertightTri, ray: &WatertightRay<F>, t_min: F, t_max: F) -> TriHit<F> {
         let zero = F::splat(0.0);
         let (a_x, a_y, a_z) = ray.permute(&V3::<F>::splat(tri.a).sub(ray.org));
         let (b_x, b_y, b_z) = ray.permute(&V3::<F>::splat(tri.b).sub(ray.org));
@@ -182,12 +215,9 @@ impl<F: Real> TriangleTest<F> for Watertight {
         if on_edge.any() {
             // Rounded to exactly zero: the sign is unknown in f32, exact in f64.
             let m = on_edge.bits();
-            let redo =
-                |e: F, f: &dyn Fn(usize) -> f32| F::from_fn(|i| if m & (1 << i) != 0 { f(i) } else { e.lane(i) });
-            let l = |x: F, i: usize| x.lane(i);
-            eu = redo(eu, &|i| diff_of_products_f64(l(cx, i), l(by, i), l(cy, i), l(bx, i)));
-            ev = redo(ev, &|i| diff_of_products_f64(l(ax, i), l(cy, i), l(ay, i), l(cx, i)));
-            ew = redo(ew, &|i| diff_of_products_f64(l(bx, i), l(ay, i), l(by, i), l(ax, i)));
+            eu = redo_lanes(m, eu, cx, by, cy, bx);
+            ev = redo_lanes(m, ev, ax, cy, ay, cx);
+            ew = redo_lanes(m, ew, bx, ay, by, ax);
         }
         // Two-sided: all edge functions of one sign. NaN compares false: a miss.
         let front = eu.ge(zero).and(ev.ge(zero)).and(ew.ge(zero));
@@ -212,7 +242,6 @@ impl<F: Real> TriangleTest<F> for Watertight {
         // Without it a ray leaving a large triangle at a grazing angle
         // re-hits it: the shear of vertices ~1000 units away rounds by more
         // than offset_origin's 256 ulps of the hit point.
-        let max3 = |a: F, b: F, c: F| a.abs().max(b.abs()).max(c.abs());
         let max_zt = max3(az, bz, cz);
         let max_xt = max3(ax, bx, cx);
         let max_yt = max3(ay, by, cy);
@@ -227,6 +256,11 @@ impl<F: Real> TriangleTest<F> for Watertight {
         let delta_t = F::splat(3.0) * (g3 * max_e * max_zt + delta_e * max_zt + delta_z * max_e) * inv.abs();
         let mask = inside.and(t.gt(t_min)).and(t.gt(delta_t)).and(t.lt(t_max));
         TriHit { mask, inside, t, u: ev * inv, v: ew * inv }
+    }
+
+    #[inline(always)]
+    fn records(scene: &PreparedScene) -> &[WatertightTri] {
+        scene.watertight_tris()
     }
 }
 
@@ -255,10 +289,10 @@ pub fn brute_force_intersect(
     t_min: f32,
     t_max: f32,
 ) -> Option<(f32, u32, f32, f32)> {
-    let ray = <Watertight as TriangleTest<f32>>::prepare(&V3::splat(org), &V3::splat(dir));
+    let ray = Watertight::prepare::<f32>(&V3::splat(org), &V3::splat(dir));
     let mut best: Option<(f32, u32, f32, f32)> = None;
     for (i, tri) in tris.iter().enumerate() {
-        let h = <Watertight as TriangleTest<f32>>::intersect(tri, &ray, t_min, best.map_or(t_max, |b| b.0));
+        let h = Watertight::intersect::<f32>(tri, &ray, t_min, best.map_or(t_max, |b| b.0));
         if h.mask {
             best = Some((h.t, i as u32, h.u, h.v));
         }
@@ -271,8 +305,8 @@ mod tests {
     use super::*;
 
     fn hit(tri: &WatertightTri, o: Vec3, d: Vec3) -> Option<(f32, f32, f32)> {
-        let ray = <Watertight as TriangleTest<f32>>::prepare(&V3::splat(o), &V3::splat(d));
-        let h = <Watertight as TriangleTest<f32>>::intersect(tri, &ray, 0.0, f32::INFINITY);
+        let ray = Watertight::prepare::<f32>(&V3::splat(o), &V3::splat(d));
+        let h = Watertight::intersect::<f32>(tri, &ray, 0.0, f32::INFINITY);
         h.mask.then_some((h.t, h.u, h.v))
     }
 

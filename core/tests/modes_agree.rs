@@ -1,5 +1,6 @@
-//! Every trace mode (single ray, 2x2, 4x2, 4x4 packets) gives the same hits
-//! and the same pixels, bit for bit: the cluster relies on it.
+//! Every trace mode (single ray, 2x2, 4x2, 4x4 and 8x8 packets) gives the same
+//! hits and the same pixels, bit for bit, for each triangle test (the paper's
+//! and the watertight test): the cluster relies on it.
 
 mod common;
 
@@ -8,7 +9,7 @@ use proptest::prelude::*;
 use rand::Rng;
 use rtrt_core::{
     render_image_in, thread_pool, trace_primary_image, Camera, ForceWork, Material, PreparedScene, RenderSettings,
-    SceneDesc, Texture, TraceMode,
+    SceneDesc, Texture, TraceMode, TriangleTestKind,
 };
 
 /// A random soup with every shading feature: lights, a mirror, a texture, vertex normals.
@@ -53,30 +54,84 @@ fn rich_scene(n: usize, seed: u64) -> SceneDesc {
 }
 
 fn check_modes_agree(scene: &PreparedScene, w: u32, h: u32, tile: u32) {
+    for test in TriangleTestKind::ALL {
+        check_modes_agree_with(scene, w, h, tile, test);
+    }
+}
+
+/// Every mode against the single-ray path, for one triangle test.
+fn check_modes_agree_with(scene: &PreparedScene, w: u32, h: u32, tile: u32, triangle_test: TriangleTestKind) {
     let pool = thread_pool(2);
     let camera = Camera::new(&scene.camera_desc(), w, h).unwrap();
-    let base = RenderSettings { width: w, height: h, tile_size: tile, mode: TraceMode::Single, ..Default::default() };
+    let base = RenderSettings {
+        width: w,
+        height: h,
+        tile_size: tile,
+        mode: TraceMode::Single,
+        triangle_test,
+        ..Default::default()
+    };
     let ref_img = render_image_in(&pool, scene, &camera, &base, true);
     let ref_hits = trace_primary_image(&pool, scene, &camera, &base);
     let mut ran = 0;
     for mode in TraceMode::available_modes() {
         let s = RenderSettings { mode, ..base };
         let img = render_image_in(&pool, scene, &camera, &s, true);
-        assert!(img.pixels == ref_img.pixels, "{mode}: pixels differ from the single-ray path");
+        assert!(img.pixels == ref_img.pixels, "{mode} {triangle_test}: pixels differ from the single-ray path");
         let same_bits = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
-        assert!(same_bits(img.depth.as_ref().unwrap(), ref_img.depth.as_ref().unwrap()), "{mode}: depth differs");
+        assert!(
+            same_bits(img.depth.as_ref().unwrap(), ref_img.depth.as_ref().unwrap()),
+            "{mode} {triangle_test}: depth differs"
+        );
         let hits = trace_primary_image(&pool, scene, &camera, &s);
         assert!(
             hits.iter().zip(&ref_hits).all(|(a, b)| a.prim == b.prim && a.t.to_bits() == b.t.to_bits()),
-            "{mode}: hits differ"
+            "{mode} {triangle_test}: hits differ"
         );
-        assert_eq!(img.counters, ref_img.counters, "{mode}: the same rays are traced");
+        assert_eq!(img.counters, ref_img.counters, "{mode} {triangle_test}: the same rays are traced");
         // Turning every specialisation off (the general code path) changes nothing either.
         let forced = render_image_in(&pool, scene, &camera, &RenderSettings { force: ForceWork::ALL, ..s }, false);
-        assert!(forced.pixels == ref_img.pixels, "{mode}: the specialised paths differ from the general one");
+        assert!(
+            forced.pixels == ref_img.pixels,
+            "{mode} {triangle_test}: the specialised paths differ from the general one"
+        );
         ran += 1;
     }
     assert!(ran >= 1);
+}
+
+/// Random rays in batches (incoherent: most packets hold lanes whose
+/// dominant direction axes differ, so the watertight test's per-lane axis
+/// selects run) give the same hits and occlusion in every mode as single rays.
+fn check_batches_agree(scene: &PreparedScene, rays: usize, seed: u64) {
+    use rtrt_core::batch::{trace_nearest, trace_occlusion, BatchScratch, RayBatch};
+    let mut r = common::rng(seed);
+    let mut b = RayBatch::default();
+    for _ in 0..rays {
+        let (o, d) = common::random_ray(&mut r);
+        b.push(o, d, r.gen::<f32>() * 2.0);
+    }
+    for test in TriangleTestKind::ALL {
+        let mut s = BatchScratch::default();
+        let none = rtrt_core::PrimaryHit { prim: u32::MAX, t: 0.0 };
+        let (mut ref_hits, mut ref_occ) = (vec![none; rays], vec![false; rays]);
+        trace_nearest(scene, TraceMode::Single, test, &b, &mut s, &mut ref_hits);
+        trace_occlusion(scene, TraceMode::Single, test, &b, &mut s, &mut ref_occ);
+        for mode in TraceMode::available_modes() {
+            let (mut hits, mut occ) = (vec![none; rays], vec![false; rays]);
+            trace_nearest(scene, mode, test, &b, &mut s, &mut hits);
+            trace_occlusion(scene, mode, test, &b, &mut s, &mut occ);
+            for i in 0..rays {
+                assert!(
+                    hits[i].prim == ref_hits[i].prim && hits[i].t.to_bits() == ref_hits[i].t.to_bits(),
+                    "{mode} {test}: ray {i} hits {:?}, single ray {:?}",
+                    hits[i],
+                    ref_hits[i]
+                );
+            }
+            assert_eq!(occ, ref_occ, "{mode} {test}: occlusion differs");
+        }
+    }
 }
 
 proptest! {
@@ -85,6 +140,7 @@ proptest! {
     fn random_scenes_render_identically_in_every_mode(seed in 0u64..1_000_000, n in 1usize..400, tile in 5u32..40) {
         let scene = PreparedScene::build(rich_scene(n, seed)).unwrap();
         check_modes_agree(&scene, 37, 29, tile);
+        check_batches_agree(&scene, 600, seed);
     }
 }
 

@@ -43,6 +43,7 @@ mod mtl;
 mod obj;
 mod objscan;
 mod procedural;
+pub use procedural::closed;
 mod progress;
 mod source;
 mod spec;

@@ -5,61 +5,29 @@
 //! error against the double-precision reference tracer on the very same f32
 //! rays: hit/miss disagreements, different triangles (ties aside), depth
 //! error, false misses of random rays from inside the scene's bounds, and the
-//! shaded image's RMSE and PSNR against the reference image.
+//! shaded image's RMSE and PSNR against the reference image. Every figure
+//! runs through the renderer's own entry points, so each mode is measured,
+//! not assumed.
 //!
 //! The scene can be translated and scaled first (`--translate`, `--scale`),
 //! to measure how far from the origin and at what size f32 stays accurate.
+//! `--closed-mesh-rays N` adds the escape test: N random rays from inside
+//! each of a set of closed meshes per test and mode, counting the rays that
+//! hit nothing.
 
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use rayon::prelude::*;
-use rtrt_core::kdtree::traverse::TravRay;
-use rtrt_core::kdtree::Mailbox;
-use rtrt_core::lanes::V3;
+use rtrt_core::batch::{trace_nearest, BatchScratch, RayBatch};
 use rtrt_core::reference::{image as refimage, ReferenceScene};
-use rtrt_core::shade::{shade, HitLanes, RayTracer, MAX_LANES};
-use rtrt_core::tri::{Barycentric, TriangleTest};
-use rtrt_core::watertight::{self, Watertight};
 use rtrt_core::{
-    render_image_in, srgb, thread_pool, trace_primary_image, Camera, PreparedScene, PrimaryHit, RenderSettings,
-    SceneDesc, TileRect, TraceMode,
+    render_image_in, thread_pool, trace_primary_image, Camera, Material, PointLight, PreparedScene, PrimaryHit,
+    RenderSettings, SceneDesc, TraceMode, TriangleDesc,
 };
 use serde::Serialize;
 use std::time::Instant;
 
-/// Which ray/triangle test traversal runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
-pub enum TriangleTestKind {
-    /// The paper's projected barycentric test (`TriAccel`).
-    #[default]
-    Bary,
-    /// Woop, Benthin and Wald's watertight test.
-    Watertight,
-}
-
-impl TriangleTestKind {
-    /// Both tests.
-    pub const ALL: [TriangleTestKind; 2] = [TriangleTestKind::Bary, TriangleTestKind::Watertight];
-
-    /// The name the CLI and the JSON use.
-    pub fn name(self) -> &'static str {
-        match self {
-            TriangleTestKind::Bary => "bary",
-            TriangleTestKind::Watertight => "watertight",
-        }
-    }
-}
-
-impl std::str::FromStr for TriangleTestKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "bary" => Ok(TriangleTestKind::Bary),
-            "watertight" => Ok(TriangleTestKind::Watertight),
-            o => Err(format!("unknown triangle test '{o}' (expected one of: bary, watertight)")),
-        }
-    }
-}
+pub use rtrt_core::TriangleTestKind;
 
 /// What to measure.
 #[derive(Clone, Debug)]
@@ -84,6 +52,10 @@ pub struct AccuracyOptions {
     pub random_rays: usize,
     /// Seconds of timing per throughput figure (at least 5 passes, interleaved).
     pub min_time_s: f64,
+    /// Rays per closed mesh, test and mode for the escape test (0: skip it).
+    pub closed_mesh_rays: u64,
+    /// Trace modes to measure.
+    pub modes: Vec<TraceMode>,
 }
 
 /// One triangle test in one trace mode.
@@ -157,6 +129,29 @@ pub struct AccuracyReport {
     pub scale: f32,
     /// Per test and mode.
     pub variants: Vec<Variant>,
+    /// The closed-mesh escape test (empty when not run).
+    pub closed_mesh: Vec<ClosedMeshResult>,
+}
+
+/// Rays from inside one closed mesh, traced by one test in one mode.
+#[derive(Clone, Debug, Serialize)]
+pub struct ClosedMeshResult {
+    /// Mesh name.
+    pub mesh: String,
+    /// Triangles of the mesh.
+    pub triangles: usize,
+    /// `bary` or `watertight`.
+    pub triangle_test: String,
+    /// Trace mode as asked for.
+    pub mode: String,
+    /// The mode it resolved to on this machine.
+    pub resolved_mode: String,
+    /// Rays traced.
+    pub rays: u64,
+    /// Rays that hit nothing (each one went through a crack).
+    pub escapes: u64,
+    /// Millions of rays per second, all threads, making the random rays included.
+    pub mrays_per_s: f64,
 }
 
 /// Scales then translates the scene's positions, camera and lights.
@@ -173,141 +168,6 @@ pub fn transform_scene(desc: &mut SceneDesc, scale: f32, translate: f32) {
     if let Some(c) = desc.camera.as_mut() {
         c.eye = f(c.eye);
         c.look_at = f(c.look_at);
-    }
-}
-
-/// A [`RayTracer`] over the kd-tree with triangle test `T`: the single-ray
-/// path of the renderer with the test made selectable.
-pub struct TestTracer<'a, T: TriangleTest<f32>> {
-    scene: &'a PreparedScene,
-    tris: &'a [T::Tri],
-    mailbox: Mailbox,
-}
-
-impl<'a, T: TriangleTest<f32>> TestTracer<'a, T> {
-    /// A tracer over `scene`'s tree with `tris` as `T`'s records.
-    pub fn new(scene: &'a PreparedScene, tris: &'a [T::Tri]) -> Self {
-        TestTracer { scene, tris, mailbox: Mailbox::default() }
-    }
-
-    /// Nearest primary hit of one ray.
-    pub fn primary(&mut self, org: Vec3, dir: Vec3) -> PrimaryHit {
-        let ray = TravRay::new(V3::splat(org), V3::splat(dir));
-        match self.scene.tree.intersect_with::<T>(self.tris, &ray, 0.0, f32::INFINITY, &mut self.mailbox) {
-            Some(h) => PrimaryHit { prim: h.prim, t: h.t },
-            None => PrimaryHit { prim: u32::MAX, t: f32::INFINITY },
-        }
-    }
-}
-
-impl<T: TriangleTest<f32>> RayTracer<f32> for TestTracer<'_, T> {
-    fn intersect(&mut self, org: &V3<f32>, dir: &V3<f32>, active: bool) -> HitLanes<f32> {
-        let mut out = HitLanes { mask: false, t: f32::INFINITY, u: 0.0, v: 0.0, prim: [0; MAX_LANES] };
-        if active {
-            let ray = TravRay::new(*org, *dir);
-            if let Some(h) = self.scene.tree.intersect_with::<T>(self.tris, &ray, 0.0, f32::INFINITY, &mut self.mailbox)
-            {
-                out = HitLanes { mask: true, t: h.t, u: h.u, v: h.v, prim: [0; MAX_LANES] };
-                out.prim[0] = h.prim;
-            }
-        }
-        out
-    }
-
-    fn occluded(&mut self, org: &V3<f32>, dir: &V3<f32>, t_max: f32, active: bool) -> bool {
-        active
-            && self.scene.tree.occluded_with::<T>(self.tris, &TravRay::new(*org, *dir), 0.0, t_max, &mut self.mailbox)
-    }
-}
-
-/// Primary hits of the whole image with test `T`, row-major, on the current pool.
-pub fn primary_hits<T: TriangleTest<f32>>(scene: &PreparedScene, tris: &[T::Tri], camera: &Camera) -> Vec<PrimaryHit>
-where
-    T::Tri: Sync,
-{
-    // The renderer's tiling (32 x 32, row by row inside a tile), so the
-    // throughput compares with `trace_primary_image` on equal terms.
-    let (w, h) = (camera.width, camera.height);
-    let tiles = TileRect::grid(w, h, RenderSettings::default().tile_size);
-    let done: Vec<(TileRect, Vec<PrimaryHit>)> = tiles
-        .par_iter()
-        .map_init(
-            || TestTracer::<T>::new(scene, tris),
-            |tr, &r| {
-                let mut out = Vec::with_capacity(r.pixels());
-                for y in r.y..r.y + r.h {
-                    for x in r.x..r.x + r.w {
-                        let dir = camera.directions::<f32>(x as f32, y as f32).lane(0);
-                        out.push(tr.primary(camera.eye, dir));
-                    }
-                }
-                (r, out)
-            },
-        )
-        .collect();
-    let mut img = vec![PrimaryHit { prim: u32::MAX, t: f32::INFINITY }; w as usize * h as usize];
-    for (r, px) in done {
-        for row in 0..r.h as usize {
-            let dst = (r.y as usize + row) * w as usize + r.x as usize;
-            img[dst..dst + r.w as usize].copy_from_slice(&px[row * r.w as usize..(row + 1) * r.w as usize]);
-        }
-    }
-    img
-}
-
-/// The shaded image with test `T` (the renderer's shading, single-ray path),
-/// sRGB8, row-major, on the current pool.
-pub fn shaded_image<T: TriangleTest<f32>>(
-    scene: &PreparedScene,
-    tris: &[T::Tri],
-    camera: &Camera,
-    max_depth: u32,
-) -> Vec<[u8; 3]>
-where
-    T::Tri: Sync,
-{
-    let f = scene.features;
-    let refl = f.reflections && max_depth > 0;
-    let eye = V3::<f32>::splat(camera.eye);
-    let w = camera.width;
-    macro_rules! go {
-        ($l:literal, $x:literal, $r:literal, $n:literal) => {
-            (0..camera.height)
-                .into_par_iter()
-                .map_init(
-                    || TestTracer::<T>::new(scene, tris),
-                    |tr, y| {
-                        (0..w)
-                            .map(|x| {
-                                let dir = camera.directions::<f32>(x as f32, y as f32);
-                                let c =
-                                    shade::<f32, _, $l, $x, $r, $n>(scene, tr, &eye, &dir, true, max_depth, None).color;
-                                [srgb::encode(c.x), srgb::encode(c.y), srgb::encode(c.z)]
-                            })
-                            .collect::<Vec<_>>()
-                    },
-                )
-                .flatten_iter()
-                .collect()
-        };
-    }
-    match (f.lights, f.textures, refl, f.vertex_normals) {
-        (false, false, false, false) => go!(false, false, false, false),
-        (false, false, false, true) => go!(false, false, false, true),
-        (false, false, true, false) => go!(false, false, true, false),
-        (false, false, true, true) => go!(false, false, true, true),
-        (false, true, false, false) => go!(false, true, false, false),
-        (false, true, false, true) => go!(false, true, false, true),
-        (false, true, true, false) => go!(false, true, true, false),
-        (false, true, true, true) => go!(false, true, true, true),
-        (true, false, false, false) => go!(true, false, false, false),
-        (true, false, false, true) => go!(true, false, false, true),
-        (true, false, true, false) => go!(true, false, true, false),
-        (true, false, true, true) => go!(true, false, true, true),
-        (true, true, false, false) => go!(true, true, false, false),
-        (true, true, false, true) => go!(true, true, false, true),
-        (true, true, true, false) => go!(true, true, true, false),
-        (true, true, true, true) => go!(true, true, true, true),
     }
 }
 
@@ -390,6 +250,26 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
+/// Rays per batch of the escape measures: a multiple of every packet width.
+const CHUNK: usize = 4096;
+
+/// Whether each ray of `rays` hits something, traced in batches of
+/// [`CHUNK`] by the renderer's batch entry point in `mode` with `test`.
+fn trace_hits(scene: &PreparedScene, mode: TraceMode, test: TriangleTestKind, rays: &[(Vec3, Vec3)]) -> Vec<bool> {
+    rays.par_chunks(CHUNK)
+        .map_init(BatchScratch::default, |s, c| {
+            let mut b = RayBatch::default();
+            for &(o, d) in c {
+                b.push(o, d, f32::INFINITY);
+            }
+            let mut out = vec![PrimaryHit { prim: u32::MAX, t: 0.0 }; c.len()];
+            trace_nearest(scene, mode, test, &b, s, &mut out);
+            out.into_iter().map(|h| h.prim != u32::MAX).collect::<Vec<_>>()
+        })
+        .flatten_iter()
+        .collect()
+}
+
 /// Runs the measurement.
 pub fn run(o: &AccuracyOptions) -> Result<AccuracyReport> {
     if o.width == 0 || o.height == 0 {
@@ -406,7 +286,6 @@ pub fn run(o: &AccuracyOptions) -> Result<AccuracyReport> {
     let rs = ReferenceScene::new(&scene);
     let reference = pool.install(|| refimage::render(&rs, &scene, &camera, o.max_depth));
     let ref_px = reference.to_srgb8();
-    let wt = watertight::triangles(&scene);
     let (lo, hi) = (scene.tree.bounds.min, scene.tree.bounds.max);
     let rand = random_rays(lo, hi, o.random_rays, 0x5eed);
     let rand_ref: Vec<Option<f64>> = pool.install(|| {
@@ -424,22 +303,21 @@ pub fn run(o: &AccuracyOptions) -> Result<AccuracyReport> {
     let rays = o.width as u64 * o.height as u64;
     let mut jobs = Vec::new();
     for &test in &o.tests {
-        for mode in TraceMode::ALL {
-            let resolved = mode.resolve();
-            if test == TriangleTestKind::Watertight && resolved != TraceMode::Single {
-                eprintln!("accuracy: mode {mode} resolves to {resolved}, which has no watertight path yet: skipped");
-                continue;
-            }
-            jobs.push((test, mode, resolved));
+        for &mode in &o.modes {
+            jobs.push((test, mode, mode.resolve()));
         }
     }
-    let settings =
-        |mode| RenderSettings { width: o.width, height: o.height, mode, max_depth: o.max_depth, ..Default::default() };
-    let primary_pass = |test: TriangleTestKind, mode: TraceMode| match test {
-        // The renderer's own entry point: what the bench measures, in every mode.
-        TriangleTestKind::Bary => trace_primary_image(&pool, &scene, &camera, &settings(mode)),
-        TriangleTestKind::Watertight => pool.install(|| primary_hits::<Watertight>(&scene, &wt, &camera)),
+    let settings = |mode, triangle_test| RenderSettings {
+        width: o.width,
+        height: o.height,
+        mode,
+        triangle_test,
+        max_depth: o.max_depth,
+        ..Default::default()
     };
+    // The renderer's own entry point: what the bench measures, in every mode.
+    let primary_pass =
+        |test: TriangleTestKind, mode: TraceMode| trace_primary_image(&pool, &scene, &camera, &settings(mode, test));
     // Interleaved, round after round, so a slow spell of a shared machine hits every variant alike.
     let mut samples = vec![Vec::new(); jobs.len()];
     let mut hits = vec![Vec::new(); jobs.len()];
@@ -447,7 +325,10 @@ pub fn run(o: &AccuracyOptions) -> Result<AccuracyReport> {
         hits[i] = primary_pass(test, mode);
     }
     let mut timed = vec![0.0; jobs.len()];
-    while samples.iter().zip(&timed).any(|(s, &t)| s.len() < 5 || t < o.min_time_s) && samples[0].len() < 100 {
+    while !jobs.is_empty()
+        && samples.iter().zip(&timed).any(|(s, &t)| s.len() < 5 || t < o.min_time_s)
+        && samples[0].len() < 100
+    {
         for (i, &(test, mode, _)) in jobs.iter().enumerate() {
             let t0 = Instant::now();
             hits[i] = primary_pass(test, mode);
@@ -458,16 +339,8 @@ pub fn run(o: &AccuracyOptions) -> Result<AccuracyReport> {
     }
     let mut variants = Vec::new();
     for (i, &(test, mode, resolved)) in jobs.iter().enumerate() {
-        let (pixels, (escapes, escape_ref_t_max)) = match test {
-            TriangleTestKind::Bary => pool.install(|| {
-                let pixels = render_image_in(&pool, &scene, &camera, &settings(mode), false).pixels;
-                (pixels, count_escapes(trace_random::<Barycentric>(&scene, &scene.tris, &rand)))
-            }),
-            TriangleTestKind::Watertight => pool.install(|| {
-                let pixels = shaded_image::<Watertight>(&scene, &wt, &camera, o.max_depth);
-                (pixels, count_escapes(trace_random::<Watertight>(&scene, &wt, &rand)))
-            }),
-        };
+        let pixels = render_image_in(&pool, &scene, &camera, &settings(mode, test), false).pixels;
+        let (escapes, escape_ref_t_max) = count_escapes(pool.install(|| trace_hits(&scene, mode, test, &rand)));
         let e = compare_hits(&hits[i], &reference.primary);
         let rmse = refimage::rmse(&pixels, &ref_px);
         let psnr = refimage::psnr_db(rmse);
@@ -491,6 +364,11 @@ pub fn run(o: &AccuracyOptions) -> Result<AccuracyReport> {
             brighter_px_frac: brighter,
         });
     }
+    let closed_mesh = if o.closed_mesh_rays > 0 {
+        pool.install(|| closed_mesh_escapes(&o.tests, &o.modes, o.closed_mesh_rays))?
+    } else {
+        Vec::new()
+    };
     Ok(AccuracyReport {
         scene: o.scene.clone(),
         rays,
@@ -500,16 +378,73 @@ pub fn run(o: &AccuracyOptions) -> Result<AccuracyReport> {
         translate: o.translate,
         scale: o.scale,
         variants,
+        closed_mesh,
     })
 }
 
-fn trace_random<T: TriangleTest<f32>>(scene: &PreparedScene, tris: &[T::Tri], rays: &[(Vec3, Vec3)]) -> Vec<bool>
-where
-    T::Tri: Sync,
-{
-    rays.par_iter()
-        .map_init(|| TestTracer::<T>::new(scene, tris), |tr, &(o, d)| tr.primary(o, d).prim != u32::MAX)
-        .collect()
+/// The rays of chunk `chunk` of the escape test in `mesh`: origins uniform in
+/// the cube of edge `mesh.extent` around `mesh.centre`, directions uniform on
+/// the sphere, seeded by the chunk number (the same rays for every thread
+/// count, test and mode).
+fn closed_mesh_chunk(mesh: &rtrt_scenes::closed::ClosedMesh, chunk: u64, n: usize) -> RayBatch {
+    let half = Vec3::splat(0.5 * mesh.extent);
+    let (lo, hi) = (mesh.centre - half, mesh.centre + half);
+    let mut b = RayBatch::default();
+    for (o, d) in random_rays(lo, hi, n, 0xc105_ed00 ^ chunk.wrapping_mul(0x9E37_79B9_7F4A_7C15)) {
+        b.push(o, d, f32::INFINITY);
+    }
+    b
+}
+
+/// The escape test: `rays` rays from inside each closed mesh per test and
+/// mode, on the current pool; a closed mesh must stop every one of them.
+pub fn closed_mesh_escapes(
+    tests: &[TriangleTestKind],
+    modes: &[TraceMode],
+    rays: u64,
+) -> Result<Vec<ClosedMeshResult>> {
+    let mut out = Vec::new();
+    for mesh in rtrt_scenes::closed::escape_meshes() {
+        let desc = SceneDesc {
+            name: mesh.name.clone(),
+            positions: mesh.positions.clone(),
+            triangles: mesh.tris.iter().map(|&t| TriangleDesc::new(t, 0)).collect(),
+            materials: vec![Material::default()],
+            lights: vec![PointLight { position: mesh.centre, intensity: Vec3::ONE }],
+            ..Default::default()
+        };
+        let scene = PreparedScene::build(desc).with_context(|| format!("preparing closed mesh {}", mesh.name))?;
+        let chunks = rays.div_ceil(CHUNK as u64);
+        for &test in tests {
+            for &mode in modes {
+                let t0 = Instant::now();
+                let escapes: u64 = (0..chunks)
+                    .into_par_iter()
+                    .map_init(
+                        || (BatchScratch::default(), vec![PrimaryHit { prim: 0, t: 0.0 }; CHUNK]),
+                        |(s, hits), c| {
+                            let n = (rays - c * CHUNK as u64).min(CHUNK as u64) as usize;
+                            let b = closed_mesh_chunk(&mesh, c, n);
+                            trace_nearest(&scene, mode, test, &b, s, &mut hits[..n]);
+                            hits[..n].iter().filter(|h| h.prim == u32::MAX).count() as u64
+                        },
+                    )
+                    .sum();
+                let secs = t0.elapsed().as_secs_f64();
+                out.push(ClosedMeshResult {
+                    mesh: mesh.name.clone(),
+                    triangles: scene.tris.len(),
+                    triangle_test: test.name().into(),
+                    mode: mode.name().into(),
+                    resolved_mode: mode.resolve().name().into(),
+                    rays,
+                    escapes,
+                    mrays_per_s: rays as f64 / secs / 1e6,
+                });
+            }
+        }
+    }
+    Ok(out)
 }
 
 /// The report as an aligned table.
@@ -552,6 +487,18 @@ pub fn table(r: &AccuracyReport) -> String {
             v.brighter_px_frac
         );
     }
+    if !r.closed_mesh.is_empty() {
+        s += &format!(
+            "closed meshes, rays from inside:\n{:<12} {:>9} {:<10} {:<9} {:>12} {:>9} {:>8}\n",
+            "mesh", "triangles", "test", "mode", "rays", "escapes", "Mrays/s"
+        );
+        for c in &r.closed_mesh {
+            s += &format!(
+                "{:<12} {:>9} {:<10} {:<9} {:>12} {:>9} {:>8.2}\n",
+                c.mesh, c.triangles, c.triangle_test, c.mode, c.rays, c.escapes, c.mrays_per_s
+            );
+        }
+    }
     s
 }
 
@@ -560,16 +507,19 @@ mod tests {
     use super::*;
 
     #[test]
-    fn generic_bary_path_equals_the_renderer() {
-        let scene = PreparedScene::build(rtrt_scenes::load_scene("builtin:cornell").unwrap().desc).unwrap();
-        let camera = Camera::new(&scene.camera_desc(), 48, 32).unwrap();
-        let s = RenderSettings { width: 48, height: 32, ..Default::default() };
-        let pool = thread_pool(1);
-        let lib = render_image_in(&pool, &scene, &camera, &s, false).pixels;
-        let ours = pool.install(|| shaded_image::<Barycentric>(&scene, &scene.tris, &camera, s.max_depth));
-        assert_eq!(lib, ours);
-        let lib_hits = trace_primary_image(&pool, &scene, &camera, &s);
-        let our_hits = pool.install(|| primary_hits::<Barycentric>(&scene, &scene.tris, &camera));
-        assert_eq!(lib_hits, our_hits);
+    fn closed_mesh_escape_test_runs_in_every_mode() {
+        let modes = TraceMode::available_modes();
+        let r = thread_pool(1).install(|| closed_mesh_escapes(&TriangleTestKind::ALL, &modes, 5000)).unwrap();
+        assert_eq!(r.len(), 5 * 2 * modes.len());
+        for c in &r {
+            if c.triangle_test == "watertight" {
+                assert_eq!(c.escapes, 0, "{} {}", c.mesh, c.mode);
+            }
+        }
+        // The same rays in every mode: the same escapes per mesh and test.
+        for c in &r {
+            let first = r.iter().find(|d| d.mesh == c.mesh && d.triangle_test == c.triangle_test).unwrap();
+            assert_eq!(c.escapes, first.escapes, "{} {} {}", c.mesh, c.triangle_test, c.mode);
+        }
     }
 }

@@ -21,7 +21,7 @@ pub mod timing;
 use anyhow::{Context, Result};
 use rtrt_core::{
     render_image_in, thread_pool, tile_misses_scene, trace_primary_image, Camera, ForceWork, PreparedScene,
-    RenderSettings, SceneFeatures, TileRect, TraceMode, TreeStats,
+    RenderSettings, SceneFeatures, TileRect, TraceMode, TreeStats, TriangleTestKind,
 };
 use serde::Serialize;
 use timing::{interleaved, Plan};
@@ -49,6 +49,8 @@ pub struct BenchOptions {
     pub fps_1024: bool,
     /// Also time what each specialisation saves.
     pub specialisations: bool,
+    /// The ray/triangle test every measure runs.
+    pub triangle_test: TriangleTestKind,
 }
 
 impl BenchOptions {
@@ -65,6 +67,7 @@ impl BenchOptions {
             max_lights: None,
             fps_1024: true,
             specialisations: true,
+            triangle_test: TriangleTestKind::Bary,
         }
     }
 }
@@ -190,6 +193,8 @@ pub struct BenchReport {
     pub width: u32,
     /// Image height.
     pub height: u32,
+    /// The ray/triangle test measured (`bary` or `watertight`).
+    pub triangle_test: String,
     /// kd-tree build time (ms).
     pub build_ms: f64,
     /// Triangle records and shading data (ms, before the tree build).
@@ -282,8 +287,8 @@ pub fn load(spec: &str, max_lights: Option<usize>) -> Result<(PreparedScene, f64
     Ok((scene, loaded.stats.load_ms))
 }
 
-fn settings(w: u32, h: u32, mode: TraceMode) -> RenderSettings {
-    RenderSettings { width: w, height: h, mode, ..Default::default() }
+fn settings(w: u32, h: u32, mode: TraceMode, triangle_test: TriangleTestKind) -> RenderSettings {
+    RenderSettings { width: w, height: h, mode, triangle_test, ..Default::default() }
 }
 
 /// Runs the bench.
@@ -300,7 +305,8 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
 
     // Secondary rays, made once before any timing from the primary hits.
     let pool1 = thread_pool(1);
-    let hits = trace_primary_image(&pool1, scene, &camera, &settings(o.width, o.height, TraceMode::Auto));
+    let tt = o.triangle_test;
+    let hits = trace_primary_image(&pool1, scene, &camera, &settings(o.width, o.height, TraceMode::Auto, tt));
     let surf = rays::surfaces(scene, &camera, &hits);
     let shadow = scene.lights.first().map(|l| rays::shadow_rays(&surf, l.position));
     let incoherent = rays::incoherent_rays(&surf);
@@ -312,7 +318,7 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
     for &threads in &o.threads {
         let pool = thread_pool(threads);
         let nt = pool.current_num_threads();
-        let s: Vec<RenderSettings> = modes.iter().map(|&m| settings(o.width, o.height, m)).collect();
+        let s: Vec<RenderSettings> = modes.iter().map(|&m| settings(o.width, o.height, m, tt)).collect();
         let primary = interleaved(modes.len(), &plan, |i| {
             std::hint::black_box(trace_primary_image(&pool, scene, &camera, &s[i]));
         });
@@ -322,24 +328,24 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
         let shaded512 = if same512 {
             shaded.clone()
         } else {
-            let s512: Vec<RenderSettings> = modes.iter().map(|&m| settings(512, 512, m)).collect();
+            let s512: Vec<RenderSettings> = modes.iter().map(|&m| settings(512, 512, m, tt)).collect();
             interleaved(modes.len(), &plan, |i| {
                 std::hint::black_box(render_image_in(&pool, scene, &cam512, &s512[i], false));
             })
         };
         let shadow_t = match (&shadow, &mut shadow_out) {
             (Some(chunks), Some(out)) => Some(interleaved(modes.len(), &plan, |i| {
-                rays::occlusion_pass(&pool, scene, modes[i], chunks, &mut out.occluded);
+                rays::occlusion_pass(&pool, scene, modes[i], tt, chunks, &mut out.occluded);
             })),
             _ => None,
         };
         let inc_t = (!incoherent.is_empty()).then(|| {
             interleaved(modes.len(), &plan, |i| {
-                rays::nearest_pass(&pool, scene, modes[i], &incoherent, &mut inc_out.nearest);
+                rays::nearest_pass(&pool, scene, modes[i], tt, &incoherent, &mut inc_out.nearest);
             })
         });
         let f1024 = o.fps_1024.then(|| {
-            let s1024: Vec<RenderSettings> = modes.iter().map(|&m| settings(1024, 1024, m)).collect();
+            let s1024: Vec<RenderSettings> = modes.iter().map(|&m| settings(1024, 1024, m, tt)).collect();
             interleaved(modes.len(), &plan1024, |i| {
                 std::hint::black_box(render_image_in(&pool, scene, &cam1024, &s1024[i], false));
             })
@@ -363,7 +369,8 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
         }
     }
     let skipped = o.specialisations.then(|| {
-        specialisation_savings(scene, &camera, o.threads.first().copied().unwrap_or(1), o.width, o.height, &plan)
+        let threads = o.threads.first().copied().unwrap_or(1);
+        specialisation_savings(scene, &camera, threads, o.width, o.height, tt, &plan)
     });
     let b = scene.stats();
     Ok(BenchReport {
@@ -372,6 +379,7 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
         degenerate_dropped: b.degenerate_dropped,
         width: o.width,
         height: o.height,
+        triangle_test: tt.name().to_string(),
         build_ms: b.tree.build_ms,
         prepare_ms: b.prepare_ms,
         load_ms,
@@ -398,6 +406,7 @@ pub fn specialisation_savings(
     threads: usize,
     width: u32,
     height: u32,
+    triangle_test: TriangleTestKind,
     plan: &Plan,
 ) -> SkippedReport {
     let f = scene.features;
@@ -430,7 +439,7 @@ pub fn specialisation_savings(
         ),
     ];
     let pool = thread_pool(threads);
-    let base = settings(width, height, TraceMode::Auto);
+    let base = settings(width, height, TraceMode::Auto, triangle_test);
     let mut runs = vec![base];
     for (_, (applies, _), force) in &candidates {
         if *applies {
@@ -476,11 +485,12 @@ fn opt(x: Option<f64>, prec: usize) -> String {
 /// The report as aligned tables.
 pub fn table(r: &BenchReport) -> String {
     let mut s = format!(
-        "scene {} ({} triangles, {}x{}), kd-tree build {:.1} ms, {:.1} bytes/triangle, peak RSS {}\n",
+        "scene {} ({} triangles, {}x{}, triangle test {}), kd-tree build {:.1} ms, {:.1} bytes/triangle, peak RSS {}\n",
         r.scene,
         r.triangles,
         r.width,
         r.height,
+        r.triangle_test,
         r.build_ms,
         r.bytes_per_triangle,
         r.peak_rss_bytes.map_or("-".into(), |b| format!("{:.1} MB", b as f64 / 1e6)),

@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
-use rtrt_core::TraceMode;
+use rtrt_core::{TraceMode, TriangleTestKind};
 use rtrt_worker::{accuracy, bench, node, render_cmd};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -59,13 +59,17 @@ struct RenderArgs {
     /// normal.pfm (shading normal) into this directory.
     #[arg(long)]
     aov_dir: Option<PathBuf>,
-    /// Trace mode: single, packet4 (2x2, SSE4.1), packet8 (4x2, AVX2), packet16 (4x4, AVX-512)
-    /// or auto (the fastest this CPU runs). The pixels are the same in every mode.
+    /// Trace mode: single, packet4 (2x2, SSE4.1), packet8 (4x2, AVX2), packet16 (4x4, AVX-512),
+    /// large (8x8, AVX-512) or auto (the fastest this CPU runs). The pixels are the same in every mode.
     #[arg(long, default_value = "auto")]
     mode: TraceMode,
     /// Mirror-reflection bounces.
     #[arg(long, default_value_t = 3)]
     max_depth: u32,
+    /// Ray/triangle test: bary (the paper's projected barycentric test) or watertight (Woop, Benthin
+    /// and Wald 2013). Each test gives the same pixels in every mode.
+    #[arg(long, default_value = "bary")]
+    triangle_test: TriangleTestKind,
     /// Tile edge in pixels.
     #[arg(long, default_value_t = 32)]
     tile_size: u32,
@@ -81,6 +85,9 @@ struct BenchArgs {
     /// Trace modes to measure, comma-separated (default: all this CPU runs).
     #[arg(long, value_delimiter = ',')]
     modes: Vec<TraceMode>,
+    /// Ray/triangle test every measure runs: bary or watertight (not used with --obj).
+    #[arg(long, default_value = "bary")]
+    triangle_test: TriangleTestKind,
     /// Timed passes per measure (the median is reported); `--reps` is the peer harness's name.
     #[arg(long, alias = "reps", default_value_t = 5)]
     runs: usize,
@@ -163,6 +170,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
     o.max_lights = a.max_lights;
     o.fps_1024 = !a.no_1024;
     o.specialisations = !a.no_specialisations;
+    o.triangle_test = a.triangle_test;
     let r = bench::run(&o)?;
     match a.json {
         Some(p) if p.as_os_str() == "-" => println!("{}", serde_json::to_string_pretty(&r)?),
@@ -194,6 +202,14 @@ struct AccuracyArgs {
     /// Random rays from inside the scene bounds for the escape count.
     #[arg(long, default_value_t = 100_000)]
     random_rays: usize,
+    /// Also trace this many rays from inside each of a set of closed meshes (icospheres, a
+    /// subdivided box, a room holding two blocks) per triangle test and mode, and count the rays
+    /// that escape (0: skip).
+    #[arg(long, default_value_t = 0)]
+    closed_mesh_rays: u64,
+    /// Trace modes to measure, comma-separated (default: all).
+    #[arg(long, value_delimiter = ',')]
+    modes: Vec<TraceMode>,
     /// Seconds of timing per throughput figure.
     #[arg(long, default_value_t = 0.5)]
     min_time: f64,
@@ -212,6 +228,7 @@ fn run(cli: Cli) -> Result<()> {
             out: a.out,
             aov_dir: a.aov_dir,
             mode: a.mode,
+            triangle_test: a.triangle_test,
             max_depth: a.max_depth,
             tile_size: a.tile_size,
         }),
@@ -232,6 +249,8 @@ fn run(cli: Cli) -> Result<()> {
                 scale: a.scale,
                 random_rays: a.random_rays,
                 min_time_s: a.min_time,
+                closed_mesh_rays: a.closed_mesh_rays,
+                modes: if a.modes.is_empty() { TraceMode::ALL.to_vec() } else { a.modes },
             })?;
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&r)?);

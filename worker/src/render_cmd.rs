@@ -2,7 +2,7 @@
 
 use crate::{pfm, scene_setup};
 use anyhow::{bail, Context, Result};
-use rtrt_core::{render_image_in, thread_pool, Camera, RenderSettings, TraceMode};
+use rtrt_core::{render_image_in, thread_pool, Camera, RenderSettings, TraceMode, TriangleTestKind};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -23,6 +23,8 @@ pub struct RenderOptions {
     pub aov_dir: Option<PathBuf>,
     /// Trace mode.
     pub mode: TraceMode,
+    /// Ray/triangle test.
+    pub triangle_test: TriangleTestKind,
     /// Reflection depth.
     pub max_depth: u32,
     /// Tile size.
@@ -44,6 +46,7 @@ pub fn run(o: &RenderOptions) -> Result<()> {
         max_depth: o.max_depth,
         tile_size: o.tile_size,
         mode: o.mode,
+        triangle_test: o.triangle_test,
         ..Default::default()
     };
     let pool = thread_pool(o.threads);
@@ -52,11 +55,12 @@ pub fn run(o: &RenderOptions) -> Result<()> {
     let secs = t.elapsed().as_secs_f64();
     let c = img.counters;
     println!(
-        "render       {}x{} on {} threads, mode {}: {:.1} ms, {:.3} us per primary ray (shaded)",
+        "render       {}x{} on {} threads, mode {}, triangle test {}: {:.1} ms, {:.3} us per primary ray (shaded)",
         o.width,
         o.height,
         pool.current_num_threads(),
         o.mode.resolve(),
+        o.triangle_test,
         secs * 1e3,
         secs * 1e6 / (o.width as f64 * o.height as f64)
     );

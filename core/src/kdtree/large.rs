@@ -13,11 +13,15 @@
 //! for rounding) at the four corner directions of the packet, it is negative
 //! for every ray in between (they are positive combinations of the corners)
 //! and none of them hits. The same holds for `mu` and `1 - lambda - mu`.
+//! The test reads the paper's records whatever triangle test traces the
+//! packet: it bounds the exact triangle, and its margin (1e-4 of the
+//! coefficients) is far wider than the rounding of either test, so it culls
+//! only triangles that no ray of the packet hits by the watertight test either.
 
 use super::traverse::{clip_to_box, MAX_STACK, SPLIT_PAD};
 use super::KdTree;
 use crate::lanes::{Mask, Real, V3};
-use crate::tri::{intersect, TriAccel, MOD3};
+use crate::tri::{TriAccel, TriangleTest, MOD3};
 use glam::Vec3;
 
 /// The corner directions of a common-origin packet, for the whole-packet test.
@@ -56,12 +60,15 @@ impl Frustum {
 
 impl KdTree {
     /// Nearest hits of `S` sub-packets sharing one origin and all direction
-    /// signs; `frustum` bounds every ray (see the module doc).
+    /// signs, with the triangle test `T` on its records `tris`; `frustum`
+    /// bounds every ray (see the module doc) and culls with the paper's
+    /// records `accel` (indexed like `tris`) whatever the test.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub fn intersect_large<F: Real, const S: usize>(
+    pub fn intersect_large<F: Real, const S: usize, T: TriangleTest>(
         &self,
-        tris: &[TriAccel],
+        accel: &[TriAccel],
+        tris: &[T::Tri],
         org: &V3<F>,
         dir: &[V3<F>; S],
         active: [F::M; S],
@@ -103,6 +110,11 @@ impl KdTree {
         let mut pad = [zero; S];
         for s in 0..S {
             pad[s] = tf[s] * F::splat(SPLIT_PAD);
+        }
+        // Per sub-packet, as the 4x4 traversal prepares each packet.
+        let mut rays = [T::prepare::<F>(org, &dir[0]); S];
+        for s in 1..S {
+            rays[s] = T::prepare::<F>(org, &dir[s]);
         }
         type Entry<F, const S: usize> = (u32, [u32; S], [F; S], [F; S]);
         let mut stack: [Entry<F, S>; MAX_STACK] = [(0, [0; S], [zero; S], [zero; S]); MAX_STACK];
@@ -162,15 +174,15 @@ impl KdTree {
                     if mb.check_and_mark(prim, bits) {
                         continue;
                     }
-                    let tri = &tris[prim as usize];
-                    if frustum.misses(tri) {
+                    if frustum.misses(&accel[prim as usize]) {
                         continue;
                     }
+                    let tri = &tris[prim as usize];
                     for s in 0..S {
                         if !alive[s].any() {
                             continue;
                         }
-                        let h = intersect::<F>(tri, org, &dir[s], zero, out[s].t);
+                        let h = T::intersect::<F>(tri, &rays[s], zero, out[s].t);
                         let upd = h.mask.and(alive[s]);
                         let o = &mut out[s];
                         if upd.any() {

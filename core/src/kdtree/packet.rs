@@ -14,7 +14,7 @@
 use super::traverse::{clip_to_box, MAX_STACK, SPLIT_PAD};
 use super::KdTree;
 use crate::lanes::{Mask, Real, V3};
-use crate::tri::{intersect, TriAccel};
+use crate::tri::{Barycentric, TriAccel, TriangleTest};
 
 const SLOTS: usize = 256;
 
@@ -84,11 +84,28 @@ fn direction_signs<F: Real>(dir: &V3<F>, active: F::M) -> [bool; 3] {
 
 impl KdTree {
     /// Nearest hits in `(0, inf)` of the `active` lanes, which must all have
-    /// the same direction signs (see [`octant_groups`]).
+    /// the same direction signs (see [`OctantGroups`]), with the paper's test:
+    /// [`KdTree::intersect_packet_with`] with [`Barycentric`].
     #[inline(always)]
     pub fn intersect_packet<F: Real>(
         &self,
         tris: &[TriAccel],
+        org: &V3<F>,
+        dir: &V3<F>,
+        inv: &V3<F>,
+        active: F::M,
+        mb: &mut PacketMailbox,
+    ) -> PacketHit<F> {
+        self.intersect_packet_with::<F, Barycentric>(tris, org, dir, inv, active, mb)
+    }
+
+    /// [`KdTree::intersect_packet`] with the triangle test `T` on its records
+    /// `tris`: every lane gets exactly the hit of
+    /// [`KdTree::intersect_with`] for `T`.
+    #[inline(always)]
+    pub fn intersect_packet_with<F: Real, T: TriangleTest>(
+        &self,
+        tris: &[T::Tri],
         org: &V3<F>,
         dir: &V3<F>,
         inv: &V3<F>,
@@ -104,6 +121,7 @@ impl KdTree {
             return out;
         }
         mb.next_packet();
+        let tray = T::prepare::<F>(org, dir);
         let neg = direction_signs(dir, alive);
         let pad = tf * F::splat(SPLIT_PAD);
         let mut stack: [(u32, u32, F, F); MAX_STACK] = [(0, 0, zero, zero); MAX_STACK];
@@ -142,7 +160,7 @@ impl KdTree {
                     if mb.check_and_mark(prim, bits as u64) {
                         continue;
                     }
-                    let h = intersect::<F>(&tris[prim as usize], org, dir, zero, out.t);
+                    let h = T::intersect::<F>(&tris[prim as usize], &tray, zero, out.t);
                     let upd = h.mask.and(alive);
                     if upd.any() {
                         out.t = F::select(upd, h.t, out.t);
@@ -155,8 +173,12 @@ impl KdTree {
                     let tie = h.inside.and(alive).and(out.mask).and(h.t.eq(out.t)).and_not(upd);
                     if tie.any() {
                         let tb = tie.bits();
-                        let fix = (0..F::LANES).filter(|i| tb >> i & 1 != 0 && prim < out.prim.lane_bits(*i));
-                        let fb = fix.fold(0u32, |m, i| m | 1 << i);
+                        let mut fb = 0u32;
+                        for i in 0..F::LANES {
+                            if tb >> i & 1 != 0 && prim < out.prim.lane_bits(i) {
+                                fb |= 1 << i;
+                            }
+                        }
                         if fb != 0 {
                             let m = F::M::from_bits(fb);
                             out.u = F::select(m, h.u, out.u);
@@ -185,12 +207,29 @@ impl KdTree {
         }
     }
 
-    /// Lanes of `active` (same direction signs) blocked within `(0, t_max)`.
+    /// Lanes of `active` (same direction signs) blocked within `(0, t_max)`,
+    /// with the paper's test: [`KdTree::occluded_packet_with`] with [`Barycentric`].
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub fn occluded_packet<F: Real>(
         &self,
         tris: &[TriAccel],
+        org: &V3<F>,
+        dir: &V3<F>,
+        inv: &V3<F>,
+        t_max: F,
+        active: F::M,
+        mb: &mut PacketMailbox,
+    ) -> F::M {
+        self.occluded_packet_with::<F, Barycentric>(tris, org, dir, inv, t_max, active, mb)
+    }
+
+    /// [`KdTree::occluded_packet`] with the triangle test `T` on its records `tris`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn occluded_packet_with<F: Real, T: TriangleTest>(
+        &self,
+        tris: &[T::Tri],
         org: &V3<F>,
         dir: &V3<F>,
         inv: &V3<F>,
@@ -206,6 +245,7 @@ impl KdTree {
             return blocked;
         }
         mb.next_packet();
+        let tray = T::prepare::<F>(org, dir);
         let neg = direction_signs(dir, alive);
         let pad = tf * F::splat(SPLIT_PAD);
         let mut stack: [(u32, u32, F, F); MAX_STACK] = [(0, 0, zero, zero); MAX_STACK];
@@ -243,7 +283,7 @@ impl KdTree {
                     if mb.check_and_mark(prim, alive.bits() as u64) {
                         continue;
                     }
-                    let h = intersect::<F>(&tris[prim as usize], org, dir, zero, t_max);
+                    let h = T::intersect::<F>(&tris[prim as usize], &tray, zero, t_max);
                     let b = h.mask.and(alive);
                     if b.any() {
                         blocked = blocked.or(b);

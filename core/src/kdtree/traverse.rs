@@ -133,7 +133,7 @@ impl KdTree {
 
     /// [`KdTree::intersect`] with the triangle test `T` on its records `tris`
     /// (indexed like the tree's items).
-    pub fn intersect_with<T: TriangleTest<f32>>(
+    pub fn intersect_with<T: TriangleTest>(
         &self,
         tris: &[T::Tri],
         ray: &TravRay,
@@ -146,7 +146,7 @@ impl KdTree {
             return None;
         }
         mb.next_ray();
-        let tray = T::prepare(&ray.org, &ray.dir);
+        let tray = T::prepare::<f32>(&ray.org, &ray.dir);
         let pad = tf * SPLIT_PAD;
         let mut best = Hit { t: t_max, prim: u32::MAX, u: 0.0, v: 0.0 };
         let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_STACK];
@@ -187,7 +187,7 @@ impl KdTree {
                     if mb.check_and_mark(prim) {
                         continue;
                     }
-                    let h = T::intersect(&tris[prim as usize], &tray, t_min, best.t);
+                    let h = T::intersect::<f32>(&tris[prim as usize], &tray, t_min, best.t);
                     // Equal t: the lower triangle index wins, whatever the test order.
                     let tie = h.inside && h.t == best.t && best.prim != u32::MAX && prim < best.prim;
                     if h.mask || tie {
@@ -224,7 +224,7 @@ impl KdTree {
     }
 
     /// [`KdTree::occluded`] with the triangle test `T` on its records `tris`.
-    pub fn occluded_with<T: TriangleTest<f32>>(
+    pub fn occluded_with<T: TriangleTest>(
         &self,
         tris: &[T::Tri],
         ray: &TravRay,
@@ -237,7 +237,7 @@ impl KdTree {
             return false;
         }
         mb.next_ray();
-        let tray = T::prepare(&ray.org, &ray.dir);
+        let tray = T::prepare::<f32>(&ray.org, &ray.dir);
         let pad = tf * SPLIT_PAD;
         let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_STACK];
         let mut sp = 0;
@@ -277,7 +277,7 @@ impl KdTree {
                     if mb.check_and_mark(prim) {
                         continue;
                     }
-                    if T::intersect(&tris[prim as usize], &tray, t_min, t_max).mask {
+                    if T::intersect::<f32>(&tris[prim as usize], &tray, t_min, t_max).mask {
                         return true;
                     }
                 }

@@ -1,5 +1,6 @@
 //! Scenes generated from code: no files, deterministic, any size.
 
+pub mod closed;
 pub(crate) mod cornell;
 pub(crate) mod terrain;
 

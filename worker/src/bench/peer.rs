@@ -17,7 +17,7 @@ use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use rtrt_core::{
     render_image_in, thread_pool, trace_primary_image, Camera, CameraDesc, PointLight, PreparedScene, PrimaryHit,
-    RenderSettings, TraceMode,
+    RenderSettings, TraceMode, TriangleTestKind,
 };
 use serde::Serialize;
 use std::io::Write;
@@ -270,7 +270,7 @@ pub fn run(o: &PeerOptions) -> Result<PeerReport> {
         if !shadow.is_empty() {
             let mut occ = vec![0; modes.len()];
             let st = interleaved(modes.len(), &plan, |i| {
-                rays::occlusion_pass(&pool, scene, modes[i], &shadow, &mut sh_out.occluded);
+                rays::occlusion_pass(&pool, scene, modes[i], TriangleTestKind::Bary, &shadow, &mut sh_out.occluded);
                 occ[i] = sh_out.occluded_count();
             });
             for (i, &m) in modes.iter().enumerate() {
@@ -278,7 +278,7 @@ pub fn run(o: &PeerOptions) -> Result<PeerReport> {
             }
             let mut hit = vec![0; modes.len()];
             let st = interleaved(modes.len(), &plan, |i| {
-                rays::nearest_pass(&pool, scene, modes[i], &incoherent, &mut inc_out.nearest);
+                rays::nearest_pass(&pool, scene, modes[i], TriangleTestKind::Bary, &incoherent, &mut inc_out.nearest);
                 hit[i] = inc_out.hit_count();
             });
             for (i, &m) in modes.iter().enumerate() {

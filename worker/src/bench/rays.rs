@@ -7,7 +7,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 use rtrt_core::batch::{trace_nearest, trace_occlusion, BatchScratch, RayBatch};
 use rtrt_core::shade::offset_origin;
-use rtrt_core::{Camera, PreparedScene, PrimaryHit, TraceMode};
+use rtrt_core::{Camera, PreparedScene, PrimaryHit, TraceMode, TriangleTestKind};
 
 /// Rays per chunk: a multiple of every packet width (16), small enough that
 /// two threads balance, large enough that scheduling costs nothing.
@@ -153,32 +153,34 @@ pub fn ray_count(chunks: &[RayBatch]) -> usize {
     chunks.iter().map(RayBatch::len).sum()
 }
 
-/// Traces every chunk's occlusion on `pool` in `mode`.
+/// Traces every chunk's occlusion on `pool` in `mode` with the triangle test `test`.
 pub fn occlusion_pass(
     pool: &rayon::ThreadPool,
     scene: &PreparedScene,
     mode: TraceMode,
+    test: TriangleTestKind,
     chunks: &[RayBatch],
     out: &mut [Vec<bool>],
 ) {
     pool.install(|| {
         chunks.par_iter().zip(out.par_iter_mut()).for_each_init(BatchScratch::default, |s, (c, o)| {
-            trace_occlusion(scene, mode, c, s, o);
+            trace_occlusion(scene, mode, test, c, s, o);
         })
     });
 }
 
-/// Traces every chunk's nearest hit on `pool` in `mode`.
+/// Traces every chunk's nearest hit on `pool` in `mode` with the triangle test `test`.
 pub fn nearest_pass(
     pool: &rayon::ThreadPool,
     scene: &PreparedScene,
     mode: TraceMode,
+    test: TriangleTestKind,
     chunks: &[RayBatch],
     out: &mut [Vec<PrimaryHit>],
 ) {
     pool.install(|| {
         chunks.par_iter().zip(out.par_iter_mut()).for_each_init(BatchScratch::default, |s, (c, o)| {
-            trace_nearest(scene, mode, c, s, o);
+            trace_nearest(scene, mode, test, c, s, o);
         })
     });
 }
