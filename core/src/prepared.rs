@@ -100,6 +100,10 @@ pub struct PreparedScene {
     pub camera: CameraDesc,
     /// Scene name.
     pub name: String,
+    /// The length scale of secondary-ray origin offsets
+    /// ([`crate::shade::offset_origin_scaled`]): the scene's extent rounded
+    /// up to a power of two, at most 1 (see [`offset_scale`]).
+    pub offset_scale: f32,
     /// The watertight test's records, made on first use.
     watertight: OnceLock<Vec<crate::watertight::WatertightTri>>,
     stats: BuildStats,
@@ -167,6 +171,7 @@ impl PreparedScene {
         let tree = kdtree::build(&corners, opts);
         drop(corners);
         let camera = desc.camera.unwrap_or_else(|| auto_camera(&tree));
+        let offset_scale = offset_scale(&tree);
         let stats = BuildStats {
             input_triangles: desc.triangles.len(),
             triangles: tris.len(),
@@ -188,6 +193,7 @@ impl PreparedScene {
             features,
             camera,
             name: desc.name,
+            offset_scale,
             watertight: OnceLock::new(),
             stats,
         })
@@ -221,6 +227,25 @@ fn shading_bytes(sh: &ShadingData, textures: &[Texture]) -> usize {
         + size_of_val(sh.tri_material.as_slice())
         + size_of_val(sh.source_index.as_slice())
         + textures.iter().map(|t| size_of_val(t.texels.as_slice())).sum::<usize>()
+}
+
+/// The offset scale of a scene: its largest extent (of the tree's bounds)
+/// rounded up to a power of two, clamped to `[2^-60, 1]`. A power of two,
+/// so that the offsets of a scene scaled by a power of two scale exactly;
+/// at most 1, so that scenes of unit size and larger keep Wächter and
+/// Binder's constants (their integer-ulp offset already scales with the
+/// coordinates there).
+pub fn offset_scale(tree: &KdTree) -> f32 {
+    let e = tree.bounds.max - tree.bounds.min;
+    let ext = e.max_element();
+    if !(ext.is_finite() && ext > 0.0) || ext >= 1.0 {
+        return 1.0;
+    }
+    let mut s = 1.0f32;
+    while s * 0.5 >= ext && s > f32::powi(2.0, -60) {
+        s *= 0.5;
+    }
+    s
 }
 
 /// A camera that frames the tree's bounds from a diagonal.

@@ -55,17 +55,29 @@ pub struct Shaded<F: Real> {
 /// Fast and Robust Method for Avoiding Self-Intersection", Ray Tracing Gems,
 /// 2019): a few ulps along the normal in integer space for large coordinates,
 /// a small fixed step near the origin where ulps are tiny. `n` is the unit
-/// geometric normal on the side the ray leaves to.
+/// geometric normal on the side the ray leaves to. The paper's constants, for
+/// scenes of unit size: [`offset_origin_scaled`] with scale 1.
 #[inline]
 pub fn offset_origin(p: Vec3, n: Vec3) -> Vec3 {
+    offset_origin_scaled(p, n, 1.0)
+}
+
+/// [`offset_origin`] for a scene of size `scale` (a power of two, see
+/// [`crate::prepared::offset_scale`]): the near-origin region (`|p| <
+/// scale / 32`) and the absolute step there (`scale / 65536` along `n`)
+/// scale with the scene; the integer offset (256 ulps along `n`) already
+/// scales with the coordinates. Scale 1 gives the paper's constants.
+#[inline]
+pub fn offset_origin_scaled(p: Vec3, n: Vec3, scale: f32) -> Vec3 {
     const ORIGIN: f32 = 1.0 / 32.0;
     const FLOAT_SCALE: f32 = 1.0 / 65536.0;
     const INT_SCALE: f32 = 256.0;
+    let (origin, float_scale) = (ORIGIN * scale, FLOAT_SCALE * scale);
     let comp = |p: f32, n: f32| {
         let of = (INT_SCALE * n) as i32;
         let pi = f32::from_bits((p.to_bits() as i32).wrapping_add(if p < 0.0 { -of } else { of }) as u32);
-        if p.abs() < ORIGIN {
-            p + FLOAT_SCALE * n
+        if p.abs() < origin {
+            p + float_scale * n
         } else {
             pi
         }
@@ -83,8 +95,8 @@ fn gather_v3<F: Real>(mut f: impl FnMut(usize) -> Vec3) -> V3<F> {
 }
 
 #[inline(always)]
-fn offset_lanes<F: Real>(p: &V3<F>, n: &V3<F>) -> V3<F> {
-    gather_v3(|i| offset_origin(p.lane(i), n.lane(i)))
+fn offset_lanes<F: Real>(p: &V3<F>, n: &V3<F>, scale: f32) -> V3<F> {
+    gather_v3(|i| offset_origin_scaled(p.lane(i), n.lane(i), scale))
 }
 
 /// Shades the `active` rays `org + t dir` (unit `dir`), following mirror
@@ -131,7 +143,7 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
         let mat = |i: usize| &scene.materials[scene.shading.tri_material[h.prim[i] as usize] as usize];
         let mut local = gather_v3::<F>(|i| mat(i).ambient).mul(V3::splat(scene.ambient));
         let need_origin = LIGHTS || REFL;
-        let origin = if need_origin { offset_lanes(&s.p, &s.ng) } else { s.p };
+        let origin = if need_origin { offset_lanes(&s.p, &s.ng, scene.offset_scale) } else { s.p };
         if LIGHTS {
             local = add_lights(scene, tracer, &h, &s, &dir, &origin, local);
         }

@@ -308,8 +308,8 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
     let tt = o.triangle_test;
     let hits = trace_primary_image(&pool1, scene, &camera, &settings(o.width, o.height, TraceMode::Auto, tt));
     let surf = rays::surfaces(scene, &camera, &hits);
-    let shadow = scene.lights.first().map(|l| rays::shadow_rays(&surf, l.position));
-    let incoherent = rays::incoherent_rays(&surf);
+    let shadow = scene.lights.first().map(|l| rays::shadow_rays(&surf, l.position, scene.offset_scale));
+    let incoherent = rays::incoherent_rays(&surf, scene.offset_scale);
     let mut shadow_out = shadow.as_deref().map(rays::Outputs::new);
     let mut inc_out = rays::Outputs::new(&incoherent);
     let n_primary = o.width as f64 * o.height as f64;

@@ -246,8 +246,8 @@ pub fn run(o: &PeerOptions) -> Result<PeerReport> {
         write_hits(&dir.join(format!("{name}_hits.bin")), scene, &reference)?;
     }
     let surf = rays::surfaces(scene, &camera, &reference);
-    let shadow = rays::shadow_rays(&surf, o.light);
-    let incoherent = rays::incoherent_rays(&surf);
+    let shadow = rays::shadow_rays(&surf, o.light, scene.offset_scale);
+    let incoherent = rays::incoherent_rays(&surf, scene.offset_scale);
     let mut sh_out = rays::Outputs::new(&shadow);
     let mut inc_out = rays::Outputs::new(&incoherent);
     let npix = o.width as usize * o.height as usize;

@@ -6,7 +6,7 @@
 use glam::Vec3;
 use rayon::prelude::*;
 use rtrt_core::batch::{trace_nearest, trace_occlusion, BatchScratch, RayBatch};
-use rtrt_core::shade::offset_origin;
+use rtrt_core::shade::offset_origin_scaled;
 use rtrt_core::{Camera, PreparedScene, PrimaryHit, TraceMode, TriangleTestKind};
 
 /// Rays per chunk: a multiple of every packet width (16), small enough that
@@ -76,10 +76,11 @@ fn chunked(rays: impl Iterator<Item = (Vec3, Vec3, f32)>) -> Vec<RayBatch> {
 }
 
 /// One shadow ray per surface toward `light`: origin offset along the
-/// eye-facing normal, `t_max` the distance to the light.
-pub fn shadow_rays(surfaces: &[Surface], light: Vec3) -> Vec<RayBatch> {
+/// eye-facing normal as the renderer offsets it (`offset_scale` is the
+/// scene's `PreparedScene::offset_scale`), `t_max` the distance to the light.
+pub fn shadow_rays(surfaces: &[Surface], light: Vec3, offset_scale: f32) -> Vec<RayBatch> {
     chunked(surfaces.iter().map(|s| {
-        let o = offset_origin(s.p, s.n);
+        let o = offset_origin_scaled(s.p, s.n, offset_scale);
         let to = light - o;
         let dist = to.length();
         (o, if dist > 0.0 { to / dist } else { s.n }, dist)
@@ -113,10 +114,10 @@ pub fn cosine_dir(n: Vec3, u1: f32, u2: f32) -> Vec3 {
 
 /// One diffuse-bounce ray per surface: a cosine-distributed direction about
 /// the eye-facing normal (random numbers hashed from the pixel index).
-pub fn incoherent_rays(surfaces: &[Surface]) -> Vec<RayBatch> {
+pub fn incoherent_rays(surfaces: &[Surface], offset_scale: f32) -> Vec<RayBatch> {
     chunked(surfaces.iter().map(|s| {
         let (u1, u2) = hash2(s.pixel);
-        (offset_origin(s.p, s.n), cosine_dir(s.n, u1, u2), f32::INFINITY)
+        (offset_origin_scaled(s.p, s.n, offset_scale), cosine_dir(s.n, u1, u2), f32::INFINITY)
     }))
 }
 
