@@ -17,7 +17,7 @@ use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use rtrt_core::{
     render_image_in, thread_pool, trace_primary_image, Camera, CameraDesc, PointLight, PreparedScene, PrimaryHit,
-    RenderSettings, TraceMode,
+    RenderSettings, TraceMode, TriangleTestKind,
 };
 use serde::Serialize;
 use std::io::Write;
@@ -246,8 +246,8 @@ pub fn run(o: &PeerOptions) -> Result<PeerReport> {
         write_hits(&dir.join(format!("{name}_hits.bin")), scene, &reference)?;
     }
     let surf = rays::surfaces(scene, &camera, &reference);
-    let shadow = rays::shadow_rays(&surf, o.light);
-    let incoherent = rays::incoherent_rays(&surf);
+    let shadow = rays::shadow_rays(&surf, o.light, scene.offset_scale);
+    let incoherent = rays::incoherent_rays(&surf, scene.offset_scale);
     let mut sh_out = rays::Outputs::new(&shadow);
     let mut inc_out = rays::Outputs::new(&incoherent);
     let npix = o.width as usize * o.height as usize;
@@ -270,7 +270,7 @@ pub fn run(o: &PeerOptions) -> Result<PeerReport> {
         if !shadow.is_empty() {
             let mut occ = vec![0; modes.len()];
             let st = interleaved(modes.len(), &plan, |i| {
-                rays::occlusion_pass(&pool, scene, modes[i], &shadow, &mut sh_out.occluded);
+                rays::occlusion_pass(&pool, scene, modes[i], TriangleTestKind::Bary, &shadow, &mut sh_out.occluded);
                 occ[i] = sh_out.occluded_count();
             });
             for (i, &m) in modes.iter().enumerate() {
@@ -278,7 +278,7 @@ pub fn run(o: &PeerOptions) -> Result<PeerReport> {
             }
             let mut hit = vec![0; modes.len()];
             let st = interleaved(modes.len(), &plan, |i| {
-                rays::nearest_pass(&pool, scene, modes[i], &incoherent, &mut inc_out.nearest);
+                rays::nearest_pass(&pool, scene, modes[i], TriangleTestKind::Bary, &incoherent, &mut inc_out.nearest);
                 hit[i] = inc_out.hit_count();
             });
             for (i, &m) in modes.iter().enumerate() {
