@@ -103,14 +103,12 @@ STATS_LINE = re.compile(r"stats fps=([\d.]+) wire_mb_s=([\d.]+) raw_mb_s=([\d.]+
 
 
 def steady_wire_mb_s(log):
-    """Median of the master's once-a-second wire MB/s while all workers were in and frames flowed
-    (the first and last second are partial)."""
-    samples = [(float(m.group(2)), int(m.group(4))) for m in STATS_LINE.finditer(log)]
+    """Median of the master's once-a-second wire MB/s while frames flowed (fps > 0: not while the
+    workers were still loading the scene), without the first and last such second (partial)."""
+    samples = [float(m.group(2)) for m in STATS_LINE.finditer(log) if float(m.group(1)) > 0]
     if len(samples) > 2:
         samples = samples[1:-1]
-    top = max((w for _, w in samples), default=0)
-    vals = [mb for mb, w in samples if w == top]
-    return statistics.median(vals) if vals else None
+    return statistics.median(samples) if samples else None
 
 
 def run_one(a, scene, size, workers, link, enc, delay_ms=0.0):
@@ -169,6 +167,12 @@ def fmt(v, spec):
 
 
 def table(rows):
+    """Markdown. "wire MB/s" is the master's median frame rate times its wire bytes per frame
+    (the rate while frames flow; the once-a-second log figure is in the JSON as wire_mb_per_s)."""
+    for r in rows:
+        r["wire_mb_per_s"] = r["fps"] * r["wire_bytes_per_frame"] / 1e6
+        bits = LINK_BITS.get(r["link"])
+        r["link_share"] = r["wire_mb_per_s"] * 8e6 / bits if bits else None
     out = [
         "| scene | size | workers | link | delay ms | pixels | fps | wire KB/frame | ratio | wire MB/s | link used | bound fps | fps / bound |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",

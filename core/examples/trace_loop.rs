@@ -1,6 +1,9 @@
 //! A fixed tracing workload for profilers:
 //! `cargo run --release -p rtrt-core --example trace_loop -- SPEC MODE [primary|shaded] [passes]`
 //! (e.g. `perf record -g` or `valgrind --tool=callgrind` around it).
+//! `RTRT_KD_COSTS=KT,KI,BONUS` builds the kd-tree with other cost constants
+//! (traversal step, triangle test, empty-space factor), for tuning them.
+use rtrt_core::kdtree::BuildOptions;
 use rtrt_core::{render_image_in, thread_pool, trace_primary_image, Camera, PreparedScene, RenderSettings};
 
 fn main() {
@@ -10,7 +13,17 @@ fn main() {
     let what = args.get(3).map(String::as_str).unwrap_or("primary");
     let passes: usize = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(10);
     let desc = rtrt_scenes::load_scene(spec).expect("scene loads").desc;
-    let scene = PreparedScene::build(desc).expect("scene builds");
+    let mut opts = BuildOptions::default();
+    if let Ok(costs) = std::env::var("RTRT_KD_COSTS") {
+        let v: Vec<f32> = costs.split(',').map(|x| x.parse().expect("RTRT_KD_COSTS=KT,KI,BONUS")).collect();
+        (opts.traversal_cost, opts.intersect_cost, opts.empty_bonus) = (v[0], v[1], v[2]);
+    }
+    let scene = PreparedScene::build_with(desc, &opts).expect("scene builds");
+    let t = &scene.stats().tree;
+    println!(
+        "tree: {} nodes, {} leaves, depth {} (mean {:.1}), {:.2} tris/leaf, SAH cost {:.1}",
+        t.nodes, t.leaves, t.max_depth, t.avg_depth, t.avg_leaf_tris, t.sah_cost
+    );
     let settings = RenderSettings { mode, ..Default::default() };
     let camera = Camera::new(&scene.camera_desc(), settings.width, settings.height).unwrap();
     let pool = thread_pool(1);
