@@ -116,7 +116,8 @@ pub struct Args {
     /// boundaries (more helps big clusters); 1 gives the lowest latency.
     #[arg(long, default_value_t = 2)]
     pub pipeline: usize,
-    /// Jobs in flight per worker thread.
+    /// Jobs in flight per worker thread before the link is measured; the
+    /// window then grows by the round trip over the tile time (at most 64).
     #[arg(long, default_value_t = 3)]
     pub jobs_per_thread: usize,
     /// Milliseconds a worker may go without delivering any result before its jobs are given to others.

@@ -26,6 +26,7 @@ pub mod queue;
 pub mod scene;
 pub mod server;
 pub mod stats;
+pub mod window;
 
 use std::time::{Duration, Instant};
 

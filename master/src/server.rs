@@ -34,6 +34,7 @@ use crate::config::{CameraChoice, Config, ShownFrame};
 use crate::queue::{tiles_for, Completion, FrameId, JobId, Tile, TileQueue, WorkerId};
 use crate::scene::ServedScene;
 use crate::stats::{ResultBytes, Stats};
+use crate::window::JobWindow;
 
 /// The scene handle used on the wire (one scene per run).
 const SCENE_ID: u32 = 1;
@@ -199,7 +200,8 @@ impl Hub {
         let mut out = Vec::new();
         let oldest = self.frames.keys().next().copied().unwrap_or(0);
         conn.announced.retain(|&f| f >= oldest);
-        while conn.sent.len() < conn.window {
+        let window = conn.window.size();
+        while conn.sent.len() < window {
             let idle = conn.sent.len() < conn.threads;
             let (frame_id, job_id, tile, kind) = if let Some(v) = self.take_verify(conn.id) {
                 let id = VERIFY_BIT | self.next_verify;
@@ -323,8 +325,8 @@ struct ConnJobs {
     id: WorkerId,
     /// Its render threads.
     threads: usize,
-    /// Jobs it may hold at once.
-    window: usize,
+    /// Jobs it may hold at once (grows with the measured round trip).
+    window: JobWindow,
     /// Whether its results must carry AOVs (every frame asks for them, or none).
     aovs: bool,
     /// Frames it has been told about.
@@ -493,7 +495,7 @@ async fn connection_loop(
     });
     let (heartbeat, timeout, window, aovs) = {
         let hub = shared.lock();
-        (hub.cfg.heartbeat, hub.cfg.worker_timeout, hub.cfg.jobs_per_thread * threads, hub.wants_aovs())
+        (hub.cfg.heartbeat, hub.cfg.worker_timeout, JobWindow::new(threads, hub.cfg.jobs_per_thread), hub.wants_aovs())
     };
     let mut conn = ConnJobs { id, threads, window, aovs, announced: BTreeSet::new(), sent: HashMap::new() };
     let mut mirror: HashMap<TileRect, Vec<u8>> = HashMap::new();
@@ -503,6 +505,8 @@ async fn connection_loop(
     let mut tick = tokio::time::interval(heartbeat);
     let mut seq = 0u64;
     let mut last_heard = Instant::now();
+    // The heartbeat awaiting its echo: sequence number and when it was sent.
+    let mut ping: Option<(u64, Instant)> = None;
     loop {
         if ready {
             let msgs = shared.lock().fill(&mut conn, Instant::now());
@@ -518,6 +522,7 @@ async fn connection_loop(
                 }
                 seq += 1;
                 let _ = tx.send(MasterMsg::Heartbeat { seq });
+                ping = Some((seq, Instant::now()));
                 continue;
             }
             r = work.changed() => {
@@ -540,7 +545,16 @@ async fn connection_loop(
             _ => 0,
         };
         match msg {
-            WorkerMsg::Heartbeat { .. } => {}
+            WorkerMsg::Heartbeat { seq: echoed, .. } => {
+                // Only the first answer to the latest heartbeat is a round trip
+                // (the worker's own heartbeats repeat the last sequence number).
+                if let Some((s, sent)) = ping {
+                    if s == echoed {
+                        conn.window.on_round_trip(sent.elapsed());
+                        ping = None;
+                    }
+                }
+            }
             WorkerMsg::Goodbye => return ConnEnd::Gone("said goodbye".into()),
             WorkerMsg::NeedSceneFiles { scene_id } => {
                 if scene_id != SCENE_ID || files_sent || scene.files.is_empty() {
@@ -629,6 +643,7 @@ fn take_result(
     {
         let mut hub = shared.lock();
         hub.stats.result_received(conn.id, bytes, u64::from(r.render_us));
+        conn.window.on_tile(r.render_us);
         hub.queue.renew(conn.id, now);
         hub.on_result(conn.id, kind, r.job_id, &rgb, planes.as_ref(), r.pixels_hash, unchanged, now);
     }

@@ -1,8 +1,8 @@
 //! The real `rtrt-master` binary with real `rtrt-worker` processes.
 //!
-//! These need the `rtrt-worker` binary in the same target folder (it is built
-//! by `cargo test --workspace`, or `cargo build -p rtrt-worker`); without it
-//! they print a notice and pass.
+//! These need the `rtrt-worker` binary in the same target folder: the first
+//! test to ask builds it (`cargo build -p rtrt-worker -p rtrt-master` in the
+//! same profile), so they never run against a stale worker or skip.
 //!
 //! Tests:
 //! * `headless_run_writes_stats_and_png`
@@ -18,13 +18,10 @@ fn master_bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_rtrt-master"))
 }
 
-/// The worker binary beside the master's, if it has been built.
+/// Makes sure the `rtrt-worker` beside the master's binary is built from this
+/// checkout (a stale one would speak another protocol version), and says so.
 fn have_worker() -> bool {
-    let p = master_bin().with_file_name(format!("rtrt-worker{}", std::env::consts::EXE_SUFFIX));
-    if !p.is_file() {
-        eprintln!("skipped: the rtrt-worker binary is not built (cargo build -p rtrt-worker)");
-    }
-    p.is_file()
+    rtrt_tests::bin("rtrt-worker").is_file()
 }
 
 fn small_run(dir: &std::path::Path) -> Command {
