@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use clap::Parser;
-use rtrt_core::{CameraDesc, TraceMode};
+use rtrt_core::{CameraDesc, TraceMode, TriangleTestKind};
 use rtrt_proto::Compression;
 
 use crate::assembler::Frame;
@@ -71,6 +71,10 @@ pub struct Args {
     /// The pixels are the same in every mode.
     #[arg(long, default_value = "auto")]
     pub mode: TraceMode,
+    /// Ray/triangle test workers run: bary (the paper's, fastest) or
+    /// watertight (Woop et al. 2013). Every worker runs the same one.
+    #[arg(long, default_value = "bary")]
+    pub triangle_test: TriangleTestKind,
     /// Never open a window.
     #[arg(long)]
     pub headless: bool,
@@ -191,6 +195,8 @@ pub struct Config {
     pub max_depth: u32,
     /// Mode requested from workers.
     pub mode: TraceMode,
+    /// Ray/triangle test every worker runs.
+    pub triangle_test: TriangleTestKind,
     /// Shared secret.
     pub token: String,
     /// Stop after this many frames.
@@ -239,6 +245,7 @@ impl Config {
             tile_size: 32,
             max_depth: 3,
             mode: TraceMode::Auto,
+            triangle_test: TriangleTestKind::Bary,
             token: token.into(),
             frames: None,
             camera: CameraChoice::Orbit(DEFAULT_ORBIT_DEG),
@@ -300,6 +307,7 @@ impl Config {
         c.tile_size = args.tile_size;
         c.max_depth = args.max_depth;
         c.mode = args.mode;
+        c.triangle_test = args.triangle_test;
         c.frames = args.frames;
         c.camera = camera;
         c.pipeline = args.pipeline.max(1);

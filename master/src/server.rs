@@ -182,7 +182,7 @@ impl Hub {
                     max_depth: self.cfg.max_depth,
                     tile_size: self.cfg.tile_size,
                     mode: self.cfg.mode.to_string(),
-                    triangle_test: String::new(),
+                    triangle_test: self.cfg.triangle_test.name().to_string(),
                 },
                 compression: self.cfg.compression,
                 allow_unchanged: self.cfg.allow_unchanged,

@@ -23,7 +23,7 @@
 use std::sync::mpsc::Receiver;
 use std::time::Duration;
 
-use rtrt_core::{Camera, PreparedScene, RenderSettings, TraceMode};
+use rtrt_core::{Camera, PreparedScene, RenderSettings, TraceMode, TriangleTestKind};
 use rtrt_master::{CameraChoice, Config, RunSummary, ShownFrame};
 use rtrt_worker::node::{self, NodeConfig, NodeError};
 use tokio::io::AsyncWriteExt;
@@ -106,9 +106,20 @@ async fn wait_frames(rx: &Receiver<ShownFrame>, seen: &mut Vec<ShownFrame>, n: u
 
 /// Every frame equals a whole-image render of its camera, bit for bit, and ids run 0.. in order.
 fn assert_frames_exact(spec: &str, frames: &[ShownFrame]) {
+    assert_frames_exact_with(spec, frames, TriangleTestKind::Bary);
+}
+
+/// As [`assert_frames_exact`], for frames rendered with `test`.
+fn assert_frames_exact_with(spec: &str, frames: &[ShownFrame], test: TriangleTestKind) {
     let desc = rtrt_scenes::load_scene(spec).unwrap().desc;
     let scene = PreparedScene::build(desc).unwrap();
-    let settings = RenderSettings { width: SIZE, height: SIZE, mode: TraceMode::Single, ..Default::default() };
+    let settings = RenderSettings {
+        width: SIZE,
+        height: SIZE,
+        mode: TraceMode::Single,
+        triangle_test: test,
+        ..Default::default()
+    };
     for (i, f) in frames.iter().enumerate() {
         assert_eq!(f.frame.id, i as u64, "frames in order, none skipped");
         let camera = Camera::new(&f.camera, SIZE, SIZE).unwrap();
@@ -133,6 +144,33 @@ async fn one_worker_orbit_matches_render_image() {
     assert!(summary.stats["message_bytes_per_frame"].as_f64().unwrap() > 0.0);
     // Dismissed by the master: the worker ends cleanly.
     tokio::time::timeout(Duration::from_secs(10), w).await.unwrap().unwrap().unwrap();
+}
+
+/// The master's `--triangle-test` reaches every worker: the frames equal a
+/// watertight render, in whatever mode each worker traces.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn watertight_cluster_matches_watertight_render() {
+    let cache = tempfile::tempdir().unwrap();
+    let spec = "builtin:default";
+    let m = start_master_with(spec, Some(3), CameraChoice::Orbit(7.0), |c| {
+        c.triangle_test = TriangleTestKind::Watertight;
+    })
+    .await;
+    let mut single = worker_config(&m.addr, TOKEN, 1, cache.path());
+    single.mode = Some(TraceMode::Single);
+    let (_a, _) = start_worker(single);
+    let (_b, _) = start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()));
+    let (_, frames) = finish(m).await;
+    assert_eq!(frames.len(), 3);
+    assert_frames_exact_with(spec, &frames, TriangleTestKind::Watertight);
+    // The test can tell: the paper's test gives other pixels on these views.
+    let scene = PreparedScene::build(rtrt_scenes::load_scene(spec).unwrap().desc).unwrap();
+    let bary = RenderSettings { width: SIZE, height: SIZE, mode: TraceMode::Single, ..Default::default() };
+    let differs = frames.iter().any(|f| {
+        let camera = Camera::new(&f.camera, SIZE, SIZE).unwrap();
+        rtrt_core::render_image(&scene, &camera, &bary, 2) != f.frame.pixels
+    });
+    assert!(differs, "bary and watertight agree on every pixel here: the test proves nothing");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -24,7 +24,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use futures::{SinkExt, StreamExt};
-use rtrt_core::{Camera, CameraDesc, RenderSettings, TraceMode};
+use rtrt_core::{Camera, CameraDesc, RenderSettings, TraceMode, TriangleTestKind};
 use rtrt_proto::{
     client_handshake, ContentHash, FrameCodec, FrameStart, MasterMsg, ProtoError, SceneFileAssembler, SceneRef,
     WorkerHello, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT, MAX_SCENE_BYTES, PROTOCOL_VERSION,
@@ -524,12 +524,20 @@ fn frame_ctx(fs: &FrameStart, forced: Option<TraceMode>) -> Result<Arc<FrameCtx>
             TraceMode::Auto
         }),
     };
+    // Unlike the mode, the test changes pixels: a test this node does not
+    // know fails the frame's jobs rather than render something else.
+    let triangle_test = if s.triangle_test.is_empty() {
+        TriangleTestKind::default()
+    } else {
+        s.triangle_test.parse::<TriangleTestKind>()?
+    };
     let settings = RenderSettings {
         width: s.width,
         height: s.height,
         max_depth: s.max_depth,
         tile_size: s.tile_size,
         mode,
+        triangle_test,
         // Everything else (e.g. forced work for benchmarks) stays at its default.
         ..RenderSettings::default()
     };
