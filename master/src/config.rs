@@ -44,8 +44,10 @@ pub struct Args {
     /// Image height in pixels.
     #[arg(long, default_value_t = 512)]
     pub height: u32,
-    /// Tile edge in pixels (one job per tile).
-    #[arg(long, default_value_t = 32)]
+    /// Tile edge in pixels (one job per tile). 64 rather than 32: each result
+    /// costs wakeups on both sides, and with 32 (0.5 ms of conference per
+    /// tile) two local workers drew 18-23 fps where 64 drew 26-30 (BENCHMARKS.md).
+    #[arg(long, default_value_t = DEFAULT_TILE_SIZE)]
     pub tile_size: u32,
     /// Reflection bounces after the primary hit.
     #[arg(long, default_value_t = 3)]
@@ -122,7 +124,7 @@ pub struct Args {
     pub pipeline: usize,
     /// Jobs in flight per worker thread before the link is measured; the
     /// window then grows by the round trip over the tile time (at most 64).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = DEFAULT_JOBS_PER_THREAD)]
     pub jobs_per_thread: usize,
     /// Milliseconds a worker may go without delivering any result before its jobs are given to others.
     #[arg(long, default_value_t = 10_000)]
@@ -139,6 +141,13 @@ pub struct Args {
     #[arg(long, default_value_t = 15_000)]
     pub worker_timeout_ms: u64,
 }
+
+/// Default tile edge of the cluster's jobs.
+pub const DEFAULT_TILE_SIZE: u32 = 64;
+/// Default jobs in flight per worker thread (before the round trip is known):
+/// enough that a render thread still has work when the master's process is
+/// descheduled for a few milliseconds on a busy host.
+pub const DEFAULT_JOBS_PER_THREAD: usize = 8;
 
 /// Parses `--compression`.
 fn parse_compression(s: &str) -> Result<Compression, String> {
@@ -242,7 +251,7 @@ impl Config {
             scene: scene.into(),
             width: 512,
             height: 512,
-            tile_size: 32,
+            tile_size: DEFAULT_TILE_SIZE,
             max_depth: 3,
             mode: TraceMode::Auto,
             triangle_test: TriangleTestKind::Bary,
@@ -250,7 +259,7 @@ impl Config {
             frames: None,
             camera: CameraChoice::Orbit(DEFAULT_ORBIT_DEG),
             pipeline: 2,
-            jobs_per_thread: 3,
+            jobs_per_thread: DEFAULT_JOBS_PER_THREAD,
             policy: QueuePolicy::default(),
             tile_order: TileOrder::Morton,
             compression: Compression::Lz4,
