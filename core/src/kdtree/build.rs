@@ -36,8 +36,14 @@ pub struct BuildOptions {
 }
 
 impl Default for BuildOptions {
+    /// K_T = 30, K_I = 20: twice Wald and Havran's traversal cost (15, tuned
+    /// for single rays), because a 16-lane packet's traversal step is dearer
+    /// against its 16-lane triangle test. Measured with `trace_loop` and
+    /// `RTRT_KD_COSTS` (BENCHMARKS.md): packet16 primary rays 4-14 % faster on
+    /// dragon, bunny, conference and sponza, single rays unchanged within noise,
+    /// and trees with half the nodes (dragon 1.7M instead of 3.2M).
     fn default() -> Self {
-        BuildOptions { traversal_cost: 15.0, intersect_cost: 20.0, empty_bonus: 0.8, max_depth: None, parallel: true }
+        BuildOptions { traversal_cost: 30.0, intersect_cost: 20.0, empty_bonus: 0.8, max_depth: None, parallel: true }
     }
 }
 
