@@ -11,7 +11,6 @@ use rtrt_core::reference::ReferenceScene;
 use rtrt_core::tri::intersect;
 use rtrt_core::watertight::{self, Watertight, WatertightTri};
 use rtrt_core::{CameraDesc, Material, PointLight, PreparedScene, SceneDesc, TriangleDesc};
-use std::collections::HashMap;
 
 /// A deterministic generator (SplitMix64), so the tests need no seeds from outside.
 pub struct Rng(pub u64);
@@ -61,98 +60,22 @@ impl Mesh {
     }
 }
 
-/// A closed icosphere of radius 1 around the origin, `subdiv` times subdivided (welded).
+/// A welded icosphere of radius 1 (20 x 4^subdiv triangles): the scenes
+/// crate's generator, which the accuracy command's escape test uses too.
 pub fn icosphere(subdiv: u32) -> Mesh {
-    let t = (1.0 + 5f32.sqrt()) / 2.0;
-    let mut pos: Vec<Vec3> = [
-        (-1.0, t, 0.0),
-        (1.0, t, 0.0),
-        (-1.0, -t, 0.0),
-        (1.0, -t, 0.0),
-        (0.0, -1.0, t),
-        (0.0, 1.0, t),
-        (0.0, -1.0, -t),
-        (0.0, 1.0, -t),
-        (t, 0.0, -1.0),
-        (t, 0.0, 1.0),
-        (-t, 0.0, -1.0),
-        (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut tris: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..subdiv {
-        let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
-        let mut m = |a: u32, b: u32, pos: &mut Vec<Vec3>| {
-            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                pos.push(((pos[a as usize] + pos[b as usize]) * 0.5).normalize());
-                pos.len() as u32 - 1
-            })
-        };
-        let mut next = Vec::with_capacity(tris.len() * 4);
-        for [a, b, c] in tris {
-            let (ab, bc, ca) = (m(a, b, &mut pos), m(b, c, &mut pos), m(c, a, &mut pos));
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        tris = next;
-    }
-    Mesh { positions: pos, tris }
+    Mesh::from(rtrt_scenes::closed::icosphere(subdiv))
 }
 
-/// A closed axis-aligned box `[lo, hi]` whose faces are `n` x `n` grids of quads (welded).
+/// A closed axis-aligned box `[lo, hi]` whose faces are `n` x `n` grids of
+/// quads (welded): the scenes crate's generator.
 pub fn closed_box(lo: Vec3, hi: Vec3, n: u32) -> Mesh {
-    let mut m = Mesh::default();
-    let mut index: HashMap<[u32; 3], u32> = HashMap::new();
-    let mut vert = |g: [u32; 3], m: &mut Mesh| {
-        *index.entry(g).or_insert_with(|| {
-            let f = Vec3::new(g[0] as f32, g[1] as f32, g[2] as f32) / n as f32;
-            m.positions.push(lo + (hi - lo) * f);
-            m.positions.len() as u32 - 1
-        })
-    };
-    for axis in 0..3 {
-        for side in [0, n] {
-            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
-            for i in 0..n {
-                for j in 0..n {
-                    let g = |di: u32, dj: u32| {
-                        let mut g = [0u32; 3];
-                        g[axis] = side;
-                        g[u] = i + di;
-                        g[v] = j + dj;
-                        g
-                    };
-                    let (a, b, c, d) =
-                        (vert(g(0, 0), &mut m), vert(g(1, 0), &mut m), vert(g(1, 1), &mut m), vert(g(0, 1), &mut m));
-                    m.tris.push([a, b, c]);
-                    m.tris.push([a, c, d]);
-                }
-            }
-        }
+    Mesh::from(rtrt_scenes::closed::closed_box(lo, hi, n))
+}
+
+impl From<rtrt_scenes::closed::ClosedMesh> for Mesh {
+    fn from(m: rtrt_scenes::closed::ClosedMesh) -> Mesh {
+        Mesh { positions: m.positions, tris: m.tris }
     }
-    m
 }
 
 /// A scene of `mesh` with one light and a camera (both may be overridden).

@@ -1,5 +1,5 @@
 //! Closed (watertight, welded) meshes for the escape test: rays that start
-//! inside one must hit it. The same shapes as the core's stress tests.
+//! inside one must hit it. The core's stress tests build their meshes here too.
 
 use glam::Vec3;
 use std::collections::HashMap;
