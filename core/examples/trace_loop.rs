@@ -2,7 +2,10 @@
 //! `cargo run --release -p rtrt-core --example trace_loop -- SPEC MODE [primary|shaded] [passes]`
 //! (e.g. `perf record -g` or `valgrind --tool=callgrind` around it).
 //! `RTRT_KD_COSTS=KT,KI,BONUS` builds the kd-tree with other cost constants
-//! (traversal step, triangle test, empty-space factor), for tuning them.
+//! (traversal step, triangle test, empty-space factor), for tuning them;
+//! `RTRT_TRIANGLE_TEST=watertight` runs the watertight test instead of bary,
+//! `RTRT_TRIANGLE_TEST=bary,watertight` alternates the two pass by pass on
+//! one tree (the fair comparison on a noisy machine).
 use rtrt_core::kdtree::BuildOptions;
 use rtrt_core::{render_image_in, thread_pool, trace_primary_image, Camera, PreparedScene, RenderSettings};
 
@@ -24,17 +27,37 @@ fn main() {
         "tree: {} nodes, {} leaves, depth {} (mean {:.1}), {:.2} tris/leaf, SAH cost {:.1}",
         t.nodes, t.leaves, t.max_depth, t.avg_depth, t.avg_leaf_tris, t.sah_cost
     );
+    let tests: Vec<rtrt_core::TriangleTestKind> = match std::env::var("RTRT_TRIANGLE_TEST") {
+        Ok(v) => v.split(',').map(|t| t.parse().expect("RTRT_TRIANGLE_TEST=bary|watertight[,...]")).collect(),
+        Err(_) => vec![Default::default()],
+    };
     let settings = RenderSettings { mode, ..Default::default() };
     let camera = Camera::new(&scene.camera_desc(), settings.width, settings.height).unwrap();
     let pool = thread_pool(1);
-    let t = std::time::Instant::now();
+    // Per test: total seconds and the fastest pass (on a shared machine
+    // other work only ever adds time).
+    let mut times = vec![(0.0f64, f64::INFINITY); tests.len()];
     for _ in 0..passes {
-        if what == "shaded" {
-            std::hint::black_box(render_image_in(&pool, &scene, &camera, &settings, false));
-        } else {
-            std::hint::black_box(trace_primary_image(&pool, &scene, &camera, &settings));
+        for (i, &triangle_test) in tests.iter().enumerate() {
+            let settings = RenderSettings { triangle_test, ..settings };
+            let p = std::time::Instant::now();
+            if what == "shaded" {
+                std::hint::black_box(render_image_in(&pool, &scene, &camera, &settings, false));
+            } else {
+                std::hint::black_box(trace_primary_image(&pool, &scene, &camera, &settings));
+            }
+            let s = p.elapsed().as_secs_f64();
+            times[i] = (times[i].0 + s, times[i].1.min(s));
         }
     }
-    let s = t.elapsed().as_secs_f64() / passes as f64;
-    println!("{what} {}: {:.2} ms per pass, {:.2} Mrays/s (primary)", mode, s * 1e3, 262144.0 / s / 1e6);
+    let rays = (settings.width * settings.height) as f64;
+    for (test, (total, best)) in tests.iter().zip(times) {
+        let s = total / passes as f64;
+        println!(
+            "{what} {mode} {test}: {:.2} ms per pass, {:.2} Mrays/s (primary); fastest pass {:.2} Mrays/s",
+            s * 1e3,
+            rays / s / 1e6,
+            rays / best / 1e6
+        );
+    }
 }

@@ -205,6 +205,18 @@ impl PreparedScene {
         self.watertight.get_or_init(|| crate::watertight::triangles(self))
     }
 
+    /// Records + tree + shading data per kept triangle when tracing with
+    /// `test`: the watertight test's 36-byte records come on top of the
+    /// paper's 48-byte ones, which every scene keeps (the build's
+    /// degeneracy filter makes them).
+    pub fn bytes_per_triangle(&self, test: crate::TriangleTestKind) -> f64 {
+        let extra = match test {
+            crate::TriangleTestKind::Bary => 0,
+            crate::TriangleTestKind::Watertight => std::mem::size_of::<crate::watertight::WatertightTri>(),
+        };
+        self.stats.bytes_per_triangle() + extra as f64
+    }
+
     /// Statistics of the preparation and the build.
     pub fn stats(&self) -> &BuildStats {
         &self.stats

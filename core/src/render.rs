@@ -168,7 +168,7 @@ impl Default for RenderSettings {
             max_depth: 3,
             tile_size: 32,
             mode: TraceMode::Auto,
-            triangle_test: TriangleTestKind::Bary,
+            triangle_test: TriangleTestKind::Watertight,
             force: ForceWork::default(),
         }
     }

@@ -177,7 +177,7 @@ pub trait TriangleTest {
 }
 
 /// The paper's projected barycentric test ([`intersect`] on [`TriAccel`]):
-/// the default everywhere.
+/// the fastest, but rays can slip through shared edges (`--triangle-test bary`).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Barycentric;
 
@@ -212,9 +212,11 @@ impl TriangleTest for Barycentric {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub enum TriangleTestKind {
     /// The paper's projected barycentric test ([`Barycentric`], on `TriAccel`).
-    #[default]
     Bary,
-    /// Woop, Benthin and Wald's watertight test ([`crate::watertight::Watertight`]).
+    /// Woop, Benthin and Wald's watertight test ([`crate::watertight::Watertight`]):
+    /// the default, since no ray escapes a closed mesh through it and it
+    /// costs 5-9 % of packet primary-ray throughput (BENCHMARKS.md, "Accuracy").
+    #[default]
     Watertight,
 }
 

@@ -82,6 +82,8 @@ pub struct WatertightRay<F: Real> {
     kz: AxisLanes<F::M>,
     /// `(kx, ky, kz)` when every lane chose the same axes.
     uniform: Option<[u8; 3]>,
+    /// The origin's `(kx, ky, kz)` components (when `uniform`).
+    org_k: V3<F>,
     /// Shear `dir[kx] / dir[kz]`.
     pub sx: F,
     /// Shear `dir[ky] / dir[kz]`.
@@ -102,6 +104,25 @@ impl<F: Real> WatertightRay<F> {
         match self.uniform {
             Some([x, y, z]) => (v.axis(x as usize), v.axis(y as usize), v.axis(z as usize)),
             None => (Self::pick(v, &self.kx), Self::pick(v, &self.ky), Self::pick(v, &self.kz)),
+        }
+    }
+
+    /// Components `(kx, ky, kz)` of `p - org`. With uniform axes the scalar
+    /// vertex is permuted before it is broadcast (three scalar loads instead
+    /// of selecting among vectors); the lanes get the same values either
+    /// way, since subtraction is per component.
+    #[inline(always)]
+    fn relative(&self, p: Vec3) -> (F, F, F) {
+        match self.uniform {
+            Some([x, y, z]) => {
+                let p = p.to_array();
+                (
+                    F::splat(p[x as usize]) - self.org_k.x,
+                    F::splat(p[y as usize]) - self.org_k.y,
+                    F::splat(p[z as usize]) - self.org_k.z,
+                )
+            }
+            None => self.permute(&V3::<F>::splat(p).sub(self.org)),
         }
     }
 }
@@ -188,7 +209,9 @@ impl TriangleTest for Watertight {
             (Some(x), Some(y), Some(z)) => Some([x, y, z]),
             _ => None,
         };
-        let mut r = WatertightRay { org: *org, kx, ky, kz, uniform, sx: dz, sy: dz, sz: dz };
+        let mut r = WatertightRay { org: *org, kx, ky, kz, uniform, org_k: *org, sx: dz, sy: dz, sz: dz };
+        let (ox, oy, oz) = r.permute(org);
+        r.org_k = V3 { x: ox, y: oy, z: oz };
         let (dx, dy, dz) = r.permute(dir);
         r.sx = dx / dz;
         r.sy = dy / dz;
@@ -199,9 +222,9 @@ impl TriangleTest for Watertight {
     #[inline(always)]
     fn intersect<F: Real>(tri: &WatertightTri, ray: &WatertightRay<F>, t_min: F, t_max: F) -> TriHit<F> {
         let zero = F::splat(0.0);
-        let (a_x, a_y, a_z) = ray.permute(&V3::<F>::splat(tri.a).sub(ray.org));
-        let (b_x, b_y, b_z) = ray.permute(&V3::<F>::splat(tri.b).sub(ray.org));
-        let (c_x, c_y, c_z) = ray.permute(&V3::<F>::splat(tri.c).sub(ray.org));
+        let (a_x, a_y, a_z) = ray.relative(tri.a);
+        let (b_x, b_y, b_z) = ray.relative(tri.b);
+        let (c_x, c_y, c_z) = ray.relative(tri.c);
         let ax = a_x - ray.sx * a_z;
         let ay = a_y - ray.sy * a_z;
         let bx = b_x - ray.sx * b_z;
@@ -231,11 +254,18 @@ impl TriangleTest for Watertight {
         let bz = ray.sz * b_z;
         let cz = ray.sz * c_z;
         let tn = eu * az + ev * bz + ew * cz;
-        // A true division, not the paper's deferred sign test: the hit t must
-        // not depend on the t_max it was tested against, or the kd-tree and
-        // brute force would disagree by test order.
-        let t = tn / det;
+        // One division per triangle: t, u and v all scale by 1 / det. The hit
+        // t still depends only on the ray and the triangle, never on the
+        // t_max it was tested against (the paper's deferred sign test would
+        // make the kd-tree and brute force disagree by test order).
         let inv = F::splat(1.0) / det;
+        let t = tn * inv;
+        let in_range = inside.and(t.gt(t_min)).and(t.lt(t_max));
+        let (u, v) = (ev * inv, ew * inv);
+        if !in_range.any() {
+            // u and v still count: the traversal breaks ties at t == t_max with them.
+            return TriHit { mask: in_range, inside, t, u, v };
+        }
         // A hit closer than the rounding error of t itself is the ray's own
         // surface (a shadow or reflection ray leaving it): rejected, with the
         // conservative bound of Pharr, Jakob and Humphreys (PBRT 3, 3.9.2).
@@ -253,9 +283,11 @@ impl TriangleTest for Watertight {
         let delta_x = g5 * (max_xt + max_zt);
         let delta_y = g5 * (max_yt + max_zt);
         let delta_e = F::splat(2.0) * (g2 * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
+        // The bound scales by |1 / det| like t; the rounding of t = tn / det
+        // in two steps adds at most one ulp, far inside the factor 3.
         let delta_t = F::splat(3.0) * (g3 * max_e * max_zt + delta_e * max_zt + delta_z * max_e) * inv.abs();
-        let mask = inside.and(t.gt(t_min)).and(t.gt(delta_t)).and(t.lt(t_max));
-        TriHit { mask, inside, t, u: ev * inv, v: ew * inv }
+        let mask = in_range.and(t.gt(delta_t));
+        TriHit { mask, inside, t, u, v }
     }
 
     #[inline(always)]

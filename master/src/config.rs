@@ -73,9 +73,9 @@ pub struct Args {
     /// The pixels are the same in every mode.
     #[arg(long, default_value = "auto")]
     pub mode: TraceMode,
-    /// Ray/triangle test workers run: bary (the paper's, fastest) or
-    /// watertight (Woop et al. 2013). Every worker runs the same one.
-    #[arg(long, default_value = "bary")]
+    /// Ray/triangle test workers run: watertight (Woop et al. 2013, no
+    /// cracks) or bary (the paper's, 5-9 % faster). Every worker runs the same one.
+    #[arg(long, default_value = "watertight")]
     pub triangle_test: TriangleTestKind,
     /// Never open a window.
     #[arg(long)]
@@ -254,7 +254,7 @@ impl Config {
             tile_size: DEFAULT_TILE_SIZE,
             max_depth: 3,
             mode: TraceMode::Auto,
-            triangle_test: TriangleTestKind::Bary,
+            triangle_test: TriangleTestKind::default(),
             token: token.into(),
             frames: None,
             camera: CameraChoice::Orbit(DEFAULT_ORBIT_DEG),

@@ -106,7 +106,7 @@ async fn wait_frames(rx: &Receiver<ShownFrame>, seen: &mut Vec<ShownFrame>, n: u
 
 /// Every frame equals a whole-image render of its camera, bit for bit, and ids run 0.. in order.
 fn assert_frames_exact(spec: &str, frames: &[ShownFrame]) {
-    assert_frames_exact_with(spec, frames, TriangleTestKind::Bary);
+    assert_frames_exact_with(spec, frames, TriangleTestKind::default());
 }
 
 /// As [`assert_frames_exact`], for frames rendered with `test`.
@@ -146,14 +146,15 @@ async fn one_worker_orbit_matches_render_image() {
     tokio::time::timeout(Duration::from_secs(10), w).await.unwrap().unwrap().unwrap();
 }
 
-/// The master's `--triangle-test` reaches every worker: the frames equal a
-/// watertight render, in whatever mode each worker traces.
+/// The master's `--triangle-test` reaches every worker: asked for the
+/// paper's test (not the default), the frames equal a bary render, in
+/// whatever mode each worker traces.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn watertight_cluster_matches_watertight_render() {
+async fn bary_cluster_matches_bary_render() {
     let cache = tempfile::tempdir().unwrap();
     let spec = "builtin:default";
     let m = start_master_with(spec, Some(3), CameraChoice::Orbit(7.0), |c| {
-        c.triangle_test = TriangleTestKind::Watertight;
+        c.triangle_test = TriangleTestKind::Bary;
     })
     .await;
     let mut single = worker_config(&m.addr, TOKEN, 1, cache.path());
@@ -162,13 +163,14 @@ async fn watertight_cluster_matches_watertight_render() {
     let (_b, _) = start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()));
     let (_, frames) = finish(m).await;
     assert_eq!(frames.len(), 3);
-    assert_frames_exact_with(spec, &frames, TriangleTestKind::Watertight);
-    // The test can tell: the paper's test gives other pixels on these views.
+    assert_frames_exact_with(spec, &frames, TriangleTestKind::Bary);
+    // The test can tell: the default (watertight) test gives other pixels on these views.
     let scene = PreparedScene::build(rtrt_scenes::load_scene(spec).unwrap().desc).unwrap();
-    let bary = RenderSettings { width: SIZE, height: SIZE, mode: TraceMode::Single, ..Default::default() };
+    let default = RenderSettings { width: SIZE, height: SIZE, mode: TraceMode::Single, ..Default::default() };
+    assert_eq!(default.triangle_test, TriangleTestKind::Watertight);
     let differs = frames.iter().any(|f| {
         let camera = Camera::new(&f.camera, SIZE, SIZE).unwrap();
-        rtrt_core::render_image(&scene, &camera, &bary, 2) != f.frame.pixels
+        rtrt_core::render_image(&scene, &camera, &default, 2) != f.frame.pixels
     });
     assert!(differs, "bary and watertight agree on every pixel here: the test proves nothing");
 }

@@ -67,7 +67,7 @@ impl BenchOptions {
             max_lights: None,
             fps_1024: true,
             specialisations: true,
-            triangle_test: TriangleTestKind::Bary,
+            triangle_test: TriangleTestKind::default(),
         }
     }
 }
@@ -221,7 +221,7 @@ pub struct BenchReport {
     pub modes: Vec<ModeResult>,
     /// Peak resident memory of the whole process (VmHWM), bytes.
     pub peak_rss_bytes: Option<u64>,
-    /// Triangle records + tree + shading data per kept triangle.
+    /// Triangle records (of the test measured) + tree + shading data per kept triangle.
     pub bytes_per_triangle: f64,
     /// What each specialisation saves (`None` when not measured).
     pub skipped: Option<SkippedReport>,
@@ -393,7 +393,7 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
         features: scene.features.into(),
         modes: results,
         peak_rss_bytes: crate::rss::peak_rss_bytes(),
-        bytes_per_triangle: b.bytes_per_triangle(),
+        bytes_per_triangle: scene.bytes_per_triangle(tt),
         skipped,
     })
 }

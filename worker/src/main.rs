@@ -66,9 +66,9 @@ struct RenderArgs {
     /// Mirror-reflection bounces.
     #[arg(long, default_value_t = 3)]
     max_depth: u32,
-    /// Ray/triangle test: bary (the paper's projected barycentric test) or watertight (Woop, Benthin
-    /// and Wald 2013). Each test gives the same pixels in every mode.
-    #[arg(long, default_value = "bary")]
+    /// Ray/triangle test: watertight (Woop, Benthin and Wald 2013; no ray slips between triangles) or
+    /// bary (the paper's projected barycentric test, 5-9 % faster). Each gives the same pixels in every mode.
+    #[arg(long, default_value = "watertight")]
     triangle_test: TriangleTestKind,
     /// Tile edge in pixels.
     #[arg(long, default_value_t = 32)]
@@ -85,8 +85,9 @@ struct BenchArgs {
     /// Trace modes to measure, comma-separated (default: all this CPU runs).
     #[arg(long, value_delimiter = ',')]
     modes: Vec<TraceMode>,
-    /// Ray/triangle test every measure runs: bary or watertight (not used with --obj).
-    #[arg(long, default_value = "bary")]
+    /// Ray/triangle test every measure runs: watertight or bary (with --obj, the harness mode, always
+    /// bary: the fastest test, as the peers' defaults are not watertight either).
+    #[arg(long, default_value = "watertight")]
     triangle_test: TriangleTestKind,
     /// Timed passes per measure (the median is reported); `--reps` is the peer harness's name.
     #[arg(long, alias = "reps", default_value_t = 5)]

@@ -237,7 +237,13 @@ pub fn run(o: &PeerOptions) -> Result<PeerReport> {
     let camera = Camera::new(&cam_desc, o.width, o.height).context("the camera")?;
     let modes = concrete_modes(&o.modes);
     let plan = Plan { runs: o.reps.max(1), min_time_s: o.min_time_s, deadline: Some(deadline), max_runs: 50 };
-    let base = RenderSettings { width: o.width, height: o.height, ..Default::default() };
+    // The paper's test, the fastest: the peers run their default, non-watertight tests too.
+    let base = RenderSettings {
+        width: o.width,
+        height: o.height,
+        triangle_test: TriangleTestKind::Bary,
+        ..Default::default()
+    };
 
     // Reference hits (single rays) and the secondary rays, before timing.
     let pool1 = thread_pool(1);
