@@ -142,8 +142,10 @@ pub struct Args {
     pub worker_timeout_ms: u64,
 }
 
-/// Default tile edge of the cluster's jobs.
-pub const DEFAULT_TILE_SIZE: u32 = 64;
+/// Default tile edge of the cluster's jobs: 128 measured 1-23 % faster
+/// than 64 for two local workers on two cores (BENCHMARKS.md, "Tile size"),
+/// as every tile costs wakeups in three processes.
+pub const DEFAULT_TILE_SIZE: u32 = 128;
 /// Default jobs in flight per worker thread (before the round trip is known):
 /// enough that a render thread still has work when the master's process is
 /// descheduled for a few milliseconds on a busy host.

@@ -59,6 +59,8 @@ async fn start_master_with(
     let mut cfg = Config::new(scene, TOKEN);
     cfg.width = SIZE;
     cfg.height = SIZE;
+    // Four tiles a frame, so workers share frames and leases can be lost.
+    cfg.tile_size = 64;
     cfg.frames = frames;
     cfg.camera = camera;
     cfg.policy.lease_timeout = Duration::from_secs(2);
