@@ -14,8 +14,11 @@
 //!   is ordered by job id, so requeued jobs of an old frame go out before new
 //!   frames' tiles;
 //! * tail duplicates: when nothing is pending and only a few jobs are still out,
-//!   an idle worker gets a copy of the oldest outstanding job, so one slow
-//!   worker cannot hold a frame back.
+//!   an idle worker gets a copy of the oldest outstanding job that has been
+//!   out for at least [`QueuePolicy::duplicate_after`] times the measured
+//!   turnaround, so one slow worker cannot hold a frame back, while a slow
+//!   link (every job out long, results queued behind each other) is not
+//!   loaded with copies that are dropped on arrival.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::time::{Duration, Instant};
@@ -101,11 +104,18 @@ pub struct QueuePolicy {
     pub duplicate_tail: usize,
     /// At most this many workers hold the same job at once.
     pub max_copies: usize,
+    /// A job is duplicated only once it has been out for at least this many
+    /// times the mean turnaround (lease to accepted result, a moving average
+    /// over recent jobs; before the first result, at once); 0: at once.
+    /// Measured: at 10 Mbit/s every result waits for the link, and copying
+    /// at once sent 1-2 copies per frame that came back for nothing, 7-13 %
+    /// of the link (BENCHMARKS.md).
+    pub duplicate_after: f64,
 }
 
 impl Default for QueuePolicy {
     fn default() -> Self {
-        QueuePolicy { lease_timeout: Duration::from_secs(10), duplicate_tail: 8, max_copies: 2 }
+        QueuePolicy { lease_timeout: Duration::from_secs(10), duplicate_tail: 8, max_copies: 2, duplicate_after: 2.0 }
     }
 }
 
@@ -148,6 +158,8 @@ struct Job {
     tile: Tile,
     /// Workers holding a lease on it, with the lease deadline. Empty: pending.
     holders: Vec<(WorkerId, Instant)>,
+    /// When it left the pending set (while anyone holds it).
+    out_since: Option<Instant>,
 }
 
 /// The queue of tile jobs over all frames in flight; see the module docs.
@@ -165,6 +177,9 @@ pub struct TileQueue {
     remaining: BTreeMap<FrameId, usize>,
     /// Next job id to assign.
     next_job: JobId,
+    /// Moving average of the time from lease to accepted result, seconds
+    /// (`None` until the first result).
+    turnaround_s: Option<f64>,
 }
 
 impl TileQueue {
@@ -177,6 +192,7 @@ impl TileQueue {
             leases: HashMap::new(),
             remaining: BTreeMap::new(),
             next_job: 0,
+            turnaround_s: None,
         }
     }
 
@@ -191,7 +207,7 @@ impl TileQueue {
         for &tile in tiles {
             let id = self.next_job;
             self.next_job += 1;
-            self.jobs.insert(id, Job { frame_id, tile, holders: Vec::new() });
+            self.jobs.insert(id, Job { frame_id, tile, holders: Vec::new(), out_since: None });
             self.pending.insert(id);
         }
         self.remaining.insert(frame_id, tiles.len());
@@ -224,7 +240,8 @@ impl TileQueue {
 
     /// Hands `worker` the oldest pending job. When nothing is pending, the tail
     /// is short and `allow_duplicate` is set (the worker is idle), hands it a
-    /// copy of the oldest job it does not already hold instead.
+    /// copy of the oldest job it does not already hold that is late (out for
+    /// the policy's multiple of the turnaround), instead.
     pub fn next_job(&mut self, worker: WorkerId, now: Instant, allow_duplicate: bool) -> Option<Lease> {
         let deadline = now + self.policy.lease_timeout;
         let (id, duplicate) = match self.pending.pop_first() {
@@ -234,15 +251,23 @@ impl TileQueue {
                     return None;
                 }
                 let max = self.policy.max_copies;
+                // Before the first result (a worker took the first frames and
+                // stalled, say) nothing says what late is: any job may be copied.
+                let min_age = self.turnaround_s.map_or(0.0, |t| self.policy.duplicate_after * t);
+                let late =
+                    |j: &Job| j.out_since.is_some_and(|t| now.saturating_duration_since(t).as_secs_f64() >= min_age);
                 let id = self
                     .jobs
                     .iter()
-                    .find(|(_, j)| j.holders.len() < max && j.holders.iter().all(|&(w, _)| w != worker))
+                    .find(|(_, j)| j.holders.len() < max && j.holders.iter().all(|&(w, _)| w != worker) && late(j))
                     .map(|(&id, _)| id)?;
                 (id, true)
             }
         };
         let job = self.jobs.get_mut(&id).expect("pending job is outstanding");
+        if job.holders.is_empty() {
+            job.out_since = Some(now);
+        }
         job.holders.push((worker, deadline));
         self.leases.entry(worker).or_default().insert(id);
         Some(Lease { frame_id: job.frame_id, job_id: id, tile: job.tile, duplicate })
@@ -260,6 +285,11 @@ impl TileQueue {
             return Completion::Dropped;
         };
         self.pending.remove(&job_id);
+        if let Some(t) = job.out_since {
+            // A short memory (1/8 per result): the link or the view may change.
+            let s = now.saturating_duration_since(t).as_secs_f64();
+            self.turnaround_s = Some(self.turnaround_s.map_or(s, |m| m + (s - m) / 8.0));
+        }
         for (w, _) in &job.holders {
             if let Some(set) = self.leases.get_mut(w) {
                 set.remove(&job_id);
@@ -304,6 +334,7 @@ impl TileQueue {
                 keep
             });
             if job.holders.is_empty() {
+                job.out_since = None;
                 self.pending.insert(id);
             }
         }
@@ -325,8 +356,11 @@ impl TileQueue {
         for id in set {
             if let Some(job) = self.jobs.get_mut(&id) {
                 job.holders.retain(|&(w, _)| w != worker);
-                if job.holders.is_empty() && self.pending.insert(id) {
-                    requeued += 1;
+                if job.holders.is_empty() {
+                    job.out_since = None;
+                    if self.pending.insert(id) {
+                        requeued += 1;
+                    }
                 }
             }
         }
@@ -358,7 +392,12 @@ mod tests {
     }
 
     fn q() -> TileQueue {
-        TileQueue::new(QueuePolicy { lease_timeout: Duration::from_secs(1), duplicate_tail: 2, max_copies: 2 })
+        TileQueue::new(QueuePolicy {
+            lease_timeout: Duration::from_secs(1),
+            duplicate_tail: 2,
+            max_copies: 2,
+            duplicate_after: 0.0,
+        })
     }
 
     #[test]
@@ -476,6 +515,25 @@ mod tests {
     }
 
     #[test]
+    fn duplicates_wait_for_a_late_job() {
+        let now = t0();
+        let ms = Duration::from_millis;
+        let mut q = TileQueue::new(QueuePolicy { duplicate_after: 2.0, ..QueuePolicy::default() });
+        q.push_frame(0, &tiles_for(128, 32, 32, TileOrder::RowMajor));
+        let [a, b, c] = [(); 3].map(|_| q.next_job(1, now, false).unwrap());
+        let d = q.next_job(1, now + ms(60), false).unwrap();
+        // No result yet, so no turnaround: any job may be copied.
+        assert_eq!(q.next_job(2, now + ms(60), true).map(|l| l.job_id), Some(a.job_id));
+        // Turnaround 100 ms: jobs out for 200 ms and more are late.
+        q.complete(1, a.job_id, now + ms(100));
+        assert!(q.next_job(3, now + ms(150), true).is_none(), "b and c are out 150 ms");
+        assert_eq!(q.next_job(2, now + ms(250), true).map(|l| l.job_id), Some(b.job_id));
+        assert_eq!(q.next_job(3, now + ms(250), true).map(|l| l.job_id), Some(c.job_id));
+        assert!(q.next_job(4, now + ms(250), true).is_none(), "d is out 190 ms");
+        assert_eq!(q.next_job(4, now + ms(300), true).map(|l| l.job_id), Some(d.job_id));
+    }
+
+    #[test]
     fn gone_worker_with_duplicated_job_does_not_requeue_it() {
         let now = t0();
         let mut q = q();
@@ -521,6 +579,7 @@ mod tests {
                 lease_timeout: Duration::from_millis(50),
                 duplicate_tail: 4,
                 max_copies: 2,
+                duplicate_after: if seed % 2 == 0 { 0.0 } else { 2.0 },
             });
             let start = Instant::now();
             let tiles = tiles_for(80, 48, 16, TileOrder::Morton);

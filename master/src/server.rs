@@ -14,6 +14,9 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
 
+/// Frames that may start beyond `--pipeline` while a worker idles (see `Hub::refill`).
+const IDLE_EXTRA_FRAMES: usize = 2;
+
 use futures::{SinkExt, StreamExt};
 use rtrt_core::CameraDesc;
 use rtrt_proto::aovs::{DEPTH_BYTES_PER_PIXEL, NORMAL_BYTES_PER_PIXEL};
@@ -159,8 +162,14 @@ impl Hub {
     }
 
     /// Starts frames until the pipeline is full or the frame limit is reached.
-    fn refill(&mut self, now: Instant) {
-        while self.assembler.in_progress() < self.cfg.pipeline
+    /// With `idle_worker` (a worker has a free thread and nothing is pending)
+    /// and a pipeline of 2 or more, up to [`IDLE_EXTRA_FRAMES`] more frames
+    /// start: otherwise a worker whose window holds every tile in flight (a
+    /// big or early one) leaves a newcomer only tail duplicates.
+    fn refill(&mut self, now: Instant, idle_worker: bool) {
+        let grow = idle_worker && self.cfg.pipeline >= 2 && self.queue.pending_len() == 0;
+        let limit = self.cfg.pipeline + if grow { IDLE_EXTRA_FRAMES } else { 0 };
+        while self.assembler.in_progress() < limit
             && !matches!(self.cfg.frames, Some(limit) if self.next_frame >= limit)
             && !self.finished.is_cancelled()
         {
@@ -196,7 +205,7 @@ impl Hub {
 
     /// Hands `conn` jobs until its window is full; returns the messages to send.
     fn fill(&mut self, conn: &mut ConnJobs, now: Instant) -> Vec<MasterMsg> {
-        self.refill(now);
+        self.refill(now, conn.sent.len() < conn.threads);
         let mut out = Vec::new();
         let oldest = self.frames.keys().next().copied().unwrap_or(0);
         conn.announced.retain(|&f| f >= oldest);

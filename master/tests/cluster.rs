@@ -493,7 +493,8 @@ async fn verify_catches_a_lying_worker() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn verify_passes_honest_workers() {
     let cache = tempfile::tempdir().unwrap();
-    let m = start_master_with("builtin:cornell", Some(4), CameraChoice::Orbit(2.0), |c| c.verify_every = Some(2)).await;
+    let m =
+        start_master_with("builtin:cornell", Some(12), CameraChoice::Orbit(2.0), |c| c.verify_every = Some(2)).await;
     let _workers: Vec<_> = (0..2).map(|_| start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()))).collect();
     let (summary, frames) = finish(m).await;
     assert_frames_exact("builtin:cornell", &frames);
