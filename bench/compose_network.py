@@ -99,7 +99,8 @@ def override_file(scene, width, height, frames, enc, threads, camera_flags, mast
     return f.name
 
 
-STATS_LINE = re.compile(r"stats fps=([\d.]+) wire_mb_s=([\d.]+) raw_mb_s=([\d.]+) workers=(\d+) frames=(\d+)")
+# The master's once-a-second line: "fps=12.3 wire_mb_s=4.56 raw_mb_s=... (more fields)".
+STATS_LINE = re.compile(r"\bfps=([\d.]+) wire_mb_s=([\d.]+)")
 
 
 def steady_wire_mb_s(log):
@@ -159,7 +160,10 @@ def run_one(a, scene, size, workers, link, enc, delay_ms=0.0):
         "wire_mb_per_s": steady,
         "link_share": steady * 1e6 * 8 / bits if bits and steady else None,
         "bound_fps": bound,
-        "fps_over_bound": st["fps_median"] / bound if bound else None,
+        # Frames over time against a bound from the mean bytes per frame: the
+        # consistent pair (a median of per-frame rates is not, when frames
+        # arrive unevenly).
+        "fps_over_bound": st["fps_mean"] / bound if bound else None,
     }
     print(json.dumps(row), flush=True)
     return row
@@ -170,10 +174,12 @@ def fmt(v, spec):
 
 
 def table(rows):
-    """Markdown. "wire MB/s" is the master's median frame rate times its wire bytes per frame
-    (the rate while frames flow; the once-a-second log figure is in the JSON as wire_mb_per_s)."""
+    """Markdown. "fps" is the master's fps_mean (frames over time; older rows without it: the
+    median), "wire MB/s" that times its wire bytes per frame (the rate while frames flow; the
+    once-a-second log figure is in the JSON as wire_mb_per_s)."""
     for r in rows:
-        r["wire_mb_per_s"] = r["fps"] * r["wire_bytes_per_frame"] / 1e6
+        r["fps_shown"] = r.get("fps_mean", r["fps"])
+        r["wire_mb_per_s"] = r["fps_shown"] * r["wire_bytes_per_frame"] / 1e6
         bits = LINK_BITS.get(r["link"])
         r["link_share"] = r["wire_mb_per_s"] * 8e6 / bits if bits else None
     out = [
@@ -190,7 +196,7 @@ def table(rows):
                 r["link"],
                 fmt(r.get("delay_ms", 0.0), "g"),
                 r["encoding"],
-                fmt(r["fps"], ".1f"),
+                fmt(r["fps_shown"], ".1f"),
                 fmt(r["wire_bytes_per_frame"] / 1e3, ".0f"),
                 fmt(r["compression_ratio"], ".2f"),
                 fmt(r["wire_mb_per_s"], ".3g"),

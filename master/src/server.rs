@@ -14,9 +14,6 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
 
-/// Frames that may start beyond `--pipeline` while a worker idles (see `Hub::refill`).
-const IDLE_EXTRA_FRAMES: usize = 2;
-
 use futures::{SinkExt, StreamExt};
 use rtrt_core::CameraDesc;
 use rtrt_proto::aovs::{DEPTH_BYTES_PER_PIXEL, NORMAL_BYTES_PER_PIXEL};
@@ -105,6 +102,8 @@ pub(crate) struct Hub {
     next_verify: u64,
     /// Fires when the frame limit is reached.
     finished: CancellationToken,
+    /// Render threads of each connection that has the scene and takes work.
+    ready_threads: HashMap<WorkerId, usize>,
 }
 
 /// What the hub should do with a result (chosen when the job was sent).
@@ -140,6 +139,7 @@ impl Hub {
             last_frame: None,
             verify: VecDeque::new(),
             next_verify: 0,
+            ready_threads: HashMap::new(),
             finished,
             path,
             cfg,
@@ -162,14 +162,8 @@ impl Hub {
     }
 
     /// Starts frames until the pipeline is full or the frame limit is reached.
-    /// With `idle_worker` (a worker has a free thread and nothing is pending)
-    /// and a pipeline of 2 or more, up to [`IDLE_EXTRA_FRAMES`] more frames
-    /// start: otherwise a worker whose window holds every tile in flight (a
-    /// big or early one) leaves a newcomer only tail duplicates.
-    fn refill(&mut self, now: Instant, idle_worker: bool) {
-        let grow = idle_worker && self.cfg.pipeline >= 2 && self.queue.pending_len() == 0;
-        let limit = self.cfg.pipeline + if grow { IDLE_EXTRA_FRAMES } else { 0 };
-        while self.assembler.in_progress() < limit
+    fn refill(&mut self, now: Instant) {
+        while self.assembler.in_progress() < self.cfg.pipeline
             && !matches!(self.cfg.frames, Some(limit) if self.next_frame >= limit)
             && !self.finished.is_cancelled()
         {
@@ -205,11 +199,18 @@ impl Hub {
 
     /// Hands `conn` jobs until its window is full; returns the messages to send.
     fn fill(&mut self, conn: &mut ConnJobs, now: Instant) -> Vec<MasterMsg> {
-        self.refill(now, conn.sent.len() < conn.threads);
+        self.refill(now);
         let mut out = Vec::new();
         let oldest = self.frames.keys().next().copied().unwrap_or(0);
         conn.announced.retain(|&f| f >= oldest);
-        let window = conn.window.size();
+        // No connection holds more than its threads' share of the tiles in
+        // flight: a big or early worker's window could otherwise take every
+        // tile of the frames in the pipeline, leaving a newcomer only the
+        // tail duplicates of late jobs.
+        let in_flight = self.queue.pending_len() + self.queue.outstanding_len();
+        let all_threads = self.ready_threads.values().sum::<usize>().max(conn.threads);
+        let share = (in_flight * conn.threads).div_ceil(all_threads).max(conn.threads);
+        let window = conn.window.size().min(share);
         while conn.sent.len() < window {
             let idle = conn.sent.len() < conn.threads;
             let (frame_id, job_id, tile, kind) = if let Some(v) = self.take_verify(conn.id) {
@@ -471,6 +472,7 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, shared: Arc<Shared>) {
     }
     {
         let mut hub = shared.lock();
+        hub.ready_threads.remove(&id);
         let requeued = hub.queue.worker_gone(id);
         if !matches!(end, ConnEnd::Stopped) {
             // Jobs still out when the run ends are not lost, just unwanted.
@@ -583,6 +585,7 @@ async fn connection_loop(
                 }
                 info!(worker = id, name, triangles = stats.triangles, build_ms = stats.build_ms, "worker ready");
                 ready = true;
+                shared.lock().ready_threads.insert(id, threads);
             }
             WorkerMsg::SceneError { message, .. } => {
                 return ConnEnd::Failed(format!("could not load the scene: {message}"));
