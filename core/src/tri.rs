@@ -215,7 +215,7 @@ pub enum TriangleTestKind {
     Bary,
     /// Woop, Benthin and Wald's watertight test ([`crate::watertight::Watertight`]):
     /// the default, since no ray escapes a closed mesh through it and it
-    /// costs 5-9 % of packet primary-ray throughput (BENCHMARKS.md, "Accuracy").
+    /// costs 0-7 % of packet primary-ray throughput (BENCHMARKS.md, "Accuracy").
     #[default]
     Watertight,
 }

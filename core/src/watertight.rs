@@ -107,23 +107,35 @@ impl<F: Real> WatertightRay<F> {
         }
     }
 
-    /// Components `(kx, ky, kz)` of `p - org`. With uniform axes the scalar
-    /// vertex is permuted before it is broadcast (three scalar loads instead
-    /// of selecting among vectors); the lanes get the same values either
-    /// way, since subtraction is per component.
+    /// Components `(kx, ky, kz)` of `p - org` for the triangle's three
+    /// vertices, deciding the axis case once per triangle. With uniform axes
+    /// each scalar vertex is permuted before it is broadcast (scalar loads
+    /// instead of selecting among vectors); the lanes get the same values
+    /// either way, since subtraction is per component. No closures here: this
+    /// runs inside the packet paths' `#[target_feature]` kernels.
     #[inline(always)]
-    fn relative(&self, p: Vec3) -> (F, F, F) {
+    fn relative(&self, tri: &WatertightTri) -> [(F, F, F); 3] {
         match self.uniform {
-            Some([x, y, z]) => {
-                let p = p.to_array();
-                (
-                    F::splat(p[x as usize]) - self.org_k.x,
-                    F::splat(p[y as usize]) - self.org_k.y,
-                    F::splat(p[z as usize]) - self.org_k.z,
-                )
+            Some(k) => {
+                [self.relative_uniform(tri.a, k), self.relative_uniform(tri.b, k), self.relative_uniform(tri.c, k)]
             }
-            None => self.permute(&V3::<F>::splat(p).sub(self.org)),
+            None => [
+                self.permute(&V3::<F>::splat(tri.a).sub(self.org)),
+                self.permute(&V3::<F>::splat(tri.b).sub(self.org)),
+                self.permute(&V3::<F>::splat(tri.c).sub(self.org)),
+            ],
         }
+    }
+
+    /// `p - org` in the axes `k`, permuting the scalar `p` before the broadcast.
+    #[inline(always)]
+    fn relative_uniform(&self, p: Vec3, [x, y, z]: [u8; 3]) -> (F, F, F) {
+        let p = p.to_array();
+        (
+            F::splat(p[x as usize]) - self.org_k.x,
+            F::splat(p[y as usize]) - self.org_k.y,
+            F::splat(p[z as usize]) - self.org_k.z,
+        )
     }
 }
 
@@ -222,9 +234,7 @@ impl TriangleTest for Watertight {
     #[inline(always)]
     fn intersect<F: Real>(tri: &WatertightTri, ray: &WatertightRay<F>, t_min: F, t_max: F) -> TriHit<F> {
         let zero = F::splat(0.0);
-        let (a_x, a_y, a_z) = ray.relative(tri.a);
-        let (b_x, b_y, b_z) = ray.relative(tri.b);
-        let (c_x, c_y, c_z) = ray.relative(tri.c);
+        let [(a_x, a_y, a_z), (b_x, b_y, b_z), (c_x, c_y, c_z)] = ray.relative(tri);
         let ax = a_x - ray.sx * a_z;
         let ay = a_y - ray.sy * a_z;
         let bx = b_x - ray.sx * b_z;
@@ -283,8 +293,8 @@ impl TriangleTest for Watertight {
         let delta_x = g5 * (max_xt + max_zt);
         let delta_y = g5 * (max_yt + max_zt);
         let delta_e = F::splat(2.0) * (g2 * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
-        // The bound scales by |1 / det| like t; the rounding of t = tn / det
-        // in two steps adds at most one ulp, far inside the factor 3.
+        // The bound scales by |1 / det| like t; computing t as tn * (1 / det)
+        // rather than tn / det adds at most one rounding, far inside the factor 3.
         let delta_t = F::splat(3.0) * (g3 * max_e * max_zt + delta_e * max_zt + delta_z * max_e) * inv.abs();
         let mask = in_range.and(t.gt(delta_t));
         TriHit { mask, inside, t, u, v }

@@ -44,9 +44,8 @@ pub struct Args {
     /// Image height in pixels.
     #[arg(long, default_value_t = 512)]
     pub height: u32,
-    /// Tile edge in pixels (one job per tile). 64 rather than 32: each result
-    /// costs wakeups on both sides, and with 32 (0.5 ms of conference per
-    /// tile) two local workers drew 18-23 fps where 64 drew 26-30 (BENCHMARKS.md).
+    /// Tile edge in pixels (one job per tile); the default's reason is at
+    /// [`DEFAULT_TILE_SIZE`].
     #[arg(long, default_value_t = DEFAULT_TILE_SIZE)]
     pub tile_size: u32,
     /// Reflection bounces after the primary hit.
@@ -74,7 +73,7 @@ pub struct Args {
     #[arg(long, default_value = "auto")]
     pub mode: TraceMode,
     /// Ray/triangle test workers run: watertight (Woop et al. 2013, no
-    /// cracks) or bary (the paper's, 5-9 % faster). Every worker runs the same one.
+    /// cracks) or bary (the paper's, 0-7 % faster in packets). Every worker runs the same one.
     #[arg(long, default_value = "watertight")]
     pub triangle_test: TriangleTestKind,
     /// Never open a window.
@@ -142,9 +141,9 @@ pub struct Args {
     pub worker_timeout_ms: u64,
 }
 
-/// Default tile edge of the cluster's jobs: 128 measured 1-23 % faster
-/// than 64 for two local workers on two cores (BENCHMARKS.md, "Tile size"),
-/// as every tile costs wakeups in three processes.
+/// Default tile edge of the cluster's jobs. Every result costs wakeups in
+/// three processes on two cores: two local workers drew 18-23 fps with 32,
+/// 26-30 with 64 and 1-23 % more with 128 (BENCHMARKS.md, "Tile size").
 pub const DEFAULT_TILE_SIZE: u32 = 128;
 /// Default jobs in flight per worker thread (before the round trip is known):
 /// enough that a render thread still has work when the master's process is

@@ -67,7 +67,7 @@ struct RenderArgs {
     #[arg(long, default_value_t = 3)]
     max_depth: u32,
     /// Ray/triangle test: watertight (Woop, Benthin and Wald 2013; no ray slips between triangles) or
-    /// bary (the paper's projected barycentric test, 5-9 % faster). Each gives the same pixels in every mode.
+    /// bary (the paper's projected barycentric test, 0-7 % faster in packets). Each gives the same pixels in every mode.
     #[arg(long, default_value = "watertight")]
     triangle_test: TriangleTestKind,
     /// Tile edge in pixels.
