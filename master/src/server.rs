@@ -459,7 +459,16 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, shared: Arc<Shared>) {
         Ok::<_, ProtoError>(())
     });
 
-    let end = connection_loop(&shared, &hello.name, id, threads, &tx, &mut source).await;
+    let mut conn = {
+        let hub = shared.lock();
+        let window = JobWindow::new(threads, hub.cfg.jobs_per_thread);
+        ConnJobs { id, threads, window, aovs: hub.wants_aovs(), announced: BTreeSet::new(), sent: HashMap::new() }
+    };
+    let end = connection_loop(&shared, &hello.name, &mut conn, &tx, &mut source).await;
+    // Queue jobs it took and never answered: re-queued below, or already
+    // finished by a tail copy (which is why this differs from the re-queued
+    // count).
+    let unanswered = conn.sent.values().filter(|(_, _, kind)| matches!(kind, SentKind::Queue)).count();
     match &end {
         ConnEnd::Stopped => {
             let _ = tx.send(MasterMsg::Shutdown { reason: "the master is shutting down".into() });
@@ -477,10 +486,11 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, shared: Arc<Shared>) {
         if !matches!(end, ConnEnd::Stopped) {
             // Jobs still out when the run ends are not lost, just unwanted.
             hub.stats.lost_jobs += requeued as u64;
+            hub.stats.abandoned_jobs += unanswered as u64;
         }
         hub.stats.worker_left(id, Instant::now());
-        if requeued > 0 && !matches!(end, ConnEnd::Stopped) {
-            info!(worker = id, "{requeued} jobs back in the queue");
+        if unanswered > 0 && !matches!(end, ConnEnd::Stopped) {
+            info!(worker = id, "left {unanswered} jobs unanswered, {requeued} of them back in the queue");
         }
     }
     shared.bump();
@@ -492,8 +502,7 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, shared: Arc<Shared>) {
 async fn connection_loop(
     shared: &Shared,
     name: &str,
-    id: WorkerId,
-    threads: usize,
+    conn: &mut ConnJobs,
     tx: &mpsc::UnboundedSender<MasterMsg>,
     source: &mut futures::stream::SplitStream<Framed<TcpStream, FrameCodec<WorkerMsg, MasterMsg>>>,
 ) -> ConnEnd {
@@ -504,11 +513,11 @@ async fn connection_loop(
         bundle: None,
         hash: scene.hash,
     });
-    let (heartbeat, timeout, window, aovs) = {
+    let (heartbeat, timeout) = {
         let hub = shared.lock();
-        (hub.cfg.heartbeat, hub.cfg.worker_timeout, JobWindow::new(threads, hub.cfg.jobs_per_thread), hub.wants_aovs())
+        (hub.cfg.heartbeat, hub.cfg.worker_timeout)
     };
-    let mut conn = ConnJobs { id, threads, window, aovs, announced: BTreeSet::new(), sent: HashMap::new() };
+    let (id, threads) = (conn.id, conn.threads);
     let mut mirror: HashMap<TileRect, Vec<u8>> = HashMap::new();
     let mut ready = false;
     let mut files_sent = false;
@@ -520,7 +529,7 @@ async fn connection_loop(
     let mut ping: Option<(u64, Instant)> = None;
     loop {
         if ready {
-            let msgs = shared.lock().fill(&mut conn, Instant::now());
+            let msgs = shared.lock().fill(conn, Instant::now());
             for m in msgs {
                 let _ = tx.send(m);
             }
@@ -594,12 +603,12 @@ async fn connection_loop(
                 return ConnEnd::Failed(format!("job {job_id} of frame {frame_id} failed: {message}"));
             }
             WorkerMsg::TileResult(r) => {
-                if let Err(end) = take_result(shared, &mut conn, &mut mirror, r, None, message_bytes) {
+                if let Err(end) = take_result(shared, conn, &mut mirror, r, None, message_bytes) {
                     return end;
                 }
             }
             WorkerMsg::TileResultWithAovs(r, a) => {
-                if let Err(end) = take_result(shared, &mut conn, &mut mirror, r, Some(a), message_bytes) {
+                if let Err(end) = take_result(shared, conn, &mut mirror, r, Some(a), message_bytes) {
                     return end;
                 }
             }

@@ -71,6 +71,10 @@ pub struct Stats {
     pub tiles: u64,
     /// Jobs taken back from a worker (disconnect, error, lease expiry).
     pub lost_jobs: u64,
+    /// Jobs a worker took and had not answered when its connection ended
+    /// (error, silence, disconnect): re-queued, or already finished by a
+    /// tail copy.
+    pub abandoned_jobs: u64,
     /// Workers that connected again under a name seen before.
     pub reconnects: u64,
     /// Tail duplicates handed out.
@@ -200,6 +204,7 @@ impl Stats {
             tiles_unchanged: 0,
             tiles: 0,
             lost_jobs: 0,
+            abandoned_jobs: 0,
             reconnects: 0,
             duplicates_sent: 0,
             results_dropped: 0,
@@ -348,6 +353,7 @@ impl Stats {
             "aov_raw_bytes": self.aov_raw_bytes,
             "tiles_unchanged": self.tiles_unchanged,
             "lost_jobs": self.lost_jobs,
+            "abandoned_jobs": self.abandoned_jobs,
             "reconnects": self.reconnects,
             "duplicates_sent": self.duplicates_sent,
             "results_dropped": self.results_dropped,
@@ -428,6 +434,7 @@ mod tests {
             "wire_mb_per_s",
             "raw_mb_per_s",
             "lost_jobs",
+            "abandoned_jobs",
             "duplicates_sent",
             "verify_mismatches",
             "message_bytes",

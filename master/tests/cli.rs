@@ -64,6 +64,7 @@ fn headless_run_writes_stats_and_png() {
         "compression_ratio",
         "tiles_unchanged",
         "lost_jobs",
+        "abandoned_jobs",
         "reconnects",
         "duplicates_sent",
         "verify_mismatches",

@@ -461,6 +461,20 @@ async fn tail_duplicates_route_around_a_stalled_worker() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn jobs_of_a_worker_that_quits_are_counted_as_abandoned() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master("builtin:cornell", Some(3), CameraChoice::Orbit(2.0)).await;
+    // The quitter takes the first jobs and drops its connection unanswered.
+    let quitter = fake_worker(&m.addr, "quitter", Fake::Stall).await;
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    quitter.abort();
+    let (_w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+    let (summary, frames) = finish(m).await;
+    assert_frames_exact("builtin:cornell", &frames);
+    assert!(summary.stats["abandoned_jobs"].as_u64().unwrap() >= 1, "{}", summary.stats);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn worker_still_loading_does_not_hold_back_others() {
     let cache = tempfile::tempdir().unwrap();
     let m = start_master("builtin:cornell", Some(3), CameraChoice::Static).await;

@@ -3,8 +3,9 @@
 # master and 3 workers with docker-compose, renders a fixed number of frames
 # headless, and on the way
 #   1. kills one worker container mid-run: every frame must still complete;
-#   2. cuts another worker off the network for a few seconds: its jobs must go
-#      back to the queue (lost jobs) and it must rejoin (a reconnect);
+#   2. cuts another worker off the network for a few seconds: its unanswered
+#      jobs must be counted as abandoned (re-queued, or finished by tail
+#      copies) and it must rejoin (a reconnect);
 #   3. compares the final frame with `rtrt-worker render` of the same view,
 #      pixel for pixel.
 # Everything is torn down at the end, also on failure. Needs a Docker engine
@@ -143,11 +144,14 @@ import json, sys
 st = json.load(open(sys.argv[1]))
 frames, name = int(sys.argv[2]), sys.argv[3]
 assert st["frames"] == frames, f"{st['frames']} frames shown, {frames} requested"
-assert st["lost_jobs"] >= 1, "no job was taken back from the killed or cut-off worker"
+# Their unanswered jobs went back to the queue (lost_jobs) or were finished
+# by tail copies first (then nothing is re-queued): both count as abandoned.
+assert st["abandoned_jobs"] >= 1, "the killed and cut-off workers left no job unanswered"
 assert st["reconnects"] >= 1, "no worker reconnected"
 mine = [w for w in st["workers"] if w["name"] == name]
 assert mine and mine[0]["tiles"] > 0, f"the cut-off worker {name} rendered nothing"
-print(f"compose test: {st['frames']} frames, {st['lost_jobs']} lost jobs re-queued, "
+print(f"compose test: {st['frames']} frames, {st['abandoned_jobs']} jobs abandoned, "
+      f"{st['lost_jobs']} re-queued, {st['duplicates_sent']} tail copies, "
       f"{st['reconnects']} reconnects, {st['fps_median']:.1f} fps, {st['wire_mb_per_s']:.2f} MB/s")
 EOF
 
