@@ -5,7 +5,8 @@
 //! (traversal step, triangle test, empty-space factor), for tuning them;
 //! `RTRT_TRIANGLE_TEST=watertight` runs the watertight test instead of bary,
 //! `RTRT_TRIANGLE_TEST=bary,watertight` alternates the two pass by pass on
-//! one tree (the fair comparison on a noisy machine).
+//! one tree (the fair comparison on a noisy machine); `RTRT_TRI_ORDER=input`
+//! keeps the triangles in file order instead of the leaves' order.
 use rtrt_core::kdtree::BuildOptions;
 use rtrt_core::{render_image_in, thread_pool, trace_primary_image, Camera, PreparedScene, RenderSettings};
 
@@ -21,6 +22,7 @@ fn main() {
         let v: Vec<f32> = costs.split(',').map(|x| x.parse().expect("RTRT_KD_COSTS=KT,KI,BONUS")).collect();
         (opts.traversal_cost, opts.intersect_cost, opts.empty_bonus) = (v[0], v[1], v[2]);
     }
+    opts.leaf_order = std::env::var("RTRT_TRI_ORDER").map_or(true, |v| v != "input");
     let scene = PreparedScene::build_with(desc, &opts).expect("scene builds");
     let t = &scene.stats().tree;
     println!(

@@ -168,8 +168,17 @@ impl PreparedScene {
             specular: mats_used().any(|m| m.specular != Vec3::ZERO) && !desc.lights.is_empty(),
         };
         let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let tree = kdtree::build(&corners, opts);
+        let mut tree = kdtree::build(&corners, opts);
         drop(corners);
+        if opts.leaf_order {
+            let perm = tree.renumber_by_leaves(tris.len());
+            tris = kdtree::permute(&tris, &perm);
+            sh.tri_positions = kdtree::permute(&sh.tri_positions, &perm);
+            sh.tri_material = kdtree::permute(&sh.tri_material, &perm);
+            sh.source_index = kdtree::permute(&sh.source_index, &perm);
+            sh.tri_normals = kdtree::permute(&sh.tri_normals, &perm);
+            sh.tri_texcoords = kdtree::permute(&sh.tri_texcoords, &perm);
+        }
         let camera = desc.camera.unwrap_or_else(|| auto_camera(&tree));
         let offset_scale = offset_scale(&tree);
         let stats = BuildStats {

@@ -81,7 +81,10 @@ fn degenerate_triangles_are_dropped_and_counted() {
     let s = PreparedScene::build(d).unwrap();
     assert_eq!(s.stats().degenerate_dropped, 2);
     assert_eq!(s.stats().triangles, 50);
-    assert_eq!(s.shading.source_index[49], 49);
+    // The kept triangles, renumbered in leaf order, are source triangles 0..50.
+    let mut kept = s.shading.source_index.clone();
+    kept.sort_unstable();
+    assert_eq!(kept, (0..50).collect::<Vec<u32>>());
 }
 
 #[test]
@@ -103,4 +106,60 @@ fn the_bundled_scene_matches_brute_force() {
         hits += b.is_some() as usize;
     }
     assert!(hits > 5000, "rays from inside the scene mostly hit ({hits})");
+}
+
+/// Numbering the triangles in leaf order (the default) is invisible: every
+/// ray hits the same source triangle at the same t, and the bundled scenes
+/// (textures, vertex normals, lights, reflections) render the same pixels,
+/// but where two triangles tie for the primary hit.
+#[test]
+fn leaf_order_numbering_changes_no_hit_and_no_pixel() {
+    let build =
+        |desc, leaf_order| PreparedScene::build_with(desc, &BuildOptions { leaf_order, ..Default::default() }).unwrap();
+    let (a, b) = (build(common::soup(2000, 8), true), build(common::soup(2000, 8), false));
+    assert_ne!(a.shading.source_index, b.shading.source_index, "leaf order renumbers");
+    let mut r = common::rng(77);
+    let mut mb = Mailbox::default();
+    let mut hits = 0;
+    for _ in 0..5000 {
+        let (o, d) = common::random_ray(&mut r);
+        let ray = TravRay::new(V3::splat(o), V3::splat(d));
+        let hit = |s: &PreparedScene, mb: &mut Mailbox| {
+            s.tree
+                .intersect(&s.tris, &ray, 0.0, f32::INFINITY, mb)
+                .map(|h| (h.t, s.shading.source_index[h.prim as usize]))
+        };
+        let (ha, hb) = (hit(&a, &mut mb), hit(&b, &mut mb));
+        assert_eq!(ha, hb, "ray {o} {d}");
+        hits += ha.is_some() as usize;
+    }
+    assert!(hits > 500, "{hits} hits");
+    for spec in ["builtin:default", "builtin:cornell"] {
+        let load = || rtrt_scenes::load_scene(spec).unwrap().desc;
+        let (a, b) = (build(load(), true), build(load(), false));
+        let settings = rtrt_core::RenderSettings { width: 96, height: 96, ..Default::default() };
+        let camera = rtrt_core::Camera::new(&a.camera_desc(), 96, 96).unwrap();
+        let pa = rtrt_core::render_image(&a, &camera, &settings, 1);
+        let pb = rtrt_core::render_image(&b, &camera, &settings, 1);
+        // Where two triangles are hit at exactly the same t (an edge or a
+        // corner two walls share), the lower index wins: with other numbers,
+        // the other one. Every other pixel must be the same.
+        let pool = rtrt_core::thread_pool(1);
+        let (ha, hb) = (
+            rtrt_core::trace_primary_image(&pool, &a, &camera, &settings),
+            rtrt_core::trace_primary_image(&pool, &b, &camera, &settings),
+        );
+        let source = |s: &PreparedScene, p: u32| s.shading.source_index.get(p as usize).copied();
+        let mut ties = 0;
+        for i in 0..pa.len() {
+            let same_hit = ha[i].t.to_bits() == hb[i].t.to_bits();
+            assert!(same_hit, "{spec}: pixel {i}: t {} against {}", ha[i].t, hb[i].t);
+            if source(&a, ha[i].prim) != source(&b, hb[i].prim) {
+                ties += 1;
+                continue;
+            }
+            assert!(pa[i] == pb[i], "{spec}: pixel {i} differs with the same primary hit");
+        }
+        assert!(ties * 100 < pa.len(), "{spec}: {ties} ties");
+    }
 }

@@ -33,6 +33,10 @@ pub struct BuildOptions {
     pub max_depth: Option<u32>,
     /// Build subtrees on all rayon threads.
     pub parallel: bool,
+    /// Number the triangles in the order the leaves reference them
+    /// ([`KdTree::renumber_by_leaves`], applied by
+    /// [`crate::PreparedScene::build_with`]).
+    pub leaf_order: bool,
 }
 
 impl Default for BuildOptions {
@@ -43,7 +47,14 @@ impl Default for BuildOptions {
     /// dragon, bunny, conference and sponza, single rays unchanged within noise,
     /// and trees with half the nodes (dragon 1.7M instead of 3.2M).
     fn default() -> Self {
-        BuildOptions { traversal_cost: 30.0, intersect_cost: 20.0, empty_bonus: 0.8, max_depth: None, parallel: true }
+        BuildOptions {
+            traversal_cost: 30.0,
+            intersect_cost: 20.0,
+            empty_bonus: 0.8,
+            max_depth: None,
+            parallel: true,
+            leaf_order: true,
+        }
     }
 }
 

@@ -4,6 +4,7 @@ mod aabb;
 mod build;
 pub mod large;
 mod node;
+mod order;
 pub mod packet;
 pub mod traverse;
 
@@ -11,5 +12,6 @@ pub use aabb::Aabb;
 pub use build::{build, BuildOptions, KdTree, TreeStats};
 pub use large::Frustum;
 pub use node::KdNode;
+pub use order::permute;
 pub use packet::{OctantGroups, PacketHit, PacketMailbox};
 pub use traverse::{Mailbox, MAX_STACK};
