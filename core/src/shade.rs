@@ -94,6 +94,41 @@ fn gather_v3<F: Real>(mut f: impl FnMut(usize) -> Vec3) -> V3<F> {
     V3::new(F::from_fn(|i| b[i].x), F::from_fn(|i| b[i].y), F::from_fn(|i| b[i].z))
 }
 
+/// Whether every lane holds the same triangle (a packet inside one large
+/// triangle, common in scenes of few triangles): then per-triangle data is
+/// fetched once and splat, which is exactly what the per-lane gather gives.
+#[inline(always)]
+fn same_prim<F: Real>(prim: &[u32; MAX_LANES]) -> bool {
+    let mut same = true;
+    for &p in &prim[1..F::LANES] {
+        same &= p == prim[0];
+    }
+    same
+}
+
+/// [`gather_v3`] of per-triangle data (`f(i)` depends only on lane `i`'s
+/// triangle), one fetch when `uniform` ([`same_prim`]).
+#[inline(always)]
+fn gather_tri_v3<F: Real>(uniform: bool, f: impl FnMut(usize) -> Vec3) -> V3<F> {
+    if uniform {
+        let mut f = f;
+        V3::splat(f(0))
+    } else {
+        gather_v3(f)
+    }
+}
+
+/// [`Real::from_fn`] of per-triangle data, as [`gather_tri_v3`].
+#[inline(always)]
+fn gather_tri<F: Real>(uniform: bool, f: impl FnMut(usize) -> f32) -> F {
+    if uniform {
+        let mut f = f;
+        F::splat(f(0))
+    } else {
+        F::from_fn(f)
+    }
+}
+
 #[inline(always)]
 fn offset_lanes<F: Real>(p: &V3<F>, n: &V3<F>, scale: f32) -> V3<F> {
     gather_v3(|i| offset_origin_scaled(p.lane(i), n.lane(i), scale))
@@ -135,20 +170,21 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
         if !h.mask.any() {
             return out;
         }
-        let s = surface::<F, TEX, VNORM>(scene, &h, &dir);
+        let s = surface::<F, TEX, VNORM>(scene, &h, same_prim::<F>(&h.prim), &dir);
         if depth == 0 {
             out.t = F::select(h.mask, h.t, out.t);
             out.normal = V3::select(h.mask, s.n, out.normal);
         }
+        let uniform = same_prim::<F>(&h.prim);
         let mat = |i: usize| &scene.materials[scene.shading.tri_material[h.prim[i] as usize] as usize];
-        let mut local = gather_v3::<F>(|i| mat(i).ambient).mul(V3::splat(scene.ambient));
+        let mut local = gather_tri_v3::<F>(uniform, |i| mat(i).ambient).mul(V3::splat(scene.ambient));
         let need_origin = LIGHTS || REFL;
         let origin = if need_origin { offset_lanes(&s.p, &s.ng, scene.offset_scale) } else { s.p };
         if LIGHTS {
-            local = add_lights(scene, tracer, &h, &s, &dir, &origin, local);
+            local = add_lights(scene, tracer, &h, uniform, &s, &dir, &origin, local);
         }
         let bounce = REFL && depth < max_depth;
-        let refl = if bounce { F::from_fn(|i| mat(i).reflectivity) } else { zero };
+        let refl = if bounce { gather_tri::<F>(uniform, |i| mat(i).reflectivity) } else { zero };
         let next = h.mask.and(refl.gt(zero));
         out.color = V3::select(h.mask, out.color.add(local.scale(weight * (one - refl))), out.color);
         if !bounce || !next.any() {
@@ -176,19 +212,20 @@ struct Surface<F: Real> {
 fn surface<F: Real, const TEX: bool, const VNORM: bool>(
     scene: &PreparedScene,
     h: &HitLanes<F>,
+    uniform: bool,
     dir: &V3<F>,
 ) -> Surface<F> {
     let zero = F::splat(0.0);
     let sh = &scene.shading;
     let prim = h.prim;
     let corner = |i: usize, c: usize| sh.positions[sh.tri_positions[prim[i] as usize][c] as usize];
-    let a = gather_v3::<F>(|i| corner(i, 0));
-    let b = gather_v3::<F>(|i| corner(i, 1));
-    let c = gather_v3::<F>(|i| corner(i, 2));
+    let a = gather_tri_v3::<F>(uniform, |i| corner(i, 0));
+    let b = gather_tri_v3::<F>(uniform, |i| corner(i, 1));
+    let c = gather_tri_v3::<F>(uniform, |i| corner(i, 2));
     let w0 = F::splat(1.0) - h.u - h.v;
     // From the barycentrics rather than org + t dir: the error does not grow with t.
     let p = a.add(b.sub(a).scale(h.u)).add(c.sub(a).scale(h.v));
-    let ng = gather_v3::<F>(|i| scene.tris[prim[i] as usize].normal()).normalize();
+    let ng = gather_tri_v3::<F>(uniform, |i| scene.tris[prim[i] as usize].normal()).normalize();
     let ng = V3::select(ng.dot(*dir).gt(zero), ng.neg(), ng);
     let mut n = ng;
     if VNORM {
@@ -203,9 +240,9 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
                 sh.normals[k as usize]
             }
         };
-        let n0 = gather_v3::<F>(|i| vn(i, 0));
-        let n1 = gather_v3::<F>(|i| vn(i, 1));
-        let n2 = gather_v3::<F>(|i| vn(i, 2));
+        let n0 = gather_tri_v3::<F>(uniform, |i| vn(i, 0));
+        let n1 = gather_tri_v3::<F>(uniform, |i| vn(i, 1));
+        let n2 = gather_tri_v3::<F>(uniform, |i| vn(i, 2));
         let ni = n0.scale(w0).add(n1.scale(h.u)).add(n2.scale(h.v)).normalize();
         let ni = V3::select(ni.dot(ng).lt(zero), ni.neg(), ni);
         // A zero interpolated normal normalises to NaN: keep the geometric one.
@@ -213,7 +250,7 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
         n = V3::select(ok, ni, ng);
     }
     let mat = |i: usize| &scene.materials[sh.tri_material[prim[i] as usize] as usize];
-    let mut albedo = gather_v3::<F>(|i| mat(i).diffuse);
+    let mut albedo = gather_tri_v3::<F>(uniform, |i| mat(i).diffuse);
     if TEX {
         let tex = gather_v3::<F>(|i| {
             let tc = sh.tri_texcoords.get(prim[i] as usize).copied().unwrap_or([NO_INDEX; 3]);
@@ -237,10 +274,12 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
 /// Phong (diffuse + specular) of every point light, each gated by an
 /// occlusion ray per lane from `origin` toward the light.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn add_lights<F: Real, T: RayTracer<F>>(
     scene: &PreparedScene,
     tracer: &mut T,
     h: &HitLanes<F>,
+    uniform: bool,
     s: &Surface<F>,
     dir: &V3<F>,
     origin: &V3<F>,
@@ -251,7 +290,7 @@ fn add_lights<F: Real, T: RayTracer<F>>(
     let specular = scene.features.specular;
     let mat = |i: usize| &scene.materials[scene.shading.tri_material[h.prim[i] as usize] as usize];
     let (ks, ns) = if specular {
-        (gather_v3::<F>(|i| mat(i).specular), F::from_fn(|i| mat(i).shininess))
+        (gather_tri_v3::<F>(uniform, |i| mat(i).specular), gather_tri::<F>(uniform, |i| mat(i).shininess))
     } else {
         (V3::new(zero, zero, zero), zero)
     };
