@@ -34,6 +34,18 @@ pub struct ShadingData {
     pub source_index: Vec<u32>,
 }
 
+impl ShadingData {
+    /// Reorders every per-triangle array by `perm` (`new[i] = old[perm[i]]`,
+    /// [`kdtree::permute`]); the vertex arrays stay as they are.
+    fn renumber_triangles(&mut self, perm: &[u32]) {
+        self.tri_positions = kdtree::permute(&self.tri_positions, perm);
+        self.tri_normals = kdtree::permute(&self.tri_normals, perm);
+        self.tri_texcoords = kdtree::permute(&self.tri_texcoords, perm);
+        self.tri_material = kdtree::permute(&self.tri_material, perm);
+        self.source_index = kdtree::permute(&self.source_index, perm);
+    }
+}
+
 /// What the shading of this scene needs, decided once from the scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SceneFeatures {
@@ -173,11 +185,7 @@ impl PreparedScene {
         if opts.leaf_order {
             let perm = tree.renumber_by_leaves(tris.len());
             tris = kdtree::permute(&tris, &perm);
-            sh.tri_positions = kdtree::permute(&sh.tri_positions, &perm);
-            sh.tri_material = kdtree::permute(&sh.tri_material, &perm);
-            sh.source_index = kdtree::permute(&sh.source_index, &perm);
-            sh.tri_normals = kdtree::permute(&sh.tri_normals, &perm);
-            sh.tri_texcoords = kdtree::permute(&sh.tri_texcoords, &perm);
+            sh.renumber_triangles(&perm);
         }
         let camera = desc.camera.unwrap_or_else(|| auto_camera(&tree));
         let offset_scale = offset_scale(&tree);

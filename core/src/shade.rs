@@ -109,9 +109,8 @@ fn same_prim<F: Real>(prim: &[u32; MAX_LANES]) -> bool {
 /// [`gather_v3`] of per-triangle data (`f(i)` depends only on lane `i`'s
 /// triangle), one fetch when `uniform` ([`same_prim`]).
 #[inline(always)]
-fn gather_tri_v3<F: Real>(uniform: bool, f: impl FnMut(usize) -> Vec3) -> V3<F> {
+fn gather_tri_v3<F: Real>(uniform: bool, mut f: impl FnMut(usize) -> Vec3) -> V3<F> {
     if uniform {
-        let mut f = f;
         V3::splat(f(0))
     } else {
         gather_v3(f)
@@ -120,9 +119,8 @@ fn gather_tri_v3<F: Real>(uniform: bool, f: impl FnMut(usize) -> Vec3) -> V3<F> 
 
 /// [`Real::from_fn`] of per-triangle data, as [`gather_tri_v3`].
 #[inline(always)]
-fn gather_tri<F: Real>(uniform: bool, f: impl FnMut(usize) -> f32) -> F {
+fn gather_tri<F: Real>(uniform: bool, mut f: impl FnMut(usize) -> f32) -> F {
     if uniform {
-        let mut f = f;
         F::splat(f(0))
     } else {
         F::from_fn(f)
@@ -170,12 +168,12 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
         if !h.mask.any() {
             return out;
         }
-        let s = surface::<F, TEX, VNORM>(scene, &h, same_prim::<F>(&h.prim), &dir);
+        let uniform = same_prim::<F>(&h.prim);
+        let s = surface::<F, TEX, VNORM>(scene, &h, uniform, &dir);
         if depth == 0 {
             out.t = F::select(h.mask, h.t, out.t);
             out.normal = V3::select(h.mask, s.n, out.normal);
         }
-        let uniform = same_prim::<F>(&h.prim);
         let mat = |i: usize| &scene.materials[scene.shading.tri_material[h.prim[i] as usize] as usize];
         let mut local = gather_tri_v3::<F>(uniform, |i| mat(i).ambient).mul(V3::splat(scene.ambient));
         let need_origin = LIGHTS || REFL;

@@ -483,15 +483,15 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, shared: Arc<Shared>) {
         let mut hub = shared.lock();
         hub.ready_threads.remove(&id);
         let requeued = hub.queue.worker_gone(id);
+        // Jobs still out when the run ends are not lost, just unwanted.
         if !matches!(end, ConnEnd::Stopped) {
-            // Jobs still out when the run ends are not lost, just unwanted.
             hub.stats.lost_jobs += requeued as u64;
             hub.stats.abandoned_jobs += unanswered as u64;
+            if unanswered > 0 {
+                info!(worker = id, "left {unanswered} jobs unanswered, {requeued} of them back in the queue");
+            }
         }
         hub.stats.worker_left(id, Instant::now());
-        if unanswered > 0 && !matches!(end, ConnEnd::Stopped) {
-            info!(worker = id, "left {unanswered} jobs unanswered, {requeued} of them back in the queue");
-        }
     }
     shared.bump();
     drop(tx);
