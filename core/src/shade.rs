@@ -12,6 +12,7 @@
 use crate::lanes::{Mask, Real, V3};
 use crate::prepared::PreparedScene;
 use crate::scene::NO_INDEX;
+use crate::texture::{sample_lanes, NO_TEXTURE};
 use glam::Vec3;
 
 /// Most lanes any [`Real`] has.
@@ -250,20 +251,23 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
     let mat = |i: usize| &scene.materials[sh.tri_material[prim[i] as usize] as usize];
     let mut albedo = gather_tri_v3::<F>(uniform, |i| mat(i).diffuse);
     if TEX {
-        let tex = gather_v3::<F>(|i| {
+        // Texcoords interpolated per lane, in SIMD, from the corners'
+        // (gathered); lanes on untextured triangles get NO_TEXTURE (white).
+        let mut tex = [NO_TEXTURE; MAX_LANES];
+        let mut st = [[0.0f32; MAX_LANES]; 6];
+        for i in 0..F::LANES {
             let tc = sh.tri_texcoords.get(prim[i] as usize).copied().unwrap_or([NO_INDEX; 3]);
-            match mat(i).diffuse_texture {
-                Some(t) if tc[0] != NO_INDEX => {
-                    let (u, v) = (h.u.lane(i), h.v.lane(i));
-                    let w = 1.0 - u - v;
-                    let uv = sh.texcoords[tc[0] as usize] * w
-                        + sh.texcoords[tc[1] as usize] * u
-                        + sh.texcoords[tc[2] as usize] * v;
-                    scene.textures[t as usize].sample_bilinear(uv.x, uv.y)
+            if let (Some(t), true) = (mat(i).diffuse_texture, tc[0] != NO_INDEX) {
+                tex[i] = t;
+                for (c, &k) in tc.iter().enumerate() {
+                    let q = sh.texcoords[k as usize];
+                    (st[c * 2][i], st[c * 2 + 1][i]) = (q.x, q.y);
                 }
-                _ => Vec3::ONE,
             }
-        });
+        }
+        let s = F::load(&st[0]) * w0 + F::load(&st[2]) * h.u + F::load(&st[4]) * h.v;
+        let t = F::load(&st[1]) * w0 + F::load(&st[3]) * h.u + F::load(&st[5]) * h.v;
+        let tex = sample_lanes::<F>(&scene.textures, &tex, s, t);
         albedo = albedo.mul(tex);
     }
     Surface { p, ng, n, albedo }

@@ -72,6 +72,8 @@ pub trait Real:
     fn sign_bit(self) -> Self::M;
     /// Absolute value.
     fn abs(self) -> Self;
+    /// Largest integer not above each lane (as `f32::floor`, exactly).
+    fn floor(self) -> Self;
     /// All lanes holding the bit pattern `v` (for integer payloads such as triangle ids).
     fn splat_bits(v: u32) -> Self;
     /// The bit pattern of lane `i`.

@@ -109,6 +109,10 @@ impl Real for f32 {
         f32::abs(self)
     }
     #[inline(always)]
+    fn floor(self) -> Self {
+        f32::floor(self)
+    }
+    #[inline(always)]
     fn splat_bits(v: u32) -> Self {
         f32::from_bits(v)
     }

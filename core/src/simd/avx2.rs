@@ -164,6 +164,11 @@ impl Real for F32x8 {
         unsafe { F32x8(_mm256_andnot_ps(_mm256_set1_ps(-0.0), self.0)) }
     }
     #[inline(always)]
+    fn floor(self) -> Self {
+        // SAFETY: see the module doc.
+        unsafe { F32x8(_mm256_floor_ps(self.0)) }
+    }
+    #[inline(always)]
     fn splat_bits(v: u32) -> Self {
         Self::splat(f32::from_bits(v))
     }

@@ -162,6 +162,11 @@ impl Real for F32x16 {
         }
     }
     #[inline(always)]
+    fn floor(self) -> Self {
+        // SAFETY: see the module doc. Round toward -inf (1), exceptions suppressed (8).
+        unsafe { F32x16(_mm512_roundscale_ps::<0x09>(self.0)) }
+    }
+    #[inline(always)]
     fn splat_bits(v: u32) -> Self {
         Self::splat(f32::from_bits(v))
     }

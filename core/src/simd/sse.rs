@@ -164,6 +164,11 @@ impl Real for F32x4 {
         unsafe { F32x4(_mm_andnot_ps(_mm_set1_ps(-0.0), self.0)) }
     }
     #[inline(always)]
+    fn floor(self) -> Self {
+        // SAFETY: see the module doc (roundps is SSE4.1).
+        unsafe { F32x4(_mm_floor_ps(self.0)) }
+    }
+    #[inline(always)]
     fn splat_bits(v: u32) -> Self {
         Self::splat(f32::from_bits(v))
     }
