@@ -6,7 +6,9 @@
 //! `RTRT_TRIANGLE_TEST=watertight` runs the watertight test instead of bary,
 //! `RTRT_TRIANGLE_TEST=bary,watertight` alternates the two pass by pass on
 //! one tree (the fair comparison on a noisy machine); `RTRT_TRI_ORDER=input`
-//! keeps the triangles in file order instead of the leaves' order.
+//! keeps the triangles in file order instead of the leaves' order;
+//! `RTRT_NO_LIGHTS=1` drops the scene's lights after the build (shading
+//! without shadow rays, to see what they cost).
 use rtrt_core::kdtree::BuildOptions;
 use rtrt_core::{render_image_in, thread_pool, trace_primary_image, Camera, PreparedScene, RenderSettings};
 
@@ -23,7 +25,11 @@ fn main() {
         (opts.traversal_cost, opts.intersect_cost, opts.empty_bonus) = (v[0], v[1], v[2]);
     }
     opts.leaf_order = std::env::var("RTRT_TRI_ORDER").map_or(true, |v| v != "input");
-    let scene = PreparedScene::build_with(desc, &opts).expect("scene builds");
+    let mut scene = PreparedScene::build_with(desc, &opts).expect("scene builds");
+    if std::env::var_os("RTRT_NO_LIGHTS").is_some() {
+        scene.lights.clear();
+        (scene.features.lights, scene.features.specular) = (false, false);
+    }
     let t = &scene.stats().tree;
     println!(
         "tree: {} nodes, {} leaves, depth {} (mean {:.1}), {:.2} tris/leaf, SAH cost {:.1}",

@@ -21,7 +21,7 @@ pub mod scene;
 pub mod shade;
 pub mod simd;
 pub mod srgb;
-mod texture;
+pub mod texture;
 pub mod tri;
 pub mod watertight;
 

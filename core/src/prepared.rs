@@ -5,7 +5,8 @@
 //! coordinates, materials) lives in [`ShadingData`], touched once per hit.
 
 use crate::kdtree::{self, BuildOptions, KdTree, TreeStats};
-use crate::scene::{CameraDesc, Material, PointLight, SceneDesc, SceneError, Texture, NO_INDEX};
+use crate::scene::{CameraDesc, Material, PointLight, SceneDesc, SceneError, NO_INDEX};
+use crate::texture::PackedTexture;
 use crate::tri::TriAccel;
 use glam::{Vec2, Vec3};
 use std::sync::OnceLock;
@@ -98,8 +99,8 @@ pub struct PreparedScene {
     pub shading: ShadingData,
     /// Materials.
     pub materials: Vec<Material>,
-    /// Textures.
-    pub textures: Vec<Texture>,
+    /// Textures, in their trace-time form.
+    pub textures: Vec<PackedTexture>,
     /// Point lights.
     pub lights: Vec<PointLight>,
     /// Ambient light colour.
@@ -179,6 +180,7 @@ impl PreparedScene {
             vertex_normals: any_normals,
             specular: mats_used().any(|m| m.specular != Vec3::ZERO) && !desc.lights.is_empty(),
         };
+        let textures: Vec<PackedTexture> = desc.textures.iter().map(PackedTexture::new).collect();
         let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
         let mut tree = kdtree::build(&corners, opts);
         drop(corners);
@@ -196,14 +198,14 @@ impl PreparedScene {
             tree: tree.stats.clone(),
             prepare_ms,
             triaccel_bytes: tris.len() * std::mem::size_of::<TriAccel>(),
-            shading_bytes: shading_bytes(&sh, &desc.textures),
+            shading_bytes: shading_bytes(&sh, &textures),
         };
         Ok(PreparedScene {
             tris,
             tree,
             shading: sh,
             materials: desc.materials,
-            textures: desc.textures,
+            textures,
             lights: desc.lights,
             ambient: desc.ambient,
             background: desc.background,
@@ -245,7 +247,7 @@ impl PreparedScene {
     }
 }
 
-fn shading_bytes(sh: &ShadingData, textures: &[Texture]) -> usize {
+fn shading_bytes(sh: &ShadingData, textures: &[PackedTexture]) -> usize {
     use std::mem::size_of_val;
     size_of_val(sh.positions.as_slice())
         + size_of_val(sh.tri_positions.as_slice())
@@ -255,7 +257,7 @@ fn shading_bytes(sh: &ShadingData, textures: &[Texture]) -> usize {
         + size_of_val(sh.tri_texcoords.as_slice())
         + size_of_val(sh.tri_material.as_slice())
         + size_of_val(sh.source_index.as_slice())
-        + textures.iter().map(|t| size_of_val(t.texels.as_slice())).sum::<usize>()
+        + textures.iter().map(PackedTexture::bytes).sum::<usize>()
 }
 
 /// The offset scale of a scene: its largest extent (of the tree's bounds)

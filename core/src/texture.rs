@@ -1,11 +1,109 @@
 //! Texture sampling: bilinear with wrap-around addressing, one texel at a
 //! time ([`Texture::sample_bilinear`], the reference) or for a vector of
-//! lanes at once ([`sample_lanes`], what the packet shader runs).
+//! lanes at once ([`sample_lanes`], what the packet shader runs), on the
+//! trace-time texel store [`PackedTexture`].
 
 use crate::lanes::{Mask, Real, V3};
 use crate::scene::Texture;
 use crate::shade::MAX_LANES;
 use glam::Vec3;
+use std::collections::HashMap;
+
+/// A texture as the renderer keeps it: the same texels as the scene's
+/// [`Texture`], stored compactly where that loses nothing.
+///
+/// Shading fetches four texels per lane at scattered places (a minified
+/// texture: every pixel lands somewhere else), so texel memory is cache
+/// misses; a profile of the textured terrain put a sixth of its shaded frame
+/// on them. Nearly every texture comes from 8-bit images, whose channels take
+/// at most 256 distinct values: those are kept as one byte per channel into a
+/// 256-entry table of the exact `f32` values (4 bytes per texel against 12),
+/// so every fetch returns the very value the scene held.
+#[derive(Clone, Debug)]
+pub struct PackedTexture {
+    /// Name (usually the file), for diagnostics only.
+    pub name: String,
+    /// Width in texels.
+    pub width: u32,
+    /// Height in texels.
+    pub height: u32,
+    texels: Texels,
+}
+
+#[derive(Clone, Debug)]
+enum Texels {
+    /// Channel codes (RGB and a pad byte, one aligned load) into `values`.
+    Table { values: Box<[f32; 256]>, codes: Vec<[u8; 4]> },
+    /// More than 256 distinct channel values: the texels as given.
+    Full(Vec<[f32; 3]>),
+}
+
+impl PackedTexture {
+    /// The texels of `t`, in the compact form when it is exact.
+    pub fn new(t: &Texture) -> PackedTexture {
+        let mut code: HashMap<u32, u8> = HashMap::new();
+        let mut values = Box::new([0.0f32; 256]);
+        let fits = t.texels.iter().flatten().all(|c| {
+            let n = code.len();
+            match code.get(&c.to_bits()) {
+                Some(_) => true,
+                None if n < 256 => {
+                    code.insert(c.to_bits(), n as u8);
+                    values[n] = *c;
+                    true
+                }
+                None => false,
+            }
+        });
+        let texels = if fits {
+            let codes = t.texels.iter().map(|p| {
+                let [r, g, b] = p.map(|c| code[&c.to_bits()]);
+                [r, g, b, 0]
+            });
+            Texels::Table { values, codes: codes.collect() }
+        } else {
+            Texels::Full(t.texels.clone())
+        };
+        PackedTexture { name: t.name.clone(), width: t.width, height: t.height, texels }
+    }
+
+    /// Whether the texels are in the one-byte-per-channel form.
+    pub fn is_compact(&self) -> bool {
+        matches!(self.texels, Texels::Table { .. })
+    }
+
+    /// Bytes of texel storage.
+    pub fn bytes(&self) -> usize {
+        match &self.texels {
+            Texels::Table { values, codes } => std::mem::size_of_val(values.as_slice()) + codes.len() * 4,
+            Texels::Full(t) => std::mem::size_of_val(t.as_slice()),
+        }
+    }
+
+    fn len(&self) -> usize {
+        match &self.texels {
+            Texels::Table { codes, .. } => codes.len(),
+            Texels::Full(t) => t.len(),
+        }
+    }
+
+    /// Texel `i` (row-major from the top row), exactly as the scene's texture holds it.
+    #[inline(always)]
+    pub fn texel(&self, i: usize) -> [f32; 3] {
+        match &self.texels {
+            Texels::Table { values, codes } => {
+                let c = codes[i];
+                [values[c[0] as usize], values[c[1] as usize], values[c[2] as usize]]
+            }
+            Texels::Full(t) => t[i],
+        }
+    }
+
+    /// [`Texture::sample_bilinear`] of the texture this was made from.
+    pub fn sample_bilinear(&self, u: f32, v: f32) -> Vec3 {
+        bilinear(self.width, self.height, self.len(), |i| self.texel(i), u, v)
+    }
+}
 
 /// A lane of [`sample_lanes`] with no texture: its colour is white.
 pub(crate) const NO_TEXTURE: u32 = u32::MAX;
@@ -22,7 +120,7 @@ pub(crate) const NO_TEXTURE: u32 = u32::MAX;
 /// later use maps the two to the same result). Only the four texel loads per
 /// lane stay scalar.
 #[inline(always)]
-pub(crate) fn sample_lanes<F: Real>(textures: &[Texture], tex: &[u32; MAX_LANES], u: F, v: F) -> V3<F> {
+pub(crate) fn sample_lanes<F: Real>(textures: &[PackedTexture], tex: &[u32; MAX_LANES], u: F, v: F) -> V3<F> {
     let zero = F::splat(0.0);
     let one = F::splat(1.0);
     let (mut w, mut h) = ([1.0f32; MAX_LANES], [1.0f32; MAX_LANES]);
@@ -30,7 +128,7 @@ pub(crate) fn sample_lanes<F: Real>(textures: &[Texture], tex: &[u32; MAX_LANES]
     for i in 0..F::LANES {
         match textures.get(tex[i] as usize) {
             None => white |= 1 << i,
-            Some(t) if t.texels.is_empty() || !(u.lane(i).is_finite() && v.lane(i).is_finite()) => black |= 1 << i,
+            Some(t) if t.len() == 0 || !(u.lane(i).is_finite() && v.lane(i).is_finite()) => black |= 1 << i,
             Some(t) => (w[i], h[i]) = (t.width as i64 as f32, t.height as i64 as f32),
         }
     }
@@ -53,7 +151,7 @@ pub(crate) fn sample_lanes<F: Real>(textures: &[Texture], tex: &[u32; MAX_LANES]
         let (tw, th) = (t.width as i64, t.height as i64);
         let (xi, yi) = (x0.lane(i) as i64, y0.lane(i) as i64);
         for (c, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
-            let texel = t.texels[((yi + dy).rem_euclid(th) * tw + (xi + dx).rem_euclid(tw)) as usize];
+            let texel = t.texel(((yi + dy).rem_euclid(th) * tw + (xi + dx).rem_euclid(tw)) as usize);
             for k in 0..3 {
                 texels[c * 3 + k][i] = texel[k];
             }
@@ -77,24 +175,27 @@ impl Texture {
     /// in both directions; v = 0 is the bottom row (OBJ convention). Non-finite
     /// coordinates give black.
     pub fn sample_bilinear(&self, u: f32, v: f32) -> Vec3 {
-        if !(u.is_finite() && v.is_finite()) || self.texels.is_empty() {
-            return Vec3::ZERO;
-        }
-        let (w, h) = (self.width as i64, self.height as i64);
-        // Reduce first so huge coordinates keep their fraction.
-        let x = u.rem_euclid(1.0) * w as f32 - 0.5;
-        let y = (1.0 - v.rem_euclid(1.0)) * h as f32 - 0.5;
-        let (x0, y0) = (x.floor(), y.floor());
-        let (fx, fy) = (x - x0, y - y0);
-        let (x0, y0) = (x0 as i64, y0 as i64);
-        let at = |xi: i64, yi: i64| {
-            let t = self.texels[(yi.rem_euclid(h) * w + xi.rem_euclid(w)) as usize];
-            Vec3::from(t)
-        };
-        let top = at(x0, y0) * (1.0 - fx) + at(x0 + 1, y0) * fx;
-        let bottom = at(x0, y0 + 1) * (1.0 - fx) + at(x0 + 1, y0 + 1) * fx;
-        top * (1.0 - fy) + bottom * fy
+        bilinear(self.width, self.height, self.texels.len(), |i| self.texels[i], u, v)
     }
+}
+
+/// The scalar bilinear filter over `len` texels fetched by `texel`.
+#[inline(always)]
+fn bilinear(width: u32, height: u32, len: usize, texel: impl Fn(usize) -> [f32; 3], u: f32, v: f32) -> Vec3 {
+    if !(u.is_finite() && v.is_finite()) || len == 0 {
+        return Vec3::ZERO;
+    }
+    let (w, h) = (width as i64, height as i64);
+    // Reduce first so huge coordinates keep their fraction.
+    let x = u.rem_euclid(1.0) * w as f32 - 0.5;
+    let y = (1.0 - v.rem_euclid(1.0)) * h as f32 - 0.5;
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    let (x0, y0) = (x0 as i64, y0 as i64);
+    let at = |xi: i64, yi: i64| Vec3::from(texel((yi.rem_euclid(h) * w + xi.rem_euclid(w)) as usize));
+    let top = at(x0, y0) * (1.0 - fx) + at(x0 + 1, y0) * fx;
+    let bottom = at(x0, y0 + 1) * (1.0 - fx) + at(x0 + 1, y0 + 1) * fx;
+    top * (1.0 - fy) + bottom * fy
 }
 
 #[cfg(test)]
@@ -170,7 +271,7 @@ mod tests {
 
     /// Runs `sample_lanes::<F>` over `cases` in chunks of its width; lane results as bits.
     #[inline(always)]
-    fn run<F: Real>(textures: &[Texture], cases: &[(u32, f32, f32)]) -> Vec<[u32; 3]> {
+    fn run<F: Real>(textures: &[PackedTexture], cases: &[(u32, f32, f32)]) -> Vec<[u32; 3]> {
         let mut out = Vec::new();
         for chunk in cases.chunks(F::LANES) {
             let mut tex = [NO_TEXTURE; MAX_LANES];
@@ -186,26 +287,30 @@ mod tests {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "sse4.1")]
-    fn run_sse(textures: &[Texture], cases: &[(u32, f32, f32)]) -> Vec<[u32; 3]> {
+    fn run_sse(textures: &[PackedTexture], cases: &[(u32, f32, f32)]) -> Vec<[u32; 3]> {
         run::<crate::simd::sse::F32x4>(textures, cases)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn run_avx2(textures: &[Texture], cases: &[(u32, f32, f32)]) -> Vec<[u32; 3]> {
+    fn run_avx2(textures: &[PackedTexture], cases: &[(u32, f32, f32)]) -> Vec<[u32; 3]> {
         run::<crate::simd::avx2::F32x8>(textures, cases)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    fn run_avx512(textures: &[Texture], cases: &[(u32, f32, f32)]) -> Vec<[u32; 3]> {
+    fn run_avx512(textures: &[PackedTexture], cases: &[(u32, f32, f32)]) -> Vec<[u32; 3]> {
         run::<crate::simd::avx512::F32x16>(textures, cases)
     }
 
     #[test]
     fn every_lane_width_samples_exactly_as_the_scalar_sampler() {
         let empty = Texture { name: "e".into(), width: 1, height: 1, texels: Vec::new() };
-        let textures = vec![checker(), ramp(3, 5), ramp(7, 2), ramp(1, 1), empty];
+        let textures = vec![checker(), ramp(3, 5), ramp(7, 2), ramp(1, 1), empty, ramp(20, 20)];
+        let packed: Vec<PackedTexture> = textures.iter().map(PackedTexture::new).collect();
+        // The small ones fit the byte table; 400 distinct values do not.
+        assert!(packed[..5].iter().all(PackedTexture::is_compact) && !packed[5].is_compact());
+        assert!(packed[1].bytes() < std::mem::size_of_val(textures[1].texels.as_slice()) + 1024);
         let cases = cases(textures.len());
         let want: Vec<[u32; 3]> = cases.iter().map(|&c| expected(&textures, c)).collect();
         let check = |name: &str, got: Vec<[u32; 3]>| {
@@ -213,18 +318,24 @@ mod tests {
                 assert_eq!(g, w, "{name}: case {:?}", cases[i]);
             }
         };
-        check("f32", run::<f32>(&textures, &cases));
+        check("f32", run::<f32>(&packed, &cases));
+        let scalar: Vec<[u32; 3]> = cases
+            .iter()
+            .map(|&(t, u, v)| packed.get(t as usize).map_or(Vec3::ONE, |p| p.sample_bilinear(u, v)))
+            .map(|c| c.to_array().map(f32::to_bits))
+            .collect();
+        check("packed scalar", scalar);
         #[cfg(target_arch = "x86_64")]
         {
             // SAFETY (each call): the instruction set was detected just before.
             if is_x86_feature_detected!("sse4.1") {
-                check("sse4.1", unsafe { run_sse(&textures, &cases) });
+                check("sse4.1", unsafe { run_sse(&packed, &cases) });
             }
             if is_x86_feature_detected!("avx2") {
-                check("avx2", unsafe { run_avx2(&textures, &cases) });
+                check("avx2", unsafe { run_avx2(&packed, &cases) });
             }
             if is_x86_feature_detected!("avx512f") {
-                check("avx512f", unsafe { run_avx512(&textures, &cases) });
+                check("avx512f", unsafe { run_avx512(&packed, &cases) });
             }
         }
     }
