@@ -33,7 +33,8 @@ pub struct ManifestEntry {
     pub file: PathBuf,
     /// The camera the manifest gives, if any.
     pub camera: Option<CameraDesc>,
-    /// Point lights (possibly none).
+    /// Point lights as the manifest lists them (possibly none: the loader
+    /// then places one automatically, as the peer harness does).
     pub lights: Vec<PointLight>,
     /// Image size the camera was framed for, from `resolution = [w, h]` or
     /// `width`/`height`.
