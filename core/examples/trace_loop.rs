@@ -7,7 +7,7 @@
 //! `RTRT_TRIANGLE_TEST=bary,watertight` alternates the two pass by pass on
 //! one tree (the fair comparison on a noisy machine); `RTRT_TRI_ORDER=input`
 //! keeps the triangles in file order instead of the leaves' order;
-//! `RTRT_NO_LIGHTS=1` drops the scene's lights after the build (shading
+//! `RTRT_NO_LIGHTS=1` drops the scene's lights before the build (shading
 //! without shadow rays, to see what they cost).
 use rtrt_core::kdtree::BuildOptions;
 use rtrt_core::{render_image_in, thread_pool, trace_primary_image, Camera, PreparedScene, RenderSettings};
@@ -18,18 +18,18 @@ fn main() {
     let mode = args.get(2).map(|s| s.parse().expect("a trace mode")).unwrap_or_default();
     let what = args.get(3).map(String::as_str).unwrap_or("primary");
     let passes: usize = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(10);
-    let desc = rtrt_scenes::load_scene(spec).expect("scene loads").desc;
+    let mut desc = rtrt_scenes::load_scene(spec).expect("scene loads").desc;
     let mut opts = BuildOptions::default();
     if let Ok(costs) = std::env::var("RTRT_KD_COSTS") {
         let v: Vec<f32> = costs.split(',').map(|x| x.parse().expect("RTRT_KD_COSTS=KT,KI,BONUS")).collect();
         (opts.traversal_cost, opts.intersect_cost, opts.empty_bonus) = (v[0], v[1], v[2]);
     }
     opts.leaf_order = std::env::var("RTRT_TRI_ORDER").map_or(true, |v| v != "input");
-    let mut scene = PreparedScene::build_with(desc, &opts).expect("scene builds");
     if std::env::var_os("RTRT_NO_LIGHTS").is_some() {
-        scene.lights.clear();
-        (scene.features.lights, scene.features.specular) = (false, false);
+        // Before the build, so the scene's features are decided as for any lightless scene.
+        desc.lights.clear();
     }
+    let scene = PreparedScene::build_with(desc, &opts).expect("scene builds");
     let t = &scene.stats().tree;
     println!(
         "tree: {} nodes, {} leaves, depth {} (mean {:.1}), {:.2} tris/leaf, SAH cost {:.1}",

@@ -32,7 +32,7 @@ pub struct PackedTexture {
 
 #[derive(Clone, Debug)]
 enum Texels {
-    /// Channel codes (RGB and a pad byte, one aligned load) into `values`.
+    /// Channel codes into `values`: RGB and a pad byte, so a texel is one 4-byte load.
     Table { values: Box<[f32; 256]>, codes: Vec<[u8; 4]> },
     /// More than 256 distinct channel values: the texels as given.
     Full(Vec<[f32; 3]>),
@@ -151,7 +151,7 @@ pub(crate) fn sample_lanes<F: Real>(textures: &[PackedTexture], tex: &[u32; MAX_
         let (tw, th) = (t.width as i64, t.height as i64);
         let (xi, yi) = (x0.lane(i) as i64, y0.lane(i) as i64);
         for (c, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
-            let texel = t.texel(((yi + dy).rem_euclid(th) * tw + (xi + dx).rem_euclid(tw)) as usize);
+            let texel = t.texel(wrapped_index(tw, th, xi + dx, yi + dy));
             for k in 0..3 {
                 texels[c * 3 + k][i] = texel[k];
             }
@@ -192,10 +192,17 @@ fn bilinear(width: u32, height: u32, len: usize, texel: impl Fn(usize) -> [f32; 
     let (x0, y0) = (x.floor(), y.floor());
     let (fx, fy) = (x - x0, y - y0);
     let (x0, y0) = (x0 as i64, y0 as i64);
-    let at = |xi: i64, yi: i64| Vec3::from(texel((yi.rem_euclid(h) * w + xi.rem_euclid(w)) as usize));
+    let at = |xi: i64, yi: i64| Vec3::from(texel(wrapped_index(w, h, xi, yi)));
     let top = at(x0, y0) * (1.0 - fx) + at(x0 + 1, y0) * fx;
     let bottom = at(x0, y0 + 1) * (1.0 - fx) + at(x0 + 1, y0 + 1) * fx;
     top * (1.0 - fy) + bottom * fy
+}
+
+/// The row-major index of texel (xi, yi) of a `w` x `h` texture, wrapped
+/// into it: the one addressing rule of both samplers.
+#[inline(always)]
+fn wrapped_index(w: i64, h: i64, xi: i64, yi: i64) -> usize {
+    (yi.rem_euclid(h) * w + xi.rem_euclid(w)) as usize
 }
 
 #[cfg(test)]
