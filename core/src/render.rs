@@ -552,13 +552,13 @@ fn tile_large<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: b
                 );
                 let (ox, oy) = (bx + blk.offsets[s].0, by + blk.offsets[s].1);
                 let bits = active.bits();
+                let rgb = srgb::encode_rgb_lanes(&sh.color);
                 for i in 0..F::LANES as u32 {
                     if bits >> i & 1 == 0 {
                         continue;
                     }
                     let idx = ((oy + i / pw) * rect.w + ox + i % pw) as usize;
-                    let c = sh.color.lane(i as usize);
-                    out[idx] = [srgb::encode(c.x), srgb::encode(c.y), srgb::encode(c.z)];
+                    out[idx] = rgb[i as usize];
                     if let Some(a) = aov.as_mut() {
                         a.depth[idx] = sh.t.lane(i as usize);
                         a.normal[idx] = sh.normal.lane(i as usize).to_array();
@@ -709,13 +709,13 @@ fn tile_packets<F: Real, T: TriangleTest, const L: bool, const X: bool, const R:
                 &mut scratch.counters,
             );
             let s = shade::<F, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, active, settings.max_depth, None);
+            let rgb = srgb::encode_rgb_lanes(&s.color);
             for i in 0..F::LANES as u32 {
                 if bits >> i & 1 == 0 {
                     continue;
                 }
                 let idx = ((y + i / pw) * rect.w + x + i % pw) as usize;
-                let c = s.color.lane(i as usize);
-                out[idx] = [srgb::encode(c.x), srgb::encode(c.y), srgb::encode(c.z)];
+                out[idx] = rgb[i as usize];
                 if let Some(a) = aov.as_mut() {
                     a.depth[idx] = s.t.lane(i as usize);
                     a.normal[idx] = s.normal.lane(i as usize).to_array();
@@ -754,9 +754,9 @@ packet_entry!(tile_avx2, "avx2", crate::simd::avx2::F32x8);
 packet_entry!(tile_avx512, "avx512f", crate::simd::avx512::F32x16);
 
 fn store<F: Real>(s: &Shaded<F>, lanes: usize, base: usize, out: &mut [Rgb8], aov: &mut Option<Aov>) {
+    let rgb = srgb::encode_rgb_lanes(&s.color);
     for i in 0..lanes {
-        let c = s.color.lane(i);
-        out[base + i] = [srgb::encode(c.x), srgb::encode(c.y), srgb::encode(c.z)];
+        out[base + i] = rgb[i];
         if let Some(a) = aov.as_mut() {
             a.depth[base + i] = s.t.lane(i);
             a.normal[base + i] = s.normal.lane(i).to_array();

@@ -70,20 +70,31 @@ pub fn offset_origin(p: Vec3, n: Vec3) -> Vec3 {
 /// scales with the coordinates. Scale 1 gives the paper's constants.
 #[inline]
 pub fn offset_origin_scaled(p: Vec3, n: Vec3, scale: f32) -> Vec3 {
+    offset_lanes::<f32>(&V3::splat(p), &V3::splat(n), scale).lane(0)
+}
+
+/// [`offset_origin_scaled`] for every lane, in SIMD: the one definition,
+/// so single rays and packets offset bit for bit alike.
+#[inline(always)]
+fn offset_lanes<F: Real>(p: &V3<F>, n: &V3<F>, scale: f32) -> V3<F> {
     const ORIGIN: f32 = 1.0 / 32.0;
     const FLOAT_SCALE: f32 = 1.0 / 65536.0;
     const INT_SCALE: f32 = 256.0;
-    let (origin, float_scale) = (ORIGIN * scale, FLOAT_SCALE * scale);
-    let comp = |p: f32, n: f32| {
-        let of = (INT_SCALE * n) as i32;
-        let pi = f32::from_bits((p.to_bits() as i32).wrapping_add(if p < 0.0 { -of } else { of }) as u32);
-        if p.abs() < origin {
-            p + float_scale * n
-        } else {
-            pi
-        }
-    };
-    Vec3::new(comp(p.x, n.x), comp(p.y, n.y), comp(p.z, n.z))
+    let (origin, float_scale) = (F::splat(ORIGIN * scale), F::splat(FLOAT_SCALE * scale));
+    // A nested function, not a closure: closures may stay out of line and
+    // lose the `#[target_feature]` instruction set.
+    #[inline(always)]
+    fn axis<F: Real>(p: F, n: F, origin: F, float_scale: F) -> F {
+        // 256 n as an integer count of ulps: |n| <= 1, so always in range.
+        let of = (F::splat(INT_SCALE) * n).trunc_i32();
+        let pi = F::select(p.lt(F::splat(0.0)), p.sub_i32(of), p.add_i32(of));
+        F::select(p.abs().lt(origin), p + float_scale * n, pi)
+    }
+    V3::new(
+        axis(p.x, n.x, origin, float_scale),
+        axis(p.y, n.y, origin, float_scale),
+        axis(p.z, n.z, origin, float_scale),
+    )
 }
 
 #[inline(always)]
@@ -126,11 +137,6 @@ fn gather_tri<F: Real>(uniform: bool, mut f: impl FnMut(usize) -> f32) -> F {
     } else {
         F::from_fn(f)
     }
-}
-
-#[inline(always)]
-fn offset_lanes<F: Real>(p: &V3<F>, n: &V3<F>, scale: f32) -> V3<F> {
-    gather_v3(|i| offset_origin_scaled(p.lane(i), n.lane(i), scale))
 }
 
 /// Shades the `active` rays `org + t dir` (unit `dir`), following mirror
@@ -330,6 +336,134 @@ fn add_lights<F: Real, T: RayTracer<F>>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::srgb;
+
+    /// The offset as first written, one scalar at a time: the reference the
+    /// SIMD form must reproduce bit for bit.
+    fn offset_reference(p: f32, n: f32, scale: f32) -> f32 {
+        let of = (256.0 * n) as i32;
+        let pi = f32::from_bits((p.to_bits() as i32).wrapping_add(if p < 0.0 { -of } else { of }) as u32);
+        if p.abs() < scale / 32.0 {
+            p + scale / 65536.0 * n
+        } else {
+            pi
+        }
+    }
+
+    /// The sRGB8 code as first written, through the same table.
+    fn encode_reference(l: f32) -> u8 {
+        let c = if l > 0.0 { l.min(1.0) } else { 0.0 };
+        srgb::table()[(c * 4096.0 + 0.5) as usize]
+    }
+
+    const SCALES: [f32; 3] = [1.0, 1024.0, 1.0 / 64.0];
+
+    fn offset_cases() -> Vec<(Vec3, Vec3)> {
+        let ps = [0.0, -0.0, 1e-30, -1e-30, 0.031, 0.03125, -0.03125, 0.5, -2.0, 1e3, -5e4, 7e5, -3e38, f32::MAX];
+        let ns = [0.0, 1.0, -1.0, 0.577, -0.3, 1e-3, -0.999];
+        let mut out = Vec::new();
+        for (i, &a) in ps.iter().enumerate() {
+            for (j, &b) in ns.iter().enumerate() {
+                let p = Vec3::new(a, ps[(i + 3) % ps.len()], -a);
+                out.push((p, Vec3::new(b, ns[(j + 2) % ns.len()], -b)));
+            }
+        }
+        out
+    }
+
+    /// Offsets of the cases (a different case in each lane) at every scale, as bits.
+    #[inline(always)]
+    fn run_offsets<F: Real>(cases: &[(Vec3, Vec3)]) -> Vec<[u32; 3]> {
+        let mut out = Vec::new();
+        for scale in SCALES {
+            for chunk in cases.chunks(F::LANES) {
+                let mut b = [[0.0f32; MAX_LANES]; 6];
+                for (i, (p, n)) in chunk.iter().enumerate() {
+                    for k in 0..3 {
+                        (b[k][i], b[3 + k][i]) = (p[k], n[k]);
+                    }
+                }
+                let p = V3::new(F::load(&b[0]), F::load(&b[1]), F::load(&b[2]));
+                let n = V3::new(F::load(&b[3]), F::load(&b[4]), F::load(&b[5]));
+                let o = offset_lanes::<F>(&p, &n, scale);
+                out.extend((0..chunk.len()).map(|i| o.lane(i).to_array().map(f32::to_bits)));
+            }
+        }
+        out
+    }
+
+    /// sRGB codes of `values` in chunks of `F`'s width.
+    #[inline(always)]
+    fn run_encode<F: Real>(values: &[f32]) -> Vec<u8> {
+        let mut out = Vec::new();
+        for chunk in values.chunks(F::LANES) {
+            let mut b = [0.0f32; MAX_LANES];
+            b[..chunk.len()].copy_from_slice(chunk);
+            out.extend_from_slice(&srgb::encode_lanes(F::load(&b))[..chunk.len()]);
+        }
+        out
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "sse4.1")]
+    fn run_sse(c: &[(Vec3, Vec3)], v: &[f32]) -> (Vec<[u32; 3]>, Vec<u8>) {
+        (run_offsets::<crate::simd::sse::F32x4>(c), run_encode::<crate::simd::sse::F32x4>(v))
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn run_avx2(c: &[(Vec3, Vec3)], v: &[f32]) -> (Vec<[u32; 3]>, Vec<u8>) {
+        (run_offsets::<crate::simd::avx2::F32x8>(c), run_encode::<crate::simd::avx2::F32x8>(v))
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn run_avx512(c: &[(Vec3, Vec3)], v: &[f32]) -> (Vec<[u32; 3]>, Vec<u8>) {
+        (run_offsets::<crate::simd::avx512::F32x16>(c), run_encode::<crate::simd::avx512::F32x16>(v))
+    }
+
+    #[test]
+    fn offsets_and_srgb_codes_agree_at_every_lane_width() {
+        let cases = offset_cases();
+        let mut want = Vec::new();
+        for s in SCALES {
+            for &(p, n) in &cases {
+                let o = [0, 1, 2].map(|k| offset_reference(p[k], n[k], s));
+                want.push(o.map(f32::to_bits));
+            }
+        }
+        // The public scalar offset is the same function.
+        for (i, &(p, n)) in cases.iter().enumerate() {
+            assert_eq!(offset_origin(p, n).to_array().map(f32::to_bits), want[i], "offset_origin({p}, {n})");
+        }
+        let mut values: Vec<f32> = (0..=5000).map(|i| i as f32 / 4500.0).collect();
+        values.extend([-1.0, -0.0, f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 1e-40, 0.5 / 4096.0, 1.5 / 4096.0]);
+        let want_codes: Vec<u8> = values.iter().map(|&l| encode_reference(l)).collect();
+        let check = |name: &str, (o, c): (Vec<[u32; 3]>, Vec<u8>)| {
+            assert_eq!(o.len(), want.len());
+            for (i, (g, w)) in o.iter().zip(&want).enumerate() {
+                assert_eq!(g, w, "{name}: offset case {i}: {:?}", cases[i % cases.len()]);
+            }
+            assert_eq!(c.len(), want_codes.len());
+            for (i, (g, w)) in c.iter().zip(&want_codes).enumerate() {
+                assert_eq!(g, w, "{name}: sRGB code of {}", values[i]);
+            }
+        };
+        check("f32", (run_offsets::<f32>(&cases), run_encode::<f32>(&values)));
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY (each call): the instruction set was detected just before.
+            if is_x86_feature_detected!("sse4.1") {
+                check("sse4.1", unsafe { run_sse(&cases, &values) });
+            }
+            if is_x86_feature_detected!("avx2") {
+                check("avx2", unsafe { run_avx2(&cases, &values) });
+            }
+            if is_x86_feature_detected!("avx512f") {
+                check("avx512f", unsafe { run_avx512(&cases, &values) });
+            }
+        }
+    }
 
     #[test]
     fn offset_moves_off_the_plane_on_the_normal_side() {

@@ -74,6 +74,14 @@ pub trait Real:
     fn abs(self) -> Self;
     /// Largest integer not above each lane (as `f32::floor`, exactly).
     fn floor(self) -> Self;
+    /// Each lane truncated toward zero to an `i32`, held as its bit pattern
+    /// (x86's `cvttps2dq`): NaN and values outside the `i32` range give
+    /// `i32::MIN`, on every width.
+    fn trunc_i32(self) -> Self;
+    /// Wrapping `i32` sum of the lanes' bit patterns.
+    fn add_i32(self, o: Self) -> Self;
+    /// Wrapping `i32` difference of the lanes' bit patterns.
+    fn sub_i32(self, o: Self) -> Self;
     /// All lanes holding the bit pattern `v` (for integer payloads such as triangle ids).
     fn splat_bits(v: u32) -> Self;
     /// The bit pattern of lane `i`.

@@ -113,6 +113,20 @@ impl Real for f32 {
         f32::floor(self)
     }
     #[inline(always)]
+    fn trunc_i32(self) -> Self {
+        // `as` saturates where cvttps2dq gives the "integer indefinite" value.
+        let inside = (-2147483648.0..2147483648.0).contains(&self);
+        f32::from_bits(if inside { self as i32 } else { i32::MIN } as u32)
+    }
+    #[inline(always)]
+    fn add_i32(self, o: Self) -> Self {
+        f32::from_bits((self.to_bits() as i32).wrapping_add(o.to_bits() as i32) as u32)
+    }
+    #[inline(always)]
+    fn sub_i32(self, o: Self) -> Self {
+        f32::from_bits((self.to_bits() as i32).wrapping_sub(o.to_bits() as i32) as u32)
+    }
+    #[inline(always)]
     fn splat_bits(v: u32) -> Self {
         f32::from_bits(v)
     }

@@ -169,6 +169,21 @@ impl Real for F32x8 {
         unsafe { F32x8(_mm256_floor_ps(self.0)) }
     }
     #[inline(always)]
+    fn trunc_i32(self) -> Self {
+        // SAFETY: see the module doc (AVX and AVX2).
+        unsafe { F32x8(_mm256_castsi256_ps(_mm256_cvttps_epi32(self.0))) }
+    }
+    #[inline(always)]
+    fn add_i32(self, o: Self) -> Self {
+        // SAFETY: see the module doc.
+        unsafe { F32x8(_mm256_castsi256_ps(_mm256_add_epi32(_mm256_castps_si256(self.0), _mm256_castps_si256(o.0)))) }
+    }
+    #[inline(always)]
+    fn sub_i32(self, o: Self) -> Self {
+        // SAFETY: see the module doc.
+        unsafe { F32x8(_mm256_castsi256_ps(_mm256_sub_epi32(_mm256_castps_si256(self.0), _mm256_castps_si256(o.0)))) }
+    }
+    #[inline(always)]
     fn splat_bits(v: u32) -> Self {
         Self::splat(f32::from_bits(v))
     }

@@ -167,6 +167,21 @@ impl Real for F32x16 {
         unsafe { F32x16(_mm512_roundscale_ps::<0x09>(self.0)) }
     }
     #[inline(always)]
+    fn trunc_i32(self) -> Self {
+        // SAFETY: see the module doc (AVX-512F).
+        unsafe { F32x16(_mm512_castsi512_ps(_mm512_cvttps_epi32(self.0))) }
+    }
+    #[inline(always)]
+    fn add_i32(self, o: Self) -> Self {
+        // SAFETY: see the module doc.
+        unsafe { F32x16(_mm512_castsi512_ps(_mm512_add_epi32(_mm512_castps_si512(self.0), _mm512_castps_si512(o.0)))) }
+    }
+    #[inline(always)]
+    fn sub_i32(self, o: Self) -> Self {
+        // SAFETY: see the module doc.
+        unsafe { F32x16(_mm512_castsi512_ps(_mm512_sub_epi32(_mm512_castps_si512(self.0), _mm512_castps_si512(o.0)))) }
+    }
+    #[inline(always)]
     fn splat_bits(v: u32) -> Self {
         Self::splat(f32::from_bits(v))
     }

@@ -169,6 +169,21 @@ impl Real for F32x4 {
         unsafe { F32x4(_mm_floor_ps(self.0)) }
     }
     #[inline(always)]
+    fn trunc_i32(self) -> Self {
+        // SAFETY: see the module doc (SSE2).
+        unsafe { F32x4(_mm_castsi128_ps(_mm_cvttps_epi32(self.0))) }
+    }
+    #[inline(always)]
+    fn add_i32(self, o: Self) -> Self {
+        // SAFETY: see the module doc.
+        unsafe { F32x4(_mm_castsi128_ps(_mm_add_epi32(_mm_castps_si128(self.0), _mm_castps_si128(o.0)))) }
+    }
+    #[inline(always)]
+    fn sub_i32(self, o: Self) -> Self {
+        // SAFETY: see the module doc.
+        unsafe { F32x4(_mm_castsi128_ps(_mm_sub_epi32(_mm_castps_si128(self.0), _mm_castps_si128(o.0)))) }
+    }
+    #[inline(always)]
     fn splat_bits(v: u32) -> Self {
         Self::splat(f32::from_bits(v))
     }
