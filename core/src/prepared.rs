@@ -182,7 +182,7 @@ impl PreparedScene {
         };
         let textures: Vec<PackedTexture> = desc.textures.iter().map(PackedTexture::new).collect();
         let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let mut tree = kdtree::build(&corners, opts);
+        let mut tree = kdtree::build(&corners, opts).map_err(SceneError::TooLarge)?;
         drop(corners);
         if opts.leaf_order {
             let perm = tree.renumber_by_leaves(tris.len());

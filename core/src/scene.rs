@@ -163,6 +163,8 @@ pub enum SceneError {
         /// Which array the index is for.
         what: &'static str,
     },
+    /// Too large for the kd-tree's indices.
+    TooLarge(crate::kdtree::BuildError),
 }
 
 impl std::fmt::Display for SceneError {
@@ -175,6 +177,7 @@ impl std::fmt::Display for SceneError {
             SceneError::BadIndex { triangle, what } => {
                 write!(f, "triangle {triangle} has a {what} index out of range")
             }
+            SceneError::TooLarge(e) => write!(f, "the scene is too large: {e}"),
         }
     }
 }

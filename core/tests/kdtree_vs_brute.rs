@@ -72,6 +72,28 @@ fn tree_statistics_are_consistent() {
 }
 
 #[test]
+fn interior_nodes_flag_exactly_their_empty_children() {
+    // Traversal skips a child flagged empty without reading it: a flag on a
+    // child with triangles would lose hits, a missing flag only time.
+    for (n, seed) in [(3000, 5), (200, 9)] {
+        let scene = PreparedScene::build(common::soup(n, seed)).unwrap();
+        let t = &scene.tree;
+        let (mut flagged, mut empty) = (0, 0);
+        for n in t.nodes.iter().filter(|n| !n.is_leaf()) {
+            for i in 0..2 {
+                let c = t.nodes[n.first_child() + i];
+                let is_empty = c.is_leaf() && c.items_count() == 0;
+                assert_eq!(n.child_is_empty(i), is_empty, "child {i} of {n:?}: {c:?}");
+                flagged += n.child_is_empty(i) as usize;
+            }
+        }
+        empty += scene.stats().tree.empty_leaves;
+        assert_eq!(flagged, empty);
+        assert!(empty > 0, "a scene with empty space has empty leaves");
+    }
+}
+
+#[test]
 fn degenerate_triangles_are_dropped_and_counted() {
     let mut d = common::soup(50, 6);
     let base = d.positions.len() as u32;

@@ -16,7 +16,7 @@
 //! result is plain arrays ([`KdNode`]s and `u32` item lists).
 
 use super::aabb::Aabb;
-use super::node::KdNode;
+use super::node::{KdNode, MAX_NODES};
 use glam::{DVec3, Vec3};
 use std::time::Instant;
 
@@ -166,12 +166,35 @@ struct Split {
     cost: f64,
 }
 
+/// Why a kd-tree cannot be built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BuildError {
+    /// More triangles than the 30-bit triangle numbers can hold.
+    TooManyTriangles(usize),
+    /// The tree would need more nodes than the 28-bit child indices address
+    /// ([`MAX_NODES`](super::MAX_NODES)).
+    TooManyNodes,
+}
+
+impl std::fmt::Display for BuildError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BuildError::TooManyTriangles(n) => write!(f, "{n} triangles: at most {} fit a kd-tree", TRI_MASK - 1),
+            BuildError::TooManyNodes => write!(f, "the kd-tree would need more than {} nodes", MAX_NODES),
+        }
+    }
+}
+
+impl std::error::Error for BuildError {}
+
 /// Builds the tree over triangles given by their corners. Triangles must be
 /// non-degenerate and finite (see [`crate::prepared`]); their index in
 /// `tris` is the index stored in leaves.
-pub fn build(tris: &[[Vec3; 3]], opts: &BuildOptions) -> KdTree {
+pub fn build(tris: &[[Vec3; 3]], opts: &BuildOptions) -> Result<KdTree, BuildError> {
     let start = Instant::now();
-    assert!(tris.len() < TRI_MASK as usize, "too many triangles for 30-bit indices");
+    if tris.len() >= TRI_MASK as usize {
+        return Err(BuildError::TooManyTriangles(tris.len()));
+    }
     let bounds = tris.iter().fold(Aabb::EMPTY, |b, t| b.union(Aabb::of_points(t)));
     let n = tris.len();
     let max_depth = opts.max_depth.unwrap_or_else(|| (8.0 + 1.3 * (n.max(1) as f64).log2()).round() as u32).min(60);
@@ -182,9 +205,9 @@ pub fn build(tris: &[[Vec3; 3]], opts: &BuildOptions) -> KdTree {
         let events = root_events(tris, opts.parallel);
         build_node(&ctx, NodeInput { tris: (0..n as u32).collect(), events, voxel: bounds, depth: 0 })
     };
-    let mut tree = flatten(root, bounds, opts);
+    let mut tree = flatten(root, bounds, opts)?;
     tree.stats.build_ms = start.elapsed().as_secs_f64() * 1e3;
-    tree
+    Ok(tree)
 }
 
 fn push_box_events(out: &mut [Vec<Event>; 3], b: &Aabb, tri: u32) {
@@ -497,7 +520,7 @@ fn clipped_bounds(tri: &[Vec3; 3], voxel: &Aabb) -> Aabb {
 }
 
 /// Lays the build tree out as arrays (children pairs adjacent) and gathers statistics.
-fn flatten(root: BuildNode, bounds: Aabb, opts: &BuildOptions) -> KdTree {
+fn flatten(root: BuildNode, bounds: Aabb, opts: &BuildOptions) -> Result<KdTree, BuildError> {
     let mut nodes = vec![KdNode::leaf(0, 0)];
     let mut items = Vec::new();
     let mut stats = TreeStats::default();
@@ -522,10 +545,14 @@ fn flatten(root: BuildNode, bounds: Aabb, opts: &BuildOptions) -> KdTree {
             BuildNode::Interior { axis, split, children } => {
                 stats.sah_cost += p * opts.traversal_cost as f64;
                 let first = nodes.len();
+                if first + 2 > MAX_NODES {
+                    return Err(BuildError::TooManyNodes);
+                }
                 nodes.push(KdNode::leaf(0, 0));
                 nodes.push(KdNode::leaf(0, 0));
-                nodes[slot] = KdNode::interior(axis, split, first as u32);
                 let [l, r] = *children;
+                let empty = |c: &BuildNode| matches!(c, BuildNode::Leaf(t) if t.is_empty());
+                nodes[slot] = KdNode::interior(axis, split, first as u32, [empty(&l), empty(&r)]);
                 let (mut lv, mut rv) = (voxel, voxel);
                 lv.max[axis as usize] = split;
                 rv.min[axis as usize] = split;
@@ -540,5 +567,5 @@ fn flatten(root: BuildNode, bounds: Aabb, opts: &BuildOptions) -> KdTree {
     let non_empty = stats.leaves - stats.empty_leaves;
     stats.avg_leaf_tris = items.len() as f64 / non_empty.max(1) as f64;
     stats.memory_bytes = nodes.len() * std::mem::size_of::<KdNode>() + items.len() * 4;
-    KdTree { nodes, items, bounds, stats }
+    Ok(KdTree { nodes, items, bounds, stats })
 }

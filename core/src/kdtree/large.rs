@@ -145,7 +145,28 @@ impl KdTree {
                 }
                 let first = n.first_child();
                 let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
-                if any_near {
+                let any_far = any_far && !n.child_is_empty(far - first);
+                if any_near && n.child_is_empty(near - first) {
+                    // Stepping into the empty near leaf would test nothing
+                    // and then pop the far child: pop it here, with the
+                    // pop's clamp to each lane's best hit.
+                    if any_far {
+                        let mut any = false;
+                        for s in 0..S {
+                            go_far[s] = go_far[s].and(far_lo[s].le(out[s].t));
+                            any |= go_far[s].any();
+                        }
+                        if any {
+                            node = far;
+                            tn = far_lo;
+                            for s in 0..S {
+                                tf[s] = tf[s].min(out[s].t);
+                            }
+                            alive = go_far;
+                            continue;
+                        }
+                    }
+                } else if any_near {
                     if any_far {
                         let mut m = [0u32; S];
                         for s in 0..S {

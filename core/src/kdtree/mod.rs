@@ -9,9 +9,9 @@ pub mod packet;
 pub mod traverse;
 
 pub use aabb::Aabb;
-pub use build::{build, BuildOptions, KdTree, TreeStats};
+pub use build::{build, BuildError, BuildOptions, KdTree, TreeStats};
 pub use large::Frustum;
-pub use node::KdNode;
+pub use node::{KdNode, MAX_NODES};
 pub use order::permute;
 pub use packet::{OctantGroups, PacketHit, PacketMailbox};
 pub use traverse::{Mailbox, MAX_STACK};

@@ -2,10 +2,12 @@
 
 /// One kd-tree node, 8 bytes (after Wald 2001, section 4, and pbrt's `KdTreeNode`).
 ///
-/// `word` holds 2 flag bits (0, 1, 2: split axis; 3: leaf) and, shifted left
-/// by 2, the index of the first child (interior: the second child is at
-/// `first + 1`, so a pair shares a cache line) or the offset of the leaf's
-/// item list. `value` is the split position (interior) or the number of items
+/// `word` holds 2 flag bits (0, 1, 2: split axis; 3: leaf). A leaf keeps the
+/// offset of its item list above them (shifted left by 2). An interior node
+/// keeps two more bits, whether its first and its second child is an empty
+/// leaf (so traversal need not step into one), and above those (shifted
+/// left by 4) the index of the first child: the second child is at
+/// `first + 1`, so a pair shares a cache line. `value` is the split position (interior) or the number of items
 /// (leaf, as `u32` bits).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C)]
@@ -18,11 +20,17 @@ const _: () = assert!(std::mem::size_of::<KdNode>() == 8);
 
 const LEAF: u32 = 3;
 
+/// Nodes a tree may have: interior nodes index their children in 28 bits.
+pub const MAX_NODES: usize = 1 << 28;
+
 impl KdNode {
-    /// An interior node splitting `axis` at `split`, first child at `first_child`.
-    pub fn interior(axis: u32, split: f32, first_child: u32) -> KdNode {
-        debug_assert!(axis < 3 && first_child < (1 << 30));
-        KdNode { value: split.to_bits(), word: (first_child << 2) | axis }
+    /// An interior node splitting `axis` at `split`, first child at
+    /// `first_child` (below [`MAX_NODES`]); `empty[i]`: child `i` is an
+    /// empty leaf.
+    pub fn interior(axis: u32, split: f32, first_child: u32, empty: [bool; 2]) -> KdNode {
+        debug_assert!(axis < 3 && (first_child as usize) < MAX_NODES);
+        let flags = (empty[0] as u32) << 2 | (empty[1] as u32) << 3;
+        KdNode { value: split.to_bits(), word: (first_child << 4) | flags | axis }
     }
 
     /// A leaf whose `count` items start at `offset` in the item list.
@@ -52,7 +60,13 @@ impl KdNode {
     /// Index of the first child (interior nodes); the second is the next one.
     #[inline(always)]
     pub fn first_child(self) -> usize {
-        (self.word >> 2) as usize
+        (self.word >> 4) as usize
+    }
+
+    /// Whether child `i` (0: first, 1: second) is an empty leaf (interior nodes).
+    #[inline(always)]
+    pub fn child_is_empty(self, i: usize) -> bool {
+        self.word >> (2 + i) & 1 != 0
     }
 
     /// Offset of the item list (leaves).
@@ -65,5 +79,27 @@ impl KdNode {
     #[inline(always)]
     pub fn items_count(self) -> usize {
         self.value as usize
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interior_nodes_keep_axis_split_child_and_flags_apart() {
+        for axis in 0..3 {
+            for first in [0u32, 1, 12345, (MAX_NODES - 2) as u32] {
+                for empty in [[false, false], [true, false], [false, true], [true, true]] {
+                    let n = KdNode::interior(axis, -2.5, first, empty);
+                    assert!(!n.is_leaf());
+                    assert_eq!((n.axis(), n.split(), n.first_child()), (axis as usize, -2.5, first as usize));
+                    assert_eq!([n.child_is_empty(0), n.child_is_empty(1)], empty);
+                }
+            }
+        }
+        let l = KdNode::leaf((1 << 30) - 1, 7);
+        assert!(l.is_leaf());
+        assert_eq!((l.items_offset(), l.items_count()), ((1 << 30) - 1, 7));
     }
 }

@@ -138,16 +138,33 @@ impl KdTree {
                 let go_far = alive.and(far_lo.le(tf));
                 let first = n.first_child();
                 let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
+                let (near_empty, far_empty) = (n.child_is_empty(near - first), n.child_is_empty(far - first));
                 if go_near.any() {
-                    if go_far.any() {
-                        stack[sp] = (far as u32, go_far.bits(), far_lo, tf);
-                        sp += 1;
+                    if near_empty {
+                        // Stepping into the empty near leaf would test
+                        // nothing and then pop the far child: pop it here,
+                        // with the pop's clamp to each lane's best hit.
+                        if go_far.any() && !far_empty {
+                            let a = go_far.and(far_lo.le(out.t));
+                            if a.any() {
+                                node = far;
+                                tn = far_lo;
+                                tf = tf.min(out.t);
+                                alive = a;
+                                continue;
+                            }
+                        }
+                    } else {
+                        if go_far.any() && !far_empty {
+                            stack[sp] = (far as u32, go_far.bits(), far_lo, tf);
+                            sp += 1;
+                        }
+                        node = near;
+                        tf = near_hi;
+                        alive = go_near;
+                        continue;
                     }
-                    node = near;
-                    tf = near_hi;
-                    alive = go_near;
-                    continue;
-                } else if go_far.any() {
+                } else if go_far.any() && !far_empty {
                     node = far;
                     tn = far_lo;
                     alive = go_far;
@@ -262,6 +279,10 @@ impl KdTree {
                 let go_far = alive.and(far_lo.le(tf));
                 let first = n.first_child();
                 let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
+                // An empty child is never entered: entering it would test
+                // nothing, and an occlusion pop has no clamp to apply.
+                let go_near = if n.child_is_empty(near - first) { F::M::from_bits(0) } else { go_near };
+                let go_far = if n.child_is_empty(far - first) { F::M::from_bits(0) } else { go_far };
                 if go_near.any() {
                     if go_far.any() {
                         stack[sp] = (far as u32, go_far.bits(), far_lo, tf);

@@ -167,15 +167,27 @@ impl KdTree {
                 let first = n.first_child();
                 let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
                 let go_near = tn <= near_hi;
-                let go_far = far_lo <= tf;
+                let go_far = far_lo <= tf && !n.child_is_empty(far - first);
                 if go_near {
-                    if go_far {
-                        stack[sp] = (far as u32, far_lo, tf);
-                        sp += 1;
+                    if n.child_is_empty(near - first) {
+                        // Stepping into the empty near leaf would test
+                        // nothing and then pop the far child: pop it here,
+                        // with the pop's clamp to the best hit.
+                        if go_far && far_lo <= best.t {
+                            node = far;
+                            tn = far_lo;
+                            tf = tf.min(best.t);
+                            continue;
+                        }
+                    } else {
+                        if go_far {
+                            stack[sp] = (far as u32, far_lo, tf);
+                            sp += 1;
+                        }
+                        node = near;
+                        tf = near_hi;
+                        continue;
                     }
-                    node = near;
-                    tf = near_hi;
-                    continue;
                 } else if go_far {
                     node = far;
                     tn = far_lo;
@@ -256,8 +268,10 @@ impl KdTree {
                 let far_lo = (t_split - pad).max(tn);
                 let first = n.first_child();
                 let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
-                let go_near = tn <= near_hi;
-                let go_far = far_lo <= tf;
+                // An empty child is never entered: entering it would test
+                // nothing, and an occlusion pop has no clamp to apply.
+                let go_near = tn <= near_hi && !n.child_is_empty(near - first);
+                let go_far = far_lo <= tf && !n.child_is_empty(far - first);
                 if go_near {
                     if go_far {
                         stack[sp] = (far as u32, far_lo, tf);
