@@ -550,20 +550,8 @@ fn tile_large<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: b
                     settings.max_depth,
                     first,
                 );
-                let (ox, oy) = (bx + blk.offsets[s].0, by + blk.offsets[s].1);
-                let bits = active.bits();
-                let rgb = srgb::encode_rgb_lanes(&sh.color);
-                for i in 0..F::LANES as u32 {
-                    if bits >> i & 1 == 0 {
-                        continue;
-                    }
-                    let idx = ((oy + i / pw) * rect.w + ox + i % pw) as usize;
-                    out[idx] = rgb[i as usize];
-                    if let Some(a) = aov.as_mut() {
-                        a.depth[idx] = sh.t.lane(i as usize);
-                        a.normal[idx] = sh.normal.lane(i as usize).to_array();
-                    }
-                }
+                let at = (bx + blk.offsets[s].0, by + blk.offsets[s].1);
+                store(&sh, active.bits(), at, pw, rect.w, out, &mut aov);
             }
         }
     }
@@ -709,18 +697,7 @@ fn tile_packets<F: Real, T: TriangleTest, const L: bool, const X: bool, const R:
                 &mut scratch.counters,
             );
             let s = shade::<F, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, active, settings.max_depth, None);
-            let rgb = srgb::encode_rgb_lanes(&s.color);
-            for i in 0..F::LANES as u32 {
-                if bits >> i & 1 == 0 {
-                    continue;
-                }
-                let idx = ((y + i / pw) * rect.w + x + i % pw) as usize;
-                out[idx] = rgb[i as usize];
-                if let Some(a) = aov.as_mut() {
-                    a.depth[idx] = s.t.lane(i as usize);
-                    a.normal[idx] = s.normal.lane(i as usize).to_array();
-                }
-            }
+            store(&s, bits, (x, y), pw, rect.w, out, &mut aov);
             x += pw;
         }
         y += ph;
@@ -753,13 +730,31 @@ packet_entry!(tile_sse41, "sse4.1", crate::simd::sse::F32x4);
 packet_entry!(tile_avx2, "avx2", crate::simd::avx2::F32x8);
 packet_entry!(tile_avx512, "avx512f", crate::simd::avx512::F32x16);
 
-fn store<F: Real>(s: &Shaded<F>, lanes: usize, base: usize, out: &mut [Rgb8], aov: &mut Option<Aov>) {
+/// Writes the lanes `bits` of a shaded packet into a tile `w` pixels wide:
+/// lane `i` is pixel (`x + i % pw`, `y + i / pw`), as sRGB8 and, when asked,
+/// its depth and normal. Every path stores through here (a single ray is a
+/// one-lane packet), so every path quantises alike.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn store<F: Real>(
+    s: &Shaded<F>,
+    bits: u32,
+    (x, y): (u32, u32),
+    pw: u32,
+    w: u32,
+    out: &mut [Rgb8],
+    aov: &mut Option<Aov>,
+) {
     let rgb = srgb::encode_rgb_lanes(&s.color);
-    for i in 0..lanes {
-        out[base + i] = rgb[i];
+    for i in 0..F::LANES as u32 {
+        if bits >> i & 1 == 0 {
+            continue;
+        }
+        let idx = ((y + i / pw) * w + x + i % pw) as usize;
+        out[idx] = rgb[i as usize];
         if let Some(a) = aov.as_mut() {
-            a.depth[base + i] = s.t.lane(i);
-            a.normal[base + i] = s.normal.lane(i).to_array();
+            a.depth[idx] = s.t.lane(i as usize);
+            a.normal[idx] = s.normal.lane(i as usize).to_array();
         }
     }
 }
@@ -781,7 +776,7 @@ fn tile_single<T: TriangleTest, const L: bool, const X: bool, const R: bool, con
             let dir = camera.directions::<f32>(px, py);
             let mut tracer = SingleTracer::<T>::new(scene, &mut scratch.mailbox, &mut scratch.counters);
             let s = shade::<f32, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, true, settings.max_depth, None);
-            store(&s, 1, (y * rect.w + x) as usize, out, &mut aov);
+            store(&s, 1, (x, y), 1, rect.w, out, &mut aov);
         }
     }
 }

@@ -143,10 +143,9 @@ impl KdTree {
                     any_near |= go_near[s].any();
                     any_far |= go_far[s].any();
                 }
-                let first = n.first_child();
-                let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
-                let any_far = any_far && !n.child_is_empty(far - first);
-                if any_near && n.child_is_empty(near - first) {
+                let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
+                let any_far = any_far && !far_empty;
+                if any_near && near_empty {
                     // Stepping into the empty near leaf would test nothing
                     // and then pop the far child: pop it here, with the
                     // pop's clamp to each lane's best hit.

@@ -7,8 +7,8 @@
 /// keeps two more bits, whether its first and its second child is an empty
 /// leaf (so traversal need not step into one), and above those (shifted
 /// left by 4) the index of the first child: the second child is at
-/// `first + 1`, so a pair shares a cache line. `value` is the split position (interior) or the number of items
-/// (leaf, as `u32` bits).
+/// `first + 1`, so a pair shares a cache line. `value` is the split
+/// position (interior) or the number of items (leaf, as `u32` bits).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C)]
 pub struct KdNode {
@@ -67,6 +67,16 @@ impl KdNode {
     #[inline(always)]
     pub fn child_is_empty(self, i: usize) -> bool {
         self.word >> (2 + i) & 1 != 0
+    }
+
+    /// The children in the order a ray meets them, `[near, far]`, each as
+    /// (index, whether it is an empty leaf); `neg`: the ray's direction along
+    /// the split axis is negative, so the second child comes first
+    /// (interior nodes).
+    #[inline(always)]
+    pub fn near_far(self, neg: bool) -> [(usize, bool); 2] {
+        let (first, n) = (self.first_child(), neg as usize);
+        [(first + n, self.child_is_empty(n)), (first + 1 - n, self.child_is_empty(1 - n))]
     }
 
     /// Offset of the item list (leaves).

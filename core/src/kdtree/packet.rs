@@ -136,15 +136,14 @@ impl KdTree {
                 let far_lo = (t_split - pad).max(tn);
                 let go_near = alive.and(tn.le(near_hi));
                 let go_far = alive.and(far_lo.le(tf));
-                let first = n.first_child();
-                let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
-                let (near_empty, far_empty) = (n.child_is_empty(near - first), n.child_is_empty(far - first));
+                let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
+                let go_far = if far_empty { F::M::from_bits(0) } else { go_far };
                 if go_near.any() {
                     if near_empty {
                         // Stepping into the empty near leaf would test
                         // nothing and then pop the far child: pop it here,
                         // with the pop's clamp to each lane's best hit.
-                        if go_far.any() && !far_empty {
+                        if go_far.any() {
                             let a = go_far.and(far_lo.le(out.t));
                             if a.any() {
                                 node = far;
@@ -155,7 +154,7 @@ impl KdTree {
                             }
                         }
                     } else {
-                        if go_far.any() && !far_empty {
+                        if go_far.any() {
                             stack[sp] = (far as u32, go_far.bits(), far_lo, tf);
                             sp += 1;
                         }
@@ -164,7 +163,7 @@ impl KdTree {
                         alive = go_near;
                         continue;
                     }
-                } else if go_far.any() && !far_empty {
+                } else if go_far.any() {
                     node = far;
                     tn = far_lo;
                     alive = go_far;
@@ -277,12 +276,11 @@ impl KdTree {
                 let far_lo = (t_split - pad).max(tn);
                 let go_near = alive.and(tn.le(near_hi));
                 let go_far = alive.and(far_lo.le(tf));
-                let first = n.first_child();
-                let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
+                let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
                 // An empty child is never entered: entering it would test
                 // nothing, and an occlusion pop has no clamp to apply.
-                let go_near = if n.child_is_empty(near - first) { F::M::from_bits(0) } else { go_near };
-                let go_far = if n.child_is_empty(far - first) { F::M::from_bits(0) } else { go_far };
+                let go_near = if near_empty { F::M::from_bits(0) } else { go_near };
+                let go_far = if far_empty { F::M::from_bits(0) } else { go_far };
                 if go_near.any() {
                     if go_far.any() {
                         stack[sp] = (far as u32, go_far.bits(), far_lo, tf);

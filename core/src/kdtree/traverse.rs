@@ -164,12 +164,11 @@ impl KdTree {
                 // holds the vertex's triangles look empty.
                 let near_hi = (t_split + pad).min(tf);
                 let far_lo = (t_split - pad).max(tn);
-                let first = n.first_child();
-                let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
+                let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
                 let go_near = tn <= near_hi;
-                let go_far = far_lo <= tf && !n.child_is_empty(far - first);
+                let go_far = far_lo <= tf && !far_empty;
                 if go_near {
-                    if n.child_is_empty(near - first) {
+                    if near_empty {
                         // Stepping into the empty near leaf would test
                         // nothing and then pop the far child: pop it here,
                         // with the pop's clamp to the best hit.
@@ -266,12 +265,11 @@ impl KdTree {
                 // holds the vertex's triangles look empty.
                 let near_hi = (t_split + pad).min(tf);
                 let far_lo = (t_split - pad).max(tn);
-                let first = n.first_child();
-                let (near, far) = if neg[k] { (first + 1, first) } else { (first, first + 1) };
+                let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
                 // An empty child is never entered: entering it would test
                 // nothing, and an occlusion pop has no clamp to apply.
-                let go_near = tn <= near_hi && !n.child_is_empty(near - first);
-                let go_far = far_lo <= tf && !n.child_is_empty(far - first);
+                let go_near = tn <= near_hi && !near_empty;
+                let go_far = far_lo <= tf && !far_empty;
                 if go_near {
                     if go_far {
                         stack[sp] = (far as u32, far_lo, tf);
