@@ -45,12 +45,14 @@ fn main() {
     // Per test: total seconds and the fastest pass (on a shared machine
     // other work only ever adds time).
     let mut times = vec![(0.0f64, f64::INFINITY); tests.len()];
+    let mut counters = rtrt_core::RayCounters::default();
     for _ in 0..passes {
         for (i, &triangle_test) in tests.iter().enumerate() {
             let settings = RenderSettings { triangle_test, ..settings };
             let p = std::time::Instant::now();
             if what == "shaded" {
-                std::hint::black_box(render_image_in(&pool, &scene, &camera, &settings, false));
+                let img = std::hint::black_box(render_image_in(&pool, &scene, &camera, &settings, false));
+                counters = img.counters;
             } else {
                 std::hint::black_box(trace_primary_image(&pool, &scene, &camera, &settings));
             }
@@ -59,6 +61,12 @@ fn main() {
         }
     }
     let rays = (settings.width * settings.height) as f64;
+    if what == "shaded" {
+        println!(
+            "rays per pass: {} primary, {} shadow, {} reflected",
+            counters.primary, counters.shadow, counters.secondary
+        );
+    }
     for (test, (total, best)) in tests.iter().zip(times) {
         let s = total / passes as f64;
         println!(

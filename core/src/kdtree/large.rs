@@ -18,7 +18,7 @@
 //! coefficients) is far wider than the rounding of either test, so it culls
 //! only triangles that no ray of the packet hits by the watertight test either.
 
-use super::traverse::{clip_to_box, MAX_STACK, SPLIT_PAD};
+use super::traverse::{clip_to_box, TraversalStack, SPLIT_PAD};
 use super::KdTree;
 use crate::lanes::{Mask, Real, V3};
 use crate::tri::{TriAccel, TriangleTest, MOD3};
@@ -117,8 +117,7 @@ impl KdTree {
             rays[s] = T::prepare::<F>(org, &dir[s]);
         }
         type Entry<F, const S: usize> = (u32, [u32; S], [F; S], [F; S]);
-        let mut stack: [Entry<F, S>; MAX_STACK] = [(0, [0; S], [zero; S], [zero; S]); MAX_STACK];
-        let mut sp = 0;
+        let mut stack = TraversalStack::<Entry<F, S>>::new();
         let mut node = 0usize;
         loop {
             let n = self.nodes[node];
@@ -171,8 +170,7 @@ impl KdTree {
                         for s in 0..S {
                             m[s] = go_far[s].bits();
                         }
-                        stack[sp] = (far as u32, m, far_lo, tf);
-                        sp += 1;
+                        stack.push((far as u32, m, far_lo, tf));
                     }
                     node = near;
                     tf = near_hi;
@@ -232,11 +230,9 @@ impl KdTree {
                 }
             }
             loop {
-                if sp == 0 {
+                let Some((nd, m, a, b)) = stack.pop() else {
                     return out;
-                }
-                sp -= 1;
-                let (nd, m, a, b) = stack[sp];
+                };
                 let mut any = false;
                 for s in 0..S {
                     alive[s] = F::M::from_bits(m[s]).and(a[s].le(out[s].t));

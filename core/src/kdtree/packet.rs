@@ -11,7 +11,7 @@
 //! for bit the same. Mailboxing is per packet, remembering which lanes tested
 //! a triangle.
 
-use super::traverse::{clip_to_box, MAX_STACK, SPLIT_PAD};
+use super::traverse::{clip_to_box, TraversalStack, SPLIT_PAD};
 use super::KdTree;
 use crate::lanes::{Mask, Real, V3};
 use crate::tri::{Barycentric, TriAccel, TriangleTest};
@@ -124,8 +124,7 @@ impl KdTree {
         let tray = T::prepare::<F>(org, dir);
         let neg = direction_signs(dir, alive);
         let pad = tf * F::splat(SPLIT_PAD);
-        let mut stack: [(u32, u32, F, F); MAX_STACK] = [(0, 0, zero, zero); MAX_STACK];
-        let mut sp = 0;
+        let mut stack = TraversalStack::<(u32, u32, F, F)>::new();
         let mut node = 0usize;
         loop {
             let n = self.nodes[node];
@@ -155,8 +154,7 @@ impl KdTree {
                         }
                     } else {
                         if go_far.any() {
-                            stack[sp] = (far as u32, go_far.bits(), far_lo, tf);
-                            sp += 1;
+                            stack.push((far as u32, go_far.bits(), far_lo, tf));
                         }
                         node = near;
                         tf = near_hi;
@@ -207,11 +205,9 @@ impl KdTree {
             // Pop the next subtree that starts at or before a lane's best hit
             // (clamped to it), as the single-ray traversal does per ray.
             loop {
-                if sp == 0 {
+                let Some((nd, m, a, b)) = stack.pop() else {
                     return out;
-                }
-                sp -= 1;
-                let (nd, m, a, b) = stack[sp];
+                };
                 alive = F::M::from_bits(m).and(a.le(out.t));
                 if alive.any() {
                     node = nd as usize;
@@ -264,8 +260,7 @@ impl KdTree {
         let tray = T::prepare::<F>(org, dir);
         let neg = direction_signs(dir, alive);
         let pad = tf * F::splat(SPLIT_PAD);
-        let mut stack: [(u32, u32, F, F); MAX_STACK] = [(0, 0, zero, zero); MAX_STACK];
-        let mut sp = 0;
+        let mut stack = TraversalStack::<(u32, u32, F, F)>::new();
         let mut node = 0usize;
         loop {
             let n = self.nodes[node];
@@ -283,8 +278,7 @@ impl KdTree {
                 let go_far = if far_empty { F::M::from_bits(0) } else { go_far };
                 if go_near.any() {
                     if go_far.any() {
-                        stack[sp] = (far as u32, go_far.bits(), far_lo, tf);
-                        sp += 1;
+                        stack.push((far as u32, go_far.bits(), far_lo, tf));
                     }
                     node = near;
                     tf = near_hi;
@@ -317,11 +311,9 @@ impl KdTree {
                 }
             }
             loop {
-                if sp == 0 {
+                let Some((nd, m, a, b)) = stack.pop() else {
                     return blocked;
-                }
-                sp -= 1;
-                let (nd, m, a, b) = stack[sp];
+                };
                 alive = F::M::from_bits(m).and_not(blocked);
                 if alive.any() {
                     node = nd as usize;

@@ -21,6 +21,44 @@ pub const MAX_STACK: usize = 64;
 
 const MAILBOX_SLOTS: usize = 256;
 
+/// A traversal's stack of deferred subtrees, [`MAX_STACK`] deep (the build
+/// caps tree depth below it, and a walk pushes at most once per level).
+///
+/// Written by hand rather than as an initialised array: a 4x4 packet's
+/// entry holds two 16-lane vectors, and zeroing all 64 entries (about 12 KB)
+/// on every walk, one per packet and one more per light for its shadow rays,
+/// cost cornell's shaded frame 13 % (BENCHMARKS.md, "Where the time goes").
+pub(crate) struct TraversalStack<T: Copy> {
+    entries: [std::mem::MaybeUninit<T>; MAX_STACK],
+    len: usize,
+}
+
+impl<T: Copy> TraversalStack<T> {
+    #[inline(always)]
+    pub(crate) fn new() -> Self {
+        TraversalStack { entries: [const { std::mem::MaybeUninit::uninit() }; MAX_STACK], len: 0 }
+    }
+
+    /// Defers `entry`; panics (rather than writing out of bounds) past
+    /// [`MAX_STACK`], which no tree the build makes can reach.
+    #[inline(always)]
+    pub(crate) fn push(&mut self, entry: T) {
+        self.entries[self.len].write(entry);
+        self.len += 1;
+    }
+
+    /// The most recently deferred entry, or `None` when the walk is done.
+    #[inline(always)]
+    pub(crate) fn pop(&mut self) -> Option<T> {
+        if self.len == 0 {
+            return None;
+        }
+        self.len -= 1;
+        // SAFETY: entries below `len` were written by `push` and `T: Copy`.
+        Some(unsafe { self.entries[self.len].assume_init() })
+    }
+}
+
 /// Overlap of the two child segments at a split, relative to the far end of
 /// the ray's segment in the scene bounds (finite: the ray was clipped to
 /// them), computed once per ray.
@@ -149,8 +187,7 @@ impl KdTree {
         let tray = T::prepare::<f32>(&ray.org, &ray.dir);
         let pad = tf * SPLIT_PAD;
         let mut best = Hit { t: t_max, prim: u32::MAX, u: 0.0, v: 0.0 };
-        let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_STACK];
-        let mut sp = 0;
+        let mut stack = TraversalStack::<(u32, f32, f32)>::new();
         let mut node = 0usize;
         let neg = [ray.dir.x.is_sign_negative(), ray.dir.y.is_sign_negative(), ray.dir.z.is_sign_negative()];
         loop {
@@ -180,8 +217,7 @@ impl KdTree {
                         }
                     } else {
                         if go_far {
-                            stack[sp] = (far as u32, far_lo, tf);
-                            sp += 1;
+                            stack.push((far as u32, far_lo, tf));
                         }
                         node = near;
                         tf = near_hi;
@@ -213,11 +249,9 @@ impl KdTree {
             // starts before the hit; and with padded segments a triangle of the
             // next leaf may round to a t just before the hit.
             loop {
-                if sp == 0 {
+                let Some((nd, a, b)) = stack.pop() else {
                     return (best.prim != u32::MAX).then_some(best);
-                }
-                sp -= 1;
-                let (nd, a, b) = stack[sp];
+                };
                 if a <= best.t {
                     node = nd as usize;
                     tn = a;
@@ -250,8 +284,7 @@ impl KdTree {
         mb.next_ray();
         let tray = T::prepare::<f32>(&ray.org, &ray.dir);
         let pad = tf * SPLIT_PAD;
-        let mut stack = [(0u32, 0.0f32, 0.0f32); MAX_STACK];
-        let mut sp = 0;
+        let mut stack = TraversalStack::<(u32, f32, f32)>::new();
         let mut node = 0usize;
         let neg = [ray.dir.x.is_sign_negative(), ray.dir.y.is_sign_negative(), ray.dir.z.is_sign_negative()];
         loop {
@@ -272,8 +305,7 @@ impl KdTree {
                 let go_far = far_lo <= tf && !far_empty;
                 if go_near {
                     if go_far {
-                        stack[sp] = (far as u32, far_lo, tf);
-                        sp += 1;
+                        stack.push((far as u32, far_lo, tf));
                     }
                     node = near;
                     tf = near_hi;
@@ -294,14 +326,32 @@ impl KdTree {
                     }
                 }
             }
-            if sp == 0 {
+            let Some((nd, a, b)) = stack.pop() else {
                 return false;
-            }
-            sp -= 1;
-            let (nd, a, b) = stack[sp];
+            };
             node = nd as usize;
             tn = a;
             tf = b;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn traversal_stack_is_last_in_first_out_and_refuses_to_overflow() {
+        let mut s = TraversalStack::<(u32, f32)>::new();
+        assert_eq!(s.pop(), None);
+        for i in 0..MAX_STACK as u32 {
+            s.push((i, i as f32));
+        }
+        let overflow = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| s.push((0, 0.0))));
+        assert!(overflow.is_err(), "a push past MAX_STACK must panic, not write out of bounds");
+        for i in (0..MAX_STACK as u32).rev() {
+            assert_eq!(s.pop(), Some((i, i as f32)));
+        }
+        assert_eq!(s.pop(), None);
     }
 }
