@@ -61,6 +61,12 @@ pub struct Camera {
 }
 
 impl Camera {
+    /// A pixel's width at unit distance along the view axis: about the
+    /// angle (radians) it subtends at the image centre.
+    pub fn pixel_spread(&self) -> f32 {
+        2.0 * self.scale_y / self.height as f32
+    }
+
     /// A camera for `desc` and an image of `width` x `height` pixels.
     pub fn new(desc: &CameraDesc, width: u32, height: u32) -> Result<Camera, CameraError> {
         if width == 0 || height == 0 {

@@ -10,7 +10,7 @@ use crate::kdtree::traverse::TravRay;
 use crate::kdtree::{Frustum, Mailbox, OctantGroups, PacketHit, PacketMailbox};
 use crate::lanes::{Mask, Real, V3};
 use crate::prepared::PreparedScene;
-use crate::shade::{shade, HitLanes, RayTracer, Shaded, MAX_LANES};
+use crate::shade::{shade, HitLanes, RayTracer, ShadeParams, Shaded, MAX_LANES};
 use crate::simd::Isa;
 use crate::srgb;
 use crate::tri::{Barycentric, TriangleTest, TriangleTestKind};
@@ -508,6 +508,7 @@ fn tile_large<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: b
 ) {
     let (pw, _) = packet_shape(F::LANES);
     let eye = V3::<F>::splat(camera.eye);
+    let params = ShadeParams::new(camera, settings.max_depth);
     for by in (0..rect.h).step_by(8) {
         for bx in (0..rect.w).step_by(8) {
             let blk = large_block::<F>(camera, rect, bx, by);
@@ -541,15 +542,7 @@ fn tile_large<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: b
                     &mut scratch.counters,
                 );
                 tracer.depth0 = first.is_none();
-                let sh = shade::<F, _, L, X, R, N>(
-                    scene,
-                    &mut tracer,
-                    &eye,
-                    &blk.dirs[s],
-                    active,
-                    settings.max_depth,
-                    first,
-                );
+                let sh = shade::<F, _, L, X, R, N>(scene, &mut tracer, &eye, &blk.dirs[s], active, params, first);
                 let at = (bx + blk.offsets[s].0, by + blk.offsets[s].1);
                 store(&sh, active.bits(), at, pw, rect.w, out, &mut aov);
             }
@@ -673,6 +666,7 @@ fn tile_packets<F: Real, T: TriangleTest, const L: bool, const X: bool, const R:
 ) {
     let (pw, ph) = packet_shape(F::LANES);
     let eye = V3::<F>::splat(camera.eye);
+    let params = ShadeParams::new(camera, settings.max_depth);
     let lx = F::from_fn(|i| (i as u32 % pw) as f32);
     let ly = F::from_fn(|i| (i as u32 / pw) as f32);
     let mut y = 0;
@@ -696,7 +690,7 @@ fn tile_packets<F: Real, T: TriangleTest, const L: bool, const X: bool, const R:
                 &mut scratch.packet_mailbox,
                 &mut scratch.counters,
             );
-            let s = shade::<F, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, active, settings.max_depth, None);
+            let s = shade::<F, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, active, params, None);
             store(&s, bits, (x, y), pw, rect.w, out, &mut aov);
             x += pw;
         }
@@ -770,12 +764,13 @@ fn tile_single<T: TriangleTest, const L: bool, const X: bool, const R: bool, con
     mut aov: Option<Aov>,
 ) {
     let eye = V3::<f32>::splat(camera.eye);
+    let params = ShadeParams::new(camera, settings.max_depth);
     for y in 0..rect.h {
         for x in 0..rect.w {
             let (px, py) = ((rect.x + x) as f32, (rect.y + y) as f32);
             let dir = camera.directions::<f32>(px, py);
             let mut tracer = SingleTracer::<T>::new(scene, &mut scratch.mailbox, &mut scratch.counters);
-            let s = shade::<f32, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, true, settings.max_depth, None);
+            let s = shade::<f32, _, L, X, R, N>(scene, &mut tracer, &eye, &dir, true, params, None);
             store(&s, 1, (x, y), 1, rect.w, out, &mut aov);
         }
     }

@@ -165,6 +165,12 @@ pub enum SceneError {
     },
     /// Too large for the kd-tree's indices.
     TooLarge(crate::kdtree::BuildError),
+    /// A texture's texel count is neither 0 (a black texture) nor its
+    /// width times its height.
+    BadTexture {
+        /// Index in the scene's textures.
+        index: usize,
+    },
 }
 
 impl std::fmt::Display for SceneError {
@@ -178,6 +184,9 @@ impl std::fmt::Display for SceneError {
                 write!(f, "triangle {triangle} has a {what} index out of range")
             }
             SceneError::TooLarge(e) => write!(f, "the scene is too large: {e}"),
+            SceneError::BadTexture { index } => {
+                write!(f, "texture {index} does not hold width x height texels")
+            }
         }
     }
 }
@@ -223,6 +232,10 @@ impl SceneDesc {
                 return Err(SceneError::BadIndex { triangle: i, what: "material" });
             }
         }
+        let whole = |t: &Texture| t.texels.is_empty() || t.texels.len() as u64 == t.width as u64 * t.height as u64;
+        if let Some(index) = self.textures.iter().position(|t| !whole(t)) {
+            return Err(SceneError::BadTexture { index });
+        }
         for m in &self.materials {
             if let Some(t) = m.diffuse_texture {
                 if t as usize >= self.textures.len() {
@@ -245,5 +258,28 @@ impl SceneDesc {
             }
         }
         (lo, hi)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_texture_of_the_wrong_size_is_an_error_and_an_empty_one_is_black_not_an_error() {
+        let texture = |n: usize| Texture { name: "t".into(), width: 4, height: 4, texels: vec![[1.0; 3]; n] };
+        let mut d = SceneDesc {
+            positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y],
+            triangles: vec![TriangleDesc::new([0, 1, 2], 0)],
+            materials: vec![Material { diffuse_texture: Some(0), ..Material::default() }],
+            textures: vec![texture(16)],
+            ..SceneDesc::default()
+        };
+        assert_eq!(d.validate(), Ok(()));
+        d.textures[0] = texture(0);
+        assert_eq!(d.validate(), Ok(()));
+        d.textures[0] = texture(15);
+        assert_eq!(d.validate(), Err(SceneError::BadTexture { index: 0 }));
+        assert!(crate::PreparedScene::build(d).is_err());
     }
 }

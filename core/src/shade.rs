@@ -41,6 +41,27 @@ pub trait RayTracer<F: Real> {
     fn occluded(&mut self, org: &V3<F>, dir: &V3<F>, t_max: F, active: F::M) -> F::M;
 }
 
+/// How far [`shade`] follows a ray and how wide its pixel is.
+#[derive(Clone, Copy, Debug)]
+pub struct ShadeParams {
+    /// Mirror-reflection bounces after the first hit.
+    pub max_depth: u32,
+    /// The angle (radians) a pixel subtends at the eye
+    /// ([`crate::camera::Camera::pixel_spread`]): a ray stands for a cone
+    /// this wide, whose width at a hit, over the path's whole length, picks
+    /// the texture's mip level (Akenine-Moeller et al., "Texture Level of
+    /// Detail Strategies for Real-Time Ray Tracing", Ray Tracing Gems, 2019).
+    /// 0 samples level 0 everywhere.
+    pub pixel_spread: f32,
+}
+
+impl ShadeParams {
+    /// The parameters for `camera`'s pixels, `max_depth` bounces.
+    pub fn new(camera: &crate::camera::Camera, max_depth: u32) -> ShadeParams {
+        ShadeParams { max_depth, pixel_spread: camera.pixel_spread() }
+    }
+}
+
 /// What shading a vector of rays produced.
 #[derive(Clone, Copy, Debug)]
 pub struct Shaded<F: Real> {
@@ -140,8 +161,9 @@ fn gather_tri<F: Real>(uniform: bool, mut f: impl FnMut(usize) -> f32) -> F {
 }
 
 /// Shades the `active` rays `org + t dir` (unit `dir`), following mirror
-/// reflections for up to `max_depth` bounces. `first_hits`, when given, are
-/// the rays' nearest hits, already traced (by a large-packet traversal).
+/// reflections for up to `params.max_depth` bounces. `first_hits`, when
+/// given, are the rays' nearest hits, already traced (by a large-packet
+/// traversal).
 ///
 /// Iterative rather than recursive, so the whole of it inlines into each
 /// packet width's `#[target_feature]` entry point: the colour is the sum over
@@ -154,7 +176,7 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
     org: &V3<F>,
     dir: &V3<F>,
     active: F::M,
-    max_depth: u32,
+    params: ShadeParams,
     first_hits: Option<HitLanes<F>>,
 ) -> Shaded<F> {
     let zero = F::splat(0.0);
@@ -164,6 +186,10 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
         Shaded { color: V3::new(zero, zero, zero), t: F::splat(f32::INFINITY), normal: V3::new(zero, zero, zero) };
     let mut weight = one;
     let (mut org, mut dir, mut active) = (*org, *dir, active);
+    // Length of the path so far: the ray cone's width at a hit is its
+    // length there times the pixel's spread (flat mirrors keep the spread).
+    let mut path = zero;
+    let spread = F::splat(params.pixel_spread);
     let mut depth = 0;
     loop {
         let h = match (depth, first_hits) {
@@ -176,7 +202,8 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
             return out;
         }
         let uniform = same_prim::<F>(&h.prim);
-        let s = surface::<F, TEX, VNORM>(scene, &h, uniform, &dir);
+        let cone = if TEX { (path + h.t) * spread } else { zero };
+        let s = surface::<F, TEX, VNORM>(scene, &h, uniform, &dir, cone);
         if depth == 0 {
             out.t = F::select(h.mask, h.t, out.t);
             out.normal = V3::select(h.mask, s.n, out.normal);
@@ -188,7 +215,7 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
         if LIGHTS {
             local = add_lights(scene, tracer, &h, uniform, &s, &dir, &origin, local);
         }
-        let bounce = REFL && depth < max_depth;
+        let bounce = REFL && depth < params.max_depth;
         let refl = if bounce { gather_tri::<F>(uniform, |i| mat(i).reflectivity) } else { zero };
         let next = h.mask.and(refl.gt(zero));
         out.color = V3::select(h.mask, out.color.add(local.scale(weight * (one - refl))), out.color);
@@ -198,6 +225,7 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
         // Mirror direction about the shading normal; the origin is already off the surface.
         dir = dir.sub(s.n.scale(F::splat(2.0) * dir.dot(s.n)));
         org = origin;
+        path = path + h.t;
         weight = weight * refl;
         active = next;
         depth += 1;
@@ -205,7 +233,8 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
 }
 
 /// The surface at a hit: position, geometric and shading normals (facing the
-/// ray), and the diffuse albedo (texture included).
+/// ray), and the diffuse albedo (texture included, at the mip level for a
+/// ray cone `cone` wide there).
 struct Surface<F: Real> {
     p: V3<F>,
     ng: V3<F>,
@@ -219,6 +248,7 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
     h: &HitLanes<F>,
     uniform: bool,
     dir: &V3<F>,
+    cone: F,
 ) -> Surface<F> {
     let zero = F::splat(0.0);
     let sh = &scene.shading;
@@ -273,10 +303,29 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
         }
         let s = F::load(&st[0]) * w0 + F::load(&st[2]) * h.u + F::load(&st[4]) * h.v;
         let t = F::load(&st[1]) * w0 + F::load(&st[3]) * h.u + F::load(&st[5]) * h.v;
-        let tex = sample_lanes::<F>(&scene.textures, &tex, s, t);
+        let uv_width = footprint_in_uv(&a, &b, &c, &st, cone, ng.dot(*dir).abs());
+        let tex = sample_lanes::<F>(&scene.textures, &tex, s, t, uv_width);
         albedo = albedo.mul(tex);
     }
     Surface { p, ng, n, albedo }
+}
+
+/// The width in texture coordinates of a ray cone `cone` wide that meets the
+/// triangle `a b c` (texcoords `st`: s and t of each corner in turn) at the
+/// cosine `cos`: the cone's width on the surface, `cone / cos`, scaled by
+/// the square root of the triangle's area ratio, texture to world.
+/// Degenerate triangles give infinity or NaN, which the sampler maps to its
+/// last or first level.
+#[inline(always)]
+fn footprint_in_uv<F: Real>(a: &V3<F>, b: &V3<F>, c: &V3<F>, st: &[[f32; MAX_LANES]; 6], cone: F, cos: F) -> F {
+    let (e1, e2) = (b.sub(*a), c.sub(*a));
+    let n = V3::new(e1.y * e2.z - e1.z * e2.y, e1.z * e2.x - e1.x * e2.z, e1.x * e2.y - e1.y * e2.x);
+    let world = n.dot(n).sqrt();
+    let (s0, t0) = (F::load(&st[0]), F::load(&st[1]));
+    let (ds1, dt1) = (F::load(&st[2]) - s0, F::load(&st[3]) - t0);
+    let (ds2, dt2) = (F::load(&st[4]) - s0, F::load(&st[5]) - t0);
+    let uv = (ds1 * dt2 - ds2 * dt1).abs();
+    cone / cos * (uv / world).sqrt()
 }
 
 /// Phong (diffuse + specular) of every point light, each gated by an

@@ -1,7 +1,8 @@
 //! Texture sampling: bilinear with wrap-around addressing, one texel at a
 //! time ([`Texture::sample_bilinear`], the reference) or for a vector of
 //! lanes at once ([`sample_lanes`], what the packet shader runs), on the
-//! trace-time texel store [`PackedTexture`].
+//! trace-time texel store [`PackedTexture`], which also keeps a mip-map
+//! chain: a lane whose pixel covers many texels reads a smaller level.
 
 use crate::lanes::{Mask, Real, V3};
 use crate::scene::Texture;
@@ -9,8 +10,9 @@ use crate::shade::MAX_LANES;
 use glam::Vec3;
 use std::collections::HashMap;
 
-/// A texture as the renderer keeps it: the same texels as the scene's
-/// [`Texture`], stored compactly where that loses nothing.
+/// A texture as the renderer keeps it: the scene's [`Texture`] as level 0,
+/// stored compactly where that loses nothing, and its mip-map chain (each
+/// level the 2x2 box filter of the one before, down to 1x1).
 ///
 /// Shading fetches four texels per lane at scattered places (a minified
 /// texture: every pixel lands somewhere else), so texel memory is cache
@@ -18,15 +20,26 @@ use std::collections::HashMap;
 /// on them. Nearly every texture comes from 8-bit images, whose channels take
 /// at most 256 distinct values: those are kept as one byte per channel into a
 /// 256-entry table of the exact `f32` values (4 bytes per texel against 12),
-/// so every fetch returns the very value the scene held.
+/// so every fetch returns the very value the scene held. The smaller levels
+/// are averages, usually of more than 256 values: they are quantised to 256
+/// even steps between their least and greatest channel value (below 8-bit
+/// output precision for colours in [0, 1]).
 #[derive(Clone, Debug)]
 pub struct PackedTexture {
     /// Name (usually the file), for diagnostics only.
     pub name: String,
-    /// Width in texels.
+    /// Width of level 0 in texels.
     pub width: u32,
-    /// Height in texels.
+    /// Height of level 0 in texels.
     pub height: u32,
+    levels: Vec<Level>,
+}
+
+/// One mip level.
+#[derive(Clone, Debug)]
+struct Level {
+    width: u32,
+    height: u32,
     texels: Texels,
 }
 
@@ -34,16 +47,20 @@ pub struct PackedTexture {
 enum Texels {
     /// Channel codes into `values`: RGB and a pad byte, so a texel is one 4-byte load.
     Table { values: Box<[f32; 256]>, codes: Vec<[u8; 4]> },
-    /// More than 256 distinct channel values: the texels as given.
+    /// Texels as given (more than 256 distinct channel values at level 0, or
+    /// a non-finite value).
     Full(Vec<[f32; 3]>),
 }
 
-impl PackedTexture {
-    /// The texels of `t`, in the compact form when it is exact.
-    pub fn new(t: &Texture) -> PackedTexture {
+/// Most mip levels a texture gets (level 0 included): enough for 32768^2.
+pub(crate) const MAX_LEVELS: usize = 16;
+
+impl Texels {
+    /// `texels` exactly, as codes into a table where at most 256 distinct values occur.
+    fn exact(texels: &[[f32; 3]]) -> Texels {
         let mut code: HashMap<u32, u8> = HashMap::new();
         let mut values = Box::new([0.0f32; 256]);
-        let fits = t.texels.iter().flatten().all(|c| {
+        let fits = texels.iter().flatten().all(|c| {
             let n = code.len();
             match code.get(&c.to_bits()) {
                 Some(_) => true,
@@ -55,42 +72,52 @@ impl PackedTexture {
                 None => false,
             }
         });
-        let texels = if fits {
-            let codes = t.texels.iter().map(|p| {
-                let [r, g, b] = p.map(|c| code[&c.to_bits()]);
-                [r, g, b, 0]
-            });
-            Texels::Table { values, codes: codes.collect() }
-        } else {
-            Texels::Full(t.texels.clone())
-        };
-        PackedTexture { name: t.name.clone(), width: t.width, height: t.height, texels }
-    }
-
-    /// Whether the texels are in the one-byte-per-channel form.
-    pub fn is_compact(&self) -> bool {
-        matches!(self.texels, Texels::Table { .. })
-    }
-
-    /// Bytes of texel storage.
-    pub fn bytes(&self) -> usize {
-        match &self.texels {
-            Texels::Table { values, codes } => std::mem::size_of_val(values.as_slice()) + codes.len() * 4,
-            Texels::Full(t) => std::mem::size_of_val(t.as_slice()),
+        if !fits {
+            return Texels::Full(texels.to_vec());
         }
+        let codes = texels.iter().map(|p| {
+            let [r, g, b] = p.map(|c| code[&c.to_bits()]);
+            [r, g, b, 0]
+        });
+        Texels::Table { values, codes: codes.collect() }
+    }
+
+    /// `texels` exactly where they fit a table, else quantised to 256 even
+    /// steps between their extremes (kept whole if any is not finite).
+    fn quantised(texels: &[[f32; 3]]) -> Texels {
+        let exact = Texels::exact(texels);
+        let all = || texels.iter().flatten().copied();
+        if matches!(exact, Texels::Table { .. }) || !all().all(f32::is_finite) {
+            return exact;
+        }
+        let (lo, hi) = all().fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), c| (l.min(c), h.max(c)));
+        let step = (hi - lo) / 255.0;
+        let mut values = Box::new([0.0f32; 256]);
+        for (k, v) in values.iter_mut().enumerate() {
+            *v = lo + step * k as f32;
+        }
+        let code = |c: f32| ((c - lo) / step).round().clamp(0.0, 255.0) as u8;
+        let codes = texels.iter().map(|p| [code(p[0]), code(p[1]), code(p[2]), 0]).collect();
+        Texels::Table { values, codes }
     }
 
     fn len(&self) -> usize {
-        match &self.texels {
+        match self {
             Texels::Table { codes, .. } => codes.len(),
             Texels::Full(t) => t.len(),
         }
     }
 
-    /// Texel `i` (row-major from the top row), exactly as the scene's texture holds it.
+    fn bytes(&self) -> usize {
+        match self {
+            Texels::Table { values, codes } => std::mem::size_of_val(values.as_slice()) + codes.len() * 4,
+            Texels::Full(t) => std::mem::size_of_val(t.as_slice()),
+        }
+    }
+
     #[inline(always)]
-    pub fn texel(&self, i: usize) -> [f32; 3] {
-        match &self.texels {
+    fn get(&self, i: usize) -> [f32; 3] {
+        match self {
             Texels::Table { values, codes } => {
                 let c = codes[i];
                 [values[c[0] as usize], values[c[1] as usize], values[c[2] as usize]]
@@ -98,19 +125,126 @@ impl PackedTexture {
             Texels::Full(t) => t[i],
         }
     }
+}
 
-    /// [`Texture::sample_bilinear`] of the texture this was made from.
+/// The 2x2 box filter of a `w` x `h` level: `(w / 2) x (h / 2)` texels (at
+/// least 1 each way); an odd last row or column is left out, as a texel
+/// whose block would wrap around.
+fn downsample(w: u32, h: u32, texels: &[[f32; 3]]) -> (u32, u32, Vec<[f32; 3]>) {
+    let (w2, h2) = ((w / 2).max(1), (h / 2).max(1));
+    let at = |x: u32, y: u32| texels[(y.min(h - 1) * w + x.min(w - 1)) as usize];
+    let mut out = Vec::with_capacity((w2 * h2) as usize);
+    for y in 0..h2 {
+        for x in 0..w2 {
+            let (a, b, c, d) = (at(2 * x, 2 * y), at(2 * x + 1, 2 * y), at(2 * x, 2 * y + 1), at(2 * x + 1, 2 * y + 1));
+            out.push(std::array::from_fn(|k| (a[k] + b[k] + c[k] + d[k]) * 0.25));
+        }
+    }
+    (w2, h2, out)
+}
+
+impl PackedTexture {
+    /// The texels of `t` (in the compact form when it is exact) and its mip
+    /// chain. `t` holds `width * height` texels, or none (a black texture), as
+    /// [`crate::SceneDesc::validate`] checks; any other count gets no chain.
+    pub fn new(t: &Texture) -> PackedTexture {
+        let mut levels = vec![Level { width: t.width, height: t.height, texels: Texels::exact(&t.texels) }];
+        let (mut w, mut h) = (t.width, t.height);
+        let mut texels = std::borrow::Cow::Borrowed(t.texels.as_slice());
+        // An empty texture (black) or one whose texels do not match its size
+        // (which `SceneDesc::validate` refuses) gets no chain.
+        let whole = w >= 1 && h >= 1 && texels.len() == w as usize * h as usize;
+        while whole && (w > 1 || h > 1) && levels.len() < MAX_LEVELS {
+            let (w2, h2, next) = downsample(w, h, &texels);
+            levels.push(Level { width: w2, height: h2, texels: Texels::quantised(&next) });
+            (w, h, texels) = (w2, h2, std::borrow::Cow::Owned(next));
+        }
+        PackedTexture { name: t.name.clone(), width: t.width, height: t.height, levels }
+    }
+
+    /// Whether level 0 is in the one-byte-per-channel form.
+    pub fn is_compact(&self) -> bool {
+        matches!(self.levels[0].texels, Texels::Table { .. })
+    }
+
+    /// Mip levels, level 0 included.
+    pub fn levels(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Bytes of texel storage, every level.
+    pub fn bytes(&self) -> usize {
+        self.levels.iter().map(|l| l.texels.bytes()).sum()
+    }
+
+    fn len(&self) -> usize {
+        self.levels[0].texels.len()
+    }
+
+    /// Texel `i` of level 0 (row-major from the top row), exactly as the
+    /// scene's texture holds it.
+    #[inline(always)]
+    pub fn texel(&self, i: usize) -> [f32; 3] {
+        self.levels[0].texels.get(i)
+    }
+
+    /// [`Texture::sample_bilinear`] of the texture this was made from (level 0).
     pub fn sample_bilinear(&self, u: f32, v: f32) -> Vec3 {
         bilinear(self.width, self.height, self.len(), |i| self.texel(i), u, v)
+    }
+
+    /// The filtered colour at (u, v) for a pixel whose footprint is
+    /// `uv_width` wide in texture coordinates: exactly one lane of
+    /// [`sample_lanes`] (see there for the level rule).
+    pub fn sample(&self, u: f32, v: f32, uv_width: f32) -> Vec3 {
+        let textures = std::slice::from_ref(self);
+        let mut tex = [NO_TEXTURE; MAX_LANES];
+        tex[0] = 0;
+        sample_lanes::<f32>(textures, &tex, u, v, uv_width).lane(0)
     }
 }
 
 /// A lane of [`sample_lanes`] with no texture: its colour is white.
 pub(crate) const NO_TEXTURE: u32 = u32::MAX;
 
+/// Per lane, the mip level for a footprint `texels` wide at level 0 of a
+/// `w` x `h` texture, and that level's size: the level is `floor(log2)` of
+/// the footprint (0 below 2 texels, and for NaN), clamped to the chain
+/// (level `k` exists while `max(w, h) >= 2^k`), and its size is
+/// `max(1, floor(w / 2^k))` by `max(1, floor(h / 2^k))`, as
+/// [`PackedTexture::new`] halves them. Counted by comparisons, so every lane
+/// width gets the same level from the same number, and in SIMD, so no lane
+/// waits on a texture's level table.
+#[inline(always)]
+fn level_of<F: Real>(texels: F, w: F, h: F) -> (F, F, F) {
+    let (zero, one) = (F::splat(0.0), F::splat(1.0));
+    let largest = w.max(h);
+    let (mut level, mut lw, mut lh) = (zero, w, h);
+    for k in 1..MAX_LEVELS as i32 {
+        let size = F::splat(2f32.powi(k));
+        let deeper = texels.ge(size).and(largest.ge(size));
+        if !deeper.any() {
+            // Footprints only fall short of larger powers too.
+            break;
+        }
+        let inv = F::splat(2f32.powi(-k));
+        level = level + F::select(deeper, one, zero);
+        lw = F::select(deeper, (w * inv).floor().max(one), lw);
+        lh = F::select(deeper, (h * inv).floor().max(one), lh);
+    }
+    (level, lw, lh)
+}
+
 /// Per lane `i`, the colour of texture `tex[i]` (an index into `textures`,
-/// or [`NO_TEXTURE`]: white) at `(u[i], v[i])`: bit for bit what
-/// [`Texture::sample_bilinear`] gives, for every lane width.
+/// or [`NO_TEXTURE`]: white) at `(u[i], v[i])`, for a pixel footprint
+/// `uv_width[i]` wide in texture coordinates (1 = the whole texture): the
+/// same bits for every lane width.
+///
+/// The level is `floor(log2(uv_width * sqrt(width * height)))` of level 0's
+/// size (the footprint in level-0 texels; level 0 below two texels),
+/// clamped to the chain; the level is sampled bilinearly. So a footprint of
+/// zero (or NaN) samples level 0, bit for bit what
+/// [`Texture::sample_bilinear`] gives.
 ///
 /// The wrap and the filter weights run in SIMD: the scalar form's
 /// `rem_euclid(1.0)` is a call to `fmodf` per coordinate, which a profile of
@@ -120,7 +254,13 @@ pub(crate) const NO_TEXTURE: u32 = u32::MAX;
 /// later use maps the two to the same result). Only the four texel loads per
 /// lane stay scalar.
 #[inline(always)]
-pub(crate) fn sample_lanes<F: Real>(textures: &[PackedTexture], tex: &[u32; MAX_LANES], u: F, v: F) -> V3<F> {
+pub(crate) fn sample_lanes<F: Real>(
+    textures: &[PackedTexture],
+    tex: &[u32; MAX_LANES],
+    u: F,
+    v: F,
+    uv_width: F,
+) -> V3<F> {
     let zero = F::splat(0.0);
     let one = F::splat(1.0);
     let (mut w, mut h) = ([1.0f32; MAX_LANES], [1.0f32; MAX_LANES]);
@@ -132,26 +272,27 @@ pub(crate) fn sample_lanes<F: Real>(textures: &[PackedTexture], tex: &[u32; MAX_
             Some(t) => (w[i], h[i]) = (t.width as i64 as f32, t.height as i64 as f32),
         }
     }
-    let skip = F::M::from_bits(white | black);
+    let (w0, h0) = (F::load(&w), F::load(&h));
+    let (level, wf, hf) = level_of((w0 * h0).sqrt() * uv_width, w0, h0);
+    let fixed = white | black;
+    let skip = F::M::from_bits(fixed);
     // Finite stand-ins where the lane's result is fixed, so no NaN reaches the indices.
     let (u, v) = (F::select(skip, zero, u), F::select(skip, zero, v));
-    let (wf, hf) = (F::load(&w), F::load(&h));
     let x = (u - u.floor()) * wf - F::splat(0.5);
     let y = (one - (v - v.floor())) * hf - F::splat(0.5);
     let (x0, y0) = (x.floor(), y.floor());
     let (fx, fy) = (x - x0, y - y0);
     // Texel (corner c, channel k) of lane i at texels[c * 3 + k][i].
     let mut texels = [[0.0f32; MAX_LANES]; 12];
-    let fixed = white | black;
     for i in 0..F::LANES {
         if fixed >> i & 1 != 0 {
             continue;
         }
-        let t = &textures[tex[i] as usize];
-        let (tw, th) = (t.width as i64, t.height as i64);
+        let l = &textures[tex[i] as usize].levels[level.lane(i) as usize];
+        let (tw, th) = (l.width as i64, l.height as i64);
         let (xi, yi) = (x0.lane(i) as i64, y0.lane(i) as i64);
         for (c, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
-            let texel = t.texel(wrapped_index(tw, th, xi + dx, yi + dy));
+            let texel = l.texels.get(wrapped_index(tw, th, xi + dx, yi + dy));
             for k in 0..3 {
                 texels[c * 3 + k][i] = texel[k];
             }
@@ -231,8 +372,9 @@ mod tests {
         Texture { name: "r".into(), width, height, texels }
     }
 
-    /// (texture, u, v) cases: awkward coordinates on every texture, then random ones.
-    fn cases(textures: usize) -> Vec<(u32, f32, f32)> {
+    /// (texture, u, v, footprint) cases: awkward coordinates on every
+    /// texture at level 0, then random ones at random footprints.
+    fn cases(textures: usize) -> Vec<(u32, f32, f32, f32)> {
         use rand::{Rng, SeedableRng};
         let edges = [
             0.0,
@@ -259,34 +401,43 @@ mod tests {
         for t in (0..textures as u32).chain([NO_TEXTURE]) {
             for &u in &edges {
                 for &v in &edges {
-                    out.push((t, u, v));
+                    out.push((t, u, v, 0.0));
                 }
             }
         }
         let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let footprints = [0.0, 1e-3, 0.05, 0.1, 0.26, 0.5, 1.0, 40.0, -1.0, f32::NAN, f32::INFINITY];
         for _ in 0..4000 {
             let scale = [1.0, 10.0, 1e4][rng.gen_range(0..3)];
-            out.push((rng.gen_range(0..textures as u32), rng.gen_range(-scale..scale), rng.gen_range(-scale..scale)));
+            let (u, v) = (rng.gen_range(-scale..scale), rng.gen_range(-scale..scale));
+            let footprint = if rng.gen_bool(0.5) { footprints[rng.gen_range(0..footprints.len())] } else { rng.gen() };
+            out.push((rng.gen_range(0..textures as u32), u, v, footprint));
         }
         out
     }
 
-    fn expected(textures: &[Texture], (t, u, v): (u32, f32, f32)) -> [u32; 3] {
-        let c = if t == NO_TEXTURE { Vec3::ONE } else { textures[t as usize].sample_bilinear(u, v) };
+    /// Level 0 is the scene's texture exactly; a smaller level is what the
+    /// one-lane sampler gives (its contents are checked on their own below).
+    fn expected(textures: &[Texture], packed: &[PackedTexture], (t, u, v, f): (u32, f32, f32, f32)) -> [u32; 3] {
+        let c = match textures.get(t as usize) {
+            None => Vec3::ONE,
+            Some(tx) if !(f * ((tx.width * tx.height) as f32).sqrt() >= 2.0) => tx.sample_bilinear(u, v),
+            Some(_) => packed[t as usize].sample(u, v, f),
+        };
         c.to_array().map(f32::to_bits)
     }
 
     /// Runs `sample_lanes::<F>` over `cases` in chunks of its width; lane results as bits.
     #[inline(always)]
-    fn run<F: Real>(textures: &[PackedTexture], cases: &[(u32, f32, f32)]) -> Vec<[u32; 3]> {
+    fn run<F: Real>(textures: &[PackedTexture], cases: &[(u32, f32, f32, f32)]) -> Vec<[u32; 3]> {
         let mut out = Vec::new();
         for chunk in cases.chunks(F::LANES) {
             let mut tex = [NO_TEXTURE; MAX_LANES];
-            let (mut u, mut v) = ([0.0f32; MAX_LANES], [0.0f32; MAX_LANES]);
-            for (i, &(t, a, b)) in chunk.iter().enumerate() {
-                (tex[i], u[i], v[i]) = (t, a, b);
+            let (mut u, mut v, mut f) = ([0.0f32; MAX_LANES], [0.0f32; MAX_LANES], [0.0f32; MAX_LANES]);
+            for (i, &(t, a, b, c)) in chunk.iter().enumerate() {
+                (tex[i], u[i], v[i], f[i]) = (t, a, b, c);
             }
-            let c = sample_lanes::<F>(textures, &tex, F::load(&u), F::load(&v));
+            let c = sample_lanes::<F>(textures, &tex, F::load(&u), F::load(&v), F::load(&f));
             out.extend((0..chunk.len()).map(|i| c.lane(i).to_array().map(f32::to_bits)));
         }
         out
@@ -294,19 +445,19 @@ mod tests {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "sse4.1")]
-    fn run_sse(textures: &[PackedTexture], cases: &[(u32, f32, f32)]) -> Vec<[u32; 3]> {
+    fn run_sse(textures: &[PackedTexture], cases: &[(u32, f32, f32, f32)]) -> Vec<[u32; 3]> {
         run::<crate::simd::sse::F32x4>(textures, cases)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn run_avx2(textures: &[PackedTexture], cases: &[(u32, f32, f32)]) -> Vec<[u32; 3]> {
+    fn run_avx2(textures: &[PackedTexture], cases: &[(u32, f32, f32, f32)]) -> Vec<[u32; 3]> {
         run::<crate::simd::avx2::F32x8>(textures, cases)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    fn run_avx512(textures: &[PackedTexture], cases: &[(u32, f32, f32)]) -> Vec<[u32; 3]> {
+    fn run_avx512(textures: &[PackedTexture], cases: &[(u32, f32, f32, f32)]) -> Vec<[u32; 3]> {
         run::<crate::simd::avx512::F32x16>(textures, cases)
     }
 
@@ -317,21 +468,31 @@ mod tests {
         let packed: Vec<PackedTexture> = textures.iter().map(PackedTexture::new).collect();
         // The small ones fit the byte table; 400 distinct values do not.
         assert!(packed[..5].iter().all(PackedTexture::is_compact) && !packed[5].is_compact());
-        assert!(packed[1].bytes() < std::mem::size_of_val(textures[1].texels.as_slice()) + 1024);
+        // An 8-bit image with its whole chain takes less than half its f32 texels.
+        let texels = (0..256 * 256).map(|i| [(i % 251) as f32 / 255.0, (i % 13) as f32 / 255.0, 0.5]).collect();
+        let image = Texture { name: "8bit".into(), width: 256, height: 256, texels };
+        let p = PackedTexture::new(&image);
+        assert_eq!(p.levels(), 9);
+        assert!(p.is_compact() && p.bytes() < std::mem::size_of_val(image.texels.as_slice()) / 2, "{}", p.bytes());
         let cases = cases(textures.len());
-        let want: Vec<[u32; 3]> = cases.iter().map(|&c| expected(&textures, c)).collect();
+        let want: Vec<[u32; 3]> = cases.iter().map(|&c| expected(&textures, &packed, c)).collect();
         let check = |name: &str, got: Vec<[u32; 3]>| {
             for (i, (g, w)) in got.iter().zip(&want).enumerate() {
                 assert_eq!(g, w, "{name}: case {:?}", cases[i]);
             }
         };
         check("f32", run::<f32>(&packed, &cases));
-        let scalar: Vec<[u32; 3]> = cases
+        let level0: Vec<[u32; 3]> = cases
             .iter()
-            .map(|&(t, u, v)| packed.get(t as usize).map_or(Vec3::ONE, |p| p.sample_bilinear(u, v)))
+            .map(|&(t, u, v, _)| packed.get(t as usize).map_or(Vec3::ONE, |p| p.sample_bilinear(u, v)))
             .map(|c| c.to_array().map(f32::to_bits))
             .collect();
-        check("packed scalar", scalar);
+        for (i, c) in cases.iter().enumerate().filter(|(_, c)| c.3 == 0.0) {
+            assert_eq!(level0[i], want[i], "packed level 0: case {c:?}");
+        }
+        // The footprints reach past level 0 in a good share of the cases.
+        let deeper = cases.iter().zip(&want).zip(&level0).filter(|((c, w), l)| c.0 != NO_TEXTURE && w != l).count();
+        assert!(deeper > 1000, "only {deeper} cases sampled a smaller level");
         #[cfg(target_arch = "x86_64")]
         {
             // SAFETY (each call): the instruction set was detected just before.
@@ -344,6 +505,60 @@ mod tests {
             if is_x86_feature_detected!("avx512f") {
                 check("avx512f", unsafe { run_avx512(&packed, &cases) });
             }
+        }
+    }
+
+    #[test]
+    fn the_level_is_the_floor_of_log2_of_the_footprint_in_texels_within_the_chain() {
+        let big = 65536.0;
+        for (texels, level) in
+            [(0.0, 0), (1.99, 0), (2.0, 1), (3.9, 1), (4.0, 2), (1023.0, 9), (1024.0, 10), (1e30, 15), (-5.0, 0)]
+        {
+            assert_eq!(level_of::<f32>(texels, big, big).0, level as f32, "{texels}");
+        }
+        assert_eq!(level_of::<f32>(f32::NAN, big, big).0, 0.0);
+        assert_eq!(level_of::<f32>(f32::INFINITY, big, big).0, (MAX_LEVELS - 1) as f32);
+        // Clamped to the chain, with each level's size as the build halves it.
+        for (w, h) in [(1u32, 1u32), (7, 2), (8, 4), (300, 5), (256, 256), (3, 1000)] {
+            let tex = Texture { name: "t".into(), width: w, height: h, texels: vec![[0.5; 3]; (w * h) as usize] };
+            let p = PackedTexture::new(&tex);
+            for texels in [0.0, 2.0, 5.0, 64.0, 1e9] {
+                let (level, lw, lh) = level_of::<f32>(texels, w as f32, h as f32);
+                let want = (texels.log2().floor().max(0.0) as usize).min(p.levels() - 1);
+                assert_eq!(level as usize, want, "{w}x{h} at {texels} texels");
+                let l = &p.levels[want];
+                assert_eq!((lw, lh), (l.width as f32, l.height as f32), "{w}x{h} level {want}");
+            }
+        }
+    }
+
+    #[test]
+    fn mip_levels_average_the_texels_so_a_minified_checker_turns_grey() {
+        // An 8x4 checker of single texels: every 2x2 block averages to 0.5.
+        let texels = (0..32).map(|i| [((i % 8 + i / 8) % 2) as f32; 3]).collect();
+        let t = PackedTexture::new(&Texture { name: "c".into(), width: 8, height: 4, texels });
+        let sizes: Vec<(u32, u32)> = t.levels.iter().map(|l| (l.width, l.height)).collect();
+        assert_eq!(sizes, [(8, 4), (4, 2), (2, 1), (1, 1)]);
+        for l in &t.levels[1..] {
+            assert!((0..l.texels.len()).all(|i| l.texels.get(i) == [0.5; 3]), "{l:?}");
+        }
+        // At level 0 the texel centres alternate black and white ...
+        assert_eq!(t.sample(1.0 / 16.0, 1.0 - 1.0 / 8.0, 0.0), Vec3::ZERO);
+        assert_eq!(t.sample(3.0 / 16.0, 1.0 - 1.0 / 8.0, 0.0), Vec3::ONE);
+        // ... and a footprint half the texture wide (2.8 level-0 texels)
+        // reads level 1: grey wherever it lands.
+        for k in 0..16 {
+            let u = k as f32 / 16.0 + 0.01;
+            let c = t.sample(u, 0.3, 0.5);
+            assert!((c - Vec3::splat(0.5)).abs().max_element() < 1e-6, "u = {u}: {c}");
+        }
+        // Levels that are averages of many values stay within a 256th of the range.
+        let packed = PackedTexture::new(&ramp(20, 20));
+        let exact = downsample(20, 20, &(0..400).map(|i| packed.texel(i)).collect::<Vec<_>>()).2;
+        let range = exact.iter().flatten().fold(0.0f32, |m, &c| m.max(c.abs()));
+        for (i, e) in exact.iter().enumerate() {
+            let got = packed.levels[1].texels.get(i);
+            assert!((0..3).all(|k| (got[k] - e[k]).abs() <= range / 255.0), "{got:?} against {e:?}");
         }
     }
 }

@@ -9,7 +9,8 @@
 //! vectors) is f64; shadow and reflection rays start a relative 1e-9 off the
 //! surface instead of at [`crate::shade::offset_origin`] (f64 leaves no
 //! self-intersection to fight at that distance). Texture lookups reuse the
-//! f32 bilinear filter, with texture coordinates rounded from f64.
+//! f32 sampler (bilinear on the mip level of the ray cone's footprint), with
+//! texture coordinates and footprint rounded from f64.
 
 use super::ReferenceScene;
 use crate::camera::Camera;
@@ -49,12 +50,14 @@ impl RefImage {
 pub fn render(rs: &ReferenceScene, scene: &PreparedScene, camera: &Camera, max_depth: u32) -> RefImage {
     let (w, h) = (camera.width, camera.height);
     let eye = camera.eye.as_dvec3();
+    let spread = camera.pixel_spread() as f64;
     let px: Vec<(DVec3, Option<super::RefHit>)> = (0..w * h)
         .into_par_iter()
         .map(|i| {
             let dir = camera.direction(i % w, i / w).as_dvec3();
             let hit = rs.intersect(eye, dir, 0.0, f64::INFINITY);
-            (shade(rs, scene, dir, hit, 0, max_depth), hit)
+            let path = Path { depth: 0, max_depth, spread, length: 0.0 };
+            (shade(rs, scene, dir, hit, path), hit)
         })
         .collect();
     let (linear, primary) = px.into_iter().unzip();
@@ -65,15 +68,18 @@ fn v3(v: glam::Vec3) -> DVec3 {
     v.as_dvec3()
 }
 
-/// Shades one ray whose nearest hit is `hit`.
-fn shade(
-    rs: &ReferenceScene,
-    scene: &PreparedScene,
-    dir: DVec3,
-    hit: Option<super::RefHit>,
+/// Where a ray is on its path: bounce `depth` of at most `max_depth`, after
+/// `length` of earlier segments, from a pixel of angle `spread`.
+#[derive(Clone, Copy)]
+struct Path {
     depth: u32,
     max_depth: u32,
-) -> DVec3 {
+    spread: f64,
+    length: f64,
+}
+
+/// Shades one ray whose nearest hit is `hit`.
+fn shade(rs: &ReferenceScene, scene: &PreparedScene, dir: DVec3, hit: Option<super::RefHit>, path: Path) -> DVec3 {
     let Some(h) = hit else { return v3(scene.background) };
     let sh = &scene.shading;
     let f = scene.features;
@@ -103,7 +109,12 @@ fn shade(
         if let (Some(t), true) = (mat.diffuse_texture, tc[0] != NO_INDEX) {
             let uv = |k: u32| sh.texcoords[k as usize].as_dvec2();
             let st = uv(tc[0]) * w0 + uv(tc[1]) * h.u + uv(tc[2]) * h.v;
-            albedo *= v3(scene.textures[t as usize].sample_bilinear(st.x as f32, st.y as f32));
+            let (d1, d2) = (uv(tc[1]) - uv(tc[0]), uv(tc[2]) - uv(tc[0]));
+            let uv_area = (d1.x * d2.y - d2.x * d1.y).abs();
+            let world_area = (b - a).cross(c - a).length();
+            let cone = (path.length + h.t) * path.spread;
+            let uv_width = cone / ng.dot(dir).abs() * (uv_area / world_area).sqrt();
+            albedo *= v3(scene.textures[t as usize].sample(st.x as f32, st.y as f32, uv_width as f32));
         }
     }
     let mut color = v3(mat.ambient) * v3(scene.ambient);
@@ -134,10 +145,11 @@ fn shade(
         }
     }
     let refl = mat.reflectivity as f64;
-    if f.reflections && depth < max_depth && refl > 0.0 {
+    if f.reflections && path.depth < path.max_depth && refl > 0.0 {
         let rdir = dir - n * (2.0 * dir.dot(n));
         let rh = rs.intersect(origin, rdir, 0.0, f64::INFINITY);
-        let rc = shade(rs, scene, rdir, rh, depth + 1, max_depth);
+        let next = Path { depth: path.depth + 1, length: path.length + h.t, ..path };
+        let rc = shade(rs, scene, rdir, rh, next);
         color = color * (1.0 - refl) + rc * refl;
     }
     color
