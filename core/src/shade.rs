@@ -318,8 +318,7 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
 /// last or first level.
 #[inline(always)]
 fn footprint_in_uv<F: Real>(a: &V3<F>, b: &V3<F>, c: &V3<F>, st: &[[f32; MAX_LANES]; 6], cone: F, cos: F) -> F {
-    let (e1, e2) = (b.sub(*a), c.sub(*a));
-    let n = V3::new(e1.y * e2.z - e1.z * e2.y, e1.z * e2.x - e1.x * e2.z, e1.x * e2.y - e1.y * e2.x);
+    let n = b.sub(*a).cross(c.sub(*a));
     let world = n.dot(n).sqrt();
     let (s0, t0) = (F::load(&st[0]), F::load(&st[1]));
     let (ds1, dt1) = (F::load(&st[2]) - s0, F::load(&st[3]) - t0);

@@ -145,6 +145,11 @@ impl<F: Real> V3<F> {
     pub fn dot(self, o: Self) -> F {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
+    /// Cross product, each component `a * b - c * d` as written.
+    #[inline(always)]
+    pub fn cross(self, o: Self) -> Self {
+        V3::new(self.y * o.z - self.z * o.y, self.z * o.x - self.x * o.z, self.x * o.y - self.y * o.x)
+    }
     /// Component-wise sum.
     #[inline(always)]
     pub fn add(self, o: Self) -> Self {

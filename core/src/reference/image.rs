@@ -87,7 +87,8 @@ fn shade(rs: &ReferenceScene, scene: &PreparedScene, dir: DVec3, hit: Option<sup
     let [a, b, c] = rs.triangle(h.prim);
     let w0 = 1.0 - h.u - h.v;
     let p = a + (b - a) * h.u + (c - a) * h.v;
-    let mut ng = (b - a).cross(c - a).normalize();
+    let cross = (b - a).cross(c - a);
+    let mut ng = cross.normalize();
     if ng.dot(dir) > 0.0 {
         ng = -ng;
     }
@@ -111,7 +112,7 @@ fn shade(rs: &ReferenceScene, scene: &PreparedScene, dir: DVec3, hit: Option<sup
             let st = uv(tc[0]) * w0 + uv(tc[1]) * h.u + uv(tc[2]) * h.v;
             let (d1, d2) = (uv(tc[1]) - uv(tc[0]), uv(tc[2]) - uv(tc[0]));
             let uv_area = (d1.x * d2.y - d2.x * d1.y).abs();
-            let world_area = (b - a).cross(c - a).length();
+            let world_area = cross.length();
             let cone = (path.length + h.t) * path.spread;
             let uv_width = cone / ng.dot(dir).abs() * (uv_area / world_area).sqrt();
             albedo *= v3(scene.textures[t as usize].sample(st.x as f32, st.y as f32, uv_width as f32));
