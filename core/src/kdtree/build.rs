@@ -40,15 +40,20 @@ pub struct BuildOptions {
 }
 
 impl Default for BuildOptions {
-    /// K_T = 30, K_I = 20: twice Wald and Havran's traversal cost (15, tuned
-    /// for single rays), because a 16-lane packet's traversal step is dearer
-    /// against its 16-lane triangle test. Measured with `trace_loop` and
-    /// `RTRT_KD_COSTS` (BENCHMARKS.md): packet16 primary rays 4-14 % faster on
-    /// dragon, bunny, conference and sponza, single rays unchanged within noise,
-    /// and trees with half the nodes (dragon 1.7M instead of 3.2M).
+    /// K_T = 45, K_I = 20: three times Wald and Havran's traversal cost (15,
+    /// tuned for single rays), because a 16-lane packet's traversal step is
+    /// dearer against its 16-lane triangle test, and a shaded frame's shadow
+    /// rays, which start inside the model and walk out of it, pay for every
+    /// level of a deep tree. Measured with `trace_loop` and `RTRT_KD_COSTS`
+    /// (BENCHMARKS.md, "SAH cost constants"): against K_T = 30, packet16
+    /// shaded frames 4-21 % faster on bunny, dragon and hawaii (two sweeps),
+    /// within 1 % on sponza, conference, teapot and faerie, 8 % slower on the
+    /// 36-triangle cornell box (primary rays alone: hawaii +6-26 %,
+    /// conference up to 7 % and cornell 12 % slower); trees with 35-45 %
+    /// fewer nodes.
     fn default() -> Self {
         BuildOptions {
-            traversal_cost: 30.0,
+            traversal_cost: 45.0,
             intersect_cost: 20.0,
             empty_bonus: 0.8,
             max_depth: None,
