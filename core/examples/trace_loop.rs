@@ -3,6 +3,7 @@
 //! (e.g. `perf record -g` or `valgrind --tool=callgrind` around it).
 //! `RTRT_KD_COSTS=KT,KI,BONUS` builds the kd-tree with other cost constants
 //! (traversal step, triangle test, empty-space factor), for tuning them;
+//! `RTRT_KD_MAX_DEPTH=N` overrides the tree's depth limit;
 //! `RTRT_TRIANGLE_TEST=watertight` runs the watertight test instead of bary,
 //! `RTRT_TRIANGLE_TEST=bary,watertight` alternates the two pass by pass on
 //! one tree (the fair comparison on a noisy machine); `RTRT_TRI_ORDER=input`
@@ -23,6 +24,9 @@ fn main() {
     if let Ok(costs) = std::env::var("RTRT_KD_COSTS") {
         let v: Vec<f32> = costs.split(',').map(|x| x.parse().expect("RTRT_KD_COSTS=KT,KI,BONUS")).collect();
         (opts.traversal_cost, opts.intersect_cost, opts.empty_bonus) = (v[0], v[1], v[2]);
+    }
+    if let Ok(d) = std::env::var("RTRT_KD_MAX_DEPTH") {
+        opts.max_depth = Some(d.parse().expect("RTRT_KD_MAX_DEPTH=N"));
     }
     opts.leaf_order = std::env::var("RTRT_TRI_ORDER").map_or(true, |v| v != "input");
     if std::env::var_os("RTRT_NO_LIGHTS").is_some() {
