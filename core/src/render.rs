@@ -445,23 +445,15 @@ struct LargeBlock<F: Real> {
 
 #[inline(always)]
 fn large_block<F: Real>(camera: &Camera, rect: TileRect, bx: u32, by: u32) -> LargeBlock<F> {
-    let (pw, _) = packet_shape(F::LANES);
-    let lx = F::from_fn(|i| (i as u32 % pw) as f32);
-    let ly = F::from_fn(|i| (i as u32 / pw) as f32);
     let offsets = [(0, 0), (4, 0), (0, 4), (4, 4)];
-    let mut dirs = [V3::new(lx, lx, lx); LARGE_SUBS];
+    let zero = F::splat(0.0);
+    let mut dirs = [V3::new(zero, zero, zero); LARGE_SUBS];
     let mut active = [F::M::from_bits(0); LARGE_SUBS];
     let (mut neg, mut pos) = ([0u32; 3], [0u32; 3]);
     for s in 0..LARGE_SUBS {
-        let (ox, oy) = (bx + offsets[s].0, by + offsets[s].1);
-        let mut bits = 0u32;
-        for i in 0..F::LANES as u32 {
-            if ox + i % pw < rect.w && oy + i / pw < rect.h {
-                bits |= 1 << i;
-            }
-        }
+        let (bits, dir) = packet_rays::<F>(camera, rect, bx + offsets[s].0, by + offsets[s].1);
         active[s] = F::M::from_bits(bits);
-        dirs[s] = camera.directions::<F>(lx + F::splat((rect.x + ox) as f32), ly + F::splat((rect.y + oy) as f32));
+        dirs[s] = dir;
         for (k, d) in dirs[s].as_array().iter().enumerate() {
             let sb = d.sign_bit().bits();
             neg[k] |= sb & bits;
@@ -559,7 +551,6 @@ fn primary_large<F: Real, T: TriangleTest>(
     scratch: &mut TileScratch,
     out: &mut [PrimaryHit],
 ) {
-    let (pw, _) = packet_shape(F::LANES);
     let eye = V3::<F>::splat(camera.eye);
     for by in (0..rect.h).step_by(8) {
         for bx in (0..rect.w).step_by(8) {
@@ -594,19 +585,8 @@ fn primary_large<F: Real, T: TriangleTest>(
                 }
             }
             for s in 0..LARGE_SUBS {
-                let (ox, oy) = (bx + blk.offsets[s].0, by + blk.offsets[s].1);
-                let (bits, m) = (blk.active[s].bits(), hits[s].mask.bits());
-                for i in 0..F::LANES as u32 {
-                    if bits >> i & 1 == 0 {
-                        continue;
-                    }
-                    let idx = ((oy + i / pw) * rect.w + ox + i % pw) as usize;
-                    out[idx] = if m >> i & 1 != 0 {
-                        PrimaryHit { prim: hits[s].prim[i as usize], t: hits[s].t.lane(i as usize) }
-                    } else {
-                        PrimaryHit { prim: u32::MAX, t: f32::INFINITY }
-                    };
-                }
+                let at = (bx + blk.offsets[s].0, by + blk.offsets[s].1);
+                store_primary(&hits[s], blk.active[s].bits(), at, rect.w, out);
             }
         }
     }
@@ -653,6 +633,46 @@ const fn packet_shape(lanes: usize) -> (u32, u32) {
     }
 }
 
+/// The packet whose top-left pixel is (`x`, `y`) of `rect` (tile-relative):
+/// the lanes that fall inside the tile, as bits, and every lane's primary
+/// direction; lane `i` is pixel (`x + i % pw`, `y + i / pw`) for the
+/// [`packet_shape`] `pw`. Every packet path builds its rays here, so every
+/// path shoots the same rays.
+#[inline(always)]
+fn packet_rays<F: Real>(camera: &Camera, rect: TileRect, x: u32, y: u32) -> (u32, V3<F>) {
+    let (pw, _) = packet_shape(F::LANES);
+    let mut bits = 0u32;
+    for i in 0..F::LANES as u32 {
+        if x + i % pw < rect.w && y + i / pw < rect.h {
+            bits |= 1 << i;
+        }
+    }
+    let lx = F::from_fn(|i| (i as u32 % pw) as f32);
+    let ly = F::from_fn(|i| (i as u32 / pw) as f32);
+    (bits, camera.directions::<F>(lx + F::splat((rect.x + x) as f32), ly + F::splat((rect.y + y) as f32)))
+}
+
+/// Writes the primary hits of the lanes `bits` of a packet whose top-left
+/// pixel is `at` into a tile `w` pixels wide (the lane layout of
+/// [`packet_rays`]); a lane without a hit gets `prim` `u32::MAX` and an
+/// infinite `t`.
+#[inline(always)]
+fn store_primary<F: Real>(h: &HitLanes<F>, bits: u32, at: (u32, u32), w: u32, out: &mut [PrimaryHit]) {
+    let (pw, _) = packet_shape(F::LANES);
+    let m = h.mask.bits();
+    for i in 0..F::LANES as u32 {
+        if bits >> i & 1 == 0 {
+            continue;
+        }
+        let idx = ((at.1 + i / pw) * w + at.0 + i % pw) as usize;
+        out[idx] = if m >> i & 1 != 0 {
+            PrimaryHit { prim: h.prim[i as usize], t: h.t.lane(i as usize) }
+        } else {
+            PrimaryHit { prim: u32::MAX, t: f32::INFINITY }
+        };
+    }
+}
+
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn tile_packets<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
@@ -667,23 +687,12 @@ fn tile_packets<F: Real, T: TriangleTest, const L: bool, const X: bool, const R:
     let (pw, ph) = packet_shape(F::LANES);
     let eye = V3::<F>::splat(camera.eye);
     let params = ShadeParams::new(camera, settings.max_depth);
-    let lx = F::from_fn(|i| (i as u32 % pw) as f32);
-    let ly = F::from_fn(|i| (i as u32 / pw) as f32);
     let mut y = 0;
     while y < rect.h {
         let mut x = 0;
         while x < rect.w {
-            // Lanes that fall outside the tile are inactive.
-            let mut bits = 0u32;
-            for i in 0..F::LANES as u32 {
-                if x + i % pw < rect.w && y + i / pw < rect.h {
-                    bits |= 1 << i;
-                }
-            }
+            let (bits, dir) = packet_rays::<F>(camera, rect, x, y);
             let active = F::M::from_bits(bits);
-            let px = lx + F::splat((rect.x + x) as f32);
-            let py = ly + F::splat((rect.y + y) as f32);
-            let dir = camera.directions::<F>(px, py);
             let mut tracer = PacketTracer::<T>::primary(
                 scene,
                 &mut scratch.mailbox,
@@ -1081,25 +1090,17 @@ fn primary_packets<F: Real, T: TriangleTest>(
 ) {
     let (pw, ph) = packet_shape(F::LANES);
     let eye = V3::<F>::splat(camera.eye);
-    let lx = F::from_fn(|i| (i as u32 % pw) as f32);
-    let ly = F::from_fn(|i| (i as u32 / pw) as f32);
     let mut y = 0;
     while y < rect.h {
         let mut x = 0;
         while x < rect.w {
-            let mut bits = 0u32;
-            for i in 0..F::LANES as u32 {
-                if x + i % pw < rect.w && y + i / pw < rect.h {
-                    bits |= 1 << i;
-                }
-            }
-            let dir = camera.directions::<F>(lx + F::splat((rect.x + x) as f32), ly + F::splat((rect.y + y) as f32));
+            let (bits, dir) = packet_rays::<F>(camera, rect, x, y);
             let h = if F::LANES == 1 {
-                let mut t = SingleTracer::<T>::new(scene, &mut scratch.mailbox, &mut scratch.counters);
                 // One lane: the single-ray path (F is f32 here).
-                let (o, d) = (eye.lane(0), dir.lane(0));
-                let r = t.intersect(&V3::splat(o), &V3::splat(d), true);
-                (r.mask as u32, [r.t; 16], r.prim)
+                let mut t = SingleTracer::<T>::new(scene, &mut scratch.mailbox, &mut scratch.counters);
+                let r = t.intersect(&V3::splat(eye.lane(0)), &V3::splat(dir.lane(0)), true);
+                let m = F::M::from_bits(r.mask as u32);
+                HitLanes { mask: m, t: F::splat(r.t), u: F::splat(r.u), v: F::splat(r.v), prim: r.prim }
             } else {
                 let mut t = PacketTracer::<T>::primary(
                     scene,
@@ -1107,24 +1108,9 @@ fn primary_packets<F: Real, T: TriangleTest>(
                     &mut scratch.packet_mailbox,
                     &mut scratch.counters,
                 );
-                let r = t.intersect(&eye, &dir, F::M::from_bits(bits));
-                let mut ts = [0.0; 16];
-                for (i, v) in ts.iter_mut().enumerate().take(F::LANES) {
-                    *v = r.t.lane(i);
-                }
-                (r.mask.bits(), ts, r.prim)
+                t.intersect(&eye, &dir, F::M::from_bits(bits))
             };
-            for i in 0..F::LANES as u32 {
-                if bits >> i & 1 == 0 {
-                    continue;
-                }
-                let idx = ((y + i / pw) * rect.w + x + i % pw) as usize;
-                out[idx] = if h.0 >> i & 1 != 0 {
-                    PrimaryHit { prim: h.2[i as usize], t: h.1[i as usize] }
-                } else {
-                    PrimaryHit { prim: u32::MAX, t: f32::INFINITY }
-                };
-            }
+            store_primary(&h, bits, (x, y), rect.w, out);
             x += pw;
         }
         y += ph;
