@@ -492,7 +492,7 @@ fn to_hit_lanes<F: Real>(h: &PacketHit<F>) -> HitLanes<F> {
 fn tile_large<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
     scene: &PreparedScene,
     camera: &Camera,
-    settings: &RenderSettings,
+    params: ShadeParams,
     rect: TileRect,
     scratch: &mut TileScratch,
     out: &mut [Rgb8],
@@ -500,7 +500,6 @@ fn tile_large<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: b
 ) {
     let (pw, _) = packet_shape(F::LANES);
     let eye = V3::<F>::splat(camera.eye);
-    let params = ShadeParams::new(camera, settings.max_depth);
     for by in (0..rect.h).step_by(8) {
         for bx in (0..rect.w).step_by(8) {
             let blk = large_block::<F>(camera, rect, bx, by);
@@ -600,13 +599,13 @@ fn primary_large<F: Real, T: TriangleTest>(
 unsafe fn tile_large_avx512<T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
     scene: &PreparedScene,
     camera: &Camera,
-    settings: &RenderSettings,
+    params: ShadeParams,
     rect: TileRect,
     scratch: &mut TileScratch,
     out: &mut [Rgb8],
     aov: Option<Aov>,
 ) {
-    tile_large::<crate::simd::avx512::F32x16, T, L, X, R, N>(scene, camera, settings, rect, scratch, out, aov)
+    tile_large::<crate::simd::avx512::F32x16, T, L, X, R, N>(scene, camera, params, rect, scratch, out, aov)
 }
 
 /// # Safety
@@ -678,7 +677,7 @@ fn store_primary<F: Real>(h: &HitLanes<F>, bits: u32, at: (u32, u32), w: u32, ou
 fn tile_packets<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
     scene: &PreparedScene,
     camera: &Camera,
-    settings: &RenderSettings,
+    params: ShadeParams,
     rect: TileRect,
     scratch: &mut TileScratch,
     out: &mut [Rgb8],
@@ -686,7 +685,6 @@ fn tile_packets<F: Real, T: TriangleTest, const L: bool, const X: bool, const R:
 ) {
     let (pw, ph) = packet_shape(F::LANES);
     let eye = V3::<F>::splat(camera.eye);
-    let params = ShadeParams::new(camera, settings.max_depth);
     let mut y = 0;
     while y < rect.h {
         let mut x = 0;
@@ -719,13 +717,13 @@ macro_rules! packet_entry {
         unsafe fn $name<T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
             scene: &PreparedScene,
             camera: &Camera,
-            settings: &RenderSettings,
+            params: ShadeParams,
             rect: TileRect,
             scratch: &mut TileScratch,
             out: &mut [Rgb8],
             aov: Option<Aov>,
         ) {
-            tile_packets::<$lanes, T, L, X, R, N>(scene, camera, settings, rect, scratch, out, aov)
+            tile_packets::<$lanes, T, L, X, R, N>(scene, camera, params, rect, scratch, out, aov)
         }
     };
 }
@@ -766,14 +764,13 @@ fn store<F: Real>(
 fn tile_single<T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
     scene: &PreparedScene,
     camera: &Camera,
-    settings: &RenderSettings,
+    params: ShadeParams,
     rect: TileRect,
     scratch: &mut TileScratch,
     out: &mut [Rgb8],
     mut aov: Option<Aov>,
 ) {
     let eye = V3::<f32>::splat(camera.eye);
-    let params = ShadeParams::new(camera, settings.max_depth);
     for y in 0..rect.h {
         for x in 0..rect.w {
             let (px, py) = ((rect.x + x) as f32, (rect.y + y) as f32);
@@ -840,27 +837,29 @@ fn tile_with<T: TriangleTest>(
     let f = scene.features;
     let force = settings.force;
     let mode = settings.mode.resolve();
+    // Once per tile, for every kernel: the only part of the settings they read.
+    let params = ShadeParams::new(camera, settings.max_depth);
     macro_rules! go {
         ($l:literal, $x:literal, $r:literal, $n:literal) => {
             match mode {
                 // SAFETY (all three): `resolve` returns only modes this CPU supports.
                 #[cfg(target_arch = "x86_64")]
                 TraceMode::Packet4 => unsafe {
-                    tile_sse41::<T, $l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+                    tile_sse41::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
                 },
                 #[cfg(target_arch = "x86_64")]
                 TraceMode::Packet8 => unsafe {
-                    tile_avx2::<T, $l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+                    tile_avx2::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
                 },
                 #[cfg(target_arch = "x86_64")]
                 TraceMode::Packet16 => unsafe {
-                    tile_avx512::<T, $l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+                    tile_avx512::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
                 },
                 #[cfg(target_arch = "x86_64")]
                 TraceMode::Large => unsafe {
-                    tile_large_avx512::<T, $l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov)
+                    tile_large_avx512::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
                 },
-                _ => tile_single::<T, $l, $x, $r, $n>(scene, camera, settings, rect, scratch, out, aov),
+                _ => tile_single::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov),
             }
         };
     }

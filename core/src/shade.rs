@@ -261,7 +261,9 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
     // From the barycentrics rather than org + t dir: the error does not grow with t.
     let p = a.add(b.sub(a).scale(h.u)).add(c.sub(a).scale(h.v));
     let ng = gather_tri_v3::<F>(uniform, |i| scene.tris[prim[i] as usize].normal()).normalize();
-    let ng = V3::select(ng.dot(*dir).gt(zero), ng.neg(), ng);
+    // The ray meets the surface at |cos| = |ng . dir|, whichever way ng faces.
+    let cos = ng.dot(*dir);
+    let ng = V3::select(cos.gt(zero), ng.neg(), ng);
     let mut n = ng;
     if VNORM {
         // `get`: the flag may be forced on (to measure what it saves) where the scene has none.
@@ -303,7 +305,7 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
         }
         let s = F::load(&st[0]) * w0 + F::load(&st[2]) * h.u + F::load(&st[4]) * h.v;
         let t = F::load(&st[1]) * w0 + F::load(&st[3]) * h.u + F::load(&st[5]) * h.v;
-        let uv_width = footprint_in_uv(&a, &b, &c, &st, cone, ng.dot(*dir).abs());
+        let uv_width = footprint_in_uv(&a, &b, &c, &st, cone, cos.abs());
         let tex = sample_lanes::<F>(&scene.textures, &tex, s, t, uv_width);
         albedo = albedo.mul(tex);
     }

@@ -146,13 +146,12 @@ fn downsample(w: u32, h: u32, texels: &[[f32; 3]]) -> (u32, u32, Vec<[f32; 3]>) 
 impl PackedTexture {
     /// The texels of `t` (in the compact form when it is exact) and its mip
     /// chain. `t` holds `width * height` texels, or none (a black texture), as
-    /// [`crate::SceneDesc::validate`] checks; any other count gets no chain.
+    /// [`crate::SceneDesc::validate`] checks; a texture without exactly
+    /// `width * height` texels gets no chain.
     pub fn new(t: &Texture) -> PackedTexture {
         let mut levels = vec![Level { width: t.width, height: t.height, texels: Texels::exact(&t.texels) }];
         let (mut w, mut h) = (t.width, t.height);
         let mut texels = std::borrow::Cow::Borrowed(t.texels.as_slice());
-        // An empty texture (black) or one whose texels do not match its size
-        // (which `SceneDesc::validate` refuses) gets no chain.
         let whole = w >= 1 && h >= 1 && texels.len() == w as usize * h as usize;
         while whole && (w > 1 || h > 1) && levels.len() < MAX_LEVELS {
             let (w2, h2, next) = downsample(w, h, &texels);
