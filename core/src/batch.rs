@@ -5,13 +5,15 @@
 //! by direction signs, tiny groups as single rays), so a batch in a coherent
 //! order (e.g. 4x4 pixel blocks) gets packet speed and a random batch falls
 //! back to single rays. Results do not depend on the mode. The large-packet
-//! mode traces batches as 4x4 packets: its frustum test needs one origin.
+//! mode traces batches as packets of its sub-packets' width (4x4 with
+//! AVX-512, 4x2 with AVX2): its frustum test needs one origin.
 
 use crate::kdtree::Mailbox;
 use crate::lanes::{Mask, Real, V3};
 use crate::prepared::PreparedScene;
 use crate::render::{PacketTracer, PrimaryHit, RayCounters, TraceMode};
 use crate::shade::RayTracer;
+use crate::simd::Isa;
 use crate::tri::{Barycentric, TriangleTest, TriangleTestKind};
 use crate::watertight::Watertight;
 use glam::Vec3;
@@ -158,13 +160,17 @@ fn occlusion_with<T: TriangleTest>(
     out: &mut [bool],
 ) {
     match mode.resolve() {
-        // SAFETY (all three): `resolve` returns only modes this CPU supports.
+        // SAFETY (all): `resolve` returns only modes this CPU supports, and
+        // Large needs AVX2 (AVX-512 where the guard says so).
         #[cfg(target_arch = "x86_64")]
         TraceMode::Packet4 => unsafe { occ_sse41::<T>(scene, b, s, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet8 => unsafe { occ_avx2::<T>(scene, b, s, out) },
+        TraceMode::Packet16 => unsafe { occ_avx512::<T>(scene, b, s, out) },
+        // Large packets trace batches at their sub-packets' width.
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet16 | TraceMode::Large => unsafe { occ_avx512::<T>(scene, b, s, out) },
+        TraceMode::Large if Isa::Avx512.available() => unsafe { occ_avx512::<T>(scene, b, s, out) },
+        #[cfg(target_arch = "x86_64")]
+        TraceMode::Packet8 | TraceMode::Large => unsafe { occ_avx2::<T>(scene, b, s, out) },
         _ => {
             let tris = T::records(scene);
             for (i, o) in out.iter_mut().enumerate() {
@@ -201,13 +207,17 @@ fn nearest_with<T: TriangleTest>(
     out: &mut [PrimaryHit],
 ) {
     match mode.resolve() {
-        // SAFETY (all three): `resolve` returns only modes this CPU supports.
+        // SAFETY (all): `resolve` returns only modes this CPU supports, and
+        // Large needs AVX2 (AVX-512 where the guard says so).
         #[cfg(target_arch = "x86_64")]
         TraceMode::Packet4 => unsafe { near_sse41::<T>(scene, b, s, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet8 => unsafe { near_avx2::<T>(scene, b, s, out) },
+        TraceMode::Packet16 => unsafe { near_avx512::<T>(scene, b, s, out) },
+        // Large packets trace batches at their sub-packets' width.
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet16 | TraceMode::Large => unsafe { near_avx512::<T>(scene, b, s, out) },
+        TraceMode::Large if Isa::Avx512.available() => unsafe { near_avx512::<T>(scene, b, s, out) },
+        #[cfg(target_arch = "x86_64")]
+        TraceMode::Packet8 | TraceMode::Large => unsafe { near_avx2::<T>(scene, b, s, out) },
         _ => {
             let tris = T::records(scene);
             for (i, o) in out.iter_mut().enumerate() {

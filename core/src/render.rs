@@ -32,8 +32,9 @@ pub enum TraceMode {
     Packet8,
     /// 4x4 packets of 16 lanes (AVX-512).
     Packet16,
-    /// 8x8 packets: four 4x4 sub-packets traced together, with a whole-packet
-    /// triangle test for primary rays (AVX-512); secondary rays as 4x4 packets.
+    /// 8x8 packets: four 4x4 sub-packets (AVX-512) or eight 4x2 (AVX2)
+    /// traced together, with a whole-packet triangle test for primary rays;
+    /// secondary rays as packets of the sub-packets' width.
     Large,
     /// The fastest mode this machine supports.
     #[default]
@@ -51,7 +52,8 @@ impl TraceMode {
             TraceMode::Single | TraceMode::Auto => Isa::Scalar,
             TraceMode::Packet4 => Isa::Sse41,
             TraceMode::Packet8 => Isa::Avx2,
-            TraceMode::Packet16 | TraceMode::Large => Isa::Avx512,
+            TraceMode::Packet16 => Isa::Avx512,
+            TraceMode::Large => Isa::Avx2,
         }
     }
 
@@ -429,28 +431,36 @@ impl<F: Real, T: TriangleTest> RayTracer<F> for PacketTracer<'_, T> {
     }
 }
 
-/// Sub-packets per large packet: 2x2 blocks of 4x4 pixels.
-const LARGE_SUBS: usize = 4;
+/// Sub-packets of an 8x8 large packet of `lanes`-wide packets: four 4x4
+/// (AVX-512) or eight 4x2 (AVX2).
+const fn large_subs(lanes: usize) -> usize {
+    let (w, h) = packet_shape(lanes);
+    (8 / w as usize) * (8 / h as usize)
+}
 
-/// An 8x8 block's four 4x4 sub-packets: directions and active lanes, and
-/// whether the whole block may be traced as one large packet (all active
-/// rays share direction signs).
-struct LargeBlock<F: Real> {
-    dirs: [V3<F>; LARGE_SUBS],
-    active: [F::M; LARGE_SUBS],
-    offsets: [(u32, u32); LARGE_SUBS],
+/// An 8x8 block's `S` sub-packets (row by row): directions and active
+/// lanes, and whether the whole block may be traced as one large packet (all
+/// active rays share direction signs).
+struct LargeBlock<F: Real, const S: usize> {
+    dirs: [V3<F>; S],
+    active: [F::M; S],
+    offsets: [(u32, u32); S],
     uniform: bool,
     frustum: Frustum,
 }
 
 #[inline(always)]
-fn large_block<F: Real>(camera: &Camera, rect: TileRect, bx: u32, by: u32) -> LargeBlock<F> {
-    let offsets = [(0, 0), (4, 0), (0, 4), (4, 4)];
+fn large_block<F: Real, const S: usize>(camera: &Camera, rect: TileRect, bx: u32, by: u32) -> LargeBlock<F, S> {
+    debug_assert_eq!(S, large_subs(F::LANES));
+    let (pw, ph) = packet_shape(F::LANES);
+    let per_row = 8 / pw;
     let zero = F::splat(0.0);
-    let mut dirs = [V3::new(zero, zero, zero); LARGE_SUBS];
-    let mut active = [F::M::from_bits(0); LARGE_SUBS];
+    let mut dirs = [V3::new(zero, zero, zero); S];
+    let mut active = [F::M::from_bits(0); S];
+    let mut offsets = [(0, 0); S];
     let (mut neg, mut pos) = ([0u32; 3], [0u32; 3]);
-    for s in 0..LARGE_SUBS {
+    for s in 0..S {
+        offsets[s] = ((s as u32 % per_row) * pw, (s as u32 / per_row) * ph);
         let (bits, dir) = packet_rays::<F>(camera, rect, bx + offsets[s].0, by + offsets[s].1);
         active[s] = F::M::from_bits(bits);
         dirs[s] = dir;
@@ -489,7 +499,7 @@ fn to_hit_lanes<F: Real>(h: &PacketHit<F>) -> HitLanes<F> {
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn tile_large<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
+fn tile_large<F: Real, const S: usize, T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
     scene: &PreparedScene,
     camera: &Camera,
     params: ShadeParams,
@@ -502,9 +512,9 @@ fn tile_large<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: b
     let eye = V3::<F>::splat(camera.eye);
     for by in (0..rect.h).step_by(8) {
         for bx in (0..rect.w).step_by(8) {
-            let blk = large_block::<F>(camera, rect, bx, by);
+            let blk = large_block::<F, S>(camera, rect, bx, by);
             let hits = if blk.uniform {
-                let h = scene.tree.intersect_large::<F, LARGE_SUBS, T>(
+                let h = scene.tree.intersect_large::<F, S, T>(
                     &scene.tris,
                     T::records(scene),
                     &eye,
@@ -517,7 +527,7 @@ fn tile_large<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: b
             } else {
                 None
             };
-            for s in 0..LARGE_SUBS {
+            for s in 0..S {
                 let active = blk.active[s];
                 if !active.any() {
                     continue;
@@ -543,7 +553,7 @@ fn tile_large<F: Real, T: TriangleTest, const L: bool, const X: bool, const R: b
 
 #[inline(always)]
 #[allow(clippy::needless_range_loop)] // several arrays indexed by sub-packet
-fn primary_large<F: Real, T: TriangleTest>(
+fn primary_large<F: Real, const S: usize, T: TriangleTest>(
     scene: &PreparedScene,
     camera: &Camera,
     rect: TileRect,
@@ -553,12 +563,12 @@ fn primary_large<F: Real, T: TriangleTest>(
     let eye = V3::<F>::splat(camera.eye);
     for by in (0..rect.h).step_by(8) {
         for bx in (0..rect.w).step_by(8) {
-            let blk = large_block::<F>(camera, rect, bx, by);
+            let blk = large_block::<F, S>(camera, rect, bx, by);
             let zero = F::splat(0.0);
             let miss = HitLanes { mask: F::M::from_bits(0), t: zero, u: zero, v: zero, prim: [0; MAX_LANES] };
-            let mut hits = [miss; LARGE_SUBS];
+            let mut hits = [miss; S];
             if blk.uniform {
-                let h = scene.tree.intersect_large::<F, LARGE_SUBS, T>(
+                let h = scene.tree.intersect_large::<F, S, T>(
                     &scene.tris,
                     T::records(scene),
                     &eye,
@@ -567,7 +577,7 @@ fn primary_large<F: Real, T: TriangleTest>(
                     &blk.frustum,
                     &mut scratch.packet_mailbox,
                 );
-                for s in 0..LARGE_SUBS {
+                for s in 0..S {
                     scratch.counters.primary += blk.active[s].bits().count_ones() as u64;
                     hits[s] = to_hit_lanes(&h[s]);
                 }
@@ -578,12 +588,12 @@ fn primary_large<F: Real, T: TriangleTest>(
                     &mut scratch.packet_mailbox,
                     &mut scratch.counters,
                 );
-                for s in 0..LARGE_SUBS {
+                for s in 0..S {
                     t.depth0 = true;
                     hits[s] = t.intersect(&eye, &blk.dirs[s], blk.active[s]);
                 }
             }
-            for s in 0..LARGE_SUBS {
+            for s in 0..S {
                 let at = (bx + blk.offsets[s].0, by + blk.offsets[s].1);
                 store_primary(&hits[s], blk.active[s].bits(), at, rect.w, out);
             }
@@ -591,36 +601,47 @@ fn primary_large<F: Real, T: TriangleTest>(
     }
 }
 
-/// # Safety
-/// The CPU must support AVX-512F (checked by [`TraceMode::resolve`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn tile_large_avx512<T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
-    scene: &PreparedScene,
-    camera: &Camera,
-    params: ShadeParams,
-    rect: TileRect,
-    scratch: &mut TileScratch,
-    out: &mut [Rgb8],
-    aov: Option<Aov>,
-) {
-    tile_large::<crate::simd::avx512::F32x16, T, L, X, R, N>(scene, camera, params, rect, scratch, out, aov)
+/// One `#[target_feature]` entry point per large-packet width, as
+/// [`packet_entry!`] for packets: the tile kernel and the primary-ray kernel.
+macro_rules! large_entry {
+    ($tile:ident, $primary:ident, $feature:literal, $f:ty) => {
+        /// # Safety
+        #[doc = concat!("The CPU must support ", $feature, " (checked by [`TraceMode::resolve`]).")]
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn $tile<T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
+            scene: &PreparedScene,
+            camera: &Camera,
+            params: ShadeParams,
+            rect: TileRect,
+            scratch: &mut TileScratch,
+            out: &mut [Rgb8],
+            aov: Option<Aov>,
+        ) {
+            tile_large::<$f, { large_subs(<$f as Real>::LANES) }, T, L, X, R, N>(
+                scene, camera, params, rect, scratch, out, aov,
+            )
+        }
+
+        /// # Safety
+        #[doc = concat!("The CPU must support ", $feature, " (checked by [`TraceMode::resolve`]).")]
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        unsafe fn $primary<T: TriangleTest>(
+            scene: &PreparedScene,
+            camera: &Camera,
+            rect: TileRect,
+            scratch: &mut TileScratch,
+            out: &mut [PrimaryHit],
+        ) {
+            primary_large::<$f, { large_subs(<$f as Real>::LANES) }, T>(scene, camera, rect, scratch, out)
+        }
+    };
 }
 
-/// # Safety
-/// The CPU must support AVX-512F (checked by [`TraceMode::resolve`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn primary_large_avx512<T: TriangleTest>(
-    scene: &PreparedScene,
-    camera: &Camera,
-    rect: TileRect,
-    scratch: &mut TileScratch,
-    out: &mut [PrimaryHit],
-) {
-    primary_large::<crate::simd::avx512::F32x16, T>(scene, camera, rect, scratch, out)
-}
+large_entry!(tile_large_avx2, primary_large_avx2, "avx2", crate::simd::avx2::F32x8);
+large_entry!(tile_large_avx512, primary_large_avx512, "avx512f", crate::simd::avx512::F32x16);
 
 /// Packet shape (width x height in pixels) for a lane count.
 const fn packet_shape(lanes: usize) -> (u32, u32) {
@@ -842,7 +863,8 @@ fn tile_with<T: TriangleTest>(
     macro_rules! go {
         ($l:literal, $x:literal, $r:literal, $n:literal) => {
             match mode {
-                // SAFETY (all three): `resolve` returns only modes this CPU supports.
+                // SAFETY (all): `resolve` returns only modes this CPU supports; Large
+                // needs AVX2, and AVX-512 where the guard says so.
                 #[cfg(target_arch = "x86_64")]
                 TraceMode::Packet4 => unsafe {
                     tile_sse41::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
@@ -856,8 +878,12 @@ fn tile_with<T: TriangleTest>(
                     tile_avx512::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
                 },
                 #[cfg(target_arch = "x86_64")]
-                TraceMode::Large => unsafe {
+                TraceMode::Large if Isa::Avx512.available() => unsafe {
                     tile_large_avx512::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
+                },
+                #[cfg(target_arch = "x86_64")]
+                TraceMode::Large => unsafe {
+                    tile_large_avx2::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
                 },
                 _ => tile_single::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov),
             }
@@ -1066,7 +1092,8 @@ fn primary_with<T: TriangleTest>(
     out: &mut [PrimaryHit],
 ) {
     match mode.resolve() {
-        // SAFETY (all three): `resolve` returns only modes this CPU supports.
+        // SAFETY (all): `resolve` returns only modes this CPU supports; Large
+        // needs AVX2, and AVX-512 where the guard says so.
         #[cfg(target_arch = "x86_64")]
         TraceMode::Packet4 => unsafe { primary_sse41::<T>(scene, camera, rect, scratch, out) },
         #[cfg(target_arch = "x86_64")]
@@ -1074,7 +1101,11 @@ fn primary_with<T: TriangleTest>(
         #[cfg(target_arch = "x86_64")]
         TraceMode::Packet16 => unsafe { primary_avx512::<T>(scene, camera, rect, scratch, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Large => unsafe { primary_large_avx512::<T>(scene, camera, rect, scratch, out) },
+        TraceMode::Large if Isa::Avx512.available() => unsafe {
+            primary_large_avx512::<T>(scene, camera, rect, scratch, out)
+        },
+        #[cfg(target_arch = "x86_64")]
+        TraceMode::Large => unsafe { primary_large_avx2::<T>(scene, camera, rect, scratch, out) },
         _ => primary_packets::<f32, T>(scene, camera, rect, scratch, out),
     }
 }

@@ -60,7 +60,7 @@ struct RenderArgs {
     #[arg(long)]
     aov_dir: Option<PathBuf>,
     /// Trace mode: single, packet4 (2x2, SSE4.1), packet8 (4x2, AVX2), packet16 (4x4, AVX-512),
-    /// large (8x8, AVX-512) or auto (the fastest this CPU runs). The pixels are the same in every mode.
+    /// large (8x8, AVX2 or AVX-512) or auto (the fastest this CPU runs). The pixels are the same in every mode.
     #[arg(long, default_value = "auto")]
     mode: TraceMode,
     /// Mirror-reflection bounces.
