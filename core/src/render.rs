@@ -601,48 +601,6 @@ fn primary_large<F: Real, const S: usize, T: TriangleTest>(
     }
 }
 
-/// One `#[target_feature]` entry point per large-packet width, as
-/// [`packet_entry!`] for packets: the tile kernel and the primary-ray kernel.
-macro_rules! large_entry {
-    ($tile:ident, $primary:ident, $feature:literal, $f:ty) => {
-        /// # Safety
-        #[doc = concat!("The CPU must support ", $feature, " (checked by [`TraceMode::resolve`]).")]
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = $feature)]
-        #[allow(clippy::too_many_arguments)]
-        unsafe fn $tile<T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
-            scene: &PreparedScene,
-            camera: &Camera,
-            params: ShadeParams,
-            rect: TileRect,
-            scratch: &mut TileScratch,
-            out: &mut [Rgb8],
-            aov: Option<Aov>,
-        ) {
-            tile_large::<$f, { large_subs(<$f as Real>::LANES) }, T, L, X, R, N>(
-                scene, camera, params, rect, scratch, out, aov,
-            )
-        }
-
-        /// # Safety
-        #[doc = concat!("The CPU must support ", $feature, " (checked by [`TraceMode::resolve`]).")]
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = $feature)]
-        unsafe fn $primary<T: TriangleTest>(
-            scene: &PreparedScene,
-            camera: &Camera,
-            rect: TileRect,
-            scratch: &mut TileScratch,
-            out: &mut [PrimaryHit],
-        ) {
-            primary_large::<$f, { large_subs(<$f as Real>::LANES) }, T>(scene, camera, rect, scratch, out)
-        }
-    };
-}
-
-large_entry!(tile_large_avx2, primary_large_avx2, "avx2", crate::simd::avx2::F32x8);
-large_entry!(tile_large_avx512, primary_large_avx512, "avx512f", crate::simd::avx512::F32x16);
-
 /// Packet shape (width x height in pixels) for a lane count.
 const fn packet_shape(lanes: usize) -> (u32, u32) {
     match lanes {
@@ -726,10 +684,13 @@ fn tile_packets<F: Real, T: TriangleTest, const L: bool, const X: bool, const R:
     }
 }
 
-/// One `#[target_feature]` entry point per packet width: the generic kernel
-/// is inlined into it, so all of it is compiled for that instruction set.
+/// One `#[target_feature]` entry point per packet width and kind (packets,
+/// large packets): the generic kernel is inlined into it, so all of it is
+/// compiled for that instruction set. `$kernel[$lead]` names the kernel and
+/// its generic arguments before the triangle test (the lane type, and for
+/// large packets the sub-packet count).
 macro_rules! packet_entry {
-    ($name:ident, $feature:literal, $lanes:ty) => {
+    ($name:ident, $feature:literal, $kernel:ident[$($lead:tt)*]) => {
         /// # Safety
         /// The CPU must support the instruction set (checked by [`TraceMode::resolve`]).
         #[cfg(target_arch = "x86_64")]
@@ -744,13 +705,15 @@ macro_rules! packet_entry {
             out: &mut [Rgb8],
             aov: Option<Aov>,
         ) {
-            tile_packets::<$lanes, T, L, X, R, N>(scene, camera, params, rect, scratch, out, aov)
+            $kernel::<$($lead)*, T, L, X, R, N>(scene, camera, params, rect, scratch, out, aov)
         }
     };
 }
-packet_entry!(tile_sse41, "sse4.1", crate::simd::sse::F32x4);
-packet_entry!(tile_avx2, "avx2", crate::simd::avx2::F32x8);
-packet_entry!(tile_avx512, "avx512f", crate::simd::avx512::F32x16);
+packet_entry!(tile_sse41, "sse4.1", tile_packets[crate::simd::sse::F32x4]);
+packet_entry!(tile_avx2, "avx2", tile_packets[crate::simd::avx2::F32x8]);
+packet_entry!(tile_avx512, "avx512f", tile_packets[crate::simd::avx512::F32x16]);
+packet_entry!(tile_large_avx2, "avx2", tile_large[crate::simd::avx2::F32x8, { large_subs(8) }]);
+packet_entry!(tile_large_avx512, "avx512f", tile_large[crate::simd::avx512::F32x16, { large_subs(16) }]);
 
 /// Writes the lanes `bits` of a shaded packet into a tile `w` pixels wide:
 /// lane `i` is pixel (`x + i % pw`, `y + i / pw`), as sRGB8 and, when asked,
@@ -1147,8 +1110,9 @@ fn primary_packets<F: Real, T: TriangleTest>(
     }
 }
 
+/// `$kernel[$lead]` as for [`packet_entry!`].
 macro_rules! primary_entry {
-    ($name:ident, $feature:literal, $lanes:ty) => {
+    ($name:ident, $feature:literal, $kernel:ident[$($lead:tt)*]) => {
         /// # Safety
         /// The CPU must support the instruction set (checked by [`TraceMode::resolve`]).
         #[cfg(target_arch = "x86_64")]
@@ -1160,13 +1124,15 @@ macro_rules! primary_entry {
             scratch: &mut TileScratch,
             out: &mut [PrimaryHit],
         ) {
-            primary_packets::<$lanes, T>(scene, camera, rect, scratch, out)
+            $kernel::<$($lead)*, T>(scene, camera, rect, scratch, out)
         }
     };
 }
-primary_entry!(primary_sse41, "sse4.1", crate::simd::sse::F32x4);
-primary_entry!(primary_avx2, "avx2", crate::simd::avx2::F32x8);
-primary_entry!(primary_avx512, "avx512f", crate::simd::avx512::F32x16);
+primary_entry!(primary_sse41, "sse4.1", primary_packets[crate::simd::sse::F32x4]);
+primary_entry!(primary_avx2, "avx2", primary_packets[crate::simd::avx2::F32x8]);
+primary_entry!(primary_avx512, "avx512f", primary_packets[crate::simd::avx512::F32x16]);
+primary_entry!(primary_large_avx2, "avx2", primary_large[crate::simd::avx2::F32x8, { large_subs(8) }]);
+primary_entry!(primary_large_avx512, "avx512f", primary_large[crate::simd::avx512::F32x16, { large_subs(16) }]);
 
 /// [`trace_primary_tile`] over the whole image on `pool`; row-major hits.
 pub fn trace_primary_image(
