@@ -1,6 +1,8 @@
 //! `rtrt-relay --listen ADDR --to HOST:PORT --delay-ms D`: forwards every TCP
 //! connection made to ADDR on to HOST:PORT, holding each byte for D
-//! milliseconds in each direction, so a round trip costs 2D more.
+//! milliseconds in each direction, so a round trip costs 2D more. Once it
+//! listens it prints `listening on IP:PORT` (the port the OS chose, for an
+//! ADDR with port 0) on stdout.
 //!
 //! Why by hand: the usual tool for added latency is the kernel's `netem`
 //! queueing discipline, which some hosts (this project's container hosts
@@ -53,7 +55,10 @@ async fn main() -> Result<()> {
     }
     let delay = Duration::from_secs_f64(args.delay_ms / 1e3);
     let listener = TcpListener::bind(&args.listen).await.with_context(|| format!("listen on {}", args.listen))?;
-    info!(listen = %args.listen, to = %args.to, delay_ms = args.delay_ms, "relaying");
+    let local = listener.local_addr().context("the bound address")?;
+    info!(listen = %local, to = %args.to, delay_ms = args.delay_ms, "relaying");
+    // The bound address on stdout, for whoever asked for port 0.
+    println!("listening on {local}");
     loop {
         let (inbound, peer) = listener.accept().await?;
         let to = args.to.clone();

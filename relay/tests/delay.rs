@@ -14,24 +14,23 @@ impl Drop for Relay {
     }
 }
 
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
-
-/// Starts a relay to `to` with `delay_ms` and waits until it accepts.
+/// Starts a relay to `to` with `delay_ms` on a port the OS picks, and
+/// returns it once it listens, with its address (from the line it prints).
+/// Not a port probed free beforehand: another test could take that port
+/// between the probe and the relay's bind, and the readiness check would
+/// then see the other test's listener.
 fn start_relay(to: &str, delay_ms: u32) -> (Relay, String) {
-    let addr = format!("127.0.0.1:{}", free_port());
-    let child = Command::new(env!("CARGO_BIN_EXE_rtrt-relay"))
-        .args(["--listen", &addr, "--to", to, "--delay-ms", &delay_ms.to_string()])
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rtrt-relay"))
+        .args(["--listen", "127.0.0.1:0", "--to", to, "--delay-ms", &delay_ms.to_string()])
+        .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
     let relay = Relay(child);
-    let deadline = Instant::now() + Duration::from_secs(30);
-    while TcpStream::connect(&addr).is_err() {
-        assert!(Instant::now() < deadline, "relay did not start");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let addr =
+        line.trim().strip_prefix("listening on ").unwrap_or_else(|| panic!("relay printed {line:?}")).to_string();
     (relay, addr)
 }
 
