@@ -159,18 +159,15 @@ fn occlusion_with<T: TriangleTest>(
     s: &mut BatchScratch,
     out: &mut [bool],
 ) {
-    match mode.resolve() {
-        // SAFETY (all): `resolve` returns only modes this CPU supports, and
-        // Large needs AVX2 (AVX-512 where the guard says so).
+    // Large packets trace batches at their sub-packets' width.
+    match mode.resolve().lanes_isa() {
+        // SAFETY (all): `lanes_isa` of a resolved mode is one this CPU has.
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet4 => unsafe { occ_sse41::<T>(scene, b, s, out) },
+        Isa::Sse41 => unsafe { occ_sse41::<T>(scene, b, s, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet16 => unsafe { occ_avx512::<T>(scene, b, s, out) },
-        // Large packets trace batches at their sub-packets' width.
+        Isa::Avx2 => unsafe { occ_avx2::<T>(scene, b, s, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Large if Isa::Avx512.available() => unsafe { occ_avx512::<T>(scene, b, s, out) },
-        #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet8 | TraceMode::Large => unsafe { occ_avx2::<T>(scene, b, s, out) },
+        Isa::Avx512 => unsafe { occ_avx512::<T>(scene, b, s, out) },
         _ => {
             let tris = T::records(scene);
             for (i, o) in out.iter_mut().enumerate() {
@@ -206,18 +203,15 @@ fn nearest_with<T: TriangleTest>(
     s: &mut BatchScratch,
     out: &mut [PrimaryHit],
 ) {
-    match mode.resolve() {
-        // SAFETY (all): `resolve` returns only modes this CPU supports, and
-        // Large needs AVX2 (AVX-512 where the guard says so).
+    // Large packets trace batches at their sub-packets' width.
+    match mode.resolve().lanes_isa() {
+        // SAFETY (all): `lanes_isa` of a resolved mode is one this CPU has.
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet4 => unsafe { near_sse41::<T>(scene, b, s, out) },
+        Isa::Sse41 => unsafe { near_sse41::<T>(scene, b, s, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet16 => unsafe { near_avx512::<T>(scene, b, s, out) },
-        // Large packets trace batches at their sub-packets' width.
+        Isa::Avx2 => unsafe { near_avx2::<T>(scene, b, s, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Large if Isa::Avx512.available() => unsafe { near_avx512::<T>(scene, b, s, out) },
-        #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet8 | TraceMode::Large => unsafe { near_avx2::<T>(scene, b, s, out) },
+        Isa::Avx512 => unsafe { near_avx512::<T>(scene, b, s, out) },
         _ => {
             let tris = T::records(scene);
             for (i, o) in out.iter_mut().enumerate() {

@@ -57,6 +57,19 @@ impl TraceMode {
         }
     }
 
+    /// The packet width, as its instruction set, at which a mode that
+    /// [`TraceMode::resolve`] returned runs its kernels on this CPU: the
+    /// mode's own, except that large packets are made of the widest
+    /// packets the CPU has (4x4 with AVX-512, else 4x2), and their batches
+    /// (which have no frustum) run at that width too. Never an instruction
+    /// set this CPU lacks, so the dispatch on it is sound.
+    pub fn lanes_isa(self) -> Isa {
+        match self {
+            TraceMode::Large => Isa::detect(),
+            m => m.isa(),
+        }
+    }
+
     /// Whether this CPU can run the mode (`Auto` always can).
     pub fn available(self) -> bool {
         self.isa().available()
@@ -825,28 +838,27 @@ fn tile_with<T: TriangleTest>(
     let params = ShadeParams::new(camera, settings.max_depth);
     macro_rules! go {
         ($l:literal, $x:literal, $r:literal, $n:literal) => {
-            match mode {
-                // SAFETY (all): `resolve` returns only modes this CPU supports; Large
-                // needs AVX2, and AVX-512 where the guard says so.
+            match (mode, mode.lanes_isa()) {
+                // SAFETY (all): `lanes_isa` of a resolved mode is one this CPU has.
                 #[cfg(target_arch = "x86_64")]
-                TraceMode::Packet4 => unsafe {
-                    tile_sse41::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
-                },
-                #[cfg(target_arch = "x86_64")]
-                TraceMode::Packet8 => unsafe {
-                    tile_avx2::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
-                },
-                #[cfg(target_arch = "x86_64")]
-                TraceMode::Packet16 => unsafe {
-                    tile_avx512::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
-                },
-                #[cfg(target_arch = "x86_64")]
-                TraceMode::Large if Isa::Avx512.available() => unsafe {
+                (TraceMode::Large, Isa::Avx512) => unsafe {
                     tile_large_avx512::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
                 },
                 #[cfg(target_arch = "x86_64")]
-                TraceMode::Large => unsafe {
+                (TraceMode::Large, _) => unsafe {
                     tile_large_avx2::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
+                },
+                #[cfg(target_arch = "x86_64")]
+                (_, Isa::Sse41) => unsafe {
+                    tile_sse41::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
+                },
+                #[cfg(target_arch = "x86_64")]
+                (_, Isa::Avx2) => unsafe {
+                    tile_avx2::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
+                },
+                #[cfg(target_arch = "x86_64")]
+                (_, Isa::Avx512) => unsafe {
+                    tile_avx512::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
                 },
                 _ => tile_single::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov),
             }
@@ -1054,21 +1066,19 @@ fn primary_with<T: TriangleTest>(
     scratch: &mut TileScratch,
     out: &mut [PrimaryHit],
 ) {
-    match mode.resolve() {
-        // SAFETY (all): `resolve` returns only modes this CPU supports; Large
-        // needs AVX2, and AVX-512 where the guard says so.
+    let mode = mode.resolve();
+    match (mode, mode.lanes_isa()) {
+        // SAFETY (all): `lanes_isa` of a resolved mode is one this CPU has.
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet4 => unsafe { primary_sse41::<T>(scene, camera, rect, scratch, out) },
+        (TraceMode::Large, Isa::Avx512) => unsafe { primary_large_avx512::<T>(scene, camera, rect, scratch, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet8 => unsafe { primary_avx2::<T>(scene, camera, rect, scratch, out) },
+        (TraceMode::Large, _) => unsafe { primary_large_avx2::<T>(scene, camera, rect, scratch, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Packet16 => unsafe { primary_avx512::<T>(scene, camera, rect, scratch, out) },
+        (_, Isa::Sse41) => unsafe { primary_sse41::<T>(scene, camera, rect, scratch, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Large if Isa::Avx512.available() => unsafe {
-            primary_large_avx512::<T>(scene, camera, rect, scratch, out)
-        },
+        (_, Isa::Avx2) => unsafe { primary_avx2::<T>(scene, camera, rect, scratch, out) },
         #[cfg(target_arch = "x86_64")]
-        TraceMode::Large => unsafe { primary_large_avx2::<T>(scene, camera, rect, scratch, out) },
+        (_, Isa::Avx512) => unsafe { primary_avx512::<T>(scene, camera, rect, scratch, out) },
         _ => primary_packets::<f32, T>(scene, camera, rect, scratch, out),
     }
 }
@@ -1161,4 +1171,25 @@ pub fn trace_primary_image(
         }
     }
     img
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_resolved_mode_dispatches_to_an_instruction_set_this_cpu_has() {
+        for m in TraceMode::ALL.into_iter().chain([TraceMode::Auto]) {
+            let r = m.resolve();
+            // The dispatch's safety rests on this.
+            assert!(r.lanes_isa().available(), "{m:?} -> {r:?} runs at {:?}", r.lanes_isa());
+            // Large packets are made of the widest packets the CPU has.
+            if r == TraceMode::Large {
+                assert_eq!(r.lanes_isa(), Isa::detect());
+                assert!(r.lanes_isa() >= Isa::Avx2);
+            } else {
+                assert_eq!(r.lanes_isa(), r.isa());
+            }
+        }
+    }
 }
