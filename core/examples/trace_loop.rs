@@ -9,7 +9,8 @@
 //! one tree (the fair comparison on a noisy machine); `RTRT_TRI_ORDER=input`
 //! keeps the triangles in file order instead of the leaves' order;
 //! `RTRT_NO_LIGHTS=1` drops the scene's lights before the build (shading
-//! without shadow rays, to see what they cost).
+//! without shadow rays, to see what they cost); `RTRT_NO_TEXTURES=1` drops
+//! every material's texture (what texturing costs).
 use rtrt_core::kdtree::BuildOptions;
 use rtrt_core::{render_image_in, thread_pool, trace_primary_image, Camera, PreparedScene, RenderSettings};
 
@@ -32,6 +33,11 @@ fn main() {
     if std::env::var_os("RTRT_NO_LIGHTS").is_some() {
         // Before the build, so the scene's features are decided as for any lightless scene.
         desc.lights.clear();
+    }
+    if std::env::var_os("RTRT_NO_TEXTURES").is_some() {
+        for m in &mut desc.materials {
+            m.diffuse_texture = None;
+        }
     }
     let scene = PreparedScene::build_with(desc, &opts).expect("scene builds");
     let t = &scene.stats().tree;

@@ -8,27 +8,31 @@ use crate::kdtree::{self, BuildOptions, KdTree, TreeStats};
 use crate::scene::{CameraDesc, Material, PointLight, SceneDesc, SceneError, NO_INDEX};
 use crate::texture::PackedTexture;
 use crate::tri::TriAccel;
+use crate::watertight::WatertightTri;
 use glam::{Vec2, Vec3};
-use std::sync::OnceLock;
 use std::time::Instant;
 
 /// Per-triangle data a shader needs, indexed like the [`TriAccel`] array.
 #[derive(Clone, Debug, Default)]
 pub struct ShadingData {
-    /// Vertex positions.
-    pub positions: Vec<Vec3>,
-    /// Corner position indices per triangle.
-    pub tri_positions: Vec<[u32; 3]>,
+    /// Each triangle's corners, stored with the triangle rather than
+    /// indexed: a hit's shading reads one record instead of an index line
+    /// and three vertex lines, and the same records are the watertight
+    /// test's, so that test costs no memory of its own and its hits find
+    /// the corners in cache.
+    pub corners: Vec<WatertightTri>,
     /// Vertex normals (unit length).
     pub normals: Vec<Vec3>,
     /// Corner normal indices per triangle (`NO_INDEX` where it has none);
     /// empty when no triangle has vertex normals.
     pub tri_normals: Vec<[u32; 3]>,
-    /// Texture coordinates.
-    pub texcoords: Vec<Vec2>,
-    /// Corner texcoord indices per triangle (`NO_INDEX` where it has none);
-    /// empty when no textured material is used.
-    pub tri_texcoords: Vec<[u32; 3]>,
+    /// The corners' texture coordinates per triangle, stored with the
+    /// triangle rather than indexed (NaN where it has none, which the scene
+    /// check rules out for real ones); empty when no textured material is
+    /// used. Per triangle, in the leaves' order, so a textured hit reads one
+    /// cache line instead of an index line and three texcoord lines: those
+    /// loads were the top of a textured frame's shading profile.
+    pub tri_uv: Vec<[Vec2; 3]>,
     /// Material per triangle.
     pub tri_material: Vec<u32>,
     /// The triangle's index in the source file (its primID for other tracers).
@@ -39,9 +43,9 @@ impl ShadingData {
     /// Reorders every per-triangle array by `perm` (`new[i] = old[perm[i]]`,
     /// [`kdtree::permute`]); the vertex arrays stay as they are.
     fn renumber_triangles(&mut self, perm: &[u32]) {
-        self.tri_positions = kdtree::permute(&self.tri_positions, perm);
+        self.corners = kdtree::permute(&self.corners, perm);
         self.tri_normals = kdtree::permute(&self.tri_normals, perm);
-        self.tri_texcoords = kdtree::permute(&self.tri_texcoords, perm);
+        self.tri_uv = kdtree::permute(&self.tri_uv, perm);
         self.tri_material = kdtree::permute(&self.tri_material, perm);
         self.source_index = kdtree::permute(&self.source_index, perm);
     }
@@ -117,8 +121,6 @@ pub struct PreparedScene {
     /// ([`crate::shade::offset_origin_scaled`]): the scene's extent rounded
     /// up to a power of two, at most 1 (see [`offset_scale`]).
     pub offset_scale: f32,
-    /// The watertight test's records, made on first use.
-    watertight: OnceLock<Vec<crate::watertight::WatertightTri>>,
     stats: BuildStats,
 }
 
@@ -148,7 +150,7 @@ impl PreparedScene {
             let Some(acc) = TriAccel::new(p[0], p[1], p[2]) else { continue };
             tris.push(acc);
             corners.push(p);
-            sh.tri_positions.push(t.positions);
+            sh.corners.push(WatertightTri { a: p[0], b: p[1], c: p[2] });
             sh.tri_material.push(t.material);
             sh.source_index.push(i as u32);
             if any_normals {
@@ -156,15 +158,13 @@ impl PreparedScene {
             }
             if any_textured {
                 let use_tc = t.has_texcoords() && textured_mats[t.material as usize];
-                sh.tri_texcoords.push(if use_tc { t.texcoords } else { [NO_INDEX; 3] });
+                sh.tri_uv.push(if use_tc { t.texcoords.map(|k| desc.texcoords[k as usize]) } else { [Vec2::NAN; 3] });
             }
         }
         if tris.is_empty() {
             return Err(SceneError::Empty);
         }
-        sh.positions = desc.positions;
         sh.normals = desc.normals.iter().map(|n| n.try_normalize().unwrap_or(Vec3::Z)).collect();
-        sh.texcoords = if any_textured { desc.texcoords } else { Vec::new() };
         let used: Vec<bool> = {
             let mut u = vec![false; desc.materials.len()];
             for &m in &sh.tri_material {
@@ -213,27 +213,22 @@ impl PreparedScene {
             camera,
             name: desc.name,
             offset_scale,
-            watertight: OnceLock::new(),
             stats,
         })
     }
 
-    /// The watertight test's records ([`crate::watertight::triangles`]),
-    /// indexed like `tris`; made on the first call (36 bytes per triangle).
-    pub fn watertight_tris(&self) -> &[crate::watertight::WatertightTri] {
-        self.watertight.get_or_init(|| crate::watertight::triangles(self))
+    /// The watertight test's records, indexed like `tris`: the shading
+    /// data's corners ([`ShadingData::corners`]).
+    pub fn watertight_tris(&self) -> &[WatertightTri] {
+        &self.shading.corners
     }
 
-    /// Records + tree + shading data per kept triangle when tracing with
-    /// `test`: the watertight test's 36-byte records come on top of the
-    /// paper's 48-byte ones, which every scene keeps (the build's
-    /// degeneracy filter makes them).
-    pub fn bytes_per_triangle(&self, test: crate::TriangleTestKind) -> f64 {
-        let extra = match test {
-            crate::TriangleTestKind::Bary => 0,
-            crate::TriangleTestKind::Watertight => std::mem::size_of::<crate::watertight::WatertightTri>(),
-        };
-        self.stats.bytes_per_triangle() + extra as f64
+    /// Records + tree + shading data per kept triangle, whichever test
+    /// traces: the paper's 48-byte records are kept for every scene (the
+    /// build's degeneracy filter makes them), and the watertight test reads
+    /// the corners the shading keeps anyway.
+    pub fn bytes_per_triangle(&self) -> f64 {
+        self.stats.bytes_per_triangle()
     }
 
     /// Statistics of the preparation and the build.
@@ -249,12 +244,10 @@ impl PreparedScene {
 
 fn shading_bytes(sh: &ShadingData, textures: &[PackedTexture]) -> usize {
     use std::mem::size_of_val;
-    size_of_val(sh.positions.as_slice())
-        + size_of_val(sh.tri_positions.as_slice())
+    size_of_val(sh.corners.as_slice())
         + size_of_val(sh.normals.as_slice())
         + size_of_val(sh.tri_normals.as_slice())
-        + size_of_val(sh.texcoords.as_slice())
-        + size_of_val(sh.tri_texcoords.as_slice())
+        + size_of_val(sh.tri_uv.as_slice())
         + size_of_val(sh.tri_material.as_slice())
         + size_of_val(sh.source_index.as_slice())
         + textures.iter().map(PackedTexture::bytes).sum::<usize>()

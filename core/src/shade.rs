@@ -253,10 +253,10 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
     let zero = F::splat(0.0);
     let sh = &scene.shading;
     let prim = h.prim;
-    let corner = |i: usize, c: usize| sh.positions[sh.tri_positions[prim[i] as usize][c] as usize];
-    let a = gather_tri_v3::<F>(uniform, |i| corner(i, 0));
-    let b = gather_tri_v3::<F>(uniform, |i| corner(i, 1));
-    let c = gather_tri_v3::<F>(uniform, |i| corner(i, 2));
+    let corners = |i: usize| &sh.corners[prim[i] as usize];
+    let a = gather_tri_v3::<F>(uniform, |i| corners(i).a);
+    let b = gather_tri_v3::<F>(uniform, |i| corners(i).b);
+    let c = gather_tri_v3::<F>(uniform, |i| corners(i).c);
     let w0 = F::splat(1.0) - h.u - h.v;
     // From the barycentrics rather than org + t dir: the error does not grow with t.
     let p = a.add(b.sub(a).scale(h.u)).add(c.sub(a).scale(h.v));
@@ -294,11 +294,10 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
         let mut tex = [NO_TEXTURE; MAX_LANES];
         let mut st = [[0.0f32; MAX_LANES]; 6];
         for i in 0..F::LANES {
-            let tc = sh.tri_texcoords.get(prim[i] as usize).copied().unwrap_or([NO_INDEX; 3]);
-            if let (Some(t), true) = (mat(i).diffuse_texture, tc[0] != NO_INDEX) {
+            let tc = sh.tri_uv.get(prim[i] as usize);
+            if let (Some(t), Some(tc)) = (mat(i).diffuse_texture, tc.filter(|tc| !tc[0].x.is_nan())) {
                 tex[i] = t;
-                for (c, &k) in tc.iter().enumerate() {
-                    let q = sh.texcoords[k as usize];
+                for (c, q) in tc.iter().enumerate() {
                     (st[c * 2][i], st[c * 2 + 1][i]) = (q.x, q.y);
                 }
             }

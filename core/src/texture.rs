@@ -290,8 +290,9 @@ pub(crate) fn sample_lanes<F: Real>(
         let l = &textures[tex[i] as usize].levels[level.lane(i) as usize];
         let (tw, th) = (l.width as i64, l.height as i64);
         let (xi, yi) = (x0.lane(i) as i64, y0.lane(i) as i64);
+        let (xs, ys) = ([wrap(xi, tw), wrap(xi + 1, tw)], [wrap(yi, th) * tw, wrap(yi + 1, th) * tw]);
         for (c, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
-            let texel = l.texels.get(wrapped_index(tw, th, xi + dx, yi + dy));
+            let texel = l.texels.get((ys[dy] + xs[dx]) as usize);
             for k in 0..3 {
                 texels[c * 3 + k][i] = texel[k];
             }
@@ -342,7 +343,24 @@ fn bilinear(width: u32, height: u32, len: usize, texel: impl Fn(usize) -> [f32; 
 /// into it: the one addressing rule of both samplers.
 #[inline(always)]
 fn wrapped_index(w: i64, h: i64, xi: i64, yi: i64) -> usize {
-    (yi.rem_euclid(h) * w + xi.rem_euclid(w)) as usize
+    (wrap(yi, h) * w + wrap(xi, w)) as usize
+}
+
+/// `i.rem_euclid(n)` (for `n > 0`), without the division where `i` lies
+/// within one period of `[0, n)`, as a bilinear corner always does (its
+/// texel coordinate is in `-1..=n`): two 64-bit `idiv`s per corner, eight
+/// per textured lane, were the costliest instructions of the sampler.
+#[inline(always)]
+fn wrap(i: i64, n: i64) -> i64 {
+    if (0..n).contains(&i) {
+        i
+    } else if (-n..0).contains(&i) {
+        i + n
+    } else if i >= n && i - n < n {
+        i - n
+    } else {
+        i.rem_euclid(n)
+    }
 }
 
 #[cfg(test)]
@@ -351,6 +369,16 @@ mod tests {
 
     fn checker() -> Texture {
         Texture { name: "c".into(), width: 2, height: 2, texels: vec![[1.0; 3], [0.0; 3], [0.0; 3], [1.0; 3]] }
+    }
+
+    #[test]
+    fn wrap_is_rem_euclid_everywhere() {
+        for n in [1i64, 2, 3, 7, 64, 1000, 1 << 31, i64::MAX] {
+            let edges = [-n, -n - 1, n - 1, n, n.saturating_add(1), n.saturating_mul(2), i64::MIN, i64::MAX];
+            for i in (-3 * n.min(50)..3 * n.min(50)).chain(edges) {
+                assert_eq!(wrap(i, n), i.rem_euclid(n), "wrap({i}, {n})");
+            }
+        }
     }
 
     #[test]

@@ -47,19 +47,6 @@ pub struct WatertightTri {
 
 const _: () = assert!(std::mem::size_of::<WatertightTri>() == 36);
 
-/// The watertight records of `scene`'s kept triangles, indexed like `scene.tris`.
-pub fn triangles(scene: &PreparedScene) -> Vec<WatertightTri> {
-    let sh = &scene.shading;
-    sh.tri_positions
-        .iter()
-        .map(|t| WatertightTri {
-            a: sh.positions[t[0] as usize],
-            b: sh.positions[t[1] as usize],
-            c: sh.positions[t[2] as usize],
-        })
-        .collect()
-}
-
 /// The watertight test, for [`crate::KdTree::intersect_with`].
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Watertight;

@@ -121,7 +121,7 @@ impl Traced {
     /// Prepares `desc` (panics on an invalid test scene).
     pub fn new(desc: SceneDesc) -> Traced {
         let scene = PreparedScene::build(desc).expect("a valid test scene");
-        let wt = watertight::triangles(&scene);
+        let wt = scene.watertight_tris().to_vec();
         let reference = ReferenceScene::new(&scene);
         Traced { scene, wt, reference }
     }

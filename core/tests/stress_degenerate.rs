@@ -110,7 +110,7 @@ fn overflowing_coordinates_do_not_panic() {
     d.triangles.push(TriangleDesc::new([3, 4, 5], 0));
     let Ok(scene) = PreparedScene::build(d) else { return };
     let t = Traced {
-        wt: rtrt_core::watertight::triangles(&scene),
+        wt: scene.watertight_tris().to_vec(),
         reference: rtrt_core::reference::ReferenceScene::new(&scene),
         scene,
     };

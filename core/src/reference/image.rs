@@ -17,7 +17,7 @@ use crate::camera::Camera;
 use crate::prepared::PreparedScene;
 use crate::scene::NO_INDEX;
 use crate::srgb;
-use glam::DVec3;
+use glam::{DVec3, Vec2};
 use rayon::prelude::*;
 
 /// A linear-colour reference render.
@@ -106,11 +106,11 @@ fn shade(rs: &ReferenceScene, scene: &PreparedScene, dir: DVec3, hit: Option<sup
     let mat = &scene.materials[sh.tri_material[prim] as usize];
     let mut albedo = v3(mat.diffuse);
     if f.textures {
-        let tc = sh.tri_texcoords.get(prim).copied().unwrap_or([NO_INDEX; 3]);
-        if let (Some(t), true) = (mat.diffuse_texture, tc[0] != NO_INDEX) {
-            let uv = |k: u32| sh.texcoords[k as usize].as_dvec2();
-            let st = uv(tc[0]) * w0 + uv(tc[1]) * h.u + uv(tc[2]) * h.v;
-            let (d1, d2) = (uv(tc[1]) - uv(tc[0]), uv(tc[2]) - uv(tc[0]));
+        let tc = sh.tri_uv.get(prim).copied().unwrap_or([Vec2::NAN; 3]);
+        if let (Some(t), false) = (mat.diffuse_texture, tc[0].x.is_nan()) {
+            let uv = |k: usize| tc[k].as_dvec2();
+            let st = uv(0) * w0 + uv(1) * h.u + uv(2) * h.v;
+            let (d1, d2) = (uv(1) - uv(0), uv(2) - uv(0));
             let uv_area = (d1.x * d2.y - d2.x * d1.y).abs();
             let world_area = cross.length();
             let cone = (path.length + h.t) * path.spread;

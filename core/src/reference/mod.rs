@@ -53,11 +53,11 @@ const LEAF_SIZE: usize = 4;
 const SLAB_GROW: f64 = 1.0 + 2.0 * (3.0 * f64::EPSILON * 0.5) / (1.0 - 3.0 * f64::EPSILON * 0.5);
 
 impl ReferenceScene {
-    /// The reference for `scene`'s kept triangles (`shading.positions` and
-    /// `shading.tri_positions`), numbered like `scene.tris`.
+    /// The reference for `scene`'s kept triangles (`shading.corners`),
+    /// numbered like `scene.tris`.
     pub fn new(scene: &PreparedScene) -> ReferenceScene {
         let sh = &scene.shading;
-        let tris = sh.tri_positions.iter().map(|t| t.map(|k| sh.positions[k as usize].as_dvec3())).collect::<Vec<_>>();
+        let tris = sh.corners.iter().map(|t| [t.a, t.b, t.c].map(|p| p.as_dvec3())).collect::<Vec<_>>();
         Self::from_triangles(tris)
     }
 
