@@ -971,49 +971,75 @@ pub fn render_image_in(
 ) -> Image {
     let (w, h) = (settings.width, settings.height);
     let tiles = TileRect::grid(w, h, settings.tile_size);
-    type TileOut = (TileRect, Vec<Rgb8>, Vec<f32>, Vec<[f32; 3]>, RayCounters);
-    let results: Vec<TileOut> = pool.install(|| {
+    let n = w as usize * h as usize;
+    // Tiles render into one tile-major buffer per plane (no allocation per
+    // tile), which is then scattered into the row-major image.
+    let mut px = vec![[0u8; 3]; n];
+    let (mut d, mut nn) = if with_aov { (vec![0.0; n], vec![[0.0; 3]; n]) } else { (Vec::new(), Vec::new()) };
+    let px_tiles = split_tile_major(&mut px, &tiles);
+    let mut aov_tiles: Vec<_> = if with_aov {
+        split_tile_major(&mut d, &tiles).into_iter().zip(split_tile_major(&mut nn, &tiles)).map(Some).collect()
+    } else {
+        tiles.iter().map(|_| None).collect()
+    };
+    let counters: Vec<RayCounters> = pool.install(|| {
         tiles
             .par_iter()
-            .map_init(TileScratch::new, |scratch, &rect| {
-                let mut px = vec![[0u8; 3]; rect.pixels()];
-                let (mut d, mut n) = if with_aov {
-                    (vec![0.0; rect.pixels()], vec![[0.0; 3]; rect.pixels()])
-                } else {
-                    (Vec::new(), Vec::new())
-                };
+            .zip(px_tiles)
+            .zip(aov_tiles.par_iter_mut())
+            .map_init(TileScratch::new, |scratch, ((&rect, px), aov)| {
                 let before = scratch.counters;
-                let aov = with_aov.then(|| Aov { depth: &mut d, normal: &mut n });
-                render_tile_aov(scene, camera, settings, rect, scratch, &mut px, aov);
+                let aov = aov.as_mut().map(|(d, n)| Aov { depth: d, normal: n });
+                render_tile_aov(scene, camera, settings, rect, scratch, px, aov);
                 let mut c = scratch.counters;
                 c.primary -= before.primary;
                 c.shadow -= before.shadow;
                 c.secondary -= before.secondary;
-                (rect, px, d, n, c)
+                c
             })
             .collect()
     });
-    let n = w as usize * h as usize;
+    drop(aov_tiles);
     let mut img = Image {
         width: w,
         height: h,
-        pixels: vec![[0; 3]; n],
-        depth: with_aov.then(|| vec![0.0; n]),
-        normal: with_aov.then(|| vec![[0.0; 3]; n]),
+        pixels: scatter_tile_major(&px, &tiles, w, h),
+        depth: with_aov.then(|| scatter_tile_major(&d, &tiles, w, h)),
+        normal: with_aov.then(|| scatter_tile_major(&nn, &tiles, w, h)),
         counters: RayCounters::default(),
     };
-    for (rect, px, d, nn, c) in results {
-        img.counters.add(&c);
+    for c in &counters {
+        img.counters.add(c);
+    }
+    img
+}
+
+/// `buf` (at least as long as the tiles' pixels) cut into one slice per tile,
+/// in `tiles`' order, each as long as its tile: a tile-major frame buffer.
+fn split_tile_major<'a, T>(mut buf: &'a mut [T], tiles: &[TileRect]) -> Vec<&'a mut [T]> {
+    tiles
+        .iter()
+        .map(|t| {
+            let (tile, rest) = std::mem::take(&mut buf).split_at_mut(t.pixels());
+            buf = rest;
+            tile
+        })
+        .collect()
+}
+
+/// The row-major `w` x `h` image of a tile-major buffer made by
+/// [`split_tile_major`] over `tiles` (which cover the image).
+fn scatter_tile_major<T: Copy>(src: &[T], tiles: &[TileRect], w: u32, h: u32) -> Vec<T> {
+    let (w, mut start) = (w as usize, 0);
+    let Some(&first) = src.first() else { return Vec::new() };
+    let mut img = vec![first; w * h as usize];
+    for rect in tiles {
+        let len = rect.w as usize;
         for row in 0..rect.h as usize {
-            let dst = (rect.y as usize + row) * w as usize + rect.x as usize;
-            let src = row * rect.w as usize;
-            let len = rect.w as usize;
-            img.pixels[dst..dst + len].copy_from_slice(&px[src..src + len]);
-            if let (Some(dd), Some(dn)) = (img.depth.as_mut(), img.normal.as_mut()) {
-                dd[dst..dst + len].copy_from_slice(&d[src..src + len]);
-                dn[dst..dst + len].copy_from_slice(&nn[src..src + len]);
-            }
+            let dst = (rect.y as usize + row) * w + rect.x as usize;
+            img[dst..dst + len].copy_from_slice(&src[start + row * len..start + (row + 1) * len]);
         }
+        start += rect.pixels();
     }
     img
 }
@@ -1153,29 +1179,37 @@ pub fn trace_primary_image(
 ) -> Vec<PrimaryHit> {
     let (w, h) = (settings.width, settings.height);
     let tiles = TileRect::grid(w, h, settings.tile_size);
-    let results: Vec<(TileRect, Vec<PrimaryHit>)> = pool.install(|| {
-        tiles
-            .par_iter()
-            .map_init(TileScratch::new, |scratch, &rect| {
-                let mut out = vec![PrimaryHit { prim: 0, t: 0.0 }; rect.pixels()];
-                trace_primary_tile(scene, camera, settings.mode, settings.triangle_test, rect, scratch, &mut out);
-                (rect, out)
-            })
-            .collect()
+    let mut hits = vec![PrimaryHit { prim: u32::MAX, t: f32::INFINITY }; w as usize * h as usize];
+    let tile_hits = split_tile_major(&mut hits, &tiles);
+    pool.install(|| {
+        tiles.par_iter().zip(tile_hits).for_each_init(TileScratch::new, |scratch, (&rect, out)| {
+            trace_primary_tile(scene, camera, settings.mode, settings.triangle_test, rect, scratch, out);
+        })
     });
-    let mut img = vec![PrimaryHit { prim: u32::MAX, t: f32::INFINITY }; w as usize * h as usize];
-    for (rect, px) in results {
-        for row in 0..rect.h as usize {
-            let dst = (rect.y as usize + row) * w as usize + rect.x as usize;
-            img[dst..dst + rect.w as usize].copy_from_slice(&px[row * rect.w as usize..(row + 1) * rect.w as usize]);
-        }
-    }
-    img
+    scatter_tile_major(&hits, &tiles, w, h)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tile_major_buffers_scatter_to_the_row_major_image() {
+        // Sizes that do not divide into whole tiles, so edge tiles are short.
+        for (w, h, tile) in [(37u32, 21u32, 8u32), (5, 3, 16), (64, 64, 32), (1, 9, 4)] {
+            let tiles = TileRect::grid(w, h, tile);
+            let mut buf = vec![(u32::MAX, u32::MAX); w as usize * h as usize];
+            for (rect, part) in tiles.iter().zip(split_tile_major(&mut buf, &tiles)) {
+                assert_eq!(part.len(), rect.pixels());
+                for (i, p) in part.iter_mut().enumerate() {
+                    *p = (rect.x + i as u32 % rect.w, rect.y + i as u32 / rect.w);
+                }
+            }
+            let img = scatter_tile_major(&buf, &tiles, w, h);
+            let expected: Vec<_> = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).collect();
+            assert_eq!(img, expected, "{w}x{h}, tiles of {tile}");
+        }
+    }
 
     #[test]
     fn every_resolved_mode_dispatches_to_an_instruction_set_this_cpu_has() {
