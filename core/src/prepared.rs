@@ -40,6 +40,13 @@ pub struct ShadingData {
 }
 
 impl ShadingData {
+    /// Triangle `prim`'s corner texcoords, where it has them (and the scene
+    /// keeps texcoords at all).
+    #[inline(always)]
+    pub fn uv(&self, prim: usize) -> Option<&[Vec2; 3]> {
+        self.tri_uv.get(prim).filter(|uv| !uv[0].x.is_nan())
+    }
+
     /// Reorders every per-triangle array by `perm` (`new[i] = old[perm[i]]`,
     /// [`kdtree::permute`]); the vertex arrays stay as they are.
     fn renumber_triangles(&mut self, perm: &[u32]) {
@@ -150,7 +157,6 @@ impl PreparedScene {
             let Some(acc) = TriAccel::new(p[0], p[1], p[2]) else { continue };
             tris.push(acc);
             corners.push(p);
-            sh.corners.push(WatertightTri { a: p[0], b: p[1], c: p[2] });
             sh.tri_material.push(t.material);
             sh.source_index.push(i as u32);
             if any_normals {
@@ -183,7 +189,9 @@ impl PreparedScene {
         let textures: Vec<PackedTexture> = desc.textures.iter().map(PackedTexture::new).collect();
         let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
         let mut tree = kdtree::build(&corners, opts).map_err(SceneError::TooLarge)?;
-        drop(corners);
+        // The tree's input becomes the shading corners, not a second copy
+        // (the same layout, so the collect can reuse the allocation).
+        sh.corners = corners.into_iter().map(WatertightTri::from).collect();
         if opts.leaf_order {
             let perm = tree.renumber_by_leaves(tris.len());
             tris = kdtree::permute(&tris, &perm);

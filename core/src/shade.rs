@@ -294,8 +294,7 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
         let mut tex = [NO_TEXTURE; MAX_LANES];
         let mut st = [[0.0f32; MAX_LANES]; 6];
         for i in 0..F::LANES {
-            let tc = sh.tri_uv.get(prim[i] as usize);
-            if let (Some(t), Some(tc)) = (mat(i).diffuse_texture, tc.filter(|tc| !tc[0].x.is_nan())) {
+            if let (Some(t), Some(tc)) = (mat(i).diffuse_texture, sh.uv(prim[i] as usize)) {
                 tex[i] = t;
                 for (c, q) in tc.iter().enumerate() {
                     (st[c * 2][i], st[c * 2 + 1][i]) = (q.x, q.y);

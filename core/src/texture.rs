@@ -290,9 +290,8 @@ pub(crate) fn sample_lanes<F: Real>(
         let l = &textures[tex[i] as usize].levels[level.lane(i) as usize];
         let (tw, th) = (l.width as i64, l.height as i64);
         let (xi, yi) = (x0.lane(i) as i64, y0.lane(i) as i64);
-        let (xs, ys) = ([wrap(xi, tw), wrap(xi + 1, tw)], [wrap(yi, th) * tw, wrap(yi + 1, th) * tw]);
         for (c, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
-            let texel = l.texels.get((ys[dy] + xs[dx]) as usize);
+            let texel = l.texels.get(wrapped_index(tw, th, xi + dx, yi + dy));
             for k in 0..3 {
                 texels[c * 3 + k][i] = texel[k];
             }

@@ -47,6 +47,12 @@ pub struct WatertightTri {
 
 const _: () = assert!(std::mem::size_of::<WatertightTri>() == 36);
 
+impl From<[Vec3; 3]> for WatertightTri {
+    fn from([a, b, c]: [Vec3; 3]) -> Self {
+        WatertightTri { a, b, c }
+    }
+}
+
 /// The watertight test, for [`crate::KdTree::intersect_with`].
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Watertight;

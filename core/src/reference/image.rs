@@ -17,7 +17,7 @@ use crate::camera::Camera;
 use crate::prepared::PreparedScene;
 use crate::scene::NO_INDEX;
 use crate::srgb;
-use glam::{DVec3, Vec2};
+use glam::DVec3;
 use rayon::prelude::*;
 
 /// A linear-colour reference render.
@@ -106,8 +106,7 @@ fn shade(rs: &ReferenceScene, scene: &PreparedScene, dir: DVec3, hit: Option<sup
     let mat = &scene.materials[sh.tri_material[prim] as usize];
     let mut albedo = v3(mat.diffuse);
     if f.textures {
-        let tc = sh.tri_uv.get(prim).copied().unwrap_or([Vec2::NAN; 3]);
-        if let (Some(t), false) = (mat.diffuse_texture, tc[0].x.is_nan()) {
+        if let (Some(t), Some(tc)) = (mat.diffuse_texture, sh.uv(prim)) {
             let uv = |k: usize| tc[k].as_dvec2();
             let st = uv(0) * w0 + uv(1) * h.u + uv(2) * h.v;
             let (d1, d2) = (uv(1) - uv(0), uv(2) - uv(0));
