@@ -1,10 +1,12 @@
 //! Rendering tile jobs on the node's own threads, off the async reactor.
 //!
-//! Each job is spawned onto a rayon pool with one reused [`TileScratch`] per
-//! thread. The finished pixels are encoded (unchanged / lz4 / raw), the AOV
-//! planes too when the frame asks for them (lz4 / raw, never "unchanged"),
-//! and the result is queued for the connection's writer from the render
-//! thread itself.
+//! Each job is spawned onto a rayon pool whose threads each keep a
+//! [`TileScratch`] and the tile's pixel and AOV buffers across jobs. The
+//! finished pixels are encoded (unchanged / lz4 / raw), the AOV planes too
+//! when the frame asks for them (lz4 / raw, never "unchanged"), and the
+//! result is queued for the connection's writer from the render thread
+//! itself. The encoded bytes are the one allocation per job: they are the
+//! message, owned by the writer task until it has framed them.
 //!
 //! "Unchanged" is decided against the last pixels *this connection* sent for
 //! the same rect. The master mirrors exactly that per connection, so the
@@ -40,9 +42,20 @@ fn render_tile(
     rtrt_core::render_tile_aov(scene, &frame.camera, &frame.settings, rect, scratch, out, aov);
 }
 
+/// What each render thread keeps across tiles and frames, so a job allocates
+/// only the message it hands to the connection's writer.
+struct ThreadBuffers {
+    scratch: TileScratch,
+    px: Vec<[u8; 3]>,
+    planes: AovPlanes,
+}
+
 thread_local! {
-    /// Per render thread scratch, reused across tiles and frames.
-    static SCRATCH: RefCell<TileScratch> = RefCell::new(TileScratch::new());
+    static BUFFERS: RefCell<ThreadBuffers> = RefCell::new(ThreadBuffers {
+        scratch: TileScratch::new(),
+        px: Vec::new(),
+        planes: AovPlanes { depth: Vec::new(), normal: Vec::new() },
+    });
 }
 
 /// What is fixed for one frame, shared by its jobs.
@@ -96,34 +109,69 @@ pub fn spawn_job(
             return;
         }
         let start = Instant::now();
-        let n = rect.w as usize * rect.h as usize;
-        let mut px = vec![[0u8; 3]; n];
-        let mut aovs = frame.aovs.then(|| AovPlanes { depth: vec![0.0; n], normal: vec![[0.0; 3]; n] });
-        SCRATCH.with(|s| render_tile(&scene, &frame, rect, &mut s.borrow_mut(), &mut px, aovs.as_mut()));
-        let render_us = start.elapsed().as_micros().min(u32::MAX as u128) as u32;
-        let rgb = px.as_flattened();
-        let hash = pixels_hash(rgb);
-        let lock = || out.previous.lock().unwrap_or_else(|e| e.into_inner());
-        // Compress outside the lock unless the tile is probably unchanged.
-        let probably_unchanged = frame.allow_unchanged && lock().get(&rect).is_some_and(|p| p.as_slice() == rgb);
-        let packed = (!probably_unchanged).then(|| encode_pixels(rgb, None, false, frame.compression));
-        let aovs = aovs.map(|a| TileAovs::encode(&a.depth, &a.normal, frame.compression));
-        let mut previous = lock();
-        let unchanged = frame.allow_unchanged && previous.get(&rect).is_some_and(|p| p.as_slice() == rgb);
-        let encoding = if unchanged {
-            PixelEncoding::Unchanged
-        } else {
-            previous.insert(rect, rgb.to_vec());
-            packed.unwrap_or_else(|| encode_pixels(rgb, None, false, frame.compression))
-        };
-        let result = TileResult { frame_id, job_id, rect, encoding, pixels_hash: hash, render_us };
-        let msg = match aovs {
-            Some(a) => WorkerMsg::TileResultWithAovs(result, a),
-            None => WorkerMsg::TileResult(result),
-        };
-        // A closed channel means the connection ended; the result is moot.
-        let _ = out.tx.send(msg);
-        drop(previous);
+        BUFFERS.with(|b| {
+            let b = &mut *b.borrow_mut();
+            let n = rect.w as usize * rect.h as usize;
+            b.px.resize(n, [0; 3]);
+            let aovs = frame.aovs.then(|| {
+                b.planes.depth.resize(n, 0.0);
+                b.planes.normal.resize(n, [0.0; 3]);
+                &mut b.planes
+            });
+            render_tile(&scene, &frame, rect, &mut b.scratch, &mut b.px[..n], aovs);
+            let render_us = start.elapsed().as_micros().min(u32::MAX as u128) as u32;
+            let aovs =
+                frame.aovs.then(|| TileAovs::encode(&b.planes.depth[..n], &b.planes.normal[..n], frame.compression));
+            send_result(&b.px[..n], aovs, &frame, &out, frame_id, job_id, rect, render_us);
+        });
         out.in_flight.fetch_sub(1, Ordering::Relaxed);
     });
+}
+
+/// Queues a finished tile as this connection's next result: "unchanged"
+/// when the frame allows it and the connection last sent the same pixels for
+/// `rect`, else compressed. The reference is updated (in place) and the
+/// result queued under one lock, so results for one rect reach the wire in
+/// the order of their updates.
+#[allow(clippy::too_many_arguments)]
+fn send_result(
+    px: &[[u8; 3]],
+    aovs: Option<TileAovs>,
+    frame: &FrameCtx,
+    out: &SessionOut,
+    frame_id: u64,
+    job_id: u64,
+    rect: TileRect,
+    render_us: u32,
+) {
+    let rgb = px.as_flattened();
+    let hash = pixels_hash(rgb);
+    let lock = || out.previous.lock().unwrap_or_else(|e| e.into_inner());
+    // Compress outside the lock unless the tile is probably unchanged.
+    let probably_unchanged = frame.allow_unchanged && lock().get(&rect).is_some_and(|p| p.as_slice() == rgb);
+    let packed = (!probably_unchanged).then(|| encode_pixels(rgb, None, false, frame.compression));
+    let mut previous = lock();
+    let unchanged = frame.allow_unchanged && previous.get(&rect).is_some_and(|p| p.as_slice() == rgb);
+    let encoding = if unchanged {
+        PixelEncoding::Unchanged
+    } else {
+        match previous.get_mut(&rect) {
+            Some(p) => {
+                p.clear();
+                p.extend_from_slice(rgb);
+            }
+            None => {
+                previous.insert(rect, rgb.to_vec());
+            }
+        }
+        packed.unwrap_or_else(|| encode_pixels(rgb, None, false, frame.compression))
+    };
+    let result = TileResult { frame_id, job_id, rect, encoding, pixels_hash: hash, render_us };
+    let msg = match aovs {
+        Some(a) => WorkerMsg::TileResultWithAovs(result, a),
+        None => WorkerMsg::TileResult(result),
+    };
+    // A closed channel means the connection ended; the result is moot.
+    let _ = out.tx.send(msg);
+    drop(previous);
 }
