@@ -11,6 +11,12 @@
 //! per lane, so every ray visits the same leaves in the same order whatever
 //! path traces it. A NaN `t_split` (a ray lying in the split plane) makes both
 //! segments whole, so such a ray visits both sides.
+//!
+//! The clamps use [`Real::min`] and [`Real::max`] (`if a < b { a } else { b }`,
+//! the packet lanes' `minps` rule), not `f32::min`: both give the whole
+//! segment for a NaN `t_split`, but `f32::min` also checks its second operand
+//! for NaN, a fix-up on every step's dependent chain (four more instructions
+//! per clamp) that a segment end, never NaN, does not need.
 
 use super::KdTree;
 use crate::lanes::{Mask, Real, V3};
@@ -199,8 +205,8 @@ impl KdTree {
                 // through a point shared by several split planes (a mesh vertex,
                 // with perfect splits), rounding must not make the one cell that
                 // holds the vertex's triangles look empty.
-                let near_hi = (t_split + pad).min(tf);
-                let far_lo = (t_split - pad).max(tn);
+                let near_hi = Real::min(t_split + pad, tf);
+                let far_lo = Real::max(t_split - pad, tn);
                 let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
                 let go_near = tn <= near_hi;
                 let go_far = far_lo <= tf && !far_empty;
@@ -212,7 +218,7 @@ impl KdTree {
                         if go_far && far_lo <= best.t {
                             node = far;
                             tn = far_lo;
-                            tf = tf.min(best.t);
+                            tf = Real::min(tf, best.t);
                             continue;
                         }
                     } else {
@@ -255,7 +261,7 @@ impl KdTree {
                 if a <= best.t {
                     node = nd as usize;
                     tn = a;
-                    tf = b.min(best.t);
+                    tf = Real::min(b, best.t);
                     break;
                 }
             }
@@ -296,8 +302,8 @@ impl KdTree {
                 // through a point shared by several split planes (a mesh vertex,
                 // with perfect splits), rounding must not make the one cell that
                 // holds the vertex's triangles look empty.
-                let near_hi = (t_split + pad).min(tf);
-                let far_lo = (t_split - pad).max(tn);
+                let near_hi = Real::min(t_split + pad, tf);
+                let far_lo = Real::max(t_split - pad, tn);
                 let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
                 // An empty child is never entered: entering it would test
                 // nothing, and an occlusion pop has no clamp to apply.
