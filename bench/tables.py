@@ -102,19 +102,33 @@ def main():
         print()
 
     print("### Shaded us per primary ray against POV-Ray's trace phase (same session)\n")
-    print("| scene | threads | rtrt shaded us/ray (mode) | POV-Ray trace-phase us/ray | POV-Ray / rtrt | >= 15x |")
-    print("|---|---|---|---|---|---|")
+    print("Embree 3 kernels = its best coherent primary packets plus its best shadow rays (one per primary hit,"
+          " as POV-Ray traces), per pixel: what those two kernels cost a frame"
+          " before any shading.\n")
+    print("| scene | threads | rtrt shaded us/ray (mode) | POV-Ray trace-phase us/ray | POV-Ray / rtrt | >= 15x"
+          " | Embree 3 kernels us/ray | POV-Ray / Embree 3 kernels |")
+    print("|---|---|---|---|---|---|---|---|")
     for res in results:
         r = peer(res, name)
         pv = peer(res, "povray")
+        e = peer(res, "embree3")
         for th in (1, 2):
             rs = best(modes(r, lambda m: m.get("kind") == "shaded" and m["threads"] == th))
             p = next(iter(modes(pv, lambda m: m["threads"] == th)), None)
+            ep = best(modes(e, lambda m: m["threads"] == th and m.get("bvh") == "medium" and
+                            m["mode"].startswith("primary_") and m["mode"] != "primary_1" and
+                            m.get("ctx_flags") == "coherent"))
+            es = best(modes(e, lambda m: m["threads"] == th and m["mode"].startswith("shadow")))
+            kernels = None
+            if ep and es and ep.get("rays") and es.get("rays") is not None:
+                # rays / (Mrays/s) is microseconds; per pixel of the frame.
+                kernels = (ep["rays"] / ep["mrays_s"] + es["rays"] / es["mrays_s"]) / ep["rays"]
             if rs and p:
                 x = p["us_per_primary_render"] / rs["us_per_ray"]
-                print("| %s | %d | %.4f (%s) | %.3f | %.1fx | %s |" % (
+                print("| %s | %d | %.4f (%s) | %.3f | %.1fx | %s | %s | %s |" % (
                     res["scene"], th, rs["us_per_ray"], rs["mode"], p["us_per_primary_render"], x,
-                    "yes" if x >= 15 else "**no**"))
+                    "yes" if x >= 15 else "**no**", "%.4f" % kernels if kernels else "-",
+                    "%.1fx" % (p["us_per_primary_render"] / kernels) if kernels else "-"))
     print()
 
     print("### Build times (ms, median, same session)\n")
