@@ -5,8 +5,9 @@
 //! finished pixels are encoded (unchanged / lz4 / raw), the AOV planes too
 //! when the frame asks for them (lz4 / raw, never "unchanged"), and the
 //! result is queued for the connection's writer from the render thread
-//! itself. The encoded bytes are the one allocation per job: they are the
-//! message, owned by the writer task until it has framed them.
+//! itself. What a job still allocates is what it sends (the encoded pixel
+//! and AOV bytes, which the writer task owns until it has framed them) and
+//! rayon's boxed job itself.
 //!
 //! "Unchanged" is decided against the last pixels *this connection* sent for
 //! the same rect. The master mirrors exactly that per connection, so the
@@ -42,8 +43,9 @@ fn render_tile(
     rtrt_core::render_tile_aov(scene, &frame.camera, &frame.settings, rect, scratch, out, aov);
 }
 
-/// What each render thread keeps across tiles and frames, so a job allocates
-/// only the message it hands to the connection's writer.
+/// What each render thread keeps across tiles and frames, so a job's
+/// rendering allocates nothing: only the message it hands to the
+/// connection's writer is new.
 struct ThreadBuffers {
     scratch: TileScratch,
     px: Vec<[u8; 3]>,
