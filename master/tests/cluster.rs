@@ -528,7 +528,14 @@ async fn aovs_of_every_frame_match_render_image() {
     let out = tempfile::tempdir().unwrap();
     let dir = out.path().join("aov");
     let d = dir.clone();
-    let m = start_master_with("builtin:cornell", Some(3), CameraChoice::Orbit(20.0), |c| c.aov_dir = Some(d)).await;
+    // 48-pixel tiles cut the 128-pixel frame into tiles 48 and 32 wide and
+    // high, so each worker thread's reused pixel and AOV buffers grow and
+    // shrink from job to job.
+    let m = start_master_with("builtin:cornell", Some(3), CameraChoice::Orbit(20.0), |c| {
+        c.aov_dir = Some(d);
+        c.tile_size = 48;
+    })
+    .await;
     let _workers: Vec<_> = (0..2).map(|_| start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()))).collect();
     let (summary, frames) = finish(m).await;
     assert_frames_exact("builtin:cornell", &frames);
