@@ -88,12 +88,16 @@ pub struct BuildStats {
     pub prepare_ms: f64,
     /// Bytes of triangle records.
     pub triaccel_bytes: usize,
-    /// Bytes of shading data (indices, normals, texcoords, materials, textures).
+    /// Bytes of shading data (corners, vertex normals and their indices,
+    /// texcoords, materials, textures).
     pub shading_bytes: usize,
 }
 
 impl BuildStats {
-    /// Records + tree + shading data, per kept triangle.
+    /// Records + tree + shading data, per kept triangle, whichever triangle
+    /// test traces: the paper's 48-byte records are kept for every scene
+    /// (the build's degeneracy filter makes them), and the watertight test
+    /// reads the corners the shading keeps anyway.
     pub fn bytes_per_triangle(&self) -> f64 {
         (self.triaccel_bytes + self.tree.memory_bytes + self.shading_bytes) as f64 / self.triangles.max(1) as f64
     }
@@ -229,14 +233,6 @@ impl PreparedScene {
     /// data's corners ([`ShadingData::corners`]).
     pub fn watertight_tris(&self) -> &[WatertightTri] {
         &self.shading.corners
-    }
-
-    /// Records + tree + shading data per kept triangle, whichever test
-    /// traces: the paper's 48-byte records are kept for every scene (the
-    /// build's degeneracy filter makes them), and the watertight test reads
-    /// the corners the shading keeps anyway.
-    pub fn bytes_per_triangle(&self) -> f64 {
-        self.stats.bytes_per_triangle()
     }
 
     /// Statistics of the preparation and the build.

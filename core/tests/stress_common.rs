@@ -9,7 +9,7 @@ use rtrt_core::kdtree::Mailbox;
 use rtrt_core::lanes::V3;
 use rtrt_core::reference::ReferenceScene;
 use rtrt_core::tri::intersect;
-use rtrt_core::watertight::{self, Watertight, WatertightTri};
+use rtrt_core::watertight::{self, Watertight};
 use rtrt_core::{CameraDesc, Material, PointLight, PreparedScene, SceneDesc, TriangleDesc};
 
 /// A deterministic generator (SplitMix64), so the tests need no seeds from outside.
@@ -92,12 +92,10 @@ pub fn scene_desc(mesh: &Mesh, light: Vec3, eye: Vec3, look_at: Vec3) -> SceneDe
     }
 }
 
-/// A prepared scene with its watertight records and reference.
+/// A prepared scene (whose watertight records it traces) and its reference.
 pub struct Traced {
     /// The prepared scene.
     pub scene: PreparedScene,
-    /// Watertight records in the scene's triangle order.
-    pub wt: Vec<WatertightTri>,
     /// The f64 reference.
     pub reference: ReferenceScene,
 }
@@ -121,9 +119,8 @@ impl Traced {
     /// Prepares `desc` (panics on an invalid test scene).
     pub fn new(desc: SceneDesc) -> Traced {
         let scene = PreparedScene::build(desc).expect("a valid test scene");
-        let wt = scene.watertight_tris().to_vec();
         let reference = ReferenceScene::new(&scene);
-        Traced { scene, wt, reference }
+        Traced { scene, reference }
     }
 
     /// Traces `org + t dir`, `t` in `(0, inf)`, by every path.
@@ -137,8 +134,9 @@ impl Traced {
         };
         let s = &self.scene;
         let bary = pick(s.tree.intersect(&s.tris, &ray, 0.0, f32::INFINITY, mb));
-        let wt = pick(s.tree.intersect_with::<Watertight>(&self.wt, &ray, 0.0, f32::INFINITY, mb));
-        let wt_brute = watertight::brute_force_intersect(&self.wt, org, dir, 0.0, f32::INFINITY).map(|h| (h.0, h.1));
+        let wt = pick(s.tree.intersect_with::<Watertight>(s.watertight_tris(), &ray, 0.0, f32::INFINITY, mb));
+        let wt_brute =
+            watertight::brute_force_intersect(s.watertight_tris(), org, dir, 0.0, f32::INFINITY).map(|h| (h.0, h.1));
         let reference =
             self.reference.intersect(org.as_dvec3(), dir.as_dvec3(), 0.0, f64::INFINITY).map(|h| (h.t, h.prim));
         Results { bary, bary_brute: bary_brute(&s.tris, org, dir), wt, wt_brute, reference }
@@ -154,8 +152,14 @@ impl Traced {
             h.mask.then_some(h.t)
         };
         let t_of_wt = |p: u32| {
-            watertight::brute_force_intersect(&self.wt[p as usize..p as usize + 1], org, dir, 0.0, f32::INFINITY)
-                .map(|h| h.0)
+            watertight::brute_force_intersect(
+                &self.scene.watertight_tris()[p as usize..p as usize + 1],
+                org,
+                dir,
+                0.0,
+                f32::INFINITY,
+            )
+            .map(|h| h.0)
         };
         let same = |tree: Option<(f32, u32)>, brute: Option<(f32, u32)>, t_of: &dyn Fn(u32) -> Option<f32>| match (
             tree, brute,
@@ -190,7 +194,7 @@ impl Traced {
         let s = &self.scene;
         (
             s.tree.occluded(&s.tris, &ray, 0.0, t_max, mb),
-            s.tree.occluded_with::<Watertight>(&self.wt, &ray, 0.0, t_max, mb),
+            s.tree.occluded_with::<Watertight>(s.watertight_tris(), &ray, 0.0, t_max, mb),
         )
     }
 }

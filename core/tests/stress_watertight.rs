@@ -44,7 +44,10 @@ fn rays_from_inside_closed_meshes_never_escape_the_watertight_test() {
     for (name, mesh, centre) in closed_meshes() {
         let t = Traced::new(scene_desc(&mesh, Vec3::splat(10.0), Vec3::splat(5.0), Vec3::ZERO));
         let (bary, wt) = escapes(&t, centre, 0.5, 10_000, 7);
-        eprintln!("{name}: {} triangles, escapes of 10000 rays: paper's test {bary}, watertight {wt}", t.wt.len());
+        eprintln!(
+            "{name}: {} triangles, escapes of 10000 rays: paper's test {bary}, watertight {wt}",
+            t.scene.tris.len()
+        );
         assert_eq!(wt, 0, "{name}: watertight test let rays escape");
     }
 }

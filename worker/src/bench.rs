@@ -393,7 +393,7 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
         features: scene.features.into(),
         modes: results,
         peak_rss_bytes: crate::rss::peak_rss_bytes(),
-        bytes_per_triangle: scene.bytes_per_triangle(),
+        bytes_per_triangle: scene.stats().bytes_per_triangle(),
         skipped,
     })
 }

@@ -16,6 +16,7 @@
 //! reach the wire in the order their cache updates happened.
 
 use std::cell::RefCell;
+use std::collections::hash_map::Entry;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
@@ -152,21 +153,20 @@ fn send_result(
     // Compress outside the lock unless the tile is probably unchanged.
     let probably_unchanged = frame.allow_unchanged && lock().get(&rect).is_some_and(|p| p.as_slice() == rgb);
     let packed = (!probably_unchanged).then(|| encode_pixels(rgb, None, false, frame.compression));
+    let encode = || packed.unwrap_or_else(|| encode_pixels(rgb, None, false, frame.compression));
     let mut previous = lock();
-    let unchanged = frame.allow_unchanged && previous.get(&rect).is_some_and(|p| p.as_slice() == rgb);
-    let encoding = if unchanged {
-        PixelEncoding::Unchanged
-    } else {
-        match previous.get_mut(&rect) {
-            Some(p) => {
-                p.clear();
-                p.extend_from_slice(rgb);
-            }
-            None => {
-                previous.insert(rect, rgb.to_vec());
-            }
+    let encoding = match previous.entry(rect) {
+        Entry::Occupied(e) if frame.allow_unchanged && e.get().as_slice() == rgb => PixelEncoding::Unchanged,
+        Entry::Occupied(mut e) => {
+            let reference = e.get_mut();
+            reference.clear();
+            reference.extend_from_slice(rgb);
+            encode()
         }
-        packed.unwrap_or_else(|| encode_pixels(rgb, None, false, frame.compression))
+        Entry::Vacant(e) => {
+            e.insert(rgb.to_vec());
+            encode()
+        }
     };
     let result = TileResult { frame_id, job_id, rect, encoding, pixels_hash: hash, render_us };
     let msg = match aovs {
