@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Markdown tables for docs/bench-results.md from one peer-harness session and our own bench JSONs.
+"""Markdown tables for BENCHMARKS.md from one run of the peer harness and our own bench JSONs.
 
 Usage: python3 bench/tables.py PEERS_OUT_DIR OWN_RESULTS_DIR [PEER_NAME]
   PEERS_OUT_DIR    the harness's out/ folder (one <scene>/summary.json per scene; default of run.sh:
@@ -56,7 +56,7 @@ def main():
     name = sys.argv[3] if len(sys.argv) > 3 else "rtrt"
     results = harness_rows(out, name)
 
-    print("### (1) rtrt beside the peers (one harness session), primary rays, 512x512\n")
+    print("### (1) rtrt beside the peers (one harness run), primary rays, 512x512\n")
     for th in (1, 2):
         print("**%d thread%s** (Mrays/s; ratio = rtrt's best mode / the peer)\n" % (th, "s" if th > 1 else ""))
         print("| scene | triangles | rtrt best (mode) | Embree 3 best coherent packet (mode) | rtrt / Embree 3 packets"
@@ -82,7 +82,7 @@ def main():
                 ratio(g(rb), g(mi)), f(g(bv)), bv["mode"] if bv else "-", ratio(g(rb), g(bv)), f(g(rs))))
         print()
 
-    print("### Shadow and incoherent rays beside Embree 3 (same session)\n")
+    print("### Shadow and incoherent rays beside Embree 3 (same run)\n")
     for th in (1, 2):
         print("**%d thread%s** (Mrays/s)\n" % (th, "s" if th > 1 else ""))
         print("| scene | rtrt shadow best (mode) | Embree 3 shadow best (mode) | ratio | rtrt incoherent best (mode)"
@@ -101,7 +101,7 @@ def main():
                                                           lab(ri), lab(ei), ratio(g(ri), g(ei))))
         print()
 
-    print("### Shaded us per primary ray against POV-Ray's trace phase (same session)\n")
+    print("### Shaded us per primary ray against POV-Ray's trace phase (same run)\n")
     print("Embree 3 kernels = its best coherent primary packets plus its best shadow rays (one per primary hit,"
           " as POV-Ray traces), per pixel: what those two kernels cost a frame"
           " before any shading.\n")
@@ -131,7 +131,7 @@ def main():
                     "%.1fx" % (p["us_per_primary_render"] / kernels) if kernels else "-"))
     print()
 
-    print("### Build times (ms, median, same session)\n")
+    print("### Build times (ms, median, same run)\n")
     print("| scene | triangles | rtrt 1 thread | rtrt 2 threads | Embree 3 MEDIUM 1t | Embree 3 HIGH 1t | Embree 3 MEDIUM 2t"
           " | bvh crate build (1t) | bvh crate build_par (2t) | rtrt peak RSS MB | rtrt bytes/tri |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
