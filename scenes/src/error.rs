@@ -12,7 +12,7 @@ pub enum LoadError {
     /// A file could not be opened or read (missing, unreadable).
     #[error("{}: cannot read file: {source}", path.display())]
     Io {
-        /// The file.
+        /// The path handed to the operating system.
         path: PathBuf,
         /// What the operating system said.
         #[source]
@@ -21,7 +21,7 @@ pub enum LoadError {
     /// An OBJ or MTL file does not parse.
     #[error("{}: {message}", loc(path, *line))]
     Malformed {
-        /// The file.
+        /// The OBJ or MTL file at fault.
         path: PathBuf,
         /// 1-based line, when known.
         line: Option<usize>,
@@ -31,7 +31,7 @@ pub enum LoadError {
     /// A coordinate is NaN or infinite.
     #[error("{}: {what} has a NaN or infinite coordinate", loc(path, *line))]
     NonFinite {
-        /// The file.
+        /// The OBJ file holding the value.
         path: PathBuf,
         /// 1-based line, when known.
         line: Option<usize>,
@@ -41,7 +41,7 @@ pub enum LoadError {
     /// The file parsed but contains no faces.
     #[error("{}: the scene has no faces (nothing to render)", path.display())]
     Empty {
-        /// The file.
+        /// The OBJ file without faces.
         path: PathBuf,
     },
     /// The loaded scene failed [`rtrt_core::SceneDesc::validate`].
@@ -49,14 +49,14 @@ pub enum LoadError {
     Invalid {
         /// The file (or builtin spec) the scene came from.
         path: PathBuf,
-        /// The core's complaint.
+        /// What `SceneDesc::validate` rejected.
         #[source]
         source: SceneError,
     },
     /// `builtin:NAME` with a NAME this crate does not know, or bad arguments.
     #[error("unknown builtin scene `builtin:{name}` (known: {known})")]
     UnknownBuiltin {
-        /// What was asked for.
+        /// The NAME after `builtin:`, as typed.
         name: String,
         /// The builtins there are, for the message.
         known: String,
@@ -64,7 +64,7 @@ pub enum LoadError {
     /// A `scenes.toml` manifest does not parse (the message carries line and column).
     #[error("{}: manifest parse error: {message}", path.display())]
     ManifestParse {
-        /// The manifest.
+        /// The `scenes.toml` that does not parse.
         path: PathBuf,
         /// The TOML parser's message, which includes the line.
         message: String,
@@ -72,9 +72,9 @@ pub enum LoadError {
     /// `MANIFEST:NAME` where the manifest has no scene called NAME.
     #[error("{}: no scene named `{name}`; available: {}", path.display(), available.join(", "))]
     SceneNotFound {
-        /// The manifest.
+        /// The manifest that was searched.
         path: PathBuf,
-        /// The name asked for.
+        /// The NAME of `MANIFEST:NAME`, as typed.
         name: String,
         /// The names the manifest does list.
         available: Vec<String>,
@@ -82,7 +82,7 @@ pub enum LoadError {
     /// A file format this crate does not read (e.g. PLY).
     #[error("{}: unsupported scene format `{format}` (only Wavefront OBJ is read)", path.display())]
     Unsupported {
-        /// The file.
+        /// The file that is not `.obj`.
         path: PathBuf,
         /// The extension, as found.
         format: String,

@@ -75,7 +75,8 @@ pub struct LoadedScene {
     pub stats: LoadStats,
 }
 
-/// Counts from one load.
+/// What one load read and how long it took (the report `render` and
+/// `bench` print).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct LoadStats {
     /// Vertex positions in the scene. For OBJ files this is after `tobj`'s
@@ -89,7 +90,8 @@ pub struct LoadStats {
     pub polygons_triangulated: usize,
     /// Materials in the scene (including the default one where used).
     pub materials: usize,
-    /// Textures loaded.
+    /// Distinct texture files decoded (a file that several materials use
+    /// counts once).
     pub textures: usize,
     /// Distinct texture files that could not be read or decoded (their
     /// materials use the diffuse colour instead).

@@ -14,7 +14,7 @@ use serde::Deserialize;
 
 use crate::error::LoadError;
 
-/// A parsed manifest.
+/// A `scenes.toml`: its entries and the folder their files are relative to.
 #[derive(Clone, Debug)]
 pub struct Manifest {
     /// The manifest file, when it was read from one.

@@ -15,19 +15,19 @@ pub enum Builtin {
     Terrain(u64),
 }
 
-/// A parsed scene spec.
+/// What a spec string names; parsing it touches no file.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Spec {
     /// `PATH/scenes.toml:NAME`: one entry of a manifest.
     Manifest {
-        /// The manifest file.
+        /// The manifest as given; its entries resolve against its folder.
         path: PathBuf,
         /// The scene's name in it.
         name: String,
     },
     /// `PATH.obj`: a Wavefront OBJ with an automatic camera.
     Obj(PathBuf),
-    /// A builtin scene.
+    /// `builtin:NAME`: a scene made in code, or bundled in the binary.
     Builtin(Builtin),
 }
 

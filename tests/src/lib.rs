@@ -1,4 +1,4 @@
-//! Helpers for the integration tests in `tests/tests/`: they run the real
+//! Shared code of the integration tests in `tests/tests/`, which run the real
 //! `rtrt-worker` and `rtrt-master` binaries, as a user would.
 
 use std::path::{Path, PathBuf};

@@ -10,7 +10,7 @@ use std::collections::HashMap;
 pub struct ClosedMesh {
     /// Name in reports.
     pub name: String,
-    /// Vertex positions.
+    /// Vertex positions, each shared by every triangle that meets there.
     pub positions: Vec<Vec3>,
     /// Triangles (indices into `positions`).
     pub tris: Vec<[u32; 3]>,
