@@ -75,11 +75,13 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
     let tracker = TaskTracker::new();
     tracker.spawn(server::accept_loop(listener, shared.clone(), tracker.clone()));
 
-    // Lease expiry and the once-a-second statistics line.
+    // Lease expiry, late jobs and the once-a-second statistics line. The
+    // tick is short because a job that turns late while every fast worker
+    // waits idle is copied only when a connection is woken.
     let ticker_shared = shared.clone();
     let ticker_stop = stop.clone();
     tracker.spawn(async move {
-        let mut expiry = tokio::time::interval(Duration::from_millis(100));
+        let mut expiry = tokio::time::interval(Duration::from_millis(10));
         let mut last_stats = Instant::now();
         loop {
             tokio::select! {
@@ -87,21 +89,28 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
                 _ = expiry.tick() => {}
             }
             let now = Instant::now();
-            let (expired, rates, extra) = {
+            let (expired, copy_due, rates, extra) = {
                 let mut hub = ticker_shared.lock();
                 let expired = hub.expire(now);
+                let copy_due = hub.queue.copy_due(now);
                 let rates = (now - last_stats >= stats_interval).then(|| {
                     last_stats = now;
+                    hub.sync_paces(now);
                     hub.stats.tick(now)
                 });
                 let extra = (hub.stats.frames(), hub.stats.lost_jobs, hub.stats.tiles_unchanged, hub.stats.tiles);
-                (expired, rates, extra)
+                let holding = rates.and_then(|_| hub.holding_back(now));
+                (expired, copy_due, rates, (extra, holding))
             };
-            if expired > 0 {
+            if expired > 0 || copy_due {
                 ticker_shared.bump();
             }
             if let Some(r) = rates {
-                let (frames, lost, unchanged, tiles) = extra;
+                let ((frames, lost, unchanged, tiles), holding) = extra;
+                let holding_back = holding.map_or_else(
+                    || "-".to_string(),
+                    |(id, name, age)| format!("{name} (worker {id}, oldest job {} ms)", age.as_millis()),
+                );
                 let p = r.per_frame.unwrap_or_default();
                 let bound = |b: Option<f64>| b.map_or_else(|| "-".to_string(), |v| format!("{v:.0}"));
                 info!(
@@ -118,6 +127,7 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
                     lost_jobs = lost,
                     unchanged_tiles = unchanged,
                     tiles,
+                    holding_back = %holding_back,
                     "stats"
                 );
                 if let Some(sink) = &rates_sink {
@@ -137,7 +147,8 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
         warn!("some worker connections did not close in time");
     }
     let (stats, frames, last_frame) = {
-        let hub = shared.lock();
+        let mut hub = shared.lock();
+        hub.sync_paces(Instant::now());
         (hub.stats.summary(Instant::now()), hub.stats.frames() as u64, hub.last_frame.clone())
     };
     if let Some(path) = stats_json {

@@ -1,5 +1,6 @@
-//! The tile work queue: which tile goes to which worker, and what happens when
-//! a worker is slow, dies or answers twice.
+//! The tile work queue: which tile goes to which worker, how much each worker
+//! may hold, and what happens when a worker is slow, stalls, dies or answers
+//! twice.
 //!
 //! Pure logic, no I/O and no clock of its own (every call takes `now`), so the
 //! invariants are unit-tested directly:
@@ -8,17 +9,27 @@
 //!   accepted; a worker that disconnects ([`TileQueue::worker_gone`]) or lets a
 //!   lease expire ([`TileQueue::expire`]) gives its jobs back;
 //! * no tile is accepted twice: the first result wins, any later copy (a
-//!   duplicate, or a result for a retired frame) is reported as
+//!   speculative copy, or a result for a retired frame) is reported as
 //!   [`Completion::Dropped`];
 //! * oldest first: job ids grow with frame and tile order, and the pending set
 //!   is ordered by job id, so requeued jobs of an old frame go out before new
 //!   frames' tiles;
-//! * tail duplicates: when nothing is pending and only a few jobs are still out,
-//!   an idle worker gets a copy of the oldest outstanding job that has been
-//!   out for at least [`QueuePolicy::duplicate_after`] times the measured
-//!   turnaround, so one slow worker cannot hold a frame back, while a slow
-//!   link (every job out long, results queued behind each other) is not
-//!   loaded with copies that are dropped on arrival.
+//! * leases per job: each job's lease runs from when it was handed out; a
+//!   result renews nothing else, so a worker that returns one result now and
+//!   then still loses every job it holds without progress within one lease;
+//! * shares by measured speed: each worker's pace (seconds between its
+//!   results while it holds work, a moving average, stretched by the time
+//!   since its last result) sets its share of the jobs in flight
+//!   ([`TileQueue::window`]); a new worker starts with
+//!   [`QueuePolicy::initial_window`] jobs and earns one more with each result
+//!   it returns while its window is full; an expired lease sets it back to
+//!   one. Results queued behind each other on a slow link come back slowly,
+//!   so the link's time is part of the pace;
+//! * speculative copies: a job out for [`QueuePolicy::duplicate_after`] times
+//!   the expected turnaround (the shorter of its holder's and the median over
+//!   recent results) is copied to an idle worker that is faster than every
+//!   holder, at any point of the frame (ahead of pending jobs of newer
+//!   frames), with at most [`QueuePolicy::max_speculative`] copies in flight.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::time::{Duration, Instant};
@@ -92,30 +103,42 @@ fn morton(x: u32, y: u32) -> u64 {
     spread(x) | (spread(y) << 1)
 }
 
-/// Tuning of the queue's fault handling.
+/// Tuning of the queue's fault handling and shares.
 #[derive(Clone, Copy, Debug)]
 pub struct QueuePolicy {
-    /// How long a worker may hold a job without delivering any result before
-    /// the job is taken back. Every result a worker delivers renews all of its
-    /// leases, so a slow but live worker keeps its window.
+    /// How long a worker may hold a job before it is taken back, counted from
+    /// when the job was handed out; results for other jobs do not renew it.
     pub lease_timeout: Duration,
-    /// Duplicates are handed out only when nothing is pending and at most this
-    /// many jobs are still out.
-    pub duplicate_tail: usize,
     /// At most this many workers hold the same job at once.
     pub max_copies: usize,
-    /// A job is duplicated only once it has been out for at least this many
-    /// times the mean turnaround (lease to accepted result, a moving average
-    /// over recent jobs; before the first result, at once); 0: at once.
+    /// At most this many speculative copies are out at once over the whole
+    /// queue (0: none).
+    pub max_speculative: usize,
+    /// A job is copied only once it has been out for at least this many
+    /// times the expected turnaround (lease to result: the shorter of its
+    /// holder's moving average and the median of recent results; before the
+    /// first result, at once); 0: at once.
     /// Measured: at 10 Mbit/s every result waits for the link, and copying
     /// at once sent 1-2 copies per frame that came back for nothing, 7-13 %
     /// of the link (BENCHMARKS.md).
     pub duplicate_after: f64,
+    /// A copy goes only to a worker whose measured speed is at least this
+    /// many times that of every holder of the job.
+    pub faster_by: f64,
+    /// Jobs a worker may hold before it has returned anything.
+    pub initial_window: usize,
 }
 
 impl Default for QueuePolicy {
     fn default() -> Self {
-        QueuePolicy { lease_timeout: Duration::from_secs(10), duplicate_tail: 8, max_copies: 2, duplicate_after: 2.0 }
+        QueuePolicy {
+            lease_timeout: Duration::from_secs(10),
+            max_copies: 2,
+            max_speculative: 4,
+            duplicate_after: 3.0,
+            faster_by: 1.5,
+            initial_window: 2,
+        }
     }
 }
 
@@ -128,7 +151,7 @@ pub struct Lease {
     pub job_id: JobId,
     /// The pixels to render.
     pub tile: Tile,
-    /// Whether another worker already holds this job (a tail duplicate).
+    /// Whether another worker already holds this job (a speculative copy).
     pub duplicate: bool,
 }
 
@@ -149,6 +172,40 @@ pub enum Completion {
     Dropped,
 }
 
+/// What the queue knows of one worker's pace and faults, for statistics.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PaceReport {
+    /// Measured tiles per second through its link (`None` before its first result).
+    pub tiles_per_s: Option<f64>,
+    /// The window it was last given while jobs were pending (jobs it may hold at once).
+    pub window: usize,
+    /// Jobs it holds now (answered or not by others).
+    pub holding: usize,
+    /// Results it returned (accepted or dropped).
+    pub results: u64,
+    /// Its leases that expired (the job went back to the queue).
+    pub taken_back: u64,
+    /// Jobs it held that another worker's result finished first.
+    pub outrun: u64,
+    /// Speculative copies it was given.
+    pub copies_sent: u64,
+    /// Its copies whose result came first.
+    pub copies_won: u64,
+    /// Its copies finished first by another worker.
+    pub copies_lost: u64,
+}
+
+/// One worker's hold on a job.
+#[derive(Clone, Copy, Debug)]
+struct Hold {
+    /// Who.
+    worker: WorkerId,
+    /// When the lease ends.
+    deadline: Instant,
+    /// Whether it was handed out as a speculative copy.
+    copy: bool,
+}
+
 /// One outstanding job: not yet accepted.
 #[derive(Debug)]
 struct Job {
@@ -156,11 +213,71 @@ struct Job {
     frame_id: FrameId,
     /// Its pixels.
     tile: Tile,
-    /// Workers holding a lease on it, with the lease deadline. Empty: pending.
-    holders: Vec<(WorkerId, Instant)>,
+    /// Workers holding a lease on it. Empty: pending.
+    holders: Vec<Hold>,
     /// When it left the pending set (while anyone holds it).
     out_since: Option<Instant>,
 }
+
+/// How fast one worker returns results; see the module docs.
+#[derive(Debug)]
+struct Pace {
+    /// Jobs it was sent and has not answered, with when and whether as a
+    /// copy (expired and outrun ones included: it may still answer them).
+    out: BTreeMap<JobId, (Instant, bool)>,
+    /// Moving average of the seconds between its results while it held work.
+    interval_s: Option<f64>,
+    /// Moving average of its jobs' seconds from lease to result.
+    turnaround_s: Option<f64>,
+    /// When its last result came.
+    last_result: Option<Instant>,
+    /// Jobs it has earned the right to hold.
+    earned: usize,
+    /// Counters and the last window, for statistics.
+    report: PaceReport,
+}
+
+impl Pace {
+    /// A worker that has not returned anything yet.
+    fn new(initial_window: usize) -> Self {
+        Pace {
+            out: BTreeMap::new(),
+            interval_s: None,
+            turnaround_s: None,
+            last_result: None,
+            earned: initial_window.max(1),
+            report: PaceReport::default(),
+        }
+    }
+
+    /// Measured tiles per second at `now`: the moving average of the
+    /// interval between results, or the time since it last made progress
+    /// while holding work if that is longer (a worker that just stopped is
+    /// slow now, not after its next result).
+    fn speed(&self, now: Instant) -> Option<f64> {
+        let ema = self.interval_s?;
+        let stalled = self.out.values().map(|&(t, _)| t).min().map_or(0.0, |oldest| {
+            let since = self.last_result.map_or(oldest, |r| r.max(oldest));
+            now.saturating_duration_since(since).as_secs_f64()
+        });
+        Some(1.0 / ema.max(stalled).max(1e-6))
+    }
+}
+
+impl Pace {
+    /// The speed its share is computed from: the measured one, or for a
+    /// worker without a measurement `typical`, at most one job per the
+    /// time it has held its oldest.
+    fn share_speed(&self, now: Instant, typical: f64) -> f64 {
+        self.speed(now).unwrap_or_else(|| match self.out.values().map(|&(t, _)| t).min() {
+            Some(oldest) => typical.min(1.0 / now.saturating_duration_since(oldest).as_secs_f64().max(1e-6)),
+            None => typical,
+        })
+    }
+}
+
+/// Recent turnarounds kept for the median.
+const TURNAROUND_SAMPLES: usize = 31;
 
 /// The queue of tile jobs over all frames in flight; see the module docs.
 #[derive(Debug)]
@@ -173,13 +290,16 @@ pub struct TileQueue {
     pending: BTreeSet<JobId>,
     /// Per worker, the jobs it holds a lease on.
     leases: HashMap<WorkerId, BTreeSet<JobId>>,
+    /// Per worker that has asked for work, its pace.
+    paces: HashMap<WorkerId, Pace>,
     /// Per frame in flight, the number of jobs not yet accepted.
     remaining: BTreeMap<FrameId, usize>,
     /// Next job id to assign.
     next_job: JobId,
-    /// Moving average of the time from lease to accepted result, seconds
-    /// (`None` until the first result).
-    turnaround_s: Option<f64>,
+    /// Seconds from lease to accepted result of the last few jobs.
+    turnarounds: std::collections::VecDeque<f64>,
+    /// Their median (`None` until the first result).
+    median_turnaround_s: Option<f64>,
 }
 
 impl TileQueue {
@@ -190,9 +310,11 @@ impl TileQueue {
             jobs: BTreeMap::new(),
             pending: BTreeSet::new(),
             leases: HashMap::new(),
+            paces: HashMap::new(),
             remaining: BTreeMap::new(),
             next_job: 0,
-            turnaround_s: None,
+            turnarounds: std::collections::VecDeque::with_capacity(TURNAROUND_SAMPLES),
+            median_turnaround_s: None,
         }
     }
 
@@ -238,46 +360,165 @@ impl TileQueue {
         self.leases.get(&worker).map_or(0, BTreeSet::len)
     }
 
-    /// Hands `worker` the oldest pending job. When nothing is pending, the tail
-    /// is short and `allow_duplicate` is set (the worker is idle), hands it a
-    /// copy of the oldest job it does not already hold that is late (out for
-    /// the policy's multiple of the turnaround), instead.
-    pub fn next_job(&mut self, worker: WorkerId, now: Instant, allow_duplicate: bool) -> Option<Lease> {
-        let deadline = now + self.policy.lease_timeout;
-        let (id, duplicate) = match self.pending.pop_first() {
-            Some(id) => (id, false),
+    /// `worker`'s measured speed in tiles per second (`None` before its first result).
+    pub fn speed(&self, worker: WorkerId, now: Instant) -> Option<f64> {
+        self.paces.get(&worker).and_then(|p| p.speed(now))
+    }
+
+    /// `worker`'s pace and fault counters.
+    pub fn pace_report(&self, worker: WorkerId, now: Instant) -> Option<PaceReport> {
+        let p = self.paces.get(&worker)?;
+        Some(PaceReport { tiles_per_s: p.speed(now), holding: p.out.len(), ..p.report })
+    }
+
+    /// How many jobs `worker` may hold at once: what it has earned, at most
+    /// `cap` (what its link needs, from the connection), and at most its
+    /// share of the jobs in flight by speed. A worker not yet measured
+    /// counts at the mean measured speed in the shares (so a newcomer finds
+    /// jobs left for it), less if it has sat on a job for long.
+    pub fn window(&mut self, worker: WorkerId, cap: usize, now: Instant) -> usize {
+        let in_flight = self.jobs.len();
+        let initial = self.policy.initial_window;
+        let measured: Vec<f64> = self.paces.values().filter_map(|p| p.speed(now)).collect();
+        let typical = (!measured.is_empty()).then(|| measured.iter().sum::<f64>() / measured.len() as f64);
+        let total: Option<f64> = typical.map(|t| self.paces.values().map(|p| p.share_speed(now, t)).sum());
+        let new = !self.paces.contains_key(&worker);
+        let pace = self.paces.entry(worker).or_insert_with(|| Pace::new(initial));
+        let mut window = pace.earned.min(cap.max(1));
+        if let (Some(t), Some(total)) = (typical, total) {
+            let mine = pace.share_speed(now, t);
+            let total = total + if new { mine } else { 0.0 };
+            let share = (in_flight as f64 * mine / total.max(1e-9)).ceil() as usize;
+            window = window.min(share.max(1));
+        }
+        // Reported while there is work to hand out: when a frame drains,
+        // every share shrinks with it, and that says nothing of the worker.
+        if !self.pending.is_empty() {
+            pace.report.window = window;
+        }
+        window
+    }
+
+    /// Hands `worker` a job: a speculative copy of a late job when
+    /// `allow_copy` is set (the worker is idle) and one qualifies (see the
+    /// module docs), else the oldest pending job.
+    pub fn next_job(&mut self, worker: WorkerId, now: Instant, allow_copy: bool) -> Option<Lease> {
+        let initial = self.policy.initial_window;
+        self.paces.entry(worker).or_insert_with(|| Pace::new(initial));
+        let copy = if allow_copy { self.late_job_for(worker, now) } else { None };
+        let (id, duplicate) = match copy {
+            Some(id) => (id, true),
             None => {
-                if !allow_duplicate || self.jobs.len() > self.policy.duplicate_tail {
-                    return None;
-                }
-                let max = self.policy.max_copies;
-                // Before the first result (a worker took the first frames and
-                // stalled, say) nothing says what late is: any job may be copied.
-                let min_age = self.turnaround_s.map_or(0.0, |t| self.policy.duplicate_after * t);
-                let late =
-                    |j: &Job| j.out_since.is_some_and(|t| now.saturating_duration_since(t).as_secs_f64() >= min_age);
-                let id = self
-                    .jobs
-                    .iter()
-                    .find(|(_, j)| j.holders.len() < max && j.holders.iter().all(|&(w, _)| w != worker) && late(j))
-                    .map(|(&id, _)| id)?;
-                (id, true)
+                // Not a job it still holds from an expired lease: it will
+                // answer that one, and one job is never sent twice to a worker.
+                let out = &self.paces[&worker].out;
+                let id = *self.pending.iter().find(|id| !out.contains_key(id))?;
+                self.pending.remove(&id);
+                (id, false)
             }
         };
         let job = self.jobs.get_mut(&id).expect("pending job is outstanding");
         if job.holders.is_empty() {
             job.out_since = Some(now);
         }
-        job.holders.push((worker, deadline));
+        job.holders.push(Hold { worker, deadline: now + self.policy.lease_timeout, copy: duplicate });
         self.leases.entry(worker).or_default().insert(id);
+        let pace = self.paces.get_mut(&worker).expect("pace made above");
+        pace.out.insert(id, (now, duplicate));
+        pace.report.copies_sent += duplicate as u64;
         Some(Lease { frame_id: job.frame_id, job_id: id, tile: job.tile, duplicate })
+    }
+
+    /// The oldest late job `worker` may take a copy of: out long enough,
+    /// not already held by it, held by workers all slower than it, of a frame
+    /// older than any pending job's, with room for one more copy.
+    fn late_job_for(&self, worker: WorkerId, now: Instant) -> Option<JobId> {
+        let p = &self.policy;
+        if p.max_speculative == 0 || p.max_copies < 2 {
+            return None;
+        }
+        let copies: usize = self.jobs.values().map(|j| j.holders.len().saturating_sub(1)).sum();
+        if copies >= p.max_speculative {
+            return None;
+        }
+        // Pending jobs of the same frame go first: copying is for frames
+        // that are otherwise done.
+        let before = self.pending.first().map(|id| self.jobs[id].frame_id);
+        let mine = self.speed(worker, now);
+        let held = self.paces.get(&worker).map(|p| &p.out);
+        let faster = |h: &Hold| match (mine, self.speed(h.worker, now)) {
+            // A holder that never returned anything is slower than anyone.
+            (_, None) => true,
+            (None, Some(_)) => false,
+            (Some(a), Some(b)) => a >= p.faster_by * b,
+        };
+        self.jobs
+            .iter()
+            .take_while(|(_, j)| before.is_none_or(|f| j.frame_id < f))
+            .find(|(id, j)| {
+                j.holders.len() < p.max_copies
+                    && !held.is_some_and(|o| o.contains_key(id))
+                    && j.holders.iter().all(|h| h.worker != worker && faster(h))
+                    && self.is_late(j, now)
+            })
+            .map(|(&id, _)| id)
+    }
+
+    /// Whether `j` is out and has been for `duplicate_after` times its
+    /// expected turnaround (see [`QueuePolicy::duplicate_after`]).
+    fn is_late(&self, j: &Job, now: Instant) -> bool {
+        let Some(since) = j.out_since else { return false };
+        if j.holders.is_empty() {
+            return false;
+        }
+        let expected = j
+            .holders
+            .iter()
+            .filter_map(|h| self.paces.get(&h.worker).and_then(|p| p.turnaround_s))
+            .chain(self.median_turnaround_s)
+            .min_by(f64::total_cmp);
+        now.saturating_duration_since(since).as_secs_f64() >= expected.map_or(0.0, |e| self.policy.duplicate_after * e)
+    }
+
+    /// Whether some job is late and another copy may go out: an idle worker
+    /// faster than its holders should be offered work now.
+    pub fn copy_due(&self, now: Instant) -> bool {
+        let p = &self.policy;
+        if p.max_speculative == 0 || p.max_copies < 2 {
+            return false;
+        }
+        let copies: usize = self.jobs.values().map(|j| j.holders.len().saturating_sub(1)).sum();
+        copies < p.max_speculative && self.jobs.values().any(|j| j.holders.len() < p.max_copies && self.is_late(j, now))
     }
 
     /// Records a result from `worker` for `job_id`. The first result for a job
     /// is accepted (whoever sent it, even a worker whose lease was taken back);
-    /// every later one is dropped. Any result renews `worker`'s other leases.
+    /// every later one is dropped. Either way it measures `worker`'s pace.
     pub fn complete(&mut self, worker: WorkerId, job_id: JobId, now: Instant) -> Completion {
-        self.renew(worker, now);
+        let sent = self.paces.get_mut(&worker).map(|pace| {
+            let full = pace.out.len() >= pace.earned;
+            let sent = pace.out.remove(&job_id);
+            if let Some((since, _)) = sent {
+                // The interval runs from the later of its last result and
+                // this job's lease: time it had nothing to do is not slowness.
+                let start = pace.last_result.map_or(since, |r| r.max(since));
+                let gap = now.saturating_duration_since(start).as_secs_f64();
+                let turnaround = now.saturating_duration_since(since).as_secs_f64();
+                // A plain mean over the first results (so a slow first job,
+                // a cold start, fades fast), then a short memory (1/8 per
+                // result): the link or the view may change.
+                pace.report.results += 1;
+                let k = 1.0 / (pace.report.results.min(8) as f64);
+                pace.interval_s = Some(pace.interval_s.map_or(gap, |m| m + (gap - m) * k));
+                pace.turnaround_s = Some(pace.turnaround_s.map_or(turnaround, |m| m + (turnaround - m) * k));
+                pace.last_result = Some(now);
+                if full {
+                    pace.earned += 1;
+                }
+            }
+            sent
+        });
+        let copy = sent.flatten().is_some_and(|(_, copy)| copy);
         let Some(job) = self.jobs.remove(&job_id) else {
             if let Some(set) = self.leases.get_mut(&worker) {
                 set.remove(&job_id);
@@ -285,14 +526,24 @@ impl TileQueue {
             return Completion::Dropped;
         };
         self.pending.remove(&job_id);
-        if let Some(t) = job.out_since {
-            // A short memory (1/8 per result): the link or the view may change.
-            let s = now.saturating_duration_since(t).as_secs_f64();
-            self.turnaround_s = Some(self.turnaround_s.map_or(s, |m| m + (s - m) / 8.0));
+        if let Some((since, _)) = sent.flatten() {
+            self.record_turnaround(now.saturating_duration_since(since).as_secs_f64());
         }
-        for (w, _) in &job.holders {
-            if let Some(set) = self.leases.get_mut(w) {
+        if let Some(pace) = self.paces.get_mut(&worker) {
+            pace.report.copies_won += copy as u64;
+        }
+        for h in &job.holders {
+            if let Some(set) = self.leases.get_mut(&h.worker) {
                 set.remove(&job_id);
+            }
+            if h.worker != worker {
+                if let Some(pace) = self.paces.get_mut(&h.worker) {
+                    if h.copy {
+                        pace.report.copies_lost += 1;
+                    } else {
+                        pace.report.outrun += 1;
+                    }
+                }
             }
         }
         if let Some(set) = self.leases.get_mut(&worker) {
@@ -307,29 +558,54 @@ impl TileQueue {
         Completion::Accepted { frame_id: job.frame_id, tile: job.tile, frame_done }
     }
 
-    /// Moves all of `worker`'s lease deadlines to `now + lease_timeout`.
-    pub fn renew(&mut self, worker: WorkerId, now: Instant) {
-        let deadline = now + self.policy.lease_timeout;
-        if let Some(set) = self.leases.get(&worker) {
-            for id in set {
-                if let Some(job) = self.jobs.get_mut(id) {
-                    for h in job.holders.iter_mut().filter(|h| h.0 == worker) {
-                        h.1 = deadline;
-                    }
-                }
-            }
+    /// Adds one accepted job's turnaround to the median's samples.
+    fn record_turnaround(&mut self, s: f64) {
+        if self.turnarounds.len() == TURNAROUND_SAMPLES {
+            self.turnarounds.pop_front();
         }
+        self.turnarounds.push_back(s);
+        let mut sorted: [f64; TURNAROUND_SAMPLES] = [0.0; TURNAROUND_SAMPLES];
+        let n = self.turnarounds.len();
+        for (d, s) in sorted.iter_mut().zip(&self.turnarounds) {
+            *d = *s;
+        }
+        sorted[..n].sort_by(f64::total_cmp);
+        self.median_turnaround_s = Some(sorted[n / 2]);
     }
 
-    /// Takes back every lease whose deadline has passed. Returns the leases
-    /// taken back (worker, job); jobs nobody else holds are pending again.
+    /// The median turnaround of recent accepted jobs, seconds.
+    pub fn median_turnaround(&self) -> Option<f64> {
+        self.median_turnaround_s
+    }
+
+    /// The worker holding the oldest job of the oldest frame in flight, and
+    /// for how long it has held it, if that is longer than `duplicate_after`
+    /// median turnarounds: the worker holding frames back.
+    pub fn holding_back(&self, now: Instant) -> Option<(WorkerId, Duration)> {
+        let (_, job) = self.jobs.iter().find(|(_, j)| !j.holders.is_empty())?;
+        let oldest = self.jobs.values().next()?.frame_id;
+        if job.frame_id != oldest {
+            return None;
+        }
+        let age = now.saturating_duration_since(job.out_since?);
+        let late = self.median_turnaround_s.map_or(f64::INFINITY, |m| self.policy.duplicate_after.max(1.0) * m);
+        let holder = job.holders.first()?.worker;
+        (age.as_secs_f64() > late).then_some((holder, age))
+    }
+
+    /// Takes back every lease whose deadline has passed, and sets each such
+    /// worker's window back to one job. Returns the leases taken back
+    /// (worker, job); jobs nobody else holds are pending again.
     pub fn expire(&mut self, now: Instant) -> Vec<(WorkerId, JobId)> {
         let mut expired = Vec::new();
         for (&id, job) in self.jobs.iter_mut() {
-            job.holders.retain(|&(w, deadline)| {
-                let keep = deadline > now;
+            if job.holders.is_empty() {
+                continue;
+            }
+            job.holders.retain(|h| {
+                let keep = h.deadline > now;
                 if !keep {
-                    expired.push((w, id));
+                    expired.push((h.worker, id));
                 }
                 keep
             });
@@ -342,6 +618,10 @@ impl TileQueue {
             if let Some(set) = self.leases.get_mut(&w) {
                 set.remove(&id);
             }
+            if let Some(pace) = self.paces.get_mut(&w) {
+                pace.report.taken_back += 1;
+                pace.earned = 1;
+            }
         }
         expired
     }
@@ -349,13 +629,14 @@ impl TileQueue {
     /// Forgets `worker` (it disconnected or failed). Returns how many of its
     /// jobs became pending again (jobs another worker also holds stay out).
     pub fn worker_gone(&mut self, worker: WorkerId) -> usize {
+        self.paces.remove(&worker);
         let Some(set) = self.leases.remove(&worker) else {
             return 0;
         };
         let mut requeued = 0;
         for id in set {
             if let Some(job) = self.jobs.get_mut(&id) {
-                job.holders.retain(|&(w, _)| w != worker);
+                job.holders.retain(|h| h.worker != worker);
                 if job.holders.is_empty() {
                     job.out_since = None;
                     if self.pending.insert(id) {
@@ -394,9 +675,10 @@ mod tests {
     fn q() -> TileQueue {
         TileQueue::new(QueuePolicy {
             lease_timeout: Duration::from_secs(1),
-            duplicate_tail: 2,
             max_copies: 2,
+            max_speculative: 2,
             duplicate_after: 0.0,
+            ..QueuePolicy::default()
         })
     }
 
@@ -466,71 +748,210 @@ mod tests {
     }
 
     #[test]
-    fn lease_expiry_requeues_and_results_renew() {
+    fn lease_expiry_requeues_and_a_result_renews_only_its_own_job() {
         let now = t0();
+        let ms = Duration::from_millis;
         let mut q = q();
         q.push_frame(0, &tiles_for(96, 32, 32, TileOrder::RowMajor));
         let a = q.next_job(1, now, false).unwrap();
         let b = q.next_job(1, now, false).unwrap();
-        let c = q.next_job(2, now, false).unwrap();
-        // Worker 1 delivers at 0.8 s (renewing b), worker 2 is silent.
-        q.complete(1, a.job_id, now + Duration::from_millis(800));
-        let expired = q.expire(now + Duration::from_millis(1200));
-        assert_eq!(expired, vec![(2, c.job_id)]);
+        let c = q.next_job(2, now + ms(500), false).unwrap();
+        // Worker 1 delivers a at 0.8 s: b's lease still ends at 1 s.
+        q.complete(1, a.job_id, now + ms(800));
+        let expired = q.expire(now + ms(1200));
+        assert_eq!(expired, vec![(1, b.job_id)]);
         assert_eq!(q.pending_len(), 1);
-        assert_eq!(q.in_flight(1), 1);
-        assert_eq!(q.in_flight(2), 0);
+        assert_eq!(q.in_flight(1), 0);
+        assert_eq!(q.in_flight(2), 1);
+        let r = q.pace_report(1, now + ms(1200)).unwrap();
+        assert_eq!((r.taken_back, r.results, r.holding), (1, 1, 1));
         // The expired worker answers anyway: first result wins, the requeued copy is void.
-        assert!(matches!(q.complete(2, c.job_id, now), Completion::Accepted { .. }));
+        assert!(matches!(q.complete(1, b.job_id, now + ms(1300)), Completion::Accepted { .. }));
         assert_eq!(q.pending_len(), 0);
         assert!(q.next_job(1, now, false).is_none());
-        assert!(matches!(q.complete(1, b.job_id, now), Completion::Accepted { frame_done: true, .. }));
+        assert!(matches!(q.complete(2, c.job_id, now + ms(1300)), Completion::Accepted { frame_done: true, .. }));
     }
 
     #[test]
-    fn duplicates_only_in_the_tail_and_first_wins() {
+    fn copies_wait_for_older_frames_only_and_first_wins() {
         let now = t0();
         let mut q = q();
         q.push_frame(0, &tiles_for(96, 32, 32, TileOrder::RowMajor));
+        q.push_frame(1, &tiles_for(96, 32, 32, TileOrder::RowMajor));
         let a = q.next_job(1, now, false).unwrap();
-        let _b = q.next_job(1, now, false).unwrap();
-        let _c = q.next_job(1, now, false).unwrap();
-        // Three out, tail limit two: no duplicate yet.
-        assert!(q.next_job(2, now, true).is_none());
-        q.complete(1, a.job_id, now);
-        // Without permission there are no duplicates.
-        assert!(q.next_job(2, now, false).is_none());
+        let b = q.next_job(1, now, false).unwrap();
+        // Frame 0 still has a pending job: it goes out, not a copy.
+        let c = q.next_job(2, now, true).unwrap();
+        assert!(!c.duplicate);
+        assert_eq!(c.frame_id, 0);
+        assert!(matches!(q.complete(2, c.job_id, now), Completion::Accepted { .. }));
+        // Now frame 0's jobs are all out, frame 1's pending: copies of frame 0
+        // go ahead of them, oldest first, to a worker faster than the holder.
         let d = q.next_job(2, now, true).unwrap();
         assert!(d.duplicate);
-        assert_eq!(d.job_id, _b.job_id, "oldest outstanding first");
-        let e = q.next_job(2, now, true).unwrap();
-        assert_eq!(e.job_id, _c.job_id);
-        // Copies are capped: a third worker gets nothing.
-        assert!(q.next_job(3, now, true).is_none());
+        assert_eq!(d.job_id, a.job_id, "oldest outstanding first");
+        // Without permission there are no copies.
+        let e = q.next_job(2, now, false).unwrap();
+        assert!(!e.duplicate && e.frame_id == 1);
+        let f = q.next_job(2, now, true).unwrap();
+        assert_eq!(f.job_id, b.job_id);
+        // Copies in flight are bounded (two): a third worker gets a pending job.
+        let g = q.next_job(3, now, true).unwrap();
+        assert!(!g.duplicate);
         assert!(matches!(q.complete(2, d.job_id, now), Completion::Accepted { .. }));
         assert_eq!(q.complete(1, d.job_id, now), Completion::Dropped);
         assert_eq!(q.in_flight(1), 1);
         // A worker never gets two copies of the same job.
-        assert!(q.next_job(2, now, true).is_none());
+        assert_ne!(q.next_job(2, now, true).map(|l| l.job_id), Some(b.job_id));
+        let r1 = q.pace_report(1, now).unwrap();
+        let r2 = q.pace_report(2, now).unwrap();
+        assert_eq!((r2.copies_sent, r2.copies_won, r2.copies_lost), (2, 1, 0));
+        assert_eq!(r1.outrun, 1);
+        assert!(matches!(q.complete(1, b.job_id, now), Completion::Accepted { .. }));
+        assert_eq!(q.pace_report(2, now).unwrap().copies_lost, 1);
     }
 
     #[test]
-    fn duplicates_wait_for_a_late_job() {
+    fn copies_wait_for_a_late_job() {
         let now = t0();
         let ms = Duration::from_millis;
         let mut q = TileQueue::new(QueuePolicy { duplicate_after: 2.0, ..QueuePolicy::default() });
-        q.push_frame(0, &tiles_for(128, 32, 32, TileOrder::RowMajor));
+        q.push_frame(0, &tiles_for(160, 32, 32, TileOrder::RowMajor));
         let [a, b, c] = [(); 3].map(|_| q.next_job(1, now, false).unwrap());
+        let e = q.next_job(2, now, true).unwrap();
+        assert!(!e.duplicate, "pending jobs go first");
+        q.complete(2, e.job_id, now + ms(20));
         let d = q.next_job(1, now + ms(60), false).unwrap();
-        // No result yet, so no turnaround: any job may be copied.
-        assert_eq!(q.next_job(2, now + ms(60), true).map(|l| l.job_id), Some(a.job_id));
-        // Turnaround 100 ms: jobs out for 200 ms and more are late.
-        q.complete(1, a.job_id, now + ms(100));
-        assert!(q.next_job(3, now + ms(150), true).is_none(), "b and c are out 150 ms");
-        assert_eq!(q.next_job(2, now + ms(250), true).map(|l| l.job_id), Some(b.job_id));
-        assert_eq!(q.next_job(3, now + ms(250), true).map(|l| l.job_id), Some(c.job_id));
-        assert!(q.next_job(4, now + ms(250), true).is_none(), "d is out 190 ms");
-        assert_eq!(q.next_job(4, now + ms(300), true).map(|l| l.job_id), Some(d.job_id));
+        // Worker 1 delivers b after 100 ms: expected turnaround 100 ms, so
+        // its jobs are late from 200 ms on.
+        q.complete(1, b.job_id, now + ms(100));
+        assert!(q.next_job(2, now + ms(150), true).is_none(), "a and c are out 150 ms");
+        assert_eq!(q.next_job(2, now + ms(250), true).map(|l| l.job_id), Some(a.job_id));
+        assert_eq!(q.next_job(2, now + ms(250), true).map(|l| l.job_id), Some(c.job_id));
+        assert!(q.next_job(2, now + ms(250), true).is_none(), "d is out 190 ms");
+        assert_eq!(q.next_job(2, now + ms(300), true).map(|l| l.job_id), Some(d.job_id));
+    }
+
+    /// A queue with a fast worker 1 and a worker 2 measured at a tenth of its
+    /// speed, each answering one job; returns the queue and the time.
+    fn fast_and_slow() -> (TileQueue, Instant) {
+        let now = t0();
+        let ms = Duration::from_millis;
+        let mut q = TileQueue::new(QueuePolicy::default());
+        for f in 0..40 {
+            q.push_frame(f, &tiles_for(128, 128, 32, TileOrder::RowMajor));
+        }
+        let a = q.next_job(1, now, false).unwrap();
+        let b = q.next_job(2, now, false).unwrap();
+        q.complete(1, a.job_id, now + ms(10));
+        q.complete(2, b.job_id, now + ms(100));
+        (q, now + ms(100))
+    }
+
+    #[test]
+    fn windows_follow_measured_speed_not_claims() {
+        let (mut q, now) = fast_and_slow();
+        // Speeds 100 and 10 tiles/s; neither had a full window yet.
+        assert_eq!(q.window(1, 100, now), 2);
+        assert_eq!(q.window(2, 100, now), 2);
+        // The fast one earns more with each result while its window is full.
+        let mut t = now;
+        for _ in 0..20 {
+            let w = q.window(1, 100, t);
+            let mut held = Vec::new();
+            while q.in_flight(1) < w {
+                held.push(q.next_job(1, t, false).unwrap());
+            }
+            for l in held {
+                t += Duration::from_millis(10);
+                q.complete(1, l.job_id, t);
+            }
+        }
+        let fast = q.window(1, 100, t);
+        let slow = q.window(2, 100, t);
+        assert!(fast > 10, "the fast worker earned a big window: {fast}");
+        // The slow worker's share: about a tenth of the jobs in flight at best.
+        let share = (q.jobs.len() as f64 / 10.0).ceil() as usize;
+        assert!(slow <= share.max(1) && slow <= 3, "slow window {slow}, share {share}");
+        // The cap from the link bounds both.
+        assert_eq!(q.window(1, 4, t), 4);
+        // A new worker starts with the initial window.
+        assert_eq!(q.window(9, 100, t), QueuePolicy::default().initial_window);
+    }
+
+    #[test]
+    fn a_slow_worker_gets_its_measured_share_whatever_it_earned() {
+        let (mut q, now) = fast_and_slow();
+        for p in q.paces.values_mut() {
+            p.earned = 10_000;
+        }
+        // 638 jobs in flight, speeds 100 and 10 tiles/s: shares 10/11 and 1/11.
+        let slow = q.window(2, 10_000, now);
+        let fast = q.window(1, 10_000, now);
+        assert!((58..=59).contains(&slow), "{slow}");
+        assert!((580..=581).contains(&fast), "{fast}");
+    }
+
+    #[test]
+    fn a_stalled_worker_is_slow_at_once_and_demoted_by_expiry() {
+        let (mut q, now) = fast_and_slow();
+        let ms = Duration::from_millis;
+        let before = q.speed(1, now).unwrap();
+        let held = q.next_job(1, now, false).unwrap();
+        assert!(q.speed(1, now + ms(500)).unwrap() < before / 10.0, "500 ms without a result");
+        let expired = q.expire(now + q.policy.lease_timeout + ms(1));
+        assert_eq!(expired, vec![(1, held.job_id)]);
+        assert_eq!(q.window(1, 100, now), 1, "demoted to one job");
+        assert_eq!(q.pace_report(1, now).unwrap().taken_back, 1);
+    }
+
+    #[test]
+    fn copies_go_only_to_faster_workers() {
+        let (mut q, now) = fast_and_slow();
+        let ms = Duration::from_millis;
+        // Drain the pending jobs so copies may go out.
+        let mut t = now;
+        while let Some(l) = q.next_job(3, t, false) {
+            t += ms(1);
+            q.complete(3, l.job_id, t);
+            if q.pending_len() == 1 {
+                break;
+            }
+        }
+        // The slow worker 2 takes the last pending job and sits on it.
+        let last = q.next_job(2, t, false).unwrap();
+        let late = t + ms(500);
+        // The fast worker 1 is not asked yet; worker 2 cannot copy its own job.
+        assert!(q.next_job(2, late, true).is_none());
+        let copy = q.next_job(1, late, true).unwrap();
+        assert!(copy.duplicate);
+        assert_eq!(copy.job_id, last.job_id);
+        // Worker 3 (fast too) may not pile on: two holders already.
+        assert!(q.next_job(3, late, true).is_none());
+        assert!(matches!(q.complete(1, copy.job_id, late + ms(5)), Completion::Accepted { frame_done: true, .. }));
+        assert_eq!(q.complete(2, last.job_id, late + ms(900)), Completion::Dropped);
+        assert_eq!(q.pace_report(1, late).unwrap().copies_won, 1);
+        assert_eq!(q.pace_report(2, late).unwrap().outrun, 1);
+    }
+
+    #[test]
+    fn holding_back_names_the_worker_with_the_oldest_late_job() {
+        let (mut q, now) = fast_and_slow();
+        let ms = Duration::from_millis;
+        let mut held = Vec::new();
+        while let Some(l) = q.next_job(1, now, false) {
+            held.push(l);
+            if held.len() == 13 {
+                break;
+            }
+        }
+        let slow = q.next_job(2, now, false).unwrap();
+        for l in held {
+            q.complete(1, l.job_id, now + ms(10));
+        }
+        assert_eq!(slow.frame_id, 0);
+        assert_eq!(q.holding_back(now + ms(11)), None, "not late yet");
+        assert_eq!(q.holding_back(now + ms(400)).map(|(w, _)| w), Some(2));
     }
 
     #[test]
@@ -577,9 +998,10 @@ mod tests {
             let mut rng = XorShift(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15));
             let mut q = TileQueue::new(QueuePolicy {
                 lease_timeout: Duration::from_millis(50),
-                duplicate_tail: 4,
                 max_copies: 2,
+                max_speculative: 4,
                 duplicate_after: if seed % 2 == 0 { 0.0 } else { 2.0 },
+                ..QueuePolicy::default()
             });
             let start = Instant::now();
             let tiles = tiles_for(80, 48, 16, TileOrder::Morton);

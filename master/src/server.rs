@@ -102,8 +102,6 @@ pub(crate) struct Hub {
     next_verify: u64,
     /// Fires when the frame limit is reached.
     finished: CancellationToken,
-    /// Render threads of each connection that has the scene and takes work.
-    ready_threads: HashMap<WorkerId, usize>,
 }
 
 /// What the hub should do with a result (chosen when the job was sent).
@@ -139,7 +137,6 @@ impl Hub {
             last_frame: None,
             verify: VecDeque::new(),
             next_verify: 0,
-            ready_threads: HashMap::new(),
             finished,
             path,
             cfg,
@@ -203,16 +200,12 @@ impl Hub {
         let mut out = Vec::new();
         let oldest = self.frames.keys().next().copied().unwrap_or(0);
         conn.announced.retain(|&f| f >= oldest);
-        // No connection holds more than its threads' share of the tiles in
-        // flight: a big or early worker's window could otherwise take every
-        // tile of the frames in the pipeline, leaving a newcomer only the
-        // tail duplicates of late jobs.
-        let in_flight = self.queue.pending_len() + self.queue.outstanding_len();
-        let all_threads = self.ready_threads.values().sum::<usize>().max(conn.threads);
-        let share = (in_flight * conn.threads).div_ceil(all_threads).max(conn.threads);
-        let window = conn.window.size().min(share);
+        // The window follows what the worker delivers (the queue's measured
+        // share), capped by what its link needs; copies go only to a worker
+        // with less than half its window in hand.
+        let window = self.queue.window(conn.id, conn.window.size(), now);
         while conn.sent.len() < window {
-            let idle = conn.sent.len() < conn.threads;
+            let idle = conn.sent.len() < window.div_ceil(2);
             let (frame_id, job_id, tile, kind) = if let Some(v) = self.take_verify(conn.id) {
                 let id = VERIFY_BIT | self.next_verify;
                 self.next_verify += 1;
@@ -318,6 +311,26 @@ impl Hub {
         }
     }
 
+    /// Copies the queue's pace and fault counters of `worker` into the statistics.
+    pub(crate) fn sync_pace(&mut self, worker: WorkerId, now: Instant) {
+        if let Some(r) = self.queue.pace_report(worker, now) {
+            self.stats.set_pace(worker, r);
+        }
+    }
+
+    /// [`Hub::sync_pace`] for every connected worker.
+    pub(crate) fn sync_paces(&mut self, now: Instant) {
+        for id in self.stats.connected_ids() {
+            self.sync_pace(id, now);
+        }
+    }
+
+    /// The worker holding the oldest frame back, by name, and for how long.
+    pub(crate) fn holding_back(&self, now: Instant) -> Option<(WorkerId, String, std::time::Duration)> {
+        let (id, age) = self.queue.holding_back(now)?;
+        Some((id, self.stats.worker_name(id).unwrap_or("?").to_string(), age))
+    }
+
     /// Per-tick housekeeping: takes back expired leases.
     pub(crate) fn expire(&mut self, now: Instant) -> usize {
         let expired = self.queue.expire(now);
@@ -333,9 +346,8 @@ impl Hub {
 struct ConnJobs {
     /// The worker's id.
     id: WorkerId,
-    /// Its render threads.
-    threads: usize,
-    /// Jobs it may hold at once (grows with the measured round trip).
+    /// Jobs its link needs in flight (grows with the measured round trip):
+    /// the cap of the window the queue gives it by measured speed.
     window: JobWindow,
     /// Whether its results must carry AOVs (every frame asks for them, or none).
     aovs: bool,
@@ -462,7 +474,7 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, shared: Arc<Shared>) {
     let mut conn = {
         let hub = shared.lock();
         let window = JobWindow::new(threads, hub.cfg.jobs_per_thread);
-        ConnJobs { id, threads, window, aovs: hub.wants_aovs(), announced: BTreeSet::new(), sent: HashMap::new() }
+        ConnJobs { id, window, aovs: hub.wants_aovs(), announced: BTreeSet::new(), sent: HashMap::new() }
     };
     let end = connection_loop(&shared, &hello.name, &mut conn, &tx, &mut source).await;
     // Queue jobs it took and never answered: re-queued below, or already
@@ -481,7 +493,7 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, shared: Arc<Shared>) {
     }
     {
         let mut hub = shared.lock();
-        hub.ready_threads.remove(&id);
+        hub.sync_pace(id, Instant::now());
         let requeued = hub.queue.worker_gone(id);
         // Jobs still out when the run ends are not lost, just unwanted.
         if !matches!(end, ConnEnd::Stopped) {
@@ -517,7 +529,7 @@ async fn connection_loop(
         let hub = shared.lock();
         (hub.cfg.heartbeat, hub.cfg.worker_timeout)
     };
-    let (id, threads) = (conn.id, conn.threads);
+    let id = conn.id;
     let mut mirror: HashMap<TileRect, Vec<u8>> = HashMap::new();
     let mut ready = false;
     let mut files_sent = false;
@@ -594,7 +606,6 @@ async fn connection_loop(
                 }
                 info!(worker = id, name, triangles = stats.triangles, build_ms = stats.build_ms, "worker ready");
                 ready = true;
-                shared.lock().ready_threads.insert(id, threads);
             }
             WorkerMsg::SceneError { message, .. } => {
                 return ConnEnd::Failed(format!("could not load the scene: {message}"));
@@ -665,7 +676,6 @@ fn take_result(
         let mut hub = shared.lock();
         hub.stats.result_received(conn.id, bytes, u64::from(r.render_us));
         conn.window.on_tile(r.render_us);
-        hub.queue.renew(conn.id, now);
         hub.on_result(conn.id, kind, r.job_id, &rgb, planes.as_ref(), r.pixels_hash, unchanged, now);
     }
     if !unchanged {

@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
 
-use crate::queue::WorkerId;
+use crate::queue::{PaceReport, WorkerId};
 
 /// What is known about one worker connection.
 #[derive(Clone, Debug)]
@@ -37,6 +37,8 @@ pub struct WorkerStats {
     pub joined: Instant,
     /// When it left, if it did.
     pub left: Option<Instant>,
+    /// Its measured pace and fault counters, as last copied from the queue.
+    pub pace: PaceReport,
 }
 
 impl WorkerStats {
@@ -77,7 +79,7 @@ pub struct Stats {
     pub abandoned_jobs: u64,
     /// Workers that connected again under a name seen before.
     pub reconnects: u64,
-    /// Tail duplicates handed out.
+    /// Speculative copies handed out.
     pub duplicates_sent: u64,
     /// Results dropped because another copy won or their frame was gone.
     pub results_dropped: u64,
@@ -222,7 +224,15 @@ impl Stats {
         if self.workers.values().any(|w| w.name == name) {
             self.reconnects += 1;
         }
-        let ws = WorkerStats { name: name.to_string(), threads, tiles: 0, busy_us: 0, joined: now, left: None };
+        let ws = WorkerStats {
+            name: name.to_string(),
+            threads,
+            tiles: 0,
+            busy_us: 0,
+            joined: now,
+            left: None,
+            pace: PaceReport::default(),
+        };
         self.workers.insert(id, ws);
     }
 
@@ -231,6 +241,28 @@ impl Stats {
         if let Some(w) = self.workers.get_mut(&id) {
             w.left.get_or_insert(now);
         }
+    }
+
+    /// Records `id`'s latest pace and fault counters.
+    pub fn set_pace(&mut self, id: WorkerId, pace: PaceReport) {
+        if let Some(w) = self.workers.get_mut(&id) {
+            w.pace = pace;
+        }
+    }
+
+    /// Ids of the workers connected now.
+    pub fn connected_ids(&self) -> Vec<WorkerId> {
+        self.workers.iter().filter(|(_, w)| w.left.is_none()).map(|(&id, _)| id).collect()
+    }
+
+    /// The name `id` announced.
+    pub fn worker_name(&self, id: WorkerId) -> Option<&str> {
+        self.workers.get(&id).map(|w| w.name.as_str())
+    }
+
+    /// Speculative copies won and lost, over all workers.
+    pub fn copies_won_lost(&self) -> (u64, u64) {
+        self.workers.values().fold((0, 0), |(w, l), s| (w + s.pace.copies_won, l + s.pace.copies_lost))
     }
 
     /// Workers connected now.
@@ -327,6 +359,14 @@ impl Stats {
                     "tiles_per_s": w.tiles as f64 / s,
                     "busy_frac": (w.busy_us as f64 / 1e6 / (s * w.threads.max(1) as f64)).min(1.0),
                     "seconds": s,
+                    "measured_tiles_per_s": w.pace.tiles_per_s,
+                    "window": w.pace.window,
+                    "results": w.pace.results,
+                    "jobs_taken_back": w.pace.taken_back,
+                    "jobs_outrun": w.pace.outrun,
+                    "copies_sent": w.pace.copies_sent,
+                    "copies_won": w.pace.copies_won,
+                    "copies_lost": w.pace.copies_lost,
                 })
             })
             .collect();
@@ -356,6 +396,10 @@ impl Stats {
             "abandoned_jobs": self.abandoned_jobs,
             "reconnects": self.reconnects,
             "duplicates_sent": self.duplicates_sent,
+            "copies_won": self.copies_won_lost().0,
+            "copies_lost": self.copies_won_lost().1,
+            "jobs_taken_back": self.workers.values().map(|w| w.pace.taken_back).sum::<u64>(),
+            "jobs_outrun": self.workers.values().map(|w| w.pace.outrun).sum::<u64>(),
             "results_dropped": self.results_dropped,
             "verify_checked": self.verify_checked,
             "verify_mismatches": self.verify_mismatches,

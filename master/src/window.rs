@@ -11,6 +11,11 @@
 //! grows it by the measured round trip (heartbeat echoes) over the measured
 //! tile time (the render time each result reports).
 //!
+//! This is the most a connection may hold; what it is given is smaller
+//! until it has earned it, and never more than its measured share of the
+//! jobs in flight (`TileQueue::window`): the claimed thread count sets only
+//! this cap.
+//!
 //! The round trip is the minimum of the last few echoes: an echo that waited
 //! behind a queue of results on a saturated link would otherwise inflate the
 //! window without bound, as each larger window queues more.

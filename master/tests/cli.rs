@@ -67,6 +67,9 @@ fn headless_run_writes_stats_and_png() {
         "abandoned_jobs",
         "reconnects",
         "duplicates_sent",
+        "copies_won",
+        "copies_lost",
+        "jobs_taken_back",
         "verify_mismatches",
         "wire_bytes_per_frame",
         "raw_bytes_per_frame",
@@ -79,7 +82,7 @@ fn headless_run_writes_stats_and_png() {
     let workers = s["workers"].as_array().unwrap();
     assert!(!workers.is_empty());
     for w in workers {
-        for key in ["name", "tiles", "tiles_per_s", "busy_frac"] {
+        for key in ["name", "tiles", "tiles_per_s", "busy_frac", "window", "jobs_taken_back", "copies_won"] {
             assert!(!w[key].is_null(), "{key} missing from {w}");
         }
     }

@@ -15,7 +15,7 @@
 //! * `worker_still_loading_does_not_hold_back_others`
 //! * `worker_reconnects_after_a_cut_connection`
 //! * `worker_exits_cleanly_when_the_master_vanishes`
-//! * `stalled_worker_loses_its_leases`, `tail_duplicates_route_around_a_stalled_worker`,
+//! * `stalled_worker_loses_its_leases`, `copies_route_around_a_stalled_worker`,
 //!   `verify_catches_a_lying_worker`, `verify_passes_honest_workers`
 //! * `aovs_of_every_frame_match_render_image`, `result_without_asked_aovs_costs_the_connection`
 //! * `worker_binary_with_wrong_token_exits_non_zero` (needs the rtrt-worker binary built)
@@ -275,8 +275,11 @@ async fn worker_joining_mid_run_gets_work() {
     let mut late = worker_config(&m.addr, TOKEN, 1, cache.path());
     late.name = "late".into();
     let (_second, _) = start_worker(late);
+    // It needs a moment to load the scene, and its first jobs may be copied
+    // by the warm first worker while it starts: give it a second of frames.
     let target = seen.len() + 12;
     wait_frames(&m.frames, &mut seen, target).await;
+    tokio::time::sleep(Duration::from_secs(1)).await;
     m.shutdown.cancel();
     let (summary, _) = finish(m).await;
     let workers = summary.stats["workers"].as_array().unwrap().clone();
@@ -428,8 +431,8 @@ async fn stalled_worker_loses_its_leases() {
     let cache = tempfile::tempdir().unwrap();
     let m = start_master_with("builtin:cornell", Some(4), CameraChoice::Orbit(2.0), |c| {
         c.policy.lease_timeout = Duration::from_millis(300);
-        // No tail duplicates: only lease expiry can free the hoarded jobs.
-        c.policy.duplicate_tail = 0;
+        // No speculative copies: only lease expiry can free the hoarded jobs.
+        c.policy.max_speculative = 0;
     })
     .await;
     // The staller joins first and grabs the first jobs of frame 0.
@@ -443,9 +446,9 @@ async fn stalled_worker_loses_its_leases() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn tail_duplicates_route_around_a_stalled_worker() {
+async fn copies_route_around_a_stalled_worker() {
     let cache = tempfile::tempdir().unwrap();
-    // Leases would take a minute to expire: duplicates must finish the frames.
+    // Leases would take a minute to expire: copies must finish the frames.
     let m = start_master_with("builtin:cornell", Some(3), CameraChoice::Orbit(2.0), |c| {
         c.policy.lease_timeout = Duration::from_secs(60);
     })
@@ -456,6 +459,7 @@ async fn tail_duplicates_route_around_a_stalled_worker() {
     let (summary, frames) = finish(m).await;
     assert_frames_exact("builtin:cornell", &frames);
     assert!(summary.stats["duplicates_sent"].as_u64().unwrap() >= 1, "{}", summary.stats);
+    assert!(summary.stats["copies_won"].as_u64().unwrap() >= 1, "{}", summary.stats);
     assert_eq!(summary.stats["lost_jobs"], 0);
     staller.abort();
 }
@@ -491,8 +495,8 @@ async fn verify_catches_a_lying_worker() {
     let cache = tempfile::tempdir().unwrap();
     let m = start_master_with("builtin:cornell", Some(4), CameraChoice::Static, |c| {
         c.verify_every = Some(1);
-        // No tail duplicates: the liar's tiles must be its own, however slow.
-        c.policy.duplicate_tail = 0;
+        // No copies: the liar's tiles must be its own, however slow.
+        c.policy.max_speculative = 0;
     })
     .await;
     let liar = fake_worker(&m.addr, "liar", Fake::Lie).await;

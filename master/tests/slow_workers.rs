@@ -1,0 +1,331 @@
+//! Slow, stopped and hoarding workers against a real master on loopback:
+//! the frames still come whole, in order and bit for bit equal to
+//! `render_image`, and the slow worker gets only its measured share.
+//!
+//! The workers are the real `rtrt-worker` binary (one is stopped and
+//! continued by the test on a duty cycle) and a peer written against
+//! `rtrt-proto` that takes jobs and sits on them. The assertions are on
+//! counts (windows, leases taken back, copies won and lost, tiles per
+//! worker), never on wall-clock frame rates.
+//!
+//! Tests:
+//! * `stopped_worker_costs_only_its_share`
+//! * `hoarding_peer_is_outrun_by_copies`, `hoarding_peer_loses_its_leases_and_is_demoted`
+
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc::Receiver;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use rtrt_core::{Camera, PreparedScene, RenderSettings, Rgb8, TraceMode};
+use rtrt_master::{CameraChoice, Config, RunSummary, ShownFrame};
+use serde_json::Value;
+use tokio_util::sync::CancellationToken;
+
+const TOKEN: &str = "test-token-0123456789";
+const SIZE: u32 = 128;
+const SCENE: &str = "builtin:cornell";
+
+/// The master, run in this process so its frames can be compared.
+struct Master {
+    addr: String,
+    handle: tokio::task::JoinHandle<anyhow::Result<RunSummary>>,
+    shutdown: CancellationToken,
+    frames: Receiver<ShownFrame>,
+}
+
+/// A master of 16 tiles a frame and a static camera, frames until shut down.
+async fn start_master(tweak: impl FnOnce(&mut Config)) -> Master {
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_test_writer()
+        .try_init();
+    let mut cfg = Config::new(SCENE, TOKEN);
+    cfg.width = SIZE;
+    cfg.height = SIZE;
+    cfg.tile_size = 32;
+    cfg.camera = CameraChoice::Static;
+    let (tx, rx) = std::sync::mpsc::channel();
+    cfg.frame_sink = Some(tx);
+    tweak(&mut cfg);
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap().to_string();
+    let shutdown = CancellationToken::new();
+    let handle = tokio::spawn(rtrt_master::run(cfg, listener, shutdown.clone()));
+    Master { addr, handle, shutdown, frames: rx }
+}
+
+/// Stops the master and returns its summary and every frame it showed.
+async fn finish(m: Master) -> (RunSummary, Vec<ShownFrame>) {
+    m.shutdown.cancel();
+    let summary = tokio::time::timeout(Duration::from_secs(30), m.handle)
+        .await
+        .expect("the run ends in time")
+        .unwrap()
+        .expect("the run succeeds");
+    (summary, m.frames.try_iter().collect())
+}
+
+/// Waits until `until` holds for the frames shown so far (at most 60 s).
+async fn wait_frames(rx: &Receiver<ShownFrame>, seen: &mut Vec<ShownFrame>, mut until: impl FnMut(usize) -> bool) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !until(seen.len()) {
+        seen.extend(rx.try_iter());
+        assert!(Instant::now() < deadline, "only {} frames in time", seen.len());
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+}
+
+/// The scene's own camera rendered whole on this machine.
+fn reference() -> Vec<Rgb8> {
+    let desc = rtrt_scenes::load_scene(SCENE).unwrap().desc;
+    let camera = desc.camera.unwrap();
+    let scene = PreparedScene::build(desc).unwrap();
+    let settings = RenderSettings { width: SIZE, height: SIZE, mode: TraceMode::Single, ..Default::default() };
+    rtrt_core::render_image(&scene, &Camera::new(&camera, SIZE, SIZE).unwrap(), &settings, 2)
+}
+
+/// All frames shown run 0.. in order and equal the reference bit for bit.
+fn assert_frames_exact(frames: &[ShownFrame], reference: &[Rgb8]) {
+    assert!(!frames.is_empty());
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f.frame.id, i as u64, "frames in order, none skipped");
+        assert!(f.frame.pixels == reference, "frame {i} differs from render_image");
+    }
+}
+
+/// The `--stats-json` record of the worker called `name`.
+fn worker<'a>(stats: &'a Value, name: &str) -> &'a Value {
+    stats["workers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|w| w["name"] == name)
+        .unwrap_or_else(|| panic!("no worker {name} in {stats}"))
+}
+
+/// A `rtrt-worker` process serving the master at `addr`; killed on drop.
+struct WorkerProcess(Child);
+
+impl WorkerProcess {
+    /// The binary, built first if needed: call before the master starts, so
+    /// that no build runs while a test's clock does.
+    fn binary() -> std::path::PathBuf {
+        rtrt_tests::bin("rtrt-worker")
+    }
+
+    fn start(addr: &str, name: &str, cache: &std::path::Path) -> Self {
+        let child = Command::new(Self::binary())
+            .args(["--master", addr, "--threads", "1", "--name", name, "--retry-for", "5"])
+            .arg("--cache-dir")
+            .arg(cache)
+            .env("RTRT_TOKEN", TOKEN)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("rtrt-worker starts");
+        WorkerProcess(child)
+    }
+
+    /// Sends `signal` to the process.
+    fn signal(&self, signal: libc::c_int) {
+        // SAFETY: kill(2) on our own child's pid has no memory effects.
+        unsafe {
+            libc::kill(self.0.id() as libc::pid_t, signal);
+        }
+    }
+}
+
+impl Drop for WorkerProcess {
+    fn drop(&mut self) {
+        self.signal(libc::SIGCONT);
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// A worker that runs 10 ms in every 100 ms: stopped 90 ms, continued 10 ms,
+/// until `stop` is set. Returns the cycles run.
+fn duty_cycle(w: Arc<WorkerProcess>, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<u32> {
+    std::thread::spawn(move || {
+        let mut cycles = 0;
+        while !stop.load(Ordering::Relaxed) {
+            w.signal(libc::SIGSTOP);
+            std::thread::sleep(Duration::from_millis(90));
+            w.signal(libc::SIGCONT);
+            std::thread::sleep(Duration::from_millis(10));
+            cycles += 1;
+        }
+        w.signal(libc::SIGCONT);
+        cycles
+    })
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stopped_worker_costs_only_its_share() {
+    let reference = reference();
+    WorkerProcess::binary();
+    let cache = tempfile::tempdir().unwrap();
+    // Leases of a minute: only copies can finish what the stopped worker holds.
+    let m = start_master(|c| c.policy.lease_timeout = Duration::from_secs(60)).await;
+    // The slow worker first, at full speed, until it has delivered frames alone.
+    let slow = Arc::new(WorkerProcess::start(&m.addr, "slow", cache.path()));
+    let mut seen = Vec::new();
+    wait_frames(&m.frames, &mut seen, |n| n >= 2).await;
+    let stop = Arc::new(AtomicBool::new(false));
+    let cycler = duty_cycle(slow.clone(), stop.clone());
+    let _fast = WorkerProcess::start(&m.addr, "fast", cache.path());
+    let before = seen.len();
+    let throttled = Instant::now();
+    wait_frames(&m.frames, &mut seen, |n| n >= before + 30 && throttled.elapsed() >= Duration::from_millis(1500)).await;
+    // The summary is taken while the worker is still being stopped and continued.
+    let (summary, rest) = finish(m).await;
+    stop.store(true, Ordering::Relaxed);
+    let cycles = cycler.join().unwrap();
+    seen.extend(rest);
+    assert_frames_exact(&seen, &reference);
+    let s = &summary.stats;
+    let (fast, slow_stats) = (worker(s, "fast"), worker(s, "slow"));
+    assert!(cycles >= 10, "the worker was stopped and continued ({cycles} cycles)");
+    // The stopped worker's jobs were finished by the fast one's copies...
+    assert!(fast["copies_won"].as_u64().unwrap() >= 1, "{s}");
+    assert!(slow_stats["jobs_outrun"].as_u64().unwrap() >= 1, "{s}");
+    assert_eq!(s["lost_jobs"], 0, "{s}");
+    // ...and it is measured slower and held fewer jobs than the fast one.
+    let speed = |w: &Value| w["measured_tiles_per_s"].as_f64().unwrap();
+    assert!(speed(slow_stats) < speed(fast), "{s}");
+    assert!(slow_stats["window"].as_u64().unwrap() <= fast["window"].as_u64().unwrap(), "{s}");
+    assert!(slow_stats["tiles"].as_u64().unwrap() * 4 < s["tiles"].as_u64().unwrap(), "{s}");
+}
+
+/// A peer that joins properly, claims 64 threads, and then sits on its jobs,
+/// answering (with correct pixels) only its oldest job every `every`.
+/// Returns the count of jobs it received.
+async fn hoarder(addr: &str, every: Duration, reference: Arc<Vec<Rgb8>>) -> Arc<AtomicUsize> {
+    use futures::{SinkExt, StreamExt};
+    use rtrt_proto::*;
+    let received = Arc::new(AtomicUsize::new(0));
+    let count = received.clone();
+    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+    s.set_nodelay(true).unwrap();
+    let hello = WorkerHello {
+        version: PROTOCOL_VERSION,
+        name: "hoarder".into(),
+        threads: 64,
+        simd: "none".into(),
+        cached_scenes: vec![],
+    };
+    client_handshake(&mut s, &hello, TOKEN, Duration::from_secs(5)).await.unwrap();
+    let mut f = tokio_util::codec::Framed::new(s, FrameCodec::<MasterMsg, WorkerMsg>::new());
+    tokio::spawn(async move {
+        let mut held = std::collections::VecDeque::new();
+        let mut tick = tokio::time::interval(every);
+        tick.tick().await;
+        loop {
+            let reply = tokio::select! {
+                m = f.next() => match m {
+                    Some(Ok(MasterMsg::LoadScene { scene_id, .. })) => {
+                        Some(WorkerMsg::SceneReady { scene_id, stats: BuildStatsMsg::default() })
+                    }
+                    Some(Ok(MasterMsg::Heartbeat { seq })) => {
+                        Some(WorkerMsg::Heartbeat { seq, jobs_in_flight: held.len() as u32 })
+                    }
+                    Some(Ok(MasterMsg::TileJob { frame_id, job_id, rect })) => {
+                        count.fetch_add(1, Ordering::Relaxed);
+                        held.push_back((frame_id, job_id, rect));
+                        None
+                    }
+                    Some(Ok(MasterMsg::Shutdown { .. })) | None | Some(Err(_)) => break,
+                    Some(Ok(_)) => None,
+                },
+                _ = tick.tick() => held.pop_front().map(|(frame_id, job_id, rect): (u64, u64, TileRect)| {
+                    let mut px = Vec::with_capacity(rect.rgb_len().unwrap());
+                    for y in rect.y..rect.y + rect.h {
+                        let row = (y * SIZE) as usize;
+                        for p in &reference[row + rect.x as usize..row + (rect.x + rect.w) as usize] {
+                            px.extend_from_slice(p);
+                        }
+                    }
+                    WorkerMsg::TileResult(TileResult {
+                        frame_id,
+                        job_id,
+                        rect,
+                        pixels_hash: pixels_hash(&px),
+                        encoding: PixelEncoding::Raw(px),
+                        render_us: 1_000,
+                    })
+                }),
+            };
+            if let Some(r) = reply {
+                if f.send(r).await.is_err() {
+                    break;
+                }
+            }
+        }
+    });
+    received
+}
+
+/// The hoarder joins first, then a real worker; runs until `frames` frames
+/// and at least `hold` of time. Returns the summary, frames and jobs the
+/// hoarder received.
+async fn run_with_hoarder(tweak: impl FnOnce(&mut Config), frames: usize, hold: Duration) -> (Value, usize) {
+    let reference = Arc::new(reference());
+    WorkerProcess::binary();
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master(tweak).await;
+    let received = hoarder(&m.addr, Duration::from_millis(700), reference.clone()).await;
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let started = Instant::now();
+    let _fast = WorkerProcess::start(&m.addr, "fast", cache.path());
+    let mut seen = Vec::new();
+    wait_frames(&m.frames, &mut seen, |n| n >= frames && started.elapsed() >= hold).await;
+    let (summary, rest) = finish(m).await;
+    seen.extend(rest);
+    assert_frames_exact(&seen, &reference);
+    (summary.stats, received.load(Ordering::Relaxed))
+}
+
+/// Its 64 claimed threads bought the hoarder nothing: it started with two
+/// jobs and was sent one more per result at most; the real worker did
+/// nearly all the tiles.
+fn assert_hoarder_kept_small(s: &Value, received: usize) {
+    let (fast, hoarder) = (worker(s, "fast"), worker(s, "hoarder"));
+    let results = hoarder["results"].as_u64().unwrap();
+    assert!(received as u64 <= results + 2, "the hoarder was sent {received} jobs: {s}");
+    assert!(hoarder["window"].as_u64().unwrap() <= 2, "{s}");
+    let tiles = s["tiles"].as_u64().unwrap();
+    assert!(fast["tiles"].as_u64().unwrap() * 10 >= tiles * 9, "{s}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn hoarding_peer_is_outrun_by_copies() {
+    // Leases of a minute: copies alone keep the frames coming.
+    let (s, received) =
+        run_with_hoarder(|c| c.policy.lease_timeout = Duration::from_secs(60), 20, Duration::from_secs(2)).await;
+    let (fast, hoarder) = (worker(&s, "fast"), worker(&s, "hoarder"));
+    assert!(fast["copies_won"].as_u64().unwrap() >= 1, "{s}");
+    assert!(hoarder["jobs_outrun"].as_u64().unwrap() >= 1, "{s}");
+    assert_hoarder_kept_small(&s, received);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn hoarding_peer_loses_its_leases_and_is_demoted() {
+    // No copies: only per-job leases free what it sits on, although it
+    // returns a result more often than a lease lasts.
+    let (s, received) = run_with_hoarder(
+        |c| {
+            c.policy.lease_timeout = Duration::from_secs(1);
+            c.policy.max_speculative = 0;
+        },
+        6,
+        Duration::from_millis(2500),
+    )
+    .await;
+    let hoarder = worker(&s, "hoarder");
+    assert!(hoarder["jobs_taken_back"].as_u64().unwrap() >= 1, "{s}");
+    assert!(s["lost_jobs"].as_u64().unwrap() >= 1, "{s}");
+    assert_eq!(s["duplicates_sent"], 0, "{s}");
+    assert_hoarder_kept_small(&s, received);
+}
