@@ -288,12 +288,12 @@ async fn run_with_hoarder(tweak: impl FnOnce(&mut Config), frames: usize, hold: 
 }
 
 /// Its 64 claimed threads bought the hoarder nothing: it started with two
-/// jobs and was sent one more per result at most; the real worker did
-/// nearly all the tiles.
+/// jobs, and each result freed one and earned at most one more; its window
+/// ends at its measured share; the real worker did nearly all the tiles.
 fn assert_hoarder_kept_small(s: &Value, received: usize) {
     let (fast, hoarder) = (worker(s, "fast"), worker(s, "hoarder"));
     let results = hoarder["results"].as_u64().unwrap();
-    assert!(received as u64 <= results + 2, "the hoarder was sent {received} jobs: {s}");
+    assert!(received as u64 <= 2 + 2 * results, "the hoarder was sent {received} jobs: {s}");
     assert!(hoarder["window"].as_u64().unwrap() <= 2, "{s}");
     let tiles = s["tiles"].as_u64().unwrap();
     assert!(fast["tiles"].as_u64().unwrap() * 10 >= tiles * 9, "{s}");
