@@ -231,6 +231,9 @@ pub struct Config {
     pub heartbeat: Duration,
     /// Silence after which a worker counts as gone.
     pub worker_timeout: Duration,
+    /// How long one write to a worker may block (its socket full because it
+    /// does not read) before its connection is dropped.
+    pub write_timeout: Duration,
     /// Interval of the statistics log line.
     pub stats_interval: Duration,
     /// Where to write the statistics JSON at exit.
@@ -268,6 +271,7 @@ impl Config {
             verify_every: None,
             heartbeat: Duration::from_secs(1),
             worker_timeout: Duration::from_secs(15),
+            write_timeout: Duration::from_secs(10),
             stats_interval: Duration::from_secs(1),
             stats_json: None,
             out: None,

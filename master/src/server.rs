@@ -4,8 +4,12 @@
 //! Concurrency rules: the hub sits behind a `std::sync::Mutex` that is only
 //! ever held for short, synchronous stretches (never across an `.await`);
 //! pixel decoding happens outside it. Each connection has a writer task fed by
-//! an unbounded channel, so a connection's reader never blocks on its own
-//! writes. Connections learn that new work exists through a `watch` counter
+//! a bounded queue, so a connection's reader never blocks on its own writes
+//! and a peer that does not read costs a bounded amount of memory: the
+//! window is filled only as far as the queue has room, scene files are
+//! read from the shared copy a chunk at a time as the socket drains, every
+//! write has a timeout, and a dropped connection's socket and queue are
+//! released at once. Connections learn that new work exists through a `watch` counter
 //! the hub bumps (new frame, requeued jobs, a finished tile).
 
 use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
@@ -40,6 +44,16 @@ use crate::window::JobWindow;
 const SCENE_ID: u32 = 1;
 /// Verification jobs use job ids with this bit set, so they never collide with queue jobs.
 const VERIFY_BIT: u64 = 1 << 63;
+/// Messages queued for one connection's writer at most. The window is
+/// filled only as far as the queue has room, so only a peer that has not
+/// taken its messages for long fills it.
+const SEND_QUEUE: usize = 1024;
+/// Room kept in the send queue for heartbeats and the goodbye.
+const SEND_RESERVE: usize = 16;
+/// How long a goodbye may take to leave when the master shuts down.
+const GOODBYE_GRACE_STOP: std::time::Duration = std::time::Duration::from_secs(2);
+/// How long a goodbye may take to leave a dropped worker.
+const GOODBYE_GRACE_DROP: std::time::Duration = std::time::Duration::from_millis(500);
 /// Frame records kept after display, for verification jobs of recent frames.
 const KEEP_SHOWN_FRAMES: u64 = 8;
 /// Verification jobs waiting at most; older ones are dropped.
@@ -194,8 +208,9 @@ impl Hub {
         }
     }
 
-    /// Hands `conn` jobs until its window is full; returns the messages to send.
-    fn fill(&mut self, conn: &mut ConnJobs, now: Instant) -> Vec<MasterMsg> {
+    /// Hands `conn` jobs until its window is full or `room` messages are
+    /// made; returns the messages to send.
+    fn fill(&mut self, conn: &mut ConnJobs, room: usize, now: Instant) -> Vec<MasterMsg> {
         self.refill(now);
         let mut out = Vec::new();
         let oldest = self.frames.keys().next().copied().unwrap_or(0);
@@ -204,7 +219,8 @@ impl Hub {
         // share), capped by what its link needs; copies go only to a worker
         // with less than half its window in hand.
         let window = self.queue.window(conn.id, conn.window.size(), now);
-        while conn.sent.len() < window {
+        // A job may need its frame's start too.
+        while conn.sent.len() < window && out.len() + 2 <= room {
             let idle = conn.sent.len() < window.div_ceil(2);
             let (frame_id, job_id, tile, kind) = if let Some(v) = self.take_verify(conn.id) {
                 let id = VERIFY_BIT | self.next_verify;
@@ -427,6 +443,8 @@ enum ConnEnd {
     Gone(String),
     /// The worker misbehaved.
     Failed(String),
+    /// The writer gave up (the reason is its result).
+    WriteFailed,
 }
 
 /// One worker connection, from handshake to goodbye.
@@ -452,44 +470,45 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, shared: Arc<Shared>) {
     shared.lock().stats.worker_joined(id, &hello.name, threads as u32, Instant::now());
 
     let (mut sink, mut source) = Framed::new(stream, FrameCodec::<WorkerMsg, MasterMsg>::new()).split();
-    let (tx, mut rx) = mpsc::unbounded_channel::<MasterMsg>();
+    let (tx, mut rx) = mpsc::channel::<Outgoing>(SEND_QUEUE);
+    let write_timeout = shared.lock().cfg.write_timeout;
+    let files = shared.scene.files.clone();
+    let writer_gone = CancellationToken::new();
+    let gone = writer_gone.clone();
     let writer = tokio::spawn(async move {
-        while let Some(msg) = rx.recv().await {
-            // Batch what is queued into one flush; stop after a shutdown.
-            let mut last = matches!(msg, MasterMsg::Shutdown { .. });
-            sink.feed(msg).await?;
-            while !last {
-                let Ok(more) = rx.try_recv() else { break };
-                last = matches!(more, MasterMsg::Shutdown { .. });
-                sink.feed(more).await?;
-            }
-            sink.flush().await?;
-            if last {
-                break;
-            }
-        }
-        Ok::<_, ProtoError>(())
+        let r = write_loop(&mut sink, &mut rx, &files, write_timeout).await;
+        gone.cancel();
+        r
     });
-
     let mut conn = {
         let hub = shared.lock();
         let window = JobWindow::new(threads, hub.cfg.jobs_per_thread);
         ConnJobs { id, window, aovs: hub.wants_aovs(), announced: BTreeSet::new(), sent: HashMap::new() }
     };
-    let end = connection_loop(&shared, &hello.name, &mut conn, &tx, &mut source).await;
+    let mut end = connection_loop(&shared, &hello.name, &mut conn, &tx, &mut source, &writer_gone).await;
+    let abort = writer.abort_handle();
+    let mut writer = Some(writer);
+    if matches!(end, ConnEnd::WriteFailed) {
+        let why = match writer.take().expect("writer not yet awaited").await {
+            Ok(Err(why)) => why,
+            _ => "its writer ended".to_string(),
+        };
+        end = ConnEnd::Failed(why);
+    }
     // Queue jobs it took and never answered: re-queued below, or already
-    // finished by a tail copy (which is why this differs from the re-queued
+    // finished by a copy (which is why this differs from the re-queued
     // count).
     let unanswered = conn.sent.values().filter(|(_, _, kind)| matches!(kind, SentKind::Queue)).count();
     match &end {
         ConnEnd::Stopped => {
-            let _ = tx.send(MasterMsg::Shutdown { reason: "the master is shutting down".into() });
+            let _ = tx.try_send(Outgoing::Msg(MasterMsg::Shutdown { reason: "the master is shutting down".into() }));
         }
         ConnEnd::Gone(why) => info!(worker = id, name = %hello.name, "worker left: {why}"),
         ConnEnd::Failed(why) => {
             warn!(worker = id, name = %hello.name, "dropping worker: {why}");
-            let _ = tx.send(MasterMsg::Shutdown { reason: why.clone() });
+            let _ = tx.try_send(Outgoing::Msg(MasterMsg::Shutdown { reason: why.clone() }));
         }
+        ConnEnd::WriteFailed => unreachable!("replaced above"),
     }
     {
         let mut hub = shared.lock();
@@ -507,7 +526,84 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, shared: Arc<Shared>) {
     }
     shared.bump();
     drop(tx);
-    let _ = tokio::time::timeout(std::time::Duration::from_secs(2), writer).await;
+    drop(conn);
+    // The goodbye gets a moment to leave; then the socket and whatever is
+    // still queued for it go, whether or not the peer reads.
+    let grace = if matches!(end, ConnEnd::Stopped) { GOODBYE_GRACE_STOP } else { GOODBYE_GRACE_DROP };
+    if let Some(w) = writer {
+        if tokio::time::timeout(grace, w).await.is_err() {
+            abort.abort();
+        }
+    }
+}
+
+/// Messages a connection's writer takes, in order.
+enum Outgoing {
+    /// One message.
+    Msg(MasterMsg),
+    /// Every file of the served scene, chunk by chunk as the socket drains.
+    SceneFiles,
+}
+
+/// Writes what the connection queues until the queue closes or a
+/// [`MasterMsg::Shutdown`] is written. Every write must finish within
+/// `timeout`: a peer that does not read fills its socket and then costs
+/// only the time it takes to notice. Scene files are read from the shared
+/// copy one chunk at a time, so a connection never holds more than one.
+async fn write_loop(
+    sink: &mut futures::stream::SplitSink<Framed<TcpStream, FrameCodec<WorkerMsg, MasterMsg>>, MasterMsg>,
+    rx: &mut mpsc::Receiver<Outgoing>,
+    files: &[rtrt_proto::SceneFile],
+    timeout: std::time::Duration,
+) -> Result<(), String> {
+    async fn timed(
+        timeout: std::time::Duration,
+        f: impl std::future::Future<Output = Result<(), ProtoError>>,
+    ) -> Result<(), String> {
+        match tokio::time::timeout(timeout, f).await {
+            Ok(Ok(())) => Ok(()),
+            Ok(Err(e)) => Err(format!("cannot write to it: {e}")),
+            Err(_) => Err(format!("a write to it blocked for {timeout:?} (it does not read)")),
+        }
+    }
+    while let Some(first) = rx.recv().await {
+        // Batch what is queued into one flush; stop after a shutdown.
+        let mut next = Some(first);
+        let mut last = false;
+        while let Some(item) = next.take() {
+            match item {
+                Outgoing::Msg(msg) => {
+                    last = matches!(msg, MasterMsg::Shutdown { .. });
+                    timed(timeout, sink.feed(msg)).await?;
+                }
+                Outgoing::SceneFiles => {
+                    for chunk in chunk_scene_files(SCENE_ID, files) {
+                        timed(timeout, sink.send(MasterMsg::SceneFileChunk(chunk))).await?;
+                    }
+                }
+            }
+            if last {
+                break;
+            }
+            next = rx.try_recv().ok();
+        }
+        timed(timeout, sink.flush()).await?;
+        if last {
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// Queues `msg` for the connection's writer. A full queue means the peer
+/// has not taken what it was sent for long: the connection ends.
+fn queue_msg(tx: &mpsc::Sender<Outgoing>, msg: MasterMsg) -> Result<(), ConnEnd> {
+    tx.try_send(Outgoing::Msg(msg)).map_err(|e| match e {
+        mpsc::error::TrySendError::Full(_) => {
+            ConnEnd::Failed(format!("{SEND_QUEUE} messages queued for it: it does not read"))
+        }
+        mpsc::error::TrySendError::Closed(_) => ConnEnd::WriteFailed,
+    })
 }
 
 /// The message loop of one authenticated connection.
@@ -515,16 +611,16 @@ async fn connection_loop(
     shared: &Shared,
     name: &str,
     conn: &mut ConnJobs,
-    tx: &mpsc::UnboundedSender<MasterMsg>,
+    tx: &mpsc::Sender<Outgoing>,
     source: &mut futures::stream::SplitStream<Framed<TcpStream, FrameCodec<WorkerMsg, MasterMsg>>>,
+    writer_gone: &CancellationToken,
 ) -> ConnEnd {
     let scene = &shared.scene;
-    let _ = tx.send(MasterMsg::LoadScene {
-        scene_id: SCENE_ID,
-        spec: scene.scene_ref.clone(),
-        bundle: None,
-        hash: scene.hash,
-    });
+    let load =
+        MasterMsg::LoadScene { scene_id: SCENE_ID, spec: scene.scene_ref.clone(), bundle: None, hash: scene.hash };
+    if let Err(end) = queue_msg(tx, load) {
+        return end;
+    }
     let (heartbeat, timeout) = {
         let hub = shared.lock();
         (hub.cfg.heartbeat, hub.cfg.worker_timeout)
@@ -541,19 +637,25 @@ async fn connection_loop(
     let mut ping: Option<(u64, Instant)> = None;
     loop {
         if ready {
-            let msgs = shared.lock().fill(conn, Instant::now());
+            let room = tx.capacity().saturating_sub(SEND_RESERVE);
+            let msgs = shared.lock().fill(conn, room, Instant::now());
             for m in msgs {
-                let _ = tx.send(m);
+                if let Err(end) = queue_msg(tx, m) {
+                    return end;
+                }
             }
         }
         let msg = tokio::select! {
             _ = shared.stop.cancelled() => return ConnEnd::Stopped,
+            _ = writer_gone.cancelled() => return ConnEnd::WriteFailed,
             _ = tick.tick() => {
                 if last_heard.elapsed() > timeout {
                     return ConnEnd::Failed(format!("silent for {timeout:?}"));
                 }
                 seq += 1;
-                let _ = tx.send(MasterMsg::Heartbeat { seq });
+                if let Err(end) = queue_msg(tx, MasterMsg::Heartbeat { seq }) {
+                    return end;
+                }
                 ping = Some((seq, Instant::now()));
                 continue;
             }
@@ -596,8 +698,8 @@ async fn connection_loop(
                 shared.lock().stats.scene_uploads += 1;
                 let bytes: usize = scene.files.iter().map(|f| f.bytes.len()).sum();
                 info!(worker = id, name, "sending scene files ({} files, {bytes} bytes)", scene.files.len());
-                for chunk in chunk_scene_files(SCENE_ID, &scene.files) {
-                    let _ = tx.send(MasterMsg::SceneFileChunk(chunk));
+                if tx.try_send(Outgoing::SceneFiles).is_err() {
+                    return ConnEnd::Failed(format!("{SEND_QUEUE} messages queued for it: it does not read"));
                 }
             }
             WorkerMsg::SceneReady { scene_id, stats } => {
