@@ -44,6 +44,10 @@ pub struct Args {
     /// Image height in pixels.
     #[arg(long, default_value_t = 512)]
     pub height: u32,
+    /// Largest image accepted, in pixels (width x height), checked before
+    /// anything is loaded or opened.
+    #[arg(long, default_value_t = rtrt_worker::image_size::DEFAULT_MAX_PIXELS)]
+    pub max_pixels: u64,
     /// Tile edge in pixels (one job per tile); the default's reason is at
     /// [`DEFAULT_TILE_SIZE`].
     #[arg(long, default_value_t = DEFAULT_TILE_SIZE)]
@@ -284,9 +288,7 @@ impl Config {
     /// The configuration `args` describe (reads the camera path file).
     /// `token` is the resolved secret; `interactive` the window's camera, if any.
     pub fn from_args(args: &Args, token: String, interactive: Option<SharedCamera>) -> Result<Self, String> {
-        if args.width == 0 || args.height == 0 {
-            return Err("--width and --height must be positive".into());
-        }
+        rtrt_worker::image_size::check(args.width, args.height, args.max_pixels)?;
         if args.tile_size == 0 {
             return Err("--tile-size must be positive".into());
         }

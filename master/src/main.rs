@@ -31,6 +31,7 @@ fn main() -> ExitCode {
 const HEADLESS_DEFAULT_FRAMES: u64 = 300;
 
 fn real_main(args: Args) -> anyhow::Result<()> {
+    rtrt_worker::image_size::check(args.width, args.height, args.max_pixels).map_err(anyhow::Error::msg)?;
     let local = args.local_workers.unwrap_or(if args.listen.is_some() { 0 } else { 2 });
     let token = match args.token.clone().filter(|t| !t.is_empty()) {
         Some(t) => t,

@@ -1,8 +1,9 @@
 //! The scene as the master serves it: what workers are told to load, the
 //! files they may ask for, and the content hash that names them.
 //!
-//! File scenes are described relative to a *scene root*: the deepest folder
-//! holding every file the scene reads (manifest, OBJ, MTL, textures). Paths on
+//! File scenes are described relative to a *scene root*: the folder of the
+//! manifest (or of the model, for a bare `.obj`), under which every file the
+//! scene reads must lie (manifest, OBJ, MTL, textures). Paths on
 //! the wire are relative to it with forward slashes, so a worker can find the
 //! same scene under its own `--scenes-dir` or in its cache.
 
@@ -10,8 +11,11 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use rtrt_core::CameraDesc;
-use rtrt_proto::{content_hash_builtin, content_hash_scene_files, ContentHash, SceneFile, SceneRef};
-use rtrt_scenes::{Builtin, Spec};
+use rtrt_proto::{
+    content_hash_builtin, content_hash_scene_files, validate_rel_path, ContentHash, SceneFile, SceneRef,
+    MAX_SCENE_BYTES,
+};
+use rtrt_scenes::{read_regular_file, relative_path, Builtin, Spec, MAX_FILE_BYTES};
 
 /// A scene ready to be served.
 #[derive(Clone, Debug)]
@@ -32,15 +36,21 @@ pub struct ServedScene {
     pub triangles: usize,
 }
 
-/// `path` relative to `root`, with forward slashes.
+/// `path` relative to `root`, with forward slashes, checked as a worker will
+/// check it.
 fn rel(root: &Path, path: &Path) -> Result<String, String> {
-    let r = path.strip_prefix(root).map_err(|_| format!("{} is not under {}", path.display(), root.display()))?;
-    let parts: Vec<String> = r.components().map(|c| c.as_os_str().to_string_lossy().into_owned()).collect();
-    Ok(parts.join("/"))
+    let r = relative_path(root, path).ok_or_else(|| format!("{} is not under {}", path.display(), root.display()))?;
+    validate_rel_path(&r).map_err(|e| format!("{}: cannot be sent to workers: {e}", path.display()))?;
+    Ok(r)
 }
 
 /// Loads `spec`, reads its files and hashes them. Blocks: call it from
 /// `spawn_blocking`.
+///
+/// Only files the load used are served, every one a regular file under the
+/// scene root (the folder of the manifest or model) of at most
+/// [`MAX_FILE_BYTES`], together at most [`MAX_SCENE_BYTES`]: the loader
+/// refuses a model or MTL file outside the root and skips such a texture.
 pub fn prepare(spec: &str) -> Result<ServedScene, String> {
     let parsed = Spec::parse(spec).map_err(|e| e.to_string())?;
     let loaded = rtrt_scenes::load_scene(spec).map_err(|e| e.to_string())?;
@@ -60,24 +70,20 @@ pub fn prepare(spec: &str) -> Result<ServedScene, String> {
                 Spec::Manifest { path, .. } | Spec::Obj(path) => path.clone(),
                 Spec::Builtin(_) => unreachable!("handled above"),
             };
-            let canon = |p: &Path| p.canonicalize().map_err(|e| format!("{}: {e}", p.display()));
-            let main = canon(&main)?;
-            let mut paths = vec![main.clone()];
-            for f in &loaded.files {
-                let c = canon(f)?;
-                if !paths.contains(&c) {
-                    paths.push(c);
+            let root = loaded.root.clone().ok_or("the scene has no root folder")?;
+            let mut files: Vec<SceneFile> = Vec::with_capacity(loaded.files.len() + 1);
+            let mut total = 0u64;
+            for p in std::iter::once(&main).chain(&loaded.files) {
+                let rel_path = rel(&root, p)?;
+                if files.iter().any(|f| f.rel_path == rel_path) {
+                    continue;
                 }
-            }
-            // The deepest common ancestor folder of all files.
-            let mut root = main.parent().ok_or("scene file has no folder")?.to_path_buf();
-            while !paths.iter().all(|p| p.starts_with(&root)) {
-                root = root.parent().ok_or("scene files share no folder")?.to_path_buf();
-            }
-            let mut files = Vec::with_capacity(paths.len());
-            for p in &paths {
-                let bytes = std::fs::read(p).map_err(|e| format!("{}: {e}", p.display()))?;
-                files.push(SceneFile { rel_path: rel(&root, p)?, bytes });
+                let bytes = read_regular_file(p, MAX_FILE_BYTES).map_err(|e| format!("{}: {e}", p.display()))?;
+                total += bytes.len() as u64;
+                if total > MAX_SCENE_BYTES {
+                    return Err(format!("the scene's files are larger than the limit of {MAX_SCENE_BYTES} bytes"));
+                }
+                files.push(SceneFile { rel_path, bytes });
             }
             let scene_ref = match spec_files {
                 Spec::Manifest { name, .. } => SceneRef::Manifest { manifest_rel: rel(&root, &main)?, name },

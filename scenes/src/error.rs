@@ -18,6 +18,16 @@ pub enum LoadError {
         #[source]
         source: std::io::Error,
     },
+    /// A file the scene names lies outside the scene root (by name or
+    /// through a symbolic link), so it was neither read nor would be sent
+    /// to workers.
+    #[error("{}: outside the scene root {}; only files under it are read", path.display(), root.display())]
+    OutsideRoot {
+        /// The file as the scene names it.
+        path: PathBuf,
+        /// The folder the load is confined to.
+        root: PathBuf,
+    },
     /// An OBJ or MTL file does not parse.
     #[error("{}: {message}", loc(path, *line))]
     Malformed {
@@ -100,6 +110,14 @@ pub enum LoadError {
 impl LoadError {
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
         LoadError::Io { path: path.to_path_buf(), source }
+    }
+
+    /// The error for a failed read of a file the scene needs.
+    pub(crate) fn read(path: &Path, e: crate::source::ReadError) -> Self {
+        match e {
+            crate::source::ReadError::Outside { root } => LoadError::OutsideRoot { path: path.to_path_buf(), root },
+            crate::source::ReadError::Io(source) => LoadError::io(path, source),
+        }
     }
 
     pub(crate) fn malformed(path: &Path, line: Option<usize>, message: impl Into<String>) -> Self {

@@ -61,6 +61,9 @@ pub use mtl::reflectivity_from_mtl;
 pub use spec::{Builtin, Spec};
 pub use texture::srgb_to_linear;
 
+pub use source::{lexical_absolute, read_regular_file, relative_path, MAX_FILE_BYTES};
+pub use texture::{MAX_SCENE_TEXELS, MAX_TEXTURE_SIDE, MAX_TEXTURE_TEXELS};
+
 use source::{Disk, FileSource};
 
 /// A loaded scene: the hand-over description, where it came from, and counts.
@@ -71,6 +74,9 @@ pub struct LoadedScene {
     /// Every file read (manifest, OBJ, MTL, textures), in reading order;
     /// empty for builtins.
     pub files: Vec<PathBuf>,
+    /// The folder every file lies under (by name, absolute): the root
+    /// workers receive the files relative to. `None` for builtins.
+    pub root: Option<PathBuf>,
     /// What was loaded and how long it took.
     pub stats: LoadStats,
 }
@@ -100,34 +106,70 @@ pub struct LoadStats {
     pub load_ms: f64,
 }
 
-/// Loads the scene named by `spec` (see [`Spec`] for the accepted forms).
+/// Loads the scene named by `spec` (see [`Spec`] for the accepted forms),
+/// reading only files under the scene's root: the manifest's folder for a
+/// manifest entry, the model's folder for a bare `.obj` (see
+/// [`load_scene_in`]).
 ///
 /// Manifest entries use the manifest's camera and lights; where the manifest
 /// gives none, and for plain `.obj` files, the camera is [`auto_camera`] and
 /// the light [`auto_light`]. The result always has a camera and passes
 /// [`SceneDesc::validate`]; anything else is an error, never a panic.
 pub fn load_scene(spec: &str) -> Result<LoadedScene, LoadError> {
+    load_confined(spec, None)
+}
+
+/// Like [`load_scene`], with every file confined to `root`: a model, MTL
+/// file or manifest outside it (by name or through a symbolic link) is
+/// [`LoadError::OutsideRoot`]; a texture outside it is skipped with a
+/// warning, like a missing one. Files must be regular files of at most
+/// [`MAX_FILE_BYTES`]; textures are held to [`MAX_TEXTURE_SIDE`],
+/// [`MAX_TEXTURE_TEXELS`] and [`MAX_SCENE_TEXELS`].
+pub fn load_scene_in(spec: &str, root: &Path) -> Result<LoadedScene, LoadError> {
+    load_confined(spec, Some(root))
+}
+
+/// The root a spec's files are confined to when none is given: the folder
+/// of its main file (none for builtins).
+pub fn default_root(spec: &Spec) -> Option<PathBuf> {
+    match spec {
+        Spec::Builtin(_) => None,
+        Spec::Manifest { path, .. } | Spec::Obj(path) => Some(path.parent().map(Path::to_path_buf).unwrap_or_default()),
+    }
+}
+
+/// The confined file system for `spec` (none for builtins).
+fn disk_for(spec: &Spec, root: Option<&Path>) -> Result<Option<Disk>, LoadError> {
+    let Some(root) = root.map(Path::to_path_buf).or_else(|| default_root(spec)) else { return Ok(None) };
+    Disk::new(&root).map(Some).map_err(|e| LoadError::io(&root, e))
+}
+
+fn load_confined(spec: &str, root: Option<&Path>) -> Result<LoadedScene, LoadError> {
     let start = Instant::now();
-    let mut loaded = match Spec::parse(spec)? {
-        Spec::Builtin(Builtin::Default) => {
+    let parsed = Spec::parse(spec)?;
+    let disk = disk_for(&parsed, root)?;
+    let mut loaded = match (parsed, &disk) {
+        (Spec::Builtin(Builtin::Default), _) => {
             let m = Manifest::parse(bundled::MANIFEST, "")?;
             load_entry(m.get("default")?, &bundled::FILES)?
         }
-        Spec::Builtin(Builtin::Cornell) => from_desc(procedural::cornell::build()),
-        Spec::Builtin(Builtin::Terrain(n)) => from_desc(procedural::terrain::build(n)),
-        Spec::Obj(path) => {
-            let o = obj::load(&path, &Disk)?;
-            let mut l = LoadedScene { desc: o.desc, files: o.files, stats: o.stats };
+        (Spec::Builtin(Builtin::Cornell), _) => from_desc(procedural::cornell::build()),
+        (Spec::Builtin(Builtin::Terrain(n)), _) => from_desc(procedural::terrain::build(n)),
+        (Spec::Obj(path), Some(disk)) => {
+            let o = obj::load(&path, disk)?;
+            let mut l = LoadedScene { desc: o.desc, files: o.files, root: None, stats: o.stats };
             frame(&mut l.desc, None, &[]);
             l
         }
-        Spec::Manifest { path, name } => {
-            let m = Manifest::load(&path)?;
-            let mut l = load_entry(m.get(&name)?, &Disk)?;
+        (Spec::Manifest { path, name }, Some(disk)) => {
+            let m = load_manifest(&path, disk)?;
+            let mut l = load_entry(m.get(&name)?, disk)?;
             l.files.insert(0, path);
             l
         }
+        (_, None) => unreachable!("file specs always have a root"),
     };
+    loaded.root = disk.map(|d| d.root().to_path_buf());
     let origin = PathBuf::from(spec);
     loaded
         .desc
@@ -137,32 +179,53 @@ pub fn load_scene(spec: &str) -> Result<LoadedScene, LoadError> {
     Ok(loaded)
 }
 
+/// The manifest at `path`, read through the confined file system.
+fn load_manifest(path: &Path, disk: &Disk) -> Result<Manifest, LoadError> {
+    let bytes = disk.read(path).map_err(|e| LoadError::read(path, e))?;
+    Manifest::from_bytes(&bytes, path)
+}
+
 /// Whether `spec` names a builtin scene (one that needs no files).
 pub fn spec_is_builtin(spec: &str) -> bool {
     matches!(Spec::parse(spec), Ok(Spec::Builtin(_)))
 }
 
-/// The files loading `spec` would read, without loading the geometry: the
-/// manifest, the OBJ, its MTL libraries and their `map_Kd` textures. Files
-/// that are referenced but missing are left out (loading warns about them);
-/// a missing manifest or OBJ is an error. Empty for builtins.
+/// The files loading `spec` would use, without loading the geometry: the
+/// manifest, the OBJ, its MTL libraries and the `map_Kd` textures whose
+/// headers decode within the limits, under the same root as
+/// [`load_scene`]. Files that are referenced but missing, or textures
+/// outside the root, are left out (loading warns about them); a missing
+/// manifest or OBJ, or one outside the root, is an error. Empty for
+/// builtins.
 pub fn scene_files(spec: &str) -> Result<Vec<PathBuf>, LoadError> {
-    match Spec::parse(spec)? {
-        Spec::Builtin(_) => Ok(Vec::new()),
-        Spec::Obj(path) => obj_files(&path),
-        Spec::Manifest { path, name } => {
-            let m = Manifest::load(&path)?;
+    scene_files_confined(spec, None)
+}
+
+/// [`scene_files`] confined to `root`, as [`load_scene_in`] reads.
+pub fn scene_files_in(spec: &str, root: &Path) -> Result<Vec<PathBuf>, LoadError> {
+    scene_files_confined(spec, Some(root))
+}
+
+fn scene_files_confined(spec: &str, root: Option<&Path>) -> Result<Vec<PathBuf>, LoadError> {
+    let parsed = Spec::parse(spec)?;
+    let disk = disk_for(&parsed, root)?;
+    match (parsed, disk) {
+        (Spec::Builtin(_), _) => Ok(Vec::new()),
+        (Spec::Obj(path), Some(disk)) => obj_files(&path, &disk),
+        (Spec::Manifest { path, name }, Some(disk)) => {
+            let m = load_manifest(&path, &disk)?;
             let entry = m.get(&name)?;
             check_format(&entry.file)?;
             let mut files = vec![path];
-            files.extend(obj_files(&entry.file)?);
+            files.extend(obj_files(&entry.file, &disk)?);
             Ok(files)
         }
+        (_, None) => unreachable!("file specs always have a root"),
     }
 }
 
-fn obj_files(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
-    let bytes = std::fs::read(path).map_err(|e| LoadError::io(path, e))?;
+fn obj_files(path: &Path, disk: &Disk) -> Result<Vec<PathBuf>, LoadError> {
+    let bytes = disk.read(path).map_err(|e| LoadError::read(path, e))?;
     let text = String::from_utf8_lossy(&bytes);
     let dir = path.parent().unwrap_or(Path::new(""));
     let mut files = vec![path.to_path_buf()];
@@ -173,20 +236,22 @@ fn obj_files(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
     // Same order as a load: every MTL while parsing, then the textures.
     let mut textures = Vec::new();
     for lib in libs {
-        for mtl_path in source::mtl_paths(dir, lib, &Disk) {
-            let Ok(mtl_bytes) = std::fs::read(&mtl_path) else {
-                continue;
+        for mtl_path in source::mtl_paths(dir, lib, disk) {
+            let mtl_bytes = match disk.read(&mtl_path) {
+                Ok(b) => b,
+                Err(e @ source::ReadError::Outside { .. }) => return Err(LoadError::read(&mtl_path, e)),
+                Err(_) => continue,
             };
             let mats = mtl::parse(&mtl_path, &String::from_utf8_lossy(&mtl_bytes))?;
             files.push(mtl_path);
-            textures.extend(mats.into_iter().filter_map(|m| m.map_kd.map(|t| source::texture_path(&m.dir, &t, &Disk))));
+            textures.extend(mats.into_iter().filter_map(|m| m.map_kd.map(|t| source::texture_path(&m.dir, &t, disk))));
         }
     }
+    let mut cache = texture::TextureCache::default();
     for t in textures {
-        if t.is_file() && !files.contains(&t) {
-            files.push(t);
-        }
+        cache.get(&t, disk, false);
     }
+    files.extend(cache.files);
     Ok(files)
 }
 
@@ -200,7 +265,7 @@ fn check_format(file: &Path) -> Result<(), LoadError> {
 fn load_entry(entry: &ManifestEntry, src: &dyn FileSource) -> Result<LoadedScene, LoadError> {
     check_format(&entry.file)?;
     let o = obj::load(&entry.file, src)?;
-    let mut l = LoadedScene { desc: o.desc, files: o.files, stats: o.stats };
+    let mut l = LoadedScene { desc: o.desc, files: o.files, root: None, stats: o.stats };
     l.desc.name = entry.name.clone();
     frame(&mut l.desc, entry.camera, &entry.lights);
     Ok(l)
@@ -222,5 +287,5 @@ fn from_desc(desc: SceneDesc) -> LoadedScene {
         textures: desc.textures.len(),
         ..Default::default()
     };
-    LoadedScene { desc, files: Vec::new(), stats }
+    LoadedScene { desc, files: Vec::new(), root: None, stats }
 }

@@ -22,6 +22,10 @@ pub struct Manifest {
     /// The folder entry files are relative to.
     pub base_dir: PathBuf,
     entries: Vec<ManifestEntry>,
+    /// Entries that parsed but cannot be used (a bad camera or light), by
+    /// name, with why: reported when that entry is asked for, not when
+    /// another one is.
+    unusable: Vec<(String, String)>,
 }
 
 /// One `[[scene]]` of a manifest.
@@ -151,13 +155,43 @@ fn check_camera(c: &RawCamera) -> Result<(), String> {
     Ok(())
 }
 
+/// Largest manifest read (16 MiB): far beyond any list of scenes.
+const MAX_MANIFEST_BYTES: u64 = 16 << 20;
+
+/// A light with a negative or non-finite intensity would subtract light or
+/// poison every pixel it reaches.
+fn check_lights(lights: &[RawLight]) -> Result<(), String> {
+    for (i, l) in lights.iter().enumerate() {
+        let c = match l.intensity {
+            RawIntensity::Rgb(c) => c,
+            RawIntensity::Grey(g) => [g; 3],
+        };
+        if !(Vec3::from(l.position).is_finite() && Vec3::from(c).is_finite()) {
+            return Err(format!("light {} has a NaN or infinite value", i + 1));
+        }
+        if c.iter().any(|&v| v < 0.0) {
+            return Err(format!("light {} has a negative intensity {c:?}", i + 1));
+        }
+    }
+    Ok(())
+}
+
 impl Manifest {
     /// Reads and parses the manifest at `path`; entry files are relative to its folder.
     pub fn load(path: impl AsRef<Path>) -> Result<Manifest, LoadError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| LoadError::io(path, e))?;
+        let bytes = crate::source::read_regular_file(path, MAX_MANIFEST_BYTES).map_err(|e| LoadError::io(path, e))?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// Parses the bytes of the manifest read from `path`.
+    pub(crate) fn from_bytes(bytes: &[u8], path: &Path) -> Result<Manifest, LoadError> {
+        let text = std::str::from_utf8(bytes).map_err(|e| LoadError::ManifestParse {
+            path: path.to_path_buf(),
+            message: format!("not UTF-8 text: {e}"),
+        })?;
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let mut m = Self::parse_named(&text, &base, path)?;
+        let mut m = Self::parse_named(text, &base, path)?;
         m.path = Some(path.to_path_buf());
         Ok(m)
     }
@@ -174,16 +208,17 @@ impl Manifest {
             path: shown.to_path_buf(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        for r in &raw.scene {
-            if let Some(c) = &r.camera {
-                check_camera(c).map_err(|why| LoadError::ManifestParse {
-                    path: shown.to_path_buf(),
-                    message: format!("scene `{}`: camera {why}", r.name),
-                })?;
+        let mut unusable = Vec::new();
+        let mut usable = Vec::with_capacity(raw.scene.len());
+        for r in raw.scene {
+            let why = (r.camera.as_ref().and_then(|c| check_camera(c).err()).map(|w| format!("camera {w}")))
+                .or_else(|| check_lights(&r.lights).err());
+            match why {
+                Some(w) => unusable.push((r.name, w)),
+                None => usable.push(r),
             }
         }
-        let entries = raw
-            .scene
+        let entries = usable
             .into_iter()
             .map(|r| ManifestEntry {
                 file: crate::source::resolve(base, &r.file),
@@ -214,10 +249,11 @@ impl Manifest {
                 name: r.name,
             })
             .collect();
-        Ok(Manifest { path: None, base_dir: base.to_path_buf(), entries })
+        Ok(Manifest { path: None, base_dir: base.to_path_buf(), entries, unusable })
     }
 
-    /// All entries, in file order.
+    /// All usable entries, in file order (an entry with a bad camera or
+    /// light is left out; [`Manifest::get`] says why).
     pub fn entries(&self) -> &[ManifestEntry] {
         &self.entries
     }
@@ -227,17 +263,21 @@ impl Manifest {
         self.entries.iter().find(|e| e.name == name)
     }
 
-    /// The scene names, in file order.
+    /// The usable scene names, in file order.
     pub fn names(&self) -> Vec<String> {
         self.entries.iter().map(|e| e.name.clone()).collect()
     }
 
     /// Like [`Manifest::find`], but a missing name is an error listing the names there are.
+    /// An entry that cannot be used is an error saying why.
     pub fn get(&self, name: &str) -> Result<&ManifestEntry, LoadError> {
-        self.find(name).ok_or_else(|| LoadError::SceneNotFound {
-            path: self.path.clone().unwrap_or_else(|| self.base_dir.join("scenes.toml")),
-            name: name.to_string(),
-            available: self.names(),
-        })
+        let shown = || self.path.clone().unwrap_or_else(|| self.base_dir.join("scenes.toml"));
+        if let Some(e) = self.find(name) {
+            return Ok(e);
+        }
+        if let Some((_, why)) = self.unusable.iter().find(|(n, _)| n == name) {
+            return Err(LoadError::ManifestParse { path: shown(), message: format!("scene `{name}`: {why}") });
+        }
+        Err(LoadError::SceneNotFound { path: shown(), name: name.to_string(), available: self.names() })
     }
 }

@@ -19,7 +19,7 @@ use crate::error::LoadError;
 use crate::mtl::{self, ParsedMaterial};
 use crate::objscan::{Fix, HAS_NORMALS, HAS_TEXCOORDS};
 use crate::progress::Progress;
-use crate::source::{mtl_paths, texture_path, FileSource};
+use crate::source::{mtl_paths, texture_path, FileSource, ReadError};
 use crate::texture::TextureCache;
 use crate::LoadStats;
 
@@ -36,7 +36,7 @@ const SPINNER_MIN_BYTES: usize = 4 << 20;
 /// Loads `path` (and its MTL files and textures) from `src`.
 pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadError> {
     let start = Instant::now();
-    let bytes = src.read(path).map_err(|e| LoadError::io(path, e))?;
+    let bytes = src.read(path).map_err(|e| LoadError::read(path, e))?;
     let progress = Progress::spinner(
         bytes.len() > SPINNER_MIN_BYTES,
         format!("reading {} ({} MB)", path.display(), bytes.len() >> 20),
@@ -52,10 +52,7 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     }
 
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let mut files = Vec::new();
-    if src.on_disk() {
-        files.push(path.to_path_buf());
-    }
+    let mut files: Vec<PathBuf> = src.recorded(path).into_iter().collect();
     let parsed: RefCell<Vec<ParsedMaterial>> = RefCell::new(Vec::new());
     let mtl_files: RefCell<Vec<PathBuf>> = RefCell::new(Vec::new());
     let mtl_error: RefCell<Option<LoadError>> = RefCell::new(None);
@@ -64,6 +61,10 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
         for mtl_path in mtl_paths(&dir, &p.to_string_lossy(), src) {
             let text = match src.read(&mtl_path) {
                 Ok(b) => b,
+                Err(e @ ReadError::Outside { .. }) => {
+                    mtl_error.borrow_mut().get_or_insert(LoadError::read(&mtl_path, e));
+                    return Err(tobj::LoadError::OpenFileFailed);
+                }
                 Err(e) => {
                     tracing::warn!(
                         "{}: material library {} unreadable ({e}); using the default material",
@@ -73,11 +74,11 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
                     continue;
                 }
             };
-            if src.on_disk() {
-                mtl_files.borrow_mut().push(mtl_path.clone());
-            }
             match mtl::parse(&mtl_path, &String::from_utf8_lossy(&text)) {
-                Ok(m) => mats.extend(m),
+                Ok(m) => {
+                    mtl_files.borrow_mut().extend(src.recorded(&mtl_path));
+                    mats.extend(m)
+                }
                 Err(e) => {
                     mtl_error.borrow_mut().get_or_insert(e);
                     return Err(tobj::LoadError::MaterialParseError);
@@ -169,7 +170,7 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     for pm in &parsed {
         let mut m = pm.to_material();
         if let Some(file) = &pm.map_kd {
-            m.diffuse_texture = cache.get(&texture_path(&pm.dir, file, src), src);
+            m.diffuse_texture = cache.get(&texture_path(&pm.dir, file, src), src, true);
         }
         desc.materials.push(m);
     }

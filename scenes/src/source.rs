@@ -1,33 +1,156 @@
-//! Where file bytes come from: the file system, or the assets embedded in the
-//! binary. The OBJ/MTL/texture loaders only see this trait, which is what lets
-//! `builtin:default` share their code path while reading no files at all.
+//! Where file bytes come from: the file system under a scene root, or the
+//! assets embedded in the binary. The OBJ/MTL/texture loaders only see this
+//! trait, which is what lets `builtin:default` share their code path while
+//! reading no files at all, and what confines a load to its root.
 
 use std::borrow::Cow;
-use std::io;
-use std::path::Path;
+use std::fmt;
+use std::io::{self, Read};
+use std::path::{Component, Path, PathBuf};
+
+/// Cap on the size of any one scene file read from disk (2 GiB): a model
+/// larger than this is refused rather than read into memory.
+pub const MAX_FILE_BYTES: u64 = 2 << 30;
+
+/// Why a file could not be read.
+#[derive(Debug)]
+pub(crate) enum ReadError {
+    /// The path lies outside the scene root (as written, or once symbolic
+    /// links are followed); it was not opened.
+    Outside {
+        /// The root the load is confined to.
+        root: PathBuf,
+    },
+    /// The operating system's error, or the file is not a regular file or
+    /// is too large.
+    Io(io::Error),
+}
+
+impl fmt::Display for ReadError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ReadError::Outside { root } => write!(f, "outside the scene root {}", root.display()),
+            ReadError::Io(e) => write!(f, "{e}"),
+        }
+    }
+}
 
 /// A read-only file system.
 pub(crate) trait FileSource {
     /// The whole file.
-    fn read(&self, path: &Path) -> io::Result<Cow<'static, [u8]>>;
-    /// Whether the paths are real files (and so belong in `LoadedScene::files`).
-    fn on_disk(&self) -> bool;
+    fn read(&self, path: &Path) -> Result<Cow<'static, [u8]>, ReadError>;
+    /// The path to record in `LoadedScene::files` for a file that was used
+    /// (none for embedded files).
+    fn recorded(&self, path: &Path) -> Option<PathBuf>;
     /// Whether `path` can be read.
     fn exists(&self, path: &Path) -> bool;
 }
 
-/// The real file system.
-pub(crate) struct Disk;
+/// `path` made absolute against the current folder, with `.` and `..`
+/// resolved by name (symbolic links are not followed; [`Disk`] checks
+/// them separately).
+pub fn lexical_absolute(path: &Path) -> io::Result<PathBuf> {
+    let abs = std::path::absolute(path)?;
+    let mut out = PathBuf::new();
+    for c in abs.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => {
+                out.pop();
+            }
+            other => out.push(other.as_os_str()),
+        }
+    }
+    Ok(out)
+}
+
+/// `file` relative to `root` with forward slashes, as both sides of the
+/// wire name scene files, or `None` when it is not under `root`. Both are
+/// taken by name ([`lexical_absolute`]), so the same scene gives the same
+/// relative paths on every machine.
+pub fn relative_path(root: &Path, file: &Path) -> Option<String> {
+    let (root, file) = (lexical_absolute(root).ok()?, lexical_absolute(file).ok()?);
+    let rel = file.strip_prefix(&root).ok()?;
+    let parts: Option<Vec<&str>> = rel.components().map(|c| c.as_os_str().to_str()).collect();
+    let joined = parts?.join("/");
+    (!joined.is_empty()).then_some(joined)
+}
+
+/// Reads a whole file that must be a regular file (a symbolic link to
+/// one is fine) of at most `max_bytes`. Devices, pipes and sockets are
+/// refused before they are opened, so nothing is read from them and
+/// nothing blocks; a file that grows past `max_bytes` while being read is
+/// refused too.
+pub fn read_regular_file(path: &Path, max_bytes: u64) -> io::Result<Vec<u8>> {
+    let not_regular = || io::Error::new(io::ErrorKind::InvalidInput, "not a regular file");
+    let too_big = || io::Error::new(io::ErrorKind::InvalidData, format!("larger than the limit of {max_bytes} bytes"));
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        return Err(not_regular());
+    }
+    if meta.len() > max_bytes {
+        return Err(too_big());
+    }
+    let file = std::fs::File::open(path)?;
+    // The path may have been replaced between the check and the open.
+    if !file.metadata()?.is_file() {
+        return Err(not_regular());
+    }
+    let mut bytes = Vec::with_capacity(usize::try_from(meta.len()).unwrap_or(0));
+    file.take(max_bytes.saturating_add(1)).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > max_bytes {
+        return Err(too_big());
+    }
+    Ok(bytes)
+}
+
+/// The real file system, confined to a scene root: a path outside it, by
+/// name or through a symbolic link, is never opened.
+pub(crate) struct Disk {
+    /// The root by name ([`lexical_absolute`]).
+    root: PathBuf,
+    /// The root with symbolic links resolved.
+    canonical: PathBuf,
+}
+
+impl Disk {
+    /// A file system confined to `root`, which must exist.
+    pub fn new(root: &Path) -> io::Result<Disk> {
+        let shown = if root.as_os_str().is_empty() { Path::new(".") } else { root };
+        Ok(Disk { root: lexical_absolute(shown)?, canonical: shown.canonicalize()? })
+    }
+
+    /// The root, by name.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// Checks that `path` lies under the root both by name and once links
+    /// are resolved.
+    fn confine(&self, path: &Path) -> Result<(), ReadError> {
+        let outside = || ReadError::Outside { root: self.root.clone() };
+        let by_name = lexical_absolute(path).map_err(ReadError::Io)?;
+        if !by_name.starts_with(&self.root) {
+            return Err(outside());
+        }
+        let real = path.canonicalize().map_err(ReadError::Io)?;
+        if !real.starts_with(&self.canonical) {
+            return Err(outside());
+        }
+        Ok(())
+    }
+}
 
 impl FileSource for Disk {
-    fn read(&self, path: &Path) -> io::Result<Cow<'static, [u8]>> {
-        std::fs::read(path).map(Cow::Owned)
+    fn read(&self, path: &Path) -> Result<Cow<'static, [u8]>, ReadError> {
+        self.confine(path)?;
+        read_regular_file(path, MAX_FILE_BYTES).map(Cow::Owned).map_err(ReadError::Io)
     }
-    fn on_disk(&self) -> bool {
-        true
+    fn recorded(&self, path: &Path) -> Option<PathBuf> {
+        Some(path.to_path_buf())
     }
     fn exists(&self, path: &Path) -> bool {
-        path.is_file()
+        self.confine(path).is_ok() && path.is_file()
     }
 }
 
@@ -36,16 +159,16 @@ impl FileSource for Disk {
 pub(crate) struct Embedded(pub &'static [(&'static str, &'static [u8])]);
 
 impl FileSource for Embedded {
-    fn read(&self, path: &Path) -> io::Result<Cow<'static, [u8]>> {
+    fn read(&self, path: &Path) -> Result<Cow<'static, [u8]>, ReadError> {
         let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
         self.0
             .iter()
             .find(|(n, _)| *n == name)
             .map(|(_, b)| Cow::Borrowed(*b))
-            .ok_or_else(|| io::Error::new(io::ErrorKind::NotFound, "not among the embedded files"))
+            .ok_or_else(|| ReadError::Io(io::Error::new(io::ErrorKind::NotFound, "not among the embedded files")))
     }
-    fn on_disk(&self) -> bool {
-        false
+    fn recorded(&self, _path: &Path) -> Option<PathBuf> {
+        None
     }
     fn exists(&self, path: &Path) -> bool {
         self.read(path).is_ok()
@@ -53,7 +176,8 @@ impl FileSource for Embedded {
 }
 
 /// Joins a path written inside a model file onto `dir`: backslashes (from
-/// Windows exporters) become separators, absolute paths stay as they are.
+/// Windows exporters) become separators, absolute paths stay as they are
+/// (and are then refused by [`Disk`] unless they lie under the root).
 pub(crate) fn resolve(dir: &Path, written: &str) -> std::path::PathBuf {
     let cleaned = written.trim().replace('\\', "/");
     let p = Path::new(&cleaned);

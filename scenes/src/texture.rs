@@ -2,7 +2,10 @@
 //! a cache so a file shared by many materials is read once.
 
 use std::collections::HashMap;
+use std::io::Cursor;
 use std::path::{Path, PathBuf};
+
+use image::ImageReader;
 
 use rtrt_core::Texture;
 
@@ -18,20 +21,61 @@ pub fn srgb_to_linear(c: f32) -> f32 {
     }
 }
 
-/// Decodes an image file's bytes into a linear-RGB texture, row 0 at the top
-/// (the `image` crate's row order). The format is sniffed from the content,
+/// Widest or tallest texture accepted, in texels.
+pub const MAX_TEXTURE_SIDE: u32 = 16384;
+
+/// Most texels one texture may have (32 Mi, e.g. 8192 x 4096): about
+/// 384 MiB once stored as linear RGB `f32`.
+pub const MAX_TEXTURE_TEXELS: u64 = 32 << 20;
+
+/// Most texels all the textures of one scene may have together (128 Mi,
+/// about 1.5 GiB as linear RGB `f32`); textures past it are not loaded.
+pub const MAX_SCENE_TEXELS: u64 = 128 << 20;
+
+/// Most bytes the image decoder may allocate for one texture.
+const MAX_DECODE_BYTES: u64 = 512 << 20;
+
+/// The image reader for `bytes`. The format is sniffed from the content,
 /// since model files often lie about it; the extension only decides for
 /// formats without a signature (TGA).
+fn reader<'a>(path: &Path, bytes: &'a [u8]) -> Result<ImageReader<Cursor<&'a [u8]>>, String> {
+    let format = match image::guess_format(bytes) {
+        Ok(f) => f,
+        Err(_) => image::ImageFormat::from_path(path).map_err(|e| e.to_string())?,
+    };
+    let mut r = ImageReader::with_format(Cursor::new(bytes), format);
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_TEXTURE_SIDE);
+    limits.max_image_height = Some(MAX_TEXTURE_SIDE);
+    limits.max_alloc = Some(MAX_DECODE_BYTES);
+    r.limits(limits);
+    Ok(r)
+}
+
+/// A texture's size from its header alone, refused when it has no pixels
+/// or is beyond [`MAX_TEXTURE_SIDE`] or [`MAX_TEXTURE_TEXELS`]: what
+/// decoding would cost is known before any of it is spent.
+pub(crate) fn probe(path: &Path, bytes: &[u8]) -> Result<(u32, u32), String> {
+    let (width, height) = reader(path, bytes)?.into_dimensions().map_err(|e| e.to_string())?;
+    if width == 0 || height == 0 {
+        return Err("image has no pixels".into());
+    }
+    let texels = u64::from(width) * u64::from(height);
+    if width > MAX_TEXTURE_SIDE || height > MAX_TEXTURE_SIDE || texels > MAX_TEXTURE_TEXELS {
+        return Err(format!(
+            "{width}x{height} is larger than a texture may be ({MAX_TEXTURE_SIDE} texels a side, \
+             {MAX_TEXTURE_TEXELS} texels in all)"
+        ));
+    }
+    Ok((width, height))
+}
+
+/// Decodes an image file's bytes into a linear-RGB texture, row 0 at the top
+/// (the `image` crate's row order), within the limits of [`probe`].
 pub(crate) fn decode(path: &Path, bytes: &[u8]) -> Result<Texture, String> {
     let name = path.display().to_string();
-    let img = match image::guess_format(bytes) {
-        Ok(format) => image::load_from_memory_with_format(bytes, format),
-        Err(_) => match image::ImageFormat::from_path(path) {
-            Ok(format) => image::load_from_memory_with_format(bytes, format),
-            Err(e) => Err(e),
-        },
-    }
-    .map_err(|e| e.to_string())?;
+    probe(path, bytes)?;
+    let img = reader(path, bytes)?.decode().map_err(|e| e.to_string())?;
     let (width, height) = (img.width(), img.height());
     if width == 0 || height == 0 {
         return Err("image has no pixels".into());
@@ -63,32 +107,47 @@ pub(crate) struct TextureCache {
     pub textures: Vec<Texture>,
     /// Distinct texture files that could not be read or decoded.
     pub missing: usize,
-    /// Texture files that were read (on disk only).
+    /// Texture files that were used (on disk only): a file that fails to
+    /// decode, or lies outside the root, is not among them.
     pub files: Vec<PathBuf>,
+    /// Texels of the textures accepted so far, against [`MAX_SCENE_TEXELS`].
+    texels: u64,
 }
 
 impl TextureCache {
     /// The texture at `path`, loading it on first use; `None` (with a warning)
     /// when it cannot be read or decoded, so the caller falls back to Kd.
-    pub fn get(&mut self, path: &Path, src: &dyn FileSource) -> Option<u32> {
+    /// With `decode` false only the header is read (and a slot number is
+    /// still given): what [`crate::scene_files`] needs to list the same
+    /// files a load uses.
+    pub fn get(&mut self, path: &Path, src: &dyn FileSource, decode_texels: bool) -> Option<u32> {
         if let Some(&hit) = self.by_path.get(path) {
             return hit;
         }
         let name = path.display().to_string();
+        let budget = MAX_SCENE_TEXELS - self.texels;
         let result = match src.read(path) {
             Err(e) => Err(format!("cannot read: {e}")),
-            Ok(bytes) => {
-                if src.on_disk() {
-                    self.files.push(path.to_path_buf());
+            // A decoder bug on a hostile file must not take the caller down.
+            Ok(bytes) => std::panic::catch_unwind(|| -> Result<(u64, Option<Texture>), String> {
+                let (w, h) = probe(path, &bytes)?;
+                let texels = u64::from(w) * u64::from(h);
+                if texels > budget {
+                    return Err(format!("the scene's textures would pass the limit of {MAX_SCENE_TEXELS} texels"));
                 }
-                // A decoder bug on a hostile file must not take the caller down.
-                std::panic::catch_unwind(|| decode(path, &bytes))
-                    .unwrap_or_else(|_| Err("the image decoder failed on this file".into()))
-            }
+                let t = if decode_texels { Some(decode(path, &bytes)?) } else { None };
+                Ok((texels, t))
+            })
+            .unwrap_or_else(|_| Err("the image decoder failed on this file".into())),
         };
         let slot = match result {
-            Ok(t) => {
-                self.textures.push(t);
+            Ok((texels, t)) => {
+                self.texels += texels;
+                self.files.extend(src.recorded(path));
+                match t {
+                    Some(t) => self.textures.push(t),
+                    None => self.textures.push(Texture { name, width: 0, height: 0, texels: Vec::new() }),
+                }
                 Some(self.textures.len() as u32 - 1)
             }
             Err(e) => {

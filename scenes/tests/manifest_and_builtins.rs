@@ -147,7 +147,7 @@ fn manifest_errors_name_the_file_and_line_or_the_choices() {
         ("eye = [0.0, 5.0, 0.0], look_at = [0.0, 0.0, 0.0], up = [0.0, 1.0, 0.0]", "parallel"),
     ] {
         let text = format!("[[scene]]\nname = \"s\"\nfile = \"s.obj\"\ncamera = {{ {camera} }}\n");
-        let e = Manifest::parse(&text, "d").err().unwrap().to_string();
+        let e = Manifest::parse(&text, "d").unwrap().get("s").err().unwrap().to_string();
         assert!(e.contains("scene `s`") && e.contains(why), "{e}");
     }
 

@@ -174,12 +174,9 @@ fn textures_load_linear_cached_and_missing_ones_fall_back() {
     assert_eq!(b, 0.0);
     assert!(d.triangles[0].has_texcoords());
     assert!(s.files.contains(&dir.path().join("tex/a.png")));
-    assert!(s.files.contains(&dir.path().join("junk.png")));
+    assert!(!s.files.contains(&dir.path().join("junk.png")), "an undecodable texture is not used");
     let listed = scene_files(obj.to_str().unwrap()).unwrap();
-    assert_eq!(
-        listed,
-        vec![obj.clone(), dir.path().join("m.mtl"), dir.path().join("tex/a.png"), dir.path().join("junk.png")]
-    );
+    assert_eq!(listed, vec![obj.clone(), dir.path().join("m.mtl"), dir.path().join("tex/a.png")]);
 }
 
 fn err_of(text: &str) -> (String, LoadError) {

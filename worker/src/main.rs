@@ -43,6 +43,16 @@ struct SceneArgs {
     /// Image height in pixels.
     #[arg(long, default_value_t = 512)]
     height: u32,
+    /// Largest image accepted, in pixels (width x height), checked before any work.
+    #[arg(long, default_value_t = rtrt_worker::image_size::DEFAULT_MAX_PIXELS)]
+    max_pixels: u64,
+}
+
+impl SceneArgs {
+    /// Refuses an image larger than --max-pixels before anything is loaded.
+    fn check_size(&self) -> Result<()> {
+        rtrt_worker::image_size::check(self.width, self.height, self.max_pixels).map_err(anyhow::Error::msg)
+    }
 }
 
 #[derive(Args, Debug)]
@@ -136,6 +146,7 @@ struct BenchArgs {
 }
 
 fn bench_cmd(a: BenchArgs) -> Result<()> {
+    a.scene.check_size()?;
     let modes = if a.modes.is_empty() { TraceMode::available_modes() } else { a.modes };
     if let Some(obj) = a.obj {
         use anyhow::Context;
@@ -221,22 +232,25 @@ struct AccuracyArgs {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Some(Command::Render(a)) => render_cmd::run(&render_cmd::RenderOptions {
-            scene: a.scene.scene,
-            width: a.scene.width,
-            height: a.scene.height,
-            threads: a.threads,
-            out: a.out,
-            aov_dir: a.aov_dir,
-            mode: a.mode,
-            triangle_test: a.triangle_test,
-            max_depth: a.max_depth,
-            tile_size: a.tile_size,
+        Some(Command::Render(a)) => a.scene.check_size().and_then(|()| {
+            render_cmd::run(&render_cmd::RenderOptions {
+                scene: a.scene.scene,
+                width: a.scene.width,
+                height: a.scene.height,
+                threads: a.threads,
+                out: a.out,
+                aov_dir: a.aov_dir,
+                mode: a.mode,
+                triangle_test: a.triangle_test,
+                max_depth: a.max_depth,
+                tile_size: a.tile_size,
+            })
         }),
         Some(Command::Bench(a)) => bench_cmd(a),
         Some(Command::Node(a)) => node::run_cli(a),
         None if cli.node.master.is_some() => node::run_cli(cli.node),
         Some(Command::Accuracy(a)) => {
+            a.scene.check_size()?;
             let tests =
                 if a.triangle_test.is_empty() { accuracy::TriangleTestKind::ALL.to_vec() } else { a.triangle_test };
             let r = accuracy::run(&accuracy::AccuracyOptions {

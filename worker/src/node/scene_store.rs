@@ -16,7 +16,10 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use rtrt_core::PreparedScene;
-use rtrt_proto::{content_hash_files, content_hash_scene_files, BuildStatsMsg, ContentHash, SceneFile, SceneRef};
+use rtrt_proto::{
+    content_hash_files, content_hash_scene_files, validate_rel_path, BuildStatsMsg, ContentHash, SceneFile, SceneRef,
+};
+use rtrt_scenes::{read_regular_file, relative_path, MAX_FILE_BYTES};
 
 /// Marker file written last into a cache entry: the entry is complete.
 const COMPLETE_MARKER: &str = ".complete";
@@ -62,35 +65,40 @@ pub fn cached_hashes(cache_dir: &Path) -> Vec<ContentHash> {
         .collect()
 }
 
-/// The `rtrt_scenes` spec string for `spec` under `root`.
-fn spec_under(root: &Path, spec: &SceneRef) -> String {
-    match spec {
+/// The `rtrt_scenes` spec string for `spec` under `root`. A path from the
+/// master must be a safe relative path (no `..`, not absolute), so it
+/// names a file under `root`; the loader then keeps every file the scene
+/// names inside `root` too.
+fn spec_under(root: &Path, spec: &SceneRef) -> Result<String, String> {
+    let checked =
+        |rel: &str| validate_rel_path(rel).map(|()| root.join(rel)).map_err(|e| format!("the master's scene: {e}"));
+    Ok(match spec {
         SceneRef::Builtin(name) => format!("builtin:{name}"),
-        SceneRef::Manifest { manifest_rel, name } => format!("{}:{name}", root.join(manifest_rel).display()),
-        SceneRef::Obj { rel } => root.join(rel).display().to_string(),
-    }
+        SceneRef::Manifest { manifest_rel, name } => format!("{}:{name}", checked(manifest_rel)?.display()),
+        SceneRef::Obj { rel } => checked(rel)?.display().to_string(),
+    })
 }
 
 /// The path of `spec`'s main file under `root` (none for builtins).
 fn main_file(root: &Path, spec: &SceneRef) -> Option<PathBuf> {
-    match spec {
-        SceneRef::Builtin(_) => None,
-        SceneRef::Manifest { manifest_rel, .. } => Some(root.join(manifest_rel)),
-        SceneRef::Obj { rel } => Some(root.join(rel)),
-    }
+    let rel = match spec {
+        SceneRef::Builtin(_) => return None,
+        SceneRef::Manifest { manifest_rel, .. } => manifest_rel,
+        SceneRef::Obj { rel } => rel,
+    };
+    validate_rel_path(rel).ok().map(|()| root.join(rel))
 }
 
 /// The content hash of the files loading `spec` under `root` would read, or
 /// `None` if they cannot be listed, read, or do not all lie under `root`.
 fn local_hash(root: &Path, spec: &SceneRef) -> Option<ContentHash> {
-    let files = rtrt_scenes::scene_files(&spec_under(root, spec)).ok()?;
-    let root = root.canonicalize().ok()?;
-    let mut pairs = Vec::with_capacity(files.len());
+    let files = rtrt_scenes::scene_files_in(&spec_under(root, spec).ok()?, root).ok()?;
+    let mut pairs: Vec<(String, Vec<u8>)> = Vec::with_capacity(files.len());
     for f in files {
-        let f = f.canonicalize().ok()?;
-        let rel = f.strip_prefix(&root).ok()?;
-        let rel: Vec<String> = rel.components().map(|c| c.as_os_str().to_string_lossy().into_owned()).collect();
-        pairs.push((rel.join("/"), std::fs::read(&f).ok()?));
+        let rel = relative_path(root, &f)?;
+        if !pairs.iter().any(|(r, _)| *r == rel) {
+            pairs.push((rel, read_regular_file(&f, MAX_FILE_BYTES).ok()?));
+        }
     }
     Some(content_hash_files(&pairs))
 }
@@ -98,7 +106,7 @@ fn local_hash(root: &Path, spec: &SceneRef) -> Option<ContentHash> {
 /// Loads and builds `spec` under `root`.
 fn load_and_build(root: &Path, spec: &SceneRef, hash: ContentHash) -> Result<BuiltScene, String> {
     let t0 = Instant::now();
-    let loaded = rtrt_scenes::load_scene(&spec_under(root, spec)).map_err(|e| e.to_string())?;
+    let loaded = rtrt_scenes::load_scene_in(&spec_under(root, spec)?, root).map_err(|e| e.to_string())?;
     let load_ms = t0.elapsed().as_secs_f64() * 1e3;
     let t1 = Instant::now();
     let scene = PreparedScene::build(loaded.desc).map_err(|e| e.to_string())?;
@@ -236,5 +244,43 @@ mod tests {
         assert!(receive_into_cache(&cache, &spec, hash, bad).is_err());
         assert!(!cache.parent().unwrap().join("escape.obj").exists());
         let _ = std::fs::remove_dir_all(&cache);
+    }
+
+    #[test]
+    fn received_files_cannot_reach_outside_the_cache() {
+        let base = std::env::temp_dir().join(format!("rtrt-store-test-outside-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&base);
+        let (outside, cache) = (base.join("outside"), base.join("cache"));
+        std::fs::create_dir_all(&outside).unwrap();
+        let far_obj = outside.join("far.obj");
+        std::fs::write(&far_obj, OBJ).unwrap();
+        let far_png = outside.join("far.png");
+        image::RgbImage::from_pixel(2, 2, image::Rgb([255, 0, 0])).save(&far_png).unwrap();
+        let file = |rel: &str, text: String| SceneFile { rel_path: rel.into(), bytes: text.into_bytes() };
+
+        // A manifest whose entry names a model outside the cache entry.
+        let files = vec![file("scenes.toml", format!("[[scene]]\nname = \"s\"\nfile = \"{}\"\n", far_obj.display()))];
+        let spec = SceneRef::Manifest { manifest_rel: "scenes.toml".into(), name: "s".into() };
+        let err = receive_into_cache(&cache, &spec, content_hash_scene_files(&files), files).unwrap_err();
+        assert!(err.contains("far.obj") && err.contains("outside"), "{err}");
+
+        // A material naming a texture outside: the scene loads without it.
+        let files = vec![
+            file("m.obj", format!("mtllib m.mtl\n{OBJ}vt 0 0\nvt 1 0\nvt 0 1\nusemtl a\nf 1/1 2/2 3/3\n")),
+            file("m.mtl", format!("newmtl a\nmap_Kd {}\n", far_png.display())),
+        ];
+        let spec = SceneRef::Obj { rel: "m.obj".into() };
+        let built = receive_into_cache(&cache, &spec, content_hash_scene_files(&files), files).unwrap();
+        assert!(built.scene.textures.is_empty(), "the outside texture was read");
+
+        // A scene reference that is itself a path out of the cache.
+        for rel in [far_obj.display().to_string(), "../outside/far.obj".into()] {
+            let spec = SceneRef::Obj { rel };
+            let files = vec![file("x.obj", OBJ.into())];
+            assert!(receive_into_cache(&cache, &spec, content_hash_scene_files(&files), files).is_err());
+            let hash = content_hash_scene_files(&[]);
+            assert!(!matches!(load_local(&cache, Some(&outside), &spec, None, hash), Ok(LocalLoad::Built(_))));
+        }
+        let _ = std::fs::remove_dir_all(&base);
     }
 }
