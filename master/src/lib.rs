@@ -21,6 +21,7 @@ pub mod assembler;
 pub mod camera_path;
 pub mod config;
 pub mod display;
+pub mod gate;
 pub mod local_workers;
 pub mod queue;
 pub mod scene;

@@ -35,6 +35,7 @@ use tracing::{debug, info, warn};
 use crate::assembler::FrameAssembler;
 use crate::camera_path::CameraPath;
 use crate::config::{CameraChoice, Config, ShownFrame};
+use crate::gate::{accept_error_pause, Gate, Pass};
 use crate::queue::{tiles_for, Completion, FrameId, JobId, Tile, TileQueue, WorkerId};
 use crate::scene::ServedScene;
 use crate::stats::{ResultBytes, Stats};
@@ -413,8 +414,12 @@ impl Shared {
     }
 }
 
-/// Accepts workers until `shared.stop` fires; each gets its own task.
+/// Accepts workers until `shared.stop` fires; each gets its own task. A
+/// connection the [`Gate`] turns away is closed before a byte is read.
 pub(crate) async fn accept_loop(listener: TcpListener, shared: Arc<Shared>, tracker: TaskTracker) {
+    let gate = Arc::new(Gate::default());
+    let mut errors_in_a_row = 0u32;
+    let mut turned_away = 0u64;
     loop {
         let accepted = tokio::select! {
             _ = shared.stop.cancelled() => break,
@@ -422,14 +427,38 @@ pub(crate) async fn accept_loop(listener: TcpListener, shared: Arc<Shared>, trac
         };
         match accepted {
             Ok((stream, peer)) => {
+                if errors_in_a_row > 0 {
+                    info!("accepting again after {errors_in_a_row} failed accepts");
+                    errors_in_a_row = 0;
+                }
+                let pass = match gate.admit(peer.ip(), Instant::now()) {
+                    Ok(p) => p,
+                    Err(why) => {
+                        // Said once per power of two, so a flood does not flood the log too.
+                        turned_away += 1;
+                        if turned_away.is_power_of_two() {
+                            warn!(%peer, "turned away an unauthenticated connection ({why:?}; {turned_away} so far)");
+                        }
+                        shared.lock().stats.rejected_peers += 1;
+                        continue;
+                    }
+                };
                 let _ = stream.set_nodelay(true);
                 let shared = shared.clone();
-                tracker.spawn(async move { serve(stream, peer, shared).await });
+                tracker.spawn(async move { serve(stream, peer, pass, shared).await });
             }
             Err(e) => {
-                // E.g. out of file descriptors: back off instead of spinning.
-                warn!("accept failed: {e}");
-                tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+                // E.g. out of file descriptors: pause longer each time
+                // instead of spinning, and say so once per run of errors.
+                if errors_in_a_row == 0 {
+                    warn!("accept failed: {e}; pausing until it works again");
+                }
+                let pause = accept_error_pause(errors_in_a_row);
+                errors_in_a_row = errors_in_a_row.saturating_add(1);
+                tokio::select! {
+                    _ = shared.stop.cancelled() => break,
+                    _ = tokio::time::sleep(pause) => {}
+                }
             }
         }
     }
@@ -448,22 +477,32 @@ enum ConnEnd {
 }
 
 /// One worker connection, from handshake to goodbye.
-async fn serve(mut stream: TcpStream, peer: SocketAddr, shared: Arc<Shared>) {
+async fn serve(mut stream: TcpStream, peer: SocketAddr, pass: Pass, shared: Arc<Shared>) {
     let id_source = &shared.next_id;
     let handshake = tokio::select! {
         _ = shared.stop.cancelled() => return,
-        r = server_handshake(&mut stream, &shared.token, DEFAULT_HANDSHAKE_TIMEOUT, |_| {
-            Ok(id_source.fetch_add(1, Ordering::Relaxed))
-        }) => r,
+        r = async {
+            // An address whose proofs failed waits before it is answered.
+            tokio::time::sleep(pass.delay).await;
+            server_handshake(&mut stream, &shared.token, DEFAULT_HANDSHAKE_TIMEOUT, |_| {
+                Ok(id_source.fetch_add(1, Ordering::Relaxed))
+            })
+            .await
+        } => r,
     };
     let (hello, wid) = match handshake {
         Ok(v) => v,
         Err(e) => {
+            if matches!(e, ProtoError::AuthFailed) {
+                pass.failed(Instant::now());
+            }
             warn!(%peer, "refused a peer: {e}");
             shared.lock().stats.rejected_peers += 1;
             return;
         }
     };
+    pass.succeeded();
+    drop(pass);
     let id = WorkerId::from(wid);
     let threads = hello.threads.clamp(1, 1024) as usize;
     info!(%peer, worker = id, name = %hello.name, threads, simd = %hello.simd, "worker joined");

@@ -24,6 +24,11 @@ use crate::error::{ProtoError, Result};
 /// Checked on both send and receive, before allocating.
 pub const MAX_FRAME_BYTES: u32 = 16 * 1024 * 1024;
 
+/// Largest payload a frame may carry before the peer is authenticated
+/// (8 KiB): a handshake message is far smaller, so an unauthenticated peer
+/// can make the other side hold only this much per connection.
+pub const MAX_HANDSHAKE_FRAME_BYTES: u32 = 8 * 1024;
+
 /// Bytes of the length prefix.
 pub const FRAME_HEADER_BYTES: usize = 4;
 
@@ -217,6 +222,12 @@ async fn read_full<R: AsyncRead + Unpin>(r: &mut R, buf: &mut [u8]) -> Result<us
 /// Not cancel-safe: if the future is dropped mid-frame the stream is out of
 /// step. Use [`FrameCodec`] where messages are awaited inside `select!`.
 pub async fn read_frame<R: AsyncRead + Unpin>(r: &mut R) -> Result<Vec<u8>> {
+    read_frame_limited(r, MAX_FRAME_BYTES).await
+}
+
+/// [`read_frame`] with a lower limit `max` on the payload (checked before
+/// allocating), e.g. [`MAX_HANDSHAKE_FRAME_BYTES`] before authentication.
+pub async fn read_frame_limited<R: AsyncRead + Unpin>(r: &mut R, max: u32) -> Result<Vec<u8>> {
     let mut prefix = [0u8; FRAME_HEADER_BYTES];
     let got = read_full(r, &mut prefix).await?;
     if got == 0 {
@@ -225,7 +236,11 @@ pub async fn read_frame<R: AsyncRead + Unpin>(r: &mut R) -> Result<Vec<u8>> {
     if got < FRAME_HEADER_BYTES {
         return Err(ProtoError::Truncated { expected: FRAME_HEADER_BYTES as u64, got: got as u64 });
     }
-    let len = check_len(u32::from_le_bytes(prefix))?;
+    let claimed = u32::from_le_bytes(prefix);
+    if claimed > max.min(MAX_FRAME_BYTES) {
+        return Err(ProtoError::TooLarge { len: u64::from(claimed), max: u64::from(max.min(MAX_FRAME_BYTES)) });
+    }
+    let len = claimed as usize;
     let mut payload = vec![0u8; len];
     let got = read_full(r, &mut payload).await?;
     if got < len {

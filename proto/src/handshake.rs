@@ -10,7 +10,7 @@ use tokio::io::{AsyncRead, AsyncWrite};
 
 use crate::auth::{new_nonce, prove, verify};
 use crate::error::{ProtoError, Result};
-use crate::framing::{decode_payload, read_frame, read_msg, write_msg};
+use crate::framing::{decode_payload, read_frame_limited, write_msg, MAX_HANDSHAKE_FRAME_BYTES};
 use crate::messages::{MasterMsg, WorkerHello, WorkerMsg, PROTOCOL_VERSION};
 
 /// A sensible deadline for a whole handshake (10 s).
@@ -31,14 +31,14 @@ pub async fn client_handshake<S: AsyncRead + AsyncWrite + Unpin>(
 ) -> Result<u32> {
     let exchange = async {
         write_msg(stream, &WorkerMsg::Hello(hello.clone())).await?;
-        let nonce = match read_msg::<MasterMsg, _>(stream).await? {
+        let nonce = match read_small::<MasterMsg, _>(stream).await? {
             MasterMsg::Challenge { nonce } => nonce,
             MasterMsg::Reject { reason } => return Err(ProtoError::Rejected { reason }),
             other => return Err(ProtoError::Unexpected { expected: "Challenge", got: other.kind().into() }),
         };
         let mac = prove(token, &nonce, &hello.name);
         write_msg(stream, &WorkerMsg::Proof { mac }).await?;
-        match read_msg::<MasterMsg, _>(stream).await? {
+        match read_small::<MasterMsg, _>(stream).await? {
             MasterMsg::Accept { worker_id } => Ok(worker_id),
             MasterMsg::Reject { reason } => Err(ProtoError::Rejected { reason }),
             other => Err(ProtoError::Unexpected { expected: "Accept or Reject", got: other.kind().into() }),
@@ -68,7 +68,7 @@ where
     F: FnOnce(&WorkerHello) -> Result<u32, String>,
 {
     let exchange = async {
-        let payload = read_frame(stream).await?;
+        let payload = read_frame_limited(stream, MAX_HANDSHAKE_FRAME_BYTES).await?;
         let hello = match decode_payload::<WorkerMsg>(&payload) {
             Ok(WorkerMsg::Hello(hello)) => hello,
             Ok(other) => {
@@ -94,7 +94,7 @@ where
         }
         let nonce = new_nonce();
         write_msg(stream, &MasterMsg::Challenge { nonce }).await?;
-        let mac = match read_msg::<WorkerMsg, _>(stream).await? {
+        let mac = match read_small::<WorkerMsg, _>(stream).await? {
             WorkerMsg::Proof { mac } => mac,
             other => {
                 let got = other.kind();
@@ -118,6 +118,11 @@ where
         }
     };
     tokio::time::timeout(timeout, exchange).await.map_err(|_| ProtoError::Timeout("handshake"))?
+}
+
+/// One handshake message, at most [`MAX_HANDSHAKE_FRAME_BYTES`] long.
+async fn read_small<T: serde::de::DeserializeOwned, R: AsyncRead + Unpin>(r: &mut R) -> Result<T> {
+    decode_payload(&read_frame_limited(r, MAX_HANDSHAKE_FRAME_BYTES).await?)
 }
 
 fn version_reason(theirs: u32) -> String {

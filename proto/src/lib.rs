@@ -33,8 +33,8 @@ pub mod scene_files;
 pub use aovs::{decode_plane, encode_plane, AovPlanes};
 pub use error::{ProtoError, Result};
 pub use framing::{
-    decode_payload, encode_frame, encode_payload, frame_len, read_frame, read_msg, write_msg, FrameCodec,
-    FRAME_HEADER_BYTES, MAX_FRAME_BYTES,
+    decode_payload, encode_frame, encode_payload, frame_len, read_frame, read_frame_limited, read_msg, write_msg,
+    FrameCodec, FRAME_HEADER_BYTES, MAX_FRAME_BYTES, MAX_HANDSHAKE_FRAME_BYTES,
 };
 pub use handshake::{client_handshake, server_handshake, DEFAULT_HANDSHAKE_TIMEOUT};
 pub use hash::{content_hash_builtin, content_hash_files, content_hash_scene_files, pixels_hash, ContentHash};

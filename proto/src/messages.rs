@@ -111,9 +111,14 @@ pub struct WorkerHello {
     pub threads: u32,
     /// Widest SIMD level the worker runs, e.g. `"avx512"`, `"avx2"`, `"neon"`, for display.
     pub simd: String,
-    /// Scenes already in the worker's cache, so the master can skip sending files.
+    /// Scenes already in the worker's cache, so the master can skip sending
+    /// files; at most [`MAX_HELLO_CACHED_SCENES`], so the hello fits in
+    /// [`crate::MAX_HANDSHAKE_FRAME_BYTES`].
     pub cached_scenes: Vec<ContentHash>,
 }
+
+/// Most cached scenes a [`WorkerHello`] lists.
+pub const MAX_HELLO_CACHED_SCENES: usize = 128;
 
 /// Messages the master sends to a worker.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

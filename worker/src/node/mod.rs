@@ -324,7 +324,10 @@ async fn session(
         name: config.name.clone(),
         threads: config.threads as u32,
         simd: simd_name().into(),
-        cached_scenes: scene_store::cached_hashes(&config.cache_dir),
+        cached_scenes: scene_store::cached_hashes(&config.cache_dir)
+            .into_iter()
+            .take(rtrt_proto::MAX_HELLO_CACHED_SCENES)
+            .collect(),
     };
     let worker_id = match client_handshake(&mut stream, &hello, &config.token, DEFAULT_HANDSHAKE_TIMEOUT).await {
         Ok(id) => id,

@@ -1,0 +1,112 @@
+//! What a peer that has not proved the token can cost the master: a real
+//! master on loopback, hand-made hostile connections, and a real worker
+//! that must still get through.
+
+use std::time::{Duration, Instant};
+
+use rtrt_master::gate::{MAX_BACKOFF, MAX_UNAUTHENTICATED_PER_ADDRESS};
+use rtrt_master::{CameraChoice, Config, RunSummary};
+use rtrt_worker::node::{self, NodeConfig, NodeError};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::TcpStream;
+use tokio_util::sync::CancellationToken;
+
+const TOKEN: &str = "test-token-0123456789";
+
+struct Master {
+    addr: String,
+    handle: tokio::task::JoinHandle<anyhow::Result<RunSummary>>,
+}
+
+async fn start_master(frames: u64) -> Master {
+    let mut cfg = Config::new("builtin:cornell", TOKEN);
+    (cfg.width, cfg.height, cfg.frames, cfg.camera) = (64, 64, Some(frames), CameraChoice::Static);
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap().to_string();
+    let handle = tokio::spawn(rtrt_master::run(cfg, listener, CancellationToken::new()));
+    Master { addr, handle }
+}
+
+fn worker(addr: &str, token: &str, cache: &std::path::Path) -> NodeConfig {
+    let mut c = NodeConfig::new(addr, token);
+    (c.threads, c.cache_dir, c.retry_for) = (1, cache.to_path_buf(), Duration::from_secs(10));
+    c
+}
+
+async fn finish(m: Master) -> RunSummary {
+    tokio::time::timeout(Duration::from_secs(60), m.handle).await.expect("in time").unwrap().expect("run succeeds")
+}
+
+/// Whether the master closes `s` within `within` (reading nothing back but EOF or a reset).
+async fn closed_within(s: &mut TcpStream, within: Duration) -> bool {
+    let mut buf = [0u8; 256];
+    loop {
+        match tokio::time::timeout(within, s.read(&mut buf)).await {
+            Err(_) => return false,
+            Ok(Ok(0)) | Ok(Err(_)) => return true,
+            // A Reject frame may come first.
+            Ok(Ok(_)) => continue,
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_large_frame_before_authentication_is_refused_at_once() {
+    let m = start_master(2).await;
+    // 15 MiB is under the frame limit of an authenticated peer, far over a handshake's.
+    let mut big = TcpStream::connect(&m.addr).await.unwrap();
+    big.write_all(&(15u32 << 20).to_le_bytes()).await.unwrap();
+    big.write_all(&[0u8; 1024]).await.unwrap();
+    assert!(closed_within(&mut big, Duration::from_secs(2)).await, "the master waited for 15 MiB");
+    let cache = tempfile::tempdir().unwrap();
+    let w = tokio::spawn(node::run(worker(&m.addr, TOKEN, cache.path()), CancellationToken::new()));
+    let summary = finish(m).await;
+    assert_eq!(summary.frames, 2);
+    assert!(summary.stats["rejected_peers"].as_u64().unwrap() >= 1);
+    w.await.unwrap().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn unauthenticated_connections_are_capped_per_address() {
+    let m = start_master(2).await;
+    let mut idle = Vec::new();
+    for _ in 0..MAX_UNAUTHENTICATED_PER_ADDRESS {
+        idle.push(TcpStream::connect(&m.addr).await.unwrap());
+    }
+    // Give the master time to take them all in.
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let mut over = TcpStream::connect(&m.addr).await.unwrap();
+    assert!(closed_within(&mut over, Duration::from_secs(2)).await, "a connection over the cap was kept");
+    // Those held are closed by the handshake deadline at the latest; a real
+    // worker from the same address gets in once they are gone.
+    drop(idle);
+    let cache = tempfile::tempdir().unwrap();
+    let w = tokio::spawn(node::run(worker(&m.addr, TOKEN, cache.path()), CancellationToken::new()));
+    let summary = finish(m).await;
+    assert_eq!(summary.frames, 2);
+    w.await.unwrap().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn failed_proofs_slow_the_next_guess_and_an_honest_worker_still_joins() {
+    let m = start_master(2).await;
+    let cache = tempfile::tempdir().unwrap();
+    let start = Instant::now();
+    for _ in 0..4 {
+        let bad = node::run(worker(&m.addr, "not-the-token", cache.path()), CancellationToken::new());
+        match tokio::time::timeout(Duration::from_secs(20), bad).await.unwrap() {
+            Err(NodeError::Rejected(reason)) => assert!(reason.contains("authentication"), "{reason}"),
+            other => panic!("expected a rejection, got {other:?}"),
+        }
+    }
+    // Waits of up to 100, 200 and 400 ms before the second, third and fourth
+    // guess (without them, four guesses take a few milliseconds).
+    let took = start.elapsed();
+    assert!(took >= Duration::from_millis(300), "four guesses in {took:?}: no back-off");
+    assert!(took < MAX_BACKOFF * 4, "{took:?}");
+    let w = tokio::spawn(node::run(worker(&m.addr, TOKEN, cache.path()), CancellationToken::new()));
+    let summary = finish(m).await;
+    assert_eq!(summary.frames, 2);
+    assert!(summary.stats["rejected_peers"].as_u64().unwrap() >= 4);
+    w.await.unwrap().unwrap();
+}
