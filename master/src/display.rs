@@ -4,7 +4,8 @@
 //! there; the tokio runtime lives on other threads and talks to it through
 //! channels (frames and rates in) and the [`SharedCamera`] (camera out).
 //! The title shows frames per second, wire megabytes per second and the
-//! number of workers, as in the paper's video.
+//! number of workers, as in the paper's video, and the name of a worker
+//! the oldest frame has been waiting for.
 //!
 //! Controls: W/S or Up/Down move forward/back, A/D move sideways, Q/E move
 //! down/up, Left/Right turn, dragging with the left mouse button looks
@@ -95,8 +96,9 @@ impl Display {
                 }
             }
             if let Some(r) = rates.try_iter().last() {
+                let held = r.holding_back.map_or_else(String::new, |h| format!(" - waiting for {}", h.name));
                 self.window.set_title(&format!(
-                    "rtrt - {:.1} fps - {:.2} MB/s - {} worker{}",
+                    "rtrt - {:.1} fps - {:.2} MB/s - {} worker{}{held}",
                     r.fps,
                     r.wire_mb_per_s,
                     r.workers,

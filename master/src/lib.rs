@@ -97,20 +97,21 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
                 let rates = (now - last_stats >= stats_interval).then(|| {
                     last_stats = now;
                     hub.sync_paces(now);
-                    hub.stats.tick(now)
+                    let mut r = hub.stats.tick(now);
+                    r.holding_back = hub.holding_back(now);
+                    r
                 });
                 let extra = (hub.stats.frames(), hub.stats.lost_jobs, hub.stats.tiles_unchanged, hub.stats.tiles);
-                let holding = rates.and_then(|_| hub.holding_back(now));
-                (expired, copy_due, rates, (extra, holding))
+                (expired, copy_due, rates, extra)
             };
             if expired > 0 || copy_due {
                 ticker_shared.bump();
             }
             if let Some(r) = rates {
-                let ((frames, lost, unchanged, tiles), holding) = extra;
-                let holding_back = holding.map_or_else(
+                let (frames, lost, unchanged, tiles) = extra;
+                let holding_back = r.holding_back.as_ref().map_or_else(
                     || "-".to_string(),
-                    |(id, name, age)| format!("{name} (worker {id}, oldest job {} ms)", age.as_millis()),
+                    |h| format!("{} (worker {}, job out {} ms)", h.name, h.worker, h.held_ms),
                 );
                 let p = r.per_frame.unwrap_or_default();
                 let bound = |b: Option<f64>| b.map_or_else(|| "-".to_string(), |v| format!("{v:.0}"));

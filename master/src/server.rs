@@ -38,7 +38,7 @@ use crate::config::{CameraChoice, Config, ShownFrame};
 use crate::gate::{accept_error_pause, Gate, Pass};
 use crate::queue::{tiles_for, Completion, FrameId, JobId, Tile, TileQueue, WorkerId};
 use crate::scene::ServedScene;
-use crate::stats::{ResultBytes, Stats};
+use crate::stats::{HoldingBack, ResultBytes, Stats};
 use crate::window::JobWindow;
 
 /// The scene handle used on the wire (one scene per run).
@@ -342,10 +342,11 @@ impl Hub {
         }
     }
 
-    /// The worker holding the oldest frame back, by name, and for how long.
-    pub(crate) fn holding_back(&self, now: Instant) -> Option<(WorkerId, String, std::time::Duration)> {
-        let (id, age) = self.queue.holding_back(now)?;
-        Some((id, self.stats.worker_name(id).unwrap_or("?").to_string(), age))
+    /// The worker holding the oldest frame back, if one is.
+    pub(crate) fn holding_back(&self, now: Instant) -> Option<HoldingBack> {
+        let (worker, age) = self.queue.holding_back(now)?;
+        let name = self.stats.worker_name(worker).unwrap_or("?").to_string();
+        Some(HoldingBack { worker, name, held_ms: age.as_millis() as u64 })
     }
 
     /// Per-tick housekeeping: takes back expired leases.

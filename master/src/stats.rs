@@ -166,8 +166,19 @@ impl PerFrame {
     }
 }
 
+/// The worker the oldest frame in flight waits for.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct HoldingBack {
+    /// Its id.
+    pub worker: WorkerId,
+    /// The name it announced.
+    pub name: String,
+    /// How long it has held the job the frame waits for, milliseconds.
+    pub held_ms: u64,
+}
+
 /// The numbers of the last second, for the log and the window title.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Rates {
     /// Frames per second.
     pub fps: f64,
@@ -180,6 +191,9 @@ pub struct Rates {
     /// Bytes per frame and link bounds of the frames shown in the interval
     /// (`None` if none was).
     pub per_frame: Option<PerFrame>,
+    /// The worker holding the oldest frame back: one whose job of it has been
+    /// out for several median turnarounds (`None` if none is).
+    pub holding_back: Option<HoldingBack>,
 }
 
 /// The value at quantile `q` (0..=1) of `sorted` (nearest rank).
@@ -325,6 +339,7 @@ impl Stats {
                 self.raw_bytes - last.raw,
                 self.message_bytes - last.message,
             ),
+            holding_back: None,
         }
     }
 

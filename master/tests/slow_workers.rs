@@ -314,10 +314,13 @@ async fn hoarding_peer_is_outrun_by_copies() {
 async fn hoarding_peer_loses_its_leases_and_is_demoted() {
     // No copies: only per-job leases free what it sits on, although it
     // returns a result more often than a lease lasts.
+    let (rates_tx, rates) = std::sync::mpsc::channel();
     let (s, received) = run_with_hoarder(
         |c| {
             c.policy.lease_timeout = Duration::from_secs(1);
             c.policy.max_speculative = 0;
+            c.rates_sink = Some(rates_tx);
+            c.stats_interval = Duration::from_millis(100);
         },
         6,
         Duration::from_millis(2500),
@@ -328,4 +331,8 @@ async fn hoarding_peer_loses_its_leases_and_is_demoted() {
     assert!(s["lost_jobs"].as_u64().unwrap() >= 1, "{s}");
     assert_eq!(s["duplicates_sent"], 0, "{s}");
     assert_hoarder_kept_small(&s, received);
+    // The once-a-second figures (here ten a second), which the log and the
+    // window title show, named it while a frame waited for it.
+    let named: Vec<_> = rates.try_iter().filter_map(|r| r.holding_back).collect();
+    assert!(named.iter().any(|h| h.name == "hoarder"), "{named:?}");
 }
