@@ -48,8 +48,8 @@ pub struct Args {
     /// anything is loaded or opened.
     #[arg(long, default_value_t = rtrt_worker::image_size::DEFAULT_MAX_PIXELS)]
     pub max_pixels: u64,
-    /// Tile edge in pixels (one job per tile); the default's reason is at
-    /// [`DEFAULT_TILE_SIZE`].
+    /// Tile edge in pixels (one job per tile). Smaller tiles share a frame
+    /// out more finely but cost more messages and wakeups per frame.
     #[arg(long, default_value_t = DEFAULT_TILE_SIZE)]
     pub tile_size: u32,
     /// Reflection bounces after the primary hit.
@@ -71,8 +71,8 @@ pub struct Args {
     /// overriding --mode for that worker; for testing mixed clusters.
     #[arg(long, value_name = "M,M,...", value_delimiter = ',')]
     pub local_worker_modes: Vec<TraceMode>,
-    /// Trace mode requested from workers: single, packet4, packet8, packet16 or
-    /// auto (the fastest the worker's CPU runs; a mode it lacks falls back).
+    /// Trace mode requested from workers: single, packet4, packet8, packet16,
+    /// large or auto (the fastest the worker's CPU runs; a mode it lacks falls back).
     /// The pixels are the same in every mode.
     #[arg(long, default_value = "auto")]
     pub mode: TraceMode,
@@ -102,7 +102,10 @@ pub struct Args {
     /// scene camera's up axis through its look-at point.
     #[arg(long, default_value_t = DEFAULT_ORBIT_DEG)]
     pub orbit_deg: f32,
-    /// Write the last frame to this PNG file at exit.
+    /// Write the last frame to this file at exit; the extension picks the
+    /// format: PNG (.png), JPEG (.jpg, .jpeg), PPM (.ppm), BMP (.bmp) or
+    /// OpenEXR (.exr: linear float, with the AOVs as channels Z, N.X, N.Y,
+    /// N.Z when --aov-dir is given too). Checked before anything starts.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
     /// Write the last frame's AOVs at exit: DIR/depth.pfm (primary-hit
@@ -299,6 +302,14 @@ impl Config {
             && u64::from(args.tile_size) * u64::from(args.tile_size) > rtrt_proto::MAX_AOV_TILE_PIXELS
         {
             return Err("--tile-size is too large for --aov-dir".into());
+        }
+        if let Some(out) = &args.out {
+            rtrt_worker::image_out::OutputFormat::for_path(out)?;
+        }
+        if let Some(dir) = args.stats_json.as_deref().and_then(|p| p.parent()).filter(|d| !d.as_os_str().is_empty()) {
+            if !dir.is_dir() {
+                return Err(format!("--stats-json: the folder {} does not exist", dir.display()));
+            }
         }
         let camera = if let Some(path) = &args.camera_path {
             let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;

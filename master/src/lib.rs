@@ -31,6 +31,7 @@ pub mod window;
 
 use std::time::{Duration, Instant};
 
+use rtrt_worker::image_out::{self, OutputFormat, Planes};
 use tokio::net::TcpListener;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
@@ -47,19 +48,24 @@ pub struct RunSummary {
     pub frames: u64,
     /// The last frame shown.
     pub last_frame: Option<ShownFrame>,
+    /// Whether the run ended because every requested frame was shown (not
+    /// by `shutdown`).
+    pub all_frames_done: bool,
 }
 
 /// Serves `config.scene` to workers connecting to `listener` until
 /// `config.frames` frames are shown or `shutdown` fires; then dismisses the
 /// workers, writes `--stats-json`/`--out`/`--aov-dir` if configured, and returns.
 pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationToken) -> anyhow::Result<RunSummary> {
+    // A name that cannot be written is an error before any work, not after it.
+    let out_format = config.out.as_deref().map(OutputFormat::for_path).transpose().map_err(anyhow::Error::msg)?;
     let spec = config.scene.clone();
     let scene = tokio::task::spawn_blocking(move || scene::prepare(&spec))
         .await?
         .map_err(|e| anyhow::anyhow!("cannot load scene {}: {e}", config.scene))?;
     info!(
         scene = %scene.spec,
-        triangles = scene.triangles,
+        triangles_loaded = scene.triangles,
         files = scene.files.len(),
         hash = %scene.hash,
         addr = %listener.local_addr()?,
@@ -143,6 +149,7 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
         _ = shutdown.cancelled() => info!("shutting down"),
         _ = finished.cancelled() => info!("all frames done"),
     }
+    let all_frames_done = finished.is_cancelled();
     stop.cancel();
     tracker.close();
     if tokio::time::timeout(Duration::from_secs(5), tracker.wait()).await.is_err() {
@@ -157,13 +164,20 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
         let text = serde_json::to_string_pretty(&stats)?;
         std::fs::write(&path, text).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
     }
-    if let (Some(path), Some(f)) = (out, &last_frame) {
-        let (w, h) = (f.frame.width, f.frame.height);
-        let bytes: Vec<u8> = f.frame.pixels.as_flattened().to_vec();
-        let path2 = path.clone();
-        tokio::task::spawn_blocking(move || image::save_buffer(&path2, &bytes, w, h, image::ColorType::Rgb8))
-            .await?
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    if let (Some(path), Some(format), Some(f)) = (out, out_format, &last_frame) {
+        let frame = f.frame.clone();
+        tokio::task::spawn_blocking(move || {
+            let planes = Planes {
+                width: frame.width,
+                height: frame.height,
+                rgb: &frame.pixels,
+                depth: frame.depth.as_deref(),
+                normal: frame.normal.as_deref(),
+            };
+            image_out::write(&path, format, &planes)
+        })
+        .await?
+        .map_err(anyhow::Error::msg)?;
     }
     if let Some(dir) = aov_dir {
         match &last_frame {
@@ -174,7 +188,7 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
             None => warn!("no frame was finished: no AOVs to write to {}", dir.display()),
         }
     }
-    Ok(RunSummary { stats, frames, last_frame })
+    Ok(RunSummary { stats, frames, last_frame, all_frames_done })
 }
 
 /// Writes `frame`'s AOVs as `dir/depth.pfm` and `dir/normal.pfm`, with the
@@ -191,6 +205,11 @@ fn write_aovs(dir: &std::path::Path, frame: &assembler::Frame) -> anyhow::Result
         .with_context(|| format!("cannot write {}", dir.join("depth.pfm").display()))?;
     rtrt_worker::pfm::write_rgb(&dir.join("normal.pfm"), w, h, normal)
         .with_context(|| format!("cannot write {}", dir.join("normal.pfm").display()))?;
-    info!(dir = %dir.display(), frame = frame.id, "wrote the last frame's depth.pfm and normal.pfm");
+    info!(
+        depth = %dir.join("depth.pfm").display(),
+        normal = %dir.join("normal.pfm").display(),
+        frame = frame.id,
+        "wrote the last frame's AOVs"
+    );
     Ok(())
 }

@@ -128,6 +128,7 @@ fn real_main(args: Args) -> anyhow::Result<()> {
     } else {
         Vec::new()
     };
+    let headless = display.is_none();
     let run_shutdown = shutdown.clone();
     let handle = runtime.spawn(async move {
         let listener = tokio::net::TcpListener::from_std(std_listener)?;
@@ -150,7 +151,10 @@ fn real_main(args: Args) -> anyhow::Result<()> {
                 let Some(w) = w.upgrade() else { return };
                 let mut w = w.lock().unwrap_or_else(|e| e.into_inner());
                 let exited = w.exited();
-                if exited.len() == w.len() {
+                // After a stop (window closed, signal, frames done) the workers
+                // are dismissed and exit: that is no failure. A run whose frames
+                // are all done is told apart by its summary below.
+                if exited.len() == w.len() && !stop.is_cancelled() {
                     for (pid, status) in exited {
                         tracing::error!(pid, %status, "local worker exited");
                     }
@@ -162,7 +166,8 @@ fn real_main(args: Args) -> anyhow::Result<()> {
     }
     let summary = runtime.block_on(handle);
     workers_stop.cancel();
-    if all_local_died.load(std::sync::atomic::Ordering::SeqCst) {
+    let frames_done = matches!(&summary, Ok(Ok(s)) if s.all_frames_done);
+    if all_local_died.load(std::sync::atomic::Ordering::SeqCst) && !frames_done {
         anyhow::bail!("all {local} local workers exited; see the log above (is the rtrt-worker binary current?)");
     }
     for w in in_process_workers {
@@ -170,6 +175,9 @@ fn real_main(args: Args) -> anyhow::Result<()> {
     }
     let summary = summary??;
     info!(frames = summary.frames, "done");
+    if headless {
+        print!("{}", rtrt_master::stats::summary_text(&summary.stats));
+    }
     if summary.stats["verify_mismatches"].as_u64().unwrap_or(0) > 0 {
         warn!("verification found mismatching tiles");
     }

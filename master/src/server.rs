@@ -746,7 +746,7 @@ async fn connection_loop(
                 if scene_id != SCENE_ID {
                     return ConnEnd::Failed(format!("ready with unknown scene {scene_id}"));
                 }
-                info!(worker = id, name, triangles = stats.triangles, build_ms = stats.build_ms, "worker ready");
+                info!(worker = id, name, triangles_kept = stats.triangles, build_ms = stats.build_ms, "worker ready");
                 ready = true;
             }
             WorkerMsg::SceneError { message, .. } => {

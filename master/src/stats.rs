@@ -425,6 +425,38 @@ impl Stats {
     }
 }
 
+/// The few lines a headless run prints at its end, from a
+/// [`Stats::summary`] document: frames, frame rate, wire megabytes per
+/// second, and each worker's share of the tiles.
+pub fn summary_text(summary: &Value) -> String {
+    use std::fmt::Write;
+    let num = |v: &Value| v.as_f64().unwrap_or(0.0);
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "{} frames in {:.1} s: {:.1} fps, {:.2} MB/s of pixels over the wire ({:.1}x compression)",
+        summary["frames"].as_u64().unwrap_or(0),
+        num(&summary["seconds"]),
+        num(&summary["fps_mean"]),
+        num(&summary["wire_mb_per_s"]),
+        num(&summary["compression_ratio"]),
+    );
+    let workers = summary["workers"].as_array().map(Vec::as_slice).unwrap_or_default();
+    let total: f64 = workers.iter().map(|w| num(&w["tiles"])).sum();
+    for w in workers {
+        let tiles = num(&w["tiles"]);
+        let _ = writeln!(
+            o,
+            "  {:<16} {:>8} tiles {:>5.1} % {:>8.1} tiles/s",
+            w["name"].as_str().unwrap_or("?"),
+            tiles,
+            if total > 0.0 { 100.0 * tiles / total } else { 0.0 },
+            num(&w["tiles_per_s"]),
+        );
+    }
+    o
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -482,6 +514,10 @@ mod tests {
         assert_eq!(j["message_bytes_per_frame"], 150.0);
         assert!((j["link_bound_fps_1gbit"].as_f64().unwrap() - 125e6 / 150.0).abs() < 1e-6);
         assert!((j["link_bound_fps_100mbit"].as_f64().unwrap() - 12.5e6 / 150.0).abs() < 1e-6);
+        let text = summary_text(&j);
+        assert!(text.starts_with("5 frames in 2.0 s: 10.0 fps"), "{text}");
+        assert!(text.contains("a                       0 tiles   0.0 %"), "{text}");
+        assert!(text.contains("a                       5 tiles 100.0 %"), "{text}");
         let w = &j["workers"][1];
         assert_eq!(w["name"], "a");
         assert_eq!(w["tiles"], 5);

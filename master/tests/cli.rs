@@ -9,6 +9,10 @@
 //! * `camera_path_file_is_followed_and_bad_files_are_reported`
 //! * `aov_dir_matches_worker_render_byte_for_byte`
 //! * `ctrl_c_stops_master_and_local_workers`, `sigterm_stops_master_and_local_workers`
+//! * `finished_runs_exit_zero_with_a_summary`
+//! * `bad_output_names_fail_before_any_work`, `exr_output_holds_linear_rgb_and_aov_channels`
+//! * `worker_that_cannot_reach_its_master_exits_non_zero_and_says_why`
+//! * `help_lists_formats_and_modes_without_code_references`, `missing_scene_file_error_names_its_cause_once`
 
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -88,6 +92,137 @@ fn headless_run_writes_stats_and_png() {
     }
     let img = image::open(&png).unwrap();
     assert_eq!((img.width(), img.height()), (64, 48));
+}
+
+/// A run whose frames are all written exits 0 (the check for dead local
+/// workers must not mistake the dismissed workers of a finished run for
+/// crashed ones), and prints the summary: frames, rates, each worker's share.
+#[test]
+fn finished_runs_exit_zero_with_a_summary() {
+    if !have_worker() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    for run in 0..4 {
+        let out = small_run(dir.path())
+            .args(["--frames", "4", "--stats-json"])
+            .arg(dir.path().join("s.json"))
+            .arg("--out")
+            .arg(dir.path().join("l.png"))
+            .arg("--aov-dir")
+            .arg(dir.path().join("aov"))
+            .output()
+            .unwrap();
+        let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(out.status.success(), "run {run}: {:?}\n{stderr}", out.status);
+        assert!(stdout.starts_with("4 frames in "), "run {run}: {stdout}");
+        assert!(stdout.contains(" fps, ") && stdout.contains("MB/s"), "{stdout}");
+        assert_eq!(stdout.matches("local-").count(), 2, "one line per worker: {stdout}");
+        assert!(!stderr.contains("aov//"), "{stderr}");
+    }
+}
+
+#[test]
+fn bad_output_names_fail_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    for (out, says) in [
+        (dir.path().join("x.tif"), "cannot write .tif"),
+        (dir.path().join("x.hdr"), "OpenEXR (.exr"),
+        (dir.path().join("missing").join("x.png"), "does not exist"),
+    ] {
+        let start = Instant::now();
+        let o = small_run(dir.path()).args(["--frames", "2", "--out"]).arg(&out).output().unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{}", out.display());
+        assert!(stderr.contains(says), "{}: {stderr}", out.display());
+        assert!(!stderr.contains("started local worker"), "no worker is started: {stderr}");
+        assert!(!out.exists(), "no file is left behind");
+        assert!(start.elapsed() < Duration::from_secs(10));
+    }
+    let o = small_run(dir.path()).args(["--frames", "2", "--stats-json"]).arg(dir.path().join("no/s.json")).output();
+    let o = o.unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("does not exist"));
+    let worker = master_bin().with_file_name(format!("rtrt-worker{}", std::env::consts::EXE_SUFFIX));
+    if worker.is_file() {
+        let o = Command::new(&worker).args(["render", "--out"]).arg(dir.path().join("f.tif")).output().unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && stderr.contains("cannot write .tif"), "{stderr}");
+        assert!(!String::from_utf8_lossy(&o.stdout).contains("render "), "nothing was rendered");
+    }
+}
+
+#[test]
+fn exr_output_holds_linear_rgb_and_aov_channels() {
+    if !have_worker() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (exr_path, png_path) = (dir.path().join("l.exr"), dir.path().join("l.png"));
+    for (out, aov) in [(&exr_path, true), (&png_path, false)] {
+        let mut c = small_run(dir.path());
+        c.args(["--frames", "2", "--static-camera", "--out"]).arg(out);
+        if aov {
+            c.arg("--aov-dir").arg(dir.path().join("aov"));
+        }
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let img = exr::prelude::read_all_flat_layers_from_file(&exr_path).unwrap();
+    let layer = &img.layer_data[0];
+    assert_eq!((layer.size.0, layer.size.1), (64, 48));
+    let names: Vec<String> = layer.channel_data.list.iter().map(|c| c.name.to_string()).collect();
+    for n in ["R", "G", "B", "Z", "N.X", "N.Y", "N.Z"] {
+        assert!(names.iter().any(|c| c == n), "{n} in {names:?}");
+    }
+    let red = layer.channel_data.list.iter().find(|c| c.name.to_string() == "R").unwrap();
+    let red: Vec<f32> = red.sample_data.values_as_f32().collect();
+    let png = image::open(&png_path).unwrap().to_rgb8();
+    for (i, p) in png.pixels().enumerate() {
+        let want = rtrt_core::srgb::decode(p[0] as f32 / 255.0);
+        assert!((red[i] - want).abs() < 1e-6, "pixel {i}: linear {} vs sRGB {}", red[i], p[0]);
+    }
+}
+
+#[test]
+fn worker_that_cannot_reach_its_master_exits_non_zero_and_says_why() {
+    if !have_worker() {
+        return;
+    }
+    let worker = master_bin().with_file_name(format!("rtrt-worker{}", std::env::consts::EXE_SUFFIX));
+    let o = Command::new(worker)
+        .args(["--master", "127.0.0.1:1", "--token", "x", "--retry-for", "0.3"])
+        .env_remove("RUST_LOG")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{stderr}");
+    assert!(stderr.contains("cannot reach or join the master at 127.0.0.1:1"), "{stderr}");
+}
+
+#[test]
+fn help_lists_formats_and_modes_without_code_references() {
+    let o = Command::new(master_bin()).arg("--help").output().unwrap();
+    let help = String::from_utf8_lossy(&o.stdout);
+    for want in ["OpenEXR (.exr", "JPEG (.jpg", "PPM (.ppm)", "packet16, large or auto"] {
+        assert!(help.contains(want), "{want} missing from --help");
+    }
+    assert!(!help.contains("[`"), "no code references in --help");
+}
+
+#[test]
+fn missing_scene_file_error_names_its_cause_once() {
+    if !have_worker() {
+        return;
+    }
+    let worker = master_bin().with_file_name(format!("rtrt-worker{}", std::env::consts::EXE_SUFFIX));
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nothing.obj");
+    let mut c = Command::new(worker);
+    let o = c.args(["render", "--scene"]).arg(&missing).arg("--out").arg(dir.path().join("a.png")).output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(stderr.contains("nothing.obj"), "{stderr}");
+    assert_eq!(stderr.matches("os error 2").count(), 1, "{stderr}");
 }
 
 #[test]

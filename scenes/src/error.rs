@@ -10,13 +10,14 @@ use rtrt_core::SceneError;
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
     /// A file could not be opened or read (missing, unreadable).
-    #[error("{}: cannot read file: {source}", path.display())]
+    // The cause is in the message and deliberately not a `source`: error
+    // chains (`{:#}`) would print it twice.
+    #[error("{}: cannot read file: {cause}", path.display())]
     Io {
         /// The path handed to the operating system.
         path: PathBuf,
         /// What the operating system said.
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A file the scene names lies outside the scene root (by name or
     /// through a symbolic link), so it was neither read nor would be sent
@@ -55,13 +56,12 @@ pub enum LoadError {
         path: PathBuf,
     },
     /// The loaded scene failed [`rtrt_core::SceneDesc::validate`].
-    #[error("{}: invalid scene: {source}", path.display())]
+    #[error("{}: invalid scene: {cause}", path.display())]
     Invalid {
         /// The file (or builtin spec) the scene came from.
         path: PathBuf,
-        /// What `SceneDesc::validate` rejected.
-        #[source]
-        source: SceneError,
+        /// What `SceneDesc::validate` rejected (in the message, not a `source`, as for `Io`).
+        cause: SceneError,
     },
     /// `builtin:NAME` with a NAME this crate does not know, or bad arguments.
     #[error("unknown builtin scene `builtin:{name}` (known: {known})")]
@@ -108,8 +108,8 @@ pub enum LoadError {
 }
 
 impl LoadError {
-    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
-        LoadError::Io { path: path.to_path_buf(), source }
+    pub(crate) fn io(path: &Path, cause: std::io::Error) -> Self {
+        LoadError::Io { path: path.to_path_buf(), cause }
     }
 
     /// The error for a failed read of a file the scene needs.

@@ -174,7 +174,7 @@ fn load_confined(spec: &str, root: Option<&Path>) -> Result<LoadedScene, LoadErr
     loaded
         .desc
         .validate()
-        .map_err(|source| LoadError::Invalid { path: loaded.files.first().cloned().unwrap_or(origin), source })?;
+        .map_err(|cause| LoadError::Invalid { path: loaded.files.first().cloned().unwrap_or(origin), cause })?;
     loaded.stats.load_ms = start.elapsed().as_secs_f64() * 1e3;
     Ok(loaded)
 }

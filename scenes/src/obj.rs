@@ -165,7 +165,9 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
         return Err(LoadError::Empty { path: path.to_path_buf() });
     }
 
-    progress.set_message(format!("loading textures for {}", path.display()));
+    if parsed.iter().any(|pm| pm.map_kd.is_some()) {
+        progress.set_message(format!("loading textures for {}", path.display()));
+    }
     let mut cache = TextureCache::default();
     for pm in &parsed {
         let mut m = pm.to_material();

@@ -7,6 +7,7 @@
 
 pub mod accuracy;
 pub mod bench;
+pub mod image_out;
 pub mod image_size;
 pub mod node;
 pub mod pfm;

@@ -62,7 +62,9 @@ struct RenderArgs {
     /// Render threads (0 = one per core).
     #[arg(long, default_value_t = 0)]
     threads: usize,
-    /// Output PNG file.
+    /// Output image; the extension picks the format: PNG (.png), JPEG (.jpg, .jpeg), PPM (.ppm),
+    /// BMP (.bmp) or OpenEXR (.exr: linear float, with the AOVs as channels Z, N.X, N.Y, N.Z when
+    /// --aov-dir is given too).
     #[arg(long, default_value = "frame.png")]
     out: PathBuf,
     /// Also write depth.pfm (distance to the primary hit, +inf on a miss) and

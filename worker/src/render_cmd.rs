@@ -1,5 +1,6 @@
-//! `rtrt-worker render`: one image of a scene, to PNG (and AOVs).
+//! `rtrt-worker render`: one image of a scene, to an image file (and AOVs).
 
+use crate::image_out::{self, OutputFormat, Planes};
 use crate::{pfm, scene_setup};
 use anyhow::{bail, Context, Result};
 use rtrt_core::{render_image_in, thread_pool, Camera, RenderSettings, TraceMode, TriangleTestKind};
@@ -17,7 +18,7 @@ pub struct RenderOptions {
     pub height: u32,
     /// Render threads (0 = all cores).
     pub threads: usize,
-    /// Output PNG.
+    /// Output image; its extension chooses the format ([`OutputFormat`]).
     pub out: PathBuf,
     /// Directory for depth.pfm and normal.pfm, if wanted.
     pub aov_dir: Option<PathBuf>,
@@ -36,6 +37,7 @@ pub fn run(o: &RenderOptions) -> Result<()> {
     if o.width == 0 || o.height == 0 {
         bail!("--width and --height must be at least 1");
     }
+    let format = OutputFormat::for_path(&o.out).map_err(anyhow::Error::msg)?;
     let setup = scene_setup::load_and_prepare(&o.scene)?;
     print!("{}", scene_setup::report(&setup));
     let scene = &setup.scene;
@@ -72,16 +74,22 @@ pub fn run(o: &RenderOptions) -> Result<()> {
         c.total(),
         c.total() as f64 / secs / 1e6
     );
-    let flat: Vec<u8> = img.pixels.iter().flatten().copied().collect();
-    image::save_buffer(&o.out, &flat, o.width, o.height, image::ExtendedColorType::Rgb8)
-        .with_context(|| format!("writing {}", o.out.display()))?;
+    let planes = Planes {
+        width: o.width,
+        height: o.height,
+        rgb: &img.pixels,
+        depth: img.depth.as_deref(),
+        normal: img.normal.as_deref(),
+    };
+    image_out::write(&o.out, format, &planes).map_err(anyhow::Error::msg)?;
     println!("wrote        {}", o.out.display());
     if let Some(dir) = &o.aov_dir {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let (d, n) = (img.depth.as_ref().expect("asked for AOVs"), img.normal.as_ref().expect("asked for AOVs"));
-        pfm::write_gray(&dir.join("depth.pfm"), o.width, o.height, d).context("writing depth.pfm")?;
-        pfm::write_rgb(&dir.join("normal.pfm"), o.width, o.height, n).context("writing normal.pfm")?;
-        println!("wrote        {}/depth.pfm, normal.pfm", dir.display());
+        let (depth, normal) = (dir.join("depth.pfm"), dir.join("normal.pfm"));
+        pfm::write_gray(&depth, o.width, o.height, d).with_context(|| format!("writing {}", depth.display()))?;
+        pfm::write_rgb(&normal, o.width, o.height, n).with_context(|| format!("writing {}", normal.display()))?;
+        println!("wrote        {}, {}", depth.display(), normal.display());
     }
     Ok(())
 }

@@ -9,10 +9,12 @@
 //!
 //! Lifetime: [`run`] connects with exponential backoff, and after a lost
 //! connection tries again for [`NodeConfig::retry_for`]. It returns `Ok` when
-//! the master says `Shutdown`, when the master stays unreachable (it went
-//! away), or when the caller's `shutdown` token fires; it returns
-//! [`NodeError::Rejected`] without retrying when the master refuses it (wrong
-//! token, wrong version), so a misconfigured node exits non-zero at once.
+//! the master says `Shutdown`, when a master that served it stays unreachable
+//! (it went away), or when the caller's `shutdown` token fires; it returns
+//! [`NodeError::Unreachable`] when no master was reached and joined for
+//! that long, and [`NodeError::Rejected`] without retrying when the master
+//! refuses it (wrong token, wrong version), so a misconfigured node exits
+//! non-zero.
 
 pub mod scene_store;
 pub mod tiles;
@@ -162,6 +164,16 @@ pub enum NodeError {
     /// The master refused this node; retrying would not help.
     #[error("rejected by master: {0}")]
     Rejected(String),
+    /// The master could not be reached or joined within the retry time.
+    #[error("cannot reach or join the master at {master} (tried for {secs:.0} s): {last}")]
+    Unreachable {
+        /// The address tried.
+        master: String,
+        /// Seconds spent trying.
+        secs: f64,
+        /// The last failure.
+        last: String,
+    },
     /// Local setup failed (e.g. the render pool could not start).
     #[error("{0}")]
     Setup(String),
@@ -236,6 +248,9 @@ pub async fn run(config: NodeConfig, shutdown: CancellationToken) -> Result<(), 
     let mut built: Option<BuiltScene> = None;
     let mut backoff = Duration::from_millis(50);
     let mut trying_since = Instant::now();
+    // A master that served us and then went away for good ended the run; one
+    // never reached or joined is a misconfiguration.
+    let mut served_once = false;
     loop {
         let stream = tokio::select! {
             _ = shutdown.cancelled() => return Ok(()),
@@ -255,6 +270,7 @@ pub async fn run(config: NodeConfig, shutdown: CancellationToken) -> Result<(), 
                         // A session that got past the handshake restarts the clock and
                         // the backoff; one that did not counts as a failed attempt.
                         if why.served {
+                            served_once = true;
                             warn!("connection to the master lost: {}; reconnecting", why.reason);
                             trying_since = Instant::now();
                             backoff = Duration::from_millis(50);
@@ -266,8 +282,15 @@ pub async fn run(config: NodeConfig, shutdown: CancellationToken) -> Result<(), 
             }
         };
         if trying_since.elapsed() >= config.retry_for {
-            info!(master = %config.master, "master unreachable: {failure}; giving up");
-            return Ok(());
+            if served_once {
+                warn!(master = %config.master, "the master is gone ({failure}); stopping");
+                return Ok(());
+            }
+            return Err(NodeError::Unreachable {
+                master: config.master.clone(),
+                secs: trying_since.elapsed().as_secs_f64(),
+                last: failure,
+            });
         }
         debug!(master = %config.master, "{failure}; retrying in {backoff:?}");
         tokio::select! {
@@ -380,7 +403,7 @@ async fn session(
                 let Some(s) = scene.as_mut() else { continue };
                 match outcome {
                     SceneOutcome::Built(id, b) if id == s.scene_id => {
-                        info!(triangles = b.stats.triangles, build_ms = b.stats.build_ms, "scene ready");
+                        info!(triangles_kept = b.stats.triangles, build_ms = b.stats.build_ms, "scene ready");
                         let _ = tx.send(WorkerMsg::SceneReady { scene_id: id, stats: b.stats });
                         *built = Some(b.clone());
                         s.ready = Some(b);

@@ -1,0 +1,154 @@
+//! Writing a rendered image to the file format its name asks for.
+//!
+//! [`OutputFormat::for_path`] is called before any work starts, so a name
+//! whose extension is not written, or whose folder does not exist, is an
+//! error at once instead of after the render. [`write`] then writes the
+//! sRGB8 pixels (PNG, JPEG, PPM, BMP) or, for OpenEXR, linear `f32` RGB
+//! decoded from them, with the depth and normal AOVs as extra channels
+//! (`Z`, `N.X`, `N.Y`, `N.Z`) when they are given.
+
+use std::path::Path;
+
+/// The formats `--out` writes, with their extensions, for `--help` texts and errors.
+pub const FORMATS_HELP: &str = "PNG (.png), JPEG (.jpg, .jpeg), PPM (.ppm), BMP (.bmp) or OpenEXR (.exr, linear float)";
+
+/// An image file format [`write`] can produce.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OutputFormat {
+    /// PNG, sRGB8.
+    Png,
+    /// JPEG, sRGB8 (lossy).
+    Jpeg,
+    /// Binary PPM (P6), sRGB8.
+    Ppm,
+    /// BMP, sRGB8.
+    Bmp,
+    /// OpenEXR, linear 32-bit float, AOVs as extra channels.
+    Exr,
+}
+
+impl OutputFormat {
+    /// The format `path`'s extension names, checked together with the folder
+    /// it goes into (which must exist); the error says what is wrong and
+    /// which formats are written.
+    pub fn for_path(path: &Path) -> Result<OutputFormat, String> {
+        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        let format = match ext.as_deref() {
+            Some("png") => OutputFormat::Png,
+            Some("jpg" | "jpeg") => OutputFormat::Jpeg,
+            Some("ppm") => OutputFormat::Ppm,
+            Some("bmp") => OutputFormat::Bmp,
+            Some("exr") => OutputFormat::Exr,
+            Some(other) => return Err(format!("{}: cannot write .{other} images; use {FORMATS_HELP}", path.display())),
+            None => return Err(format!("{}: no file extension; use {FORMATS_HELP}", path.display())),
+        };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            if !dir.is_dir() {
+                return Err(format!("{}: the folder {} does not exist", path.display(), dir.display()));
+            }
+        }
+        Ok(format)
+    }
+}
+
+/// A `width` x `height` image, row-major, top row first.
+#[derive(Clone, Copy, Debug)]
+pub struct Planes<'a> {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// sRGB8 pixels.
+    pub rgb: &'a [[u8; 3]],
+    /// Primary-hit distances (+inf on a miss), written only to OpenEXR.
+    pub depth: Option<&'a [f32]>,
+    /// Shading normals, written only to OpenEXR.
+    pub normal: Option<&'a [[f32; 3]]>,
+}
+
+/// Writes `planes` to `path` as `format`.
+pub fn write(path: &Path, format: OutputFormat, planes: &Planes<'_>) -> Result<(), String> {
+    let fail = |e: &dyn std::fmt::Display| format!("cannot write {}: {e}", path.display());
+    let (w, h) = (planes.width, planes.height);
+    let image_format = match format {
+        OutputFormat::Png => image::ImageFormat::Png,
+        OutputFormat::Jpeg => image::ImageFormat::Jpeg,
+        OutputFormat::Ppm => image::ImageFormat::Pnm,
+        OutputFormat::Bmp => image::ImageFormat::Bmp,
+        OutputFormat::Exr => return write_exr(path, planes).map_err(|e| fail(&e)),
+    };
+    let flat: &[u8] = planes.rgb.as_flattened();
+    image::save_buffer_with_format(path, flat, w, h, image::ExtendedColorType::Rgb8, image_format).map_err(|e| fail(&e))
+}
+
+/// OpenEXR through the `exr` crate (the `image` crate's EXR writer has no
+/// extra channels): linear RGB plus the AOVs that are present.
+fn write_exr(path: &Path, p: &Planes<'_>) -> exr::error::UnitResult {
+    use exr::prelude::*;
+    let linear =
+        |c: usize| -> Vec<f32> { p.rgb.iter().map(|px| rtrt_core::srgb::decode(px[c] as f32 / 255.0)).collect() };
+    let mut list: Vec<AnyChannel<FlatSamples>> = vec![
+        AnyChannel::new("R", FlatSamples::F32(linear(0))),
+        AnyChannel::new("G", FlatSamples::F32(linear(1))),
+        AnyChannel::new("B", FlatSamples::F32(linear(2))),
+    ];
+    if let Some(d) = p.depth {
+        list.push(AnyChannel::new("Z", FlatSamples::F32(d.to_vec())));
+    }
+    if let Some(n) = p.normal {
+        for (c, name) in ["N.X", "N.Y", "N.Z"].into_iter().enumerate() {
+            list.push(AnyChannel::new(name, FlatSamples::F32(n.iter().map(|v| v[c]).collect())));
+        }
+    }
+    let channels = AnyChannels::sort(SmallVec::from_vec(list));
+    let layer = Layer::new(
+        (p.width as usize, p.height as usize),
+        LayerAttributes::named("rtrt"),
+        Encoding::FAST_LOSSLESS,
+        channels,
+    );
+    Image::from_layer(layer).write().to_file(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn extensions_and_folders_are_checked_up_front() {
+        assert_eq!(OutputFormat::for_path(Path::new("a.PNG")), Ok(OutputFormat::Png));
+        assert_eq!(OutputFormat::for_path(Path::new("a.jpeg")), Ok(OutputFormat::Jpeg));
+        assert_eq!(OutputFormat::for_path(Path::new("a.exr")), Ok(OutputFormat::Exr));
+        let e = OutputFormat::for_path(Path::new("a.tif")).unwrap_err();
+        assert!(e.contains(".tif") && e.contains("OpenEXR"), "{e}");
+        assert!(OutputFormat::for_path(Path::new("noext")).unwrap_err().contains("extension"));
+        let e = OutputFormat::for_path(Path::new("/no/such/folder/a.png")).unwrap_err();
+        assert!(e.contains("does not exist"), "{e}");
+    }
+
+    #[test]
+    fn exr_holds_linear_rgb_and_the_aovs() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.exr");
+        let rgb = [[255u8, 0, 188], [0, 0, 0]];
+        let planes = Planes {
+            width: 2,
+            height: 1,
+            rgb: &rgb,
+            depth: Some(&[1.5, f32::INFINITY]),
+            normal: Some(&[[0.0, 1.0, 0.0], [0.0; 3]]),
+        };
+        write(&path, OutputFormat::Exr, &planes).unwrap();
+        let img = exr::prelude::read_all_flat_layers_from_file(&path).unwrap();
+        let ch = &img.layer_data[0].channel_data.list;
+        let get = |name: &str| {
+            let c = ch.iter().find(|c| c.name.to_string() == name).unwrap_or_else(|| panic!("channel {name}"));
+            c.sample_data.values_as_f32().collect::<Vec<f32>>()
+        };
+        assert_eq!(get("R"), [1.0, 0.0]);
+        let b = get("B")[0];
+        assert!((b - 0.5).abs() < 0.01, "sRGB 188 decodes to about 0.5 linear, not {b}");
+        assert_eq!(get("Z"), [1.5, f32::INFINITY]);
+        assert_eq!(get("N.Y"), [1.0, 0.0]);
+    }
+}
