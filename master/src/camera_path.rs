@@ -5,9 +5,13 @@
 //! * [`CameraPath::Static`]: the scene's own view for every frame (with
 //!   `--static-camera`; then every tile after the first frame is "unchanged"
 //!   and costs no pixel bytes on the wire);
-//! * [`CameraPath::Orbit`], the default without a window: the eye circles the
-//!   scene camera's look-at point about the up axis, [`DEFAULT_ORBIT_DEG`]
-//!   degrees per frame, keeping its height and distance;
+//! * [`CameraPath::Orbit`], the default without a window when the scene's
+//!   eye is outside the scene's bounds: the eye circles the scene camera's
+//!   look-at point about the up axis, [`DEFAULT_ORBIT_DEG`] degrees per
+//!   frame, keeping its height and distance;
+//! * [`CameraPath::LookAround`], that default when the eye is inside the
+//!   bounds (a room, a building): the eye stays and the view turns about the
+//!   up axis, so the camera never leaves the room;
 //! * [`CameraPath::Keyframes`], read from a `--camera-path FILE`.
 //!
 //! # Camera path file format
@@ -52,6 +56,13 @@ pub enum CameraPath {
     Static(CameraDesc),
     /// Circle `base.eye` about `base.look_at` around `base.up`.
     Orbit {
+        /// The view at frame 0.
+        base: CameraDesc,
+        /// Rotation per frame, degrees (counter-clockwise seen from above).
+        deg_per_frame: f32,
+    },
+    /// Turn the view of `base` about its up axis through the eye.
+    LookAround {
         /// The view at frame 0.
         base: CameraDesc,
         /// Rotation per frame, degrees (counter-clockwise seen from above).
@@ -137,6 +148,18 @@ fn catmull_rom(p0: Vec3, p1: Vec3, p2: Vec3, p3: Vec3, t: f32) -> Vec3 {
 }
 
 impl CameraPath {
+    /// The default path of a camera nobody steers: [`CameraPath::LookAround`]
+    /// when `base.eye` lies inside the box `bounds` (min, max), else
+    /// [`CameraPath::Orbit`], both turning `deg_per_frame`.
+    pub fn default_for(base: CameraDesc, bounds: (Vec3, Vec3), deg_per_frame: f32) -> CameraPath {
+        let inside = bounds.0.cmple(base.eye).all() && base.eye.cmple(bounds.1).all();
+        if inside {
+            CameraPath::LookAround { base, deg_per_frame }
+        } else {
+            CameraPath::Orbit { base, deg_per_frame }
+        }
+    }
+
     /// The camera for frame `frame`.
     pub fn at(&self, frame: u64) -> CameraDesc {
         match self {
@@ -149,6 +172,15 @@ impl CameraPath {
                 }
                 let rot = Quat::from_axis_angle(axis, angle);
                 CameraDesc { eye: base.look_at + rot * (base.eye - base.look_at), ..*base }
+            }
+            CameraPath::LookAround { base, deg_per_frame } => {
+                let angle = ((frame as f64 * *deg_per_frame as f64) % 360.0).to_radians() as f32;
+                let axis = base.up.normalize_or_zero();
+                if axis == Vec3::ZERO {
+                    return *base;
+                }
+                let rot = Quat::from_axis_angle(axis, angle);
+                CameraDesc { look_at: base.eye + rot * (base.look_at - base.eye), ..*base }
             }
             CameraPath::Keyframes { keys, fps } => {
                 let t = keys[0].time + frame as f32 / fps.max(f32::MIN_POSITIVE);
@@ -196,6 +228,21 @@ mod tests {
             assert_eq!((c.look_at, c.up, c.fov_y_deg), (cam().look_at, cam().up, cam().fov_y_deg));
         }
         assert!((p.at(360).eye - cam().eye).length() < 1e-4);
+    }
+
+    #[test]
+    fn default_looks_around_inside_the_bounds_and_orbits_outside() {
+        let room = (Vec3::splat(-5.0), Vec3::splat(5.0));
+        let p = CameraPath::default_for(cam(), room, 1.0);
+        assert!(matches!(p, CameraPath::LookAround { .. }));
+        for f in [0, 45, 90, 200] {
+            let c = p.at(f);
+            assert_eq!(c.eye, cam().eye, "the eye stays in the room");
+            assert!(((c.look_at - c.eye).length() - 4.0).abs() < 1e-4);
+        }
+        assert!((p.at(90).look_at - Vec3::new(-4.0, 1.0, 4.0)).length() < 1e-4, "{:?}", p.at(90).look_at);
+        let small = (Vec3::splat(-1.0), Vec3::splat(0.5));
+        assert!(matches!(CameraPath::default_for(cam(), small, 1.0), CameraPath::Orbit { .. }));
     }
 
     #[test]

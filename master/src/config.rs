@@ -98,8 +98,10 @@ pub struct Args {
     /// Keep the scene's own view for every frame (unchanged tiles then cost no pixel bytes).
     #[arg(long, conflicts_with = "camera_path")]
     pub static_camera: bool,
-    /// Orbit speed of the default headless camera, degrees per frame about the
-    /// scene camera's up axis through its look-at point.
+    /// Turn speed of the default headless camera, degrees per frame about the
+    /// scene camera's up axis: through its look-at point (an orbit) when the
+    /// eye is outside the scene's bounds, through the eye (a look-around)
+    /// when it is inside, so indoor scenes stay indoors.
     #[arg(long, default_value_t = DEFAULT_ORBIT_DEG)]
     pub orbit_deg: f32,
     /// Write the last frame to this file at exit; the extension picks the
@@ -171,7 +173,8 @@ fn parse_compression(s: &str) -> Result<Compression, String> {
 pub enum CameraChoice {
     /// The scene's own view.
     Static,
-    /// Orbit the scene camera's look-at point, degrees per frame.
+    /// Orbit the scene camera's look-at point, or turn about its eye when
+    /// the eye is inside the scene's bounds; degrees per frame.
     Orbit(f32),
     /// Keyframes from a file.
     Path {

@@ -34,6 +34,8 @@ pub struct ServedScene {
     pub camera: CameraDesc,
     /// Triangles, for the log.
     pub triangles: usize,
+    /// The box holding every vertex, (min, max).
+    pub bounds: (glam::Vec3, glam::Vec3),
 }
 
 /// `path` relative to `root`, with forward slashes, checked as a worker will
@@ -56,6 +58,11 @@ pub fn prepare(spec: &str) -> Result<ServedScene, String> {
     let loaded = rtrt_scenes::load_scene(spec).map_err(|e| e.to_string())?;
     let camera = loaded.desc.camera.ok_or("the scene has no camera")?;
     let triangles = loaded.desc.triangles.len();
+    let bounds = loaded
+        .desc
+        .positions
+        .iter()
+        .fold((glam::Vec3::INFINITY, glam::Vec3::NEG_INFINITY), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
     let (scene_ref, hash, files, root) = match parsed {
         Spec::Builtin(b) => {
             let name = match b {
@@ -93,5 +100,5 @@ pub fn prepare(spec: &str) -> Result<ServedScene, String> {
             (scene_ref, hash, files, Some(root))
         }
     };
-    Ok(ServedScene { spec: spec.to_string(), scene_ref, hash, files: Arc::new(files), root, camera, triangles })
+    Ok(ServedScene { spec: spec.to_string(), scene_ref, hash, files: Arc::new(files), root, camera, triangles, bounds })
 }

@@ -133,7 +133,7 @@ impl Hub {
     pub(crate) fn new(cfg: Config, scene: &ServedScene, finished: CancellationToken) -> Self {
         let path = match &cfg.camera {
             CameraChoice::Static | CameraChoice::Interactive(_) => CameraPath::Static(scene.camera),
-            CameraChoice::Orbit(deg) => CameraPath::Orbit { base: scene.camera, deg_per_frame: *deg },
+            CameraChoice::Orbit(deg) => CameraPath::default_for(scene.camera, scene.bounds, *deg),
             CameraChoice::Path { keys, fps } => CameraPath::Keyframes { keys: keys.clone(), fps: *fps },
         };
         if let CameraChoice::Interactive(shared) = &cfg.camera {
