@@ -57,6 +57,18 @@ pub fn steer(c: &CameraDesc, forward: f32, right: f32, up: f32, yaw_deg: f32, pi
     CameraDesc { eye, look_at: eye + new_dir.normalize() * dist, ..*c }
 }
 
+/// The window title: frame rate, wire traffic and workers (and the worker a
+/// frame waits for) once frames come; until the first one, that the scene is
+/// still loading, so a slow start does not look like a hang.
+fn title(r: Rates, shown_any: bool) -> String {
+    let workers = format!("{} worker{}", r.workers, if r.workers == 1 { "" } else { "s" });
+    if !shown_any {
+        return format!("rtrt - loading the scene - {workers} connected");
+    }
+    let held = r.holding_back.map_or_else(String::new, |h| format!(" - waiting for {}", h.name));
+    format!("rtrt - {:.1} fps - {:.2} MB/s - {workers}{held}", r.fps, r.wire_mb_per_s)
+}
+
 impl Display {
     /// Opens a `width x height` window, or returns why not (no display, ...).
     pub fn open(width: u32, height: u32) -> Result<Self, String> {
@@ -64,8 +76,8 @@ impl Display {
             return Err("no DISPLAY set".into());
         }
         let (w, h) = (width as usize, height as usize);
-        let mut window =
-            Window::new("rtrt", w, h, WindowOptions::default()).map_err(|e| format!("cannot open a window: {e}"))?;
+        let mut window = Window::new("rtrt - loading the scene", w, h, WindowOptions::default())
+            .map_err(|e| format!("cannot open a window: {e}"))?;
         window.set_target_fps(120);
         Ok(Display { window, width: w, height: h, buffer: vec![0; w * h] })
     }
@@ -75,6 +87,7 @@ impl Display {
     /// (the run ended). Returns whether the user asked to quit.
     pub fn run(mut self, frames: Receiver<ShownFrame>, rates: Receiver<Rates>, camera: Option<SharedCamera>) -> bool {
         let mut last_mouse: Option<(f32, f32)> = None;
+        let mut shown_any = false;
         loop {
             if !self.window.is_open() || self.window.is_key_down(Key::Escape) {
                 return true;
@@ -88,6 +101,7 @@ impl Display {
                     Err(std::sync::mpsc::TryRecvError::Disconnected) => return false,
                 }
             }
+            shown_any |= newest.is_some();
             if let Some(f) = newest {
                 if f.frame.width as usize == self.width && f.frame.height as usize == self.height {
                     for (dst, p) in self.buffer.iter_mut().zip(&f.frame.pixels) {
@@ -96,14 +110,7 @@ impl Display {
                 }
             }
             if let Some(r) = rates.try_iter().last() {
-                let held = r.holding_back.map_or_else(String::new, |h| format!(" - waiting for {}", h.name));
-                self.window.set_title(&format!(
-                    "rtrt - {:.1} fps - {:.2} MB/s - {} worker{}{held}",
-                    r.fps,
-                    r.wire_mb_per_s,
-                    r.workers,
-                    if r.workers == 1 { "" } else { "s" }
-                ));
+                self.window.set_title(&title(r, shown_any));
             }
             if let Some(shared) = &camera {
                 self.steer_camera(shared, &mut last_mouse);
@@ -148,6 +155,13 @@ impl Display {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn title_says_loading_until_the_first_frame() {
+        let r = Rates { fps: 12.5, wire_mb_per_s: 3.0, workers: 2, ..Default::default() };
+        assert_eq!(title(r.clone(), false), "rtrt - loading the scene - 2 workers connected");
+        assert_eq!(title(r, true), "rtrt - 12.5 fps - 3.00 MB/s - 2 workers");
+    }
 
     #[test]
     fn steering_moves_and_turns_without_rolling() {
