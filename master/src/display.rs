@@ -65,6 +65,10 @@ fn title(r: Rates, shown_any: bool) -> String {
     if !shown_any {
         return format!("rtrt - loading the scene - {workers} connected");
     }
+    if r.fps == 0.0 && r.wire_mb_per_s == 0.0 {
+        // A still camera's frame is shown already: nothing is rendered.
+        return format!("rtrt - at rest - {workers}");
+    }
     let held = r.holding_back.map_or_else(String::new, |h| format!(" - waiting for {}", h.name));
     format!("rtrt - {:.1} fps - {:.2} MB/s - {workers}{held}", r.fps, r.wire_mb_per_s)
 }
@@ -161,6 +165,8 @@ mod tests {
         let r = Rates { fps: 12.5, wire_mb_per_s: 3.0, workers: 2, ..Default::default() };
         assert_eq!(title(r.clone(), false), "rtrt - loading the scene - 2 workers connected");
         assert_eq!(title(r, true), "rtrt - 12.5 fps - 3.00 MB/s - 2 workers");
+        let idle = Rates { workers: 1, ..Default::default() };
+        assert_eq!(title(idle, true), "rtrt - at rest - 1 worker");
     }
 
     #[test]

@@ -99,7 +99,8 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
             let (expired, copy_due, rates, extra) = {
                 let mut hub = ticker_shared.lock();
                 let expired = hub.expire(now);
-                let copy_due = hub.queue.copy_due(now);
+                // A window camera that moved after a rest is work again, too.
+                let copy_due = hub.queue.copy_due(now) || hub.window_camera_moved();
                 let rates = (now - last_stats >= stats_interval).then(|| {
                     last_stats = now;
                     hub.sync_paces(now);

@@ -117,6 +117,8 @@ pub(crate) struct Hub {
     next_verify: u64,
     /// Fires when the frame limit is reached.
     finished: CancellationToken,
+    /// The camera of the last frame started.
+    last_started: Option<CameraDesc>,
 }
 
 /// What the hub should do with a result (chosen when the job was sent).
@@ -153,6 +155,7 @@ impl Hub {
             verify: VecDeque::new(),
             next_verify: 0,
             finished,
+            last_started: None,
             path,
             cfg,
         }
@@ -173,6 +176,20 @@ impl Hub {
         self.cfg.aov_dir.is_some()
     }
 
+    /// Whether the window's camera is where the last frame was started: that
+    /// frame shows it already, so a still camera costs no rendering.
+    fn window_camera_rests(&self, camera: &CameraDesc) -> bool {
+        matches!(self.cfg.camera, CameraChoice::Interactive(_)) && self.last_started == Some(*camera)
+    }
+
+    /// Whether the window's camera moved while no frame was being made (the
+    /// connections must be woken to start one).
+    pub(crate) fn window_camera_moved(&self) -> bool {
+        matches!(self.cfg.camera, CameraChoice::Interactive(_))
+            && self.assembler.in_progress() == 0
+            && !self.window_camera_rests(&self.camera_for(self.next_frame))
+    }
+
     /// Starts frames until the pipeline is full or the frame limit is reached.
     fn refill(&mut self, now: Instant) {
         while self.assembler.in_progress() < self.cfg.pipeline
@@ -180,8 +197,12 @@ impl Hub {
             && !self.finished.is_cancelled()
         {
             let id = self.next_frame;
-            self.next_frame += 1;
             let camera = self.camera_for(id);
+            if self.window_camera_rests(&camera) {
+                break;
+            }
+            self.last_started = Some(camera);
+            self.next_frame += 1;
             let start = FrameStart {
                 frame_id: id,
                 scene_id: SCENE_ID,

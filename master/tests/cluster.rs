@@ -651,3 +651,31 @@ async fn worker_exits_cleanly_when_the_master_vanishes() {
     m.shutdown.cancel();
     finish(m).await;
 }
+
+/// A window camera that does not move costs one frame, not a frame per
+/// update; moving it starts frames again.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_still_window_camera_is_rendered_once() {
+    let cache = tempfile::tempdir().unwrap();
+    let shared: rtrt_master::SharedCamera = std::sync::Arc::new(std::sync::Mutex::new(None));
+    let m = start_master("builtin:cornell", None, CameraChoice::Interactive(shared.clone())).await;
+    let (w, _) = start_worker(worker_config(&m.addr, TOKEN, 1, cache.path()));
+    let mut seen = Vec::new();
+    wait_frames(&m.frames, &mut seen, 1).await;
+    tokio::time::sleep(Duration::from_millis(800)).await;
+    seen.extend(m.frames.try_iter());
+    assert_eq!(seen.len(), 1, "a resting camera is rendered once");
+    {
+        let mut c = shared.lock().unwrap();
+        let cam = c.as_mut().unwrap();
+        cam.eye.x += 10.0;
+    }
+    wait_frames(&m.frames, &mut seen, 2).await;
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    seen.extend(m.frames.try_iter());
+    assert_eq!(seen.len(), 2, "one more frame for the moved camera");
+    assert_ne!(seen[0].camera, seen[1].camera);
+    m.shutdown.cancel();
+    finish(m).await;
+    let _ = w.await;
+}
