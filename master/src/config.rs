@@ -24,8 +24,8 @@ use crate::stats::Rates;
 /// With no flags it starts two local workers on the bundled default scene and
 /// opens a window (or runs headless where no display is available).
 ///
-/// Window controls: W/S or Up/Down move, A/D strafe, Q/E down/up, Left/Right
-/// turn, drag with the left mouse button to look, Esc quits.
+/// Window controls: W/S or Up/Down move, A/D strafe, Q/E down/up (Shift:
+/// faster), Left/Right turn, drag with the left mouse button to look, Esc quits.
 #[derive(Parser, Debug, Clone)]
 #[command(version)]
 pub struct Args {

@@ -8,8 +8,10 @@
 //! the oldest frame has been waiting for.
 //!
 //! Controls: W/S or Up/Down move forward/back, A/D move sideways, Q/E move
-//! down/up, Left/Right turn, dragging with the left mouse button looks
-//! around, Esc or closing the window quits.
+//! down/up (a quarter of the eye's distance to its look-at point per
+//! second, four times that with Shift), Left/Right turn (60 degrees per
+//! second), dragging with the left mouse button looks around, Esc or
+//! closing the window quits. Rates are per second, not per window update.
 
 use std::sync::mpsc::Receiver;
 use std::time::Duration;
@@ -20,6 +22,13 @@ use rtrt_core::CameraDesc;
 
 use crate::config::{SharedCamera, ShownFrame};
 use crate::stats::Rates;
+
+/// Degrees per second the arrow keys turn.
+const TURN_DEG_PER_S: f32 = 60.0;
+/// Movement per second, as a fraction of the eye's distance to its look-at point.
+const MOVE_PER_S: f32 = 0.25;
+/// Speed factor while Shift is held.
+const FAST: f32 = 4.0;
 
 /// An open window and what feeds it.
 pub struct Display {
@@ -91,6 +100,7 @@ impl Display {
     /// (the run ended). Returns whether the user asked to quit.
     pub fn run(mut self, frames: Receiver<ShownFrame>, rates: Receiver<Rates>, camera: Option<SharedCamera>) -> bool {
         let mut last_mouse: Option<(f32, f32)> = None;
+        let mut last_update = std::time::Instant::now();
         let mut shown_any = false;
         loop {
             if !self.window.is_open() || self.window.is_key_down(Key::Escape) {
@@ -117,7 +127,11 @@ impl Display {
                 self.window.set_title(&title(r, shown_any));
             }
             if let Some(shared) = &camera {
-                self.steer_camera(shared, &mut last_mouse);
+                let now = std::time::Instant::now();
+                // At most a tenth of a second per update, so a stall does not jump.
+                let dt = now.saturating_duration_since(last_update).as_secs_f32().min(0.1);
+                last_update = now;
+                self.steer_camera(shared, &mut last_mouse, dt);
             }
             if self.window.update_with_buffer(&self.buffer, self.width, self.height).is_err() {
                 return true;
@@ -127,13 +141,15 @@ impl Display {
     }
 
     /// Applies keyboard and mouse input to the shared camera.
-    fn steer_camera(&self, shared: &SharedCamera, last_mouse: &mut Option<(f32, f32)>) {
+    /// `dt` is the time since the previous update: keys move and turn at a
+    /// rate per second, whatever the window's update rate.
+    fn steer_camera(&self, shared: &SharedCamera, last_mouse: &mut Option<(f32, f32)>, dt: f32) {
         let w = &self.window;
         let key = |k: &[Key]| k.iter().any(|&k| w.is_key_down(k)) as i32 as f32;
         let forward = key(&[Key::W, Key::Up]) - key(&[Key::S, Key::Down]);
         let right = key(&[Key::D]) - key(&[Key::A]);
         let up = key(&[Key::E]) - key(&[Key::Q]);
-        let mut yaw = (key(&[Key::Right]) - key(&[Key::Left])) * 1.5;
+        let mut yaw = (key(&[Key::Right]) - key(&[Key::Left])) * TURN_DEG_PER_S * dt;
         let mut pitch = 0.0;
         let mouse = w.get_mouse_pos(MouseMode::Pass);
         if w.get_mouse_down(MouseButton::Left) {
@@ -150,7 +166,8 @@ impl Display {
         }
         let mut guard = shared.lock().unwrap_or_else(|e| e.into_inner());
         if let Some(c) = guard.as_mut() {
-            let step = (c.look_at - c.eye).length() * 0.01;
+            let fast = if key(&[Key::LeftShift, Key::RightShift]) > 0.0 { FAST } else { 1.0 };
+            let step = (c.look_at - c.eye).length() * MOVE_PER_S * fast * dt;
             *c = steer(c, forward, right, up, yaw, pitch, step);
         }
     }
