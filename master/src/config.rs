@@ -55,10 +55,16 @@ pub struct Args {
     /// Reflection bounces after the primary hit.
     #[arg(long, default_value_t = 3)]
     pub max_depth: u32,
-    /// Shared secret workers must prove (prefer the RTRT_TOKEN environment
-    /// variable). Generated, and printed when --listen is given, if unset.
+    /// Shared secret workers must prove (prefer --token-file, or the
+    /// RTRT_TOKEN environment variable). Generated, and printed when --listen
+    /// is given, if neither this nor --token-file is set.
     #[arg(long, env = "RTRT_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// File holding the shared secret (one line; a trailing newline is
+    /// ignored), e.g. a Docker secret at /run/secrets/NAME: the token then
+    /// appears in no command line and no environment listing.
+    #[arg(long, value_name = "PATH")]
+    pub token_file: Option<PathBuf>,
     /// rtrt-worker processes to start on this machine and stop on exit (found
     /// beside this executable or at RTRT_WORKER_BIN; without one they run
     /// inside the master) [default: 2 without --listen, 0 with it].
@@ -119,6 +125,10 @@ pub struct Args {
     /// Write run statistics as JSON to this file at exit.
     #[arg(long, value_name = "FILE")]
     pub stats_json: Option<PathBuf>,
+    /// File rewritten every second while the master runs, for container
+    /// health checks (`rtrt-worker health FILE`).
+    #[arg(long, value_name = "FILE")]
+    pub health_file: Option<PathBuf>,
     /// Re-render a sample of tiles on a second worker and compare pixel
     /// hashes; mismatches are logged and counted.
     #[arg(long)]
@@ -248,6 +258,8 @@ pub struct Config {
     pub stats_interval: Duration,
     /// Where to write the statistics JSON at exit.
     pub stats_json: Option<PathBuf>,
+    /// Rewritten every second while the master's loop runs (container health checks).
+    pub health_file: Option<PathBuf>,
     /// Where to write the last frame at exit.
     pub out: Option<PathBuf>,
     /// Where to write the last frame's AOVs at exit; frames then ask workers for them.
@@ -284,6 +296,7 @@ impl Config {
             write_timeout: Duration::from_secs(10),
             stats_interval: Duration::from_secs(1),
             stats_json: None,
+            health_file: None,
             out: None,
             aov_dir: None,
             frame_sink: None,
@@ -348,6 +361,7 @@ impl Config {
         c.worker_timeout = Duration::from_millis(args.worker_timeout_ms.max(1));
         c.verify_every = args.verify.then_some(args.verify_every.max(1));
         c.stats_json = args.stats_json.clone();
+        c.health_file = args.health_file.clone();
         c.out = args.out.clone();
         c.aov_dir = args.aov_dir.clone();
         Ok(c)

@@ -74,6 +74,7 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
     let (stats_json, out, stats_interval) = (config.stats_json.clone(), config.out.clone(), config.stats_interval);
     let aov_dir = config.aov_dir.clone();
     let rates_sink = config.rates_sink.clone();
+    let health_file = config.health_file.clone();
     let finished = CancellationToken::new();
     let stop = CancellationToken::new();
     let token = config.token.clone();
@@ -90,12 +91,19 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
     tracker.spawn(async move {
         let mut expiry = tokio::time::interval(Duration::from_millis(10));
         let mut last_stats = Instant::now();
+        let mut last_health: Option<Instant> = None;
         loop {
             tokio::select! {
                 _ = ticker_stop.cancelled() => break,
                 _ = expiry.tick() => {}
             }
             let now = Instant::now();
+            if let Some(path) = &health_file {
+                if last_health.is_none_or(|t| now - t >= Duration::from_secs(1)) {
+                    last_health = Some(now);
+                    rtrt_worker::node::health::touch(path);
+                }
+            }
             let (expired, copy_due, rates, extra) = {
                 let mut hub = ticker_shared.lock();
                 let expired = hub.expire(now);

@@ -33,13 +33,15 @@ const HEADLESS_DEFAULT_FRAMES: u64 = 300;
 fn real_main(args: Args) -> anyhow::Result<()> {
     rtrt_worker::image_size::check(args.width, args.height, args.max_pixels).map_err(anyhow::Error::msg)?;
     let local = args.local_workers.unwrap_or(if args.listen.is_some() { 0 } else { 2 });
-    let token = match args.token.clone().filter(|t| !t.is_empty()) {
+    let given = rtrt_worker::node::token_file::resolve_token(args.token.clone(), args.token_file.as_deref())
+        .map_err(anyhow::Error::msg)?;
+    let token = match given {
         Some(t) => t,
         None => {
             let t = rtrt_proto::auth::random_token();
             if args.listen.is_some() {
                 // Remote workers need it; local ones get it through their environment.
-                eprintln!("rtrt-master: worker token (set RTRT_TOKEN on the workers): {t}");
+                eprintln!("rtrt-master: worker token (give it to the workers with --token-file or RTRT_TOKEN): {t}");
             }
             t
         }

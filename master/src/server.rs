@@ -336,6 +336,8 @@ impl Hub {
             let latency = record.and_then(|r| r.first_out).map_or(Default::default(), |t| now - t);
             self.stats.frame_shown(now, latency);
             self.shown += 1;
+            // One line per frame at debug level: how a log shows every frame arrived, in order.
+            debug!(frame = frame.id, latency_ms = latency.as_millis() as u64, "frame shown");
             let shown = ShownFrame { frame, camera };
             if let Some(sink) = &self.cfg.frame_sink {
                 let _ = sink.send(shown.clone());

@@ -13,6 +13,7 @@
 //! * `bad_output_names_fail_before_any_work`, `exr_output_holds_linear_rgb_and_aov_channels`
 //! * `worker_that_cannot_reach_its_master_exits_non_zero_and_says_why`
 //! * `help_lists_formats_and_modes_without_code_references`, `missing_scene_file_error_names_its_cause_once`
+//! * `token_file_admits_a_remote_worker_and_bad_files_are_reported` (and health files)
 
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -359,4 +360,95 @@ fn children_of(pid: libc::pid_t) -> Vec<String> {
         })
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect()
+}
+
+/// `--token-file` on both sides: a listening master and a separate
+/// `rtrt-worker` process that share a token only through files render the
+/// frames; a missing or doubly given token is an error naming the cause.
+/// Both keep their --health-file fresh, which `rtrt-worker health` checks.
+#[test]
+fn token_file_admits_a_remote_worker_and_bad_files_are_reported() {
+    use std::io::BufRead;
+    if !have_worker() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (token, stats) = (dir.path().join("token"), dir.path().join("stats.json"));
+    std::fs::write(&token, "file-token-0123456789abcdef\n").unwrap();
+    let mut master = Command::new(master_bin())
+        .args(["--headless", "--scene", "builtin:cornell", "--width", "64", "--height", "48"])
+        .args(["--listen", "127.0.0.1:0", "--frames", "4", "--token-file"])
+        .arg(&token)
+        .arg("--stats-json")
+        .arg(&stats)
+        .arg("--health-file")
+        .arg(dir.path().join("master.health"))
+        .env_remove("RTRT_TOKEN")
+        .env("RUST_LOG", "info")
+        .stdin(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The master logs its address; keep draining its output after that.
+    let (tx, rx) = std::sync::mpsc::channel();
+    let err = std::io::BufReader::new(master.stderr.take().unwrap());
+    std::thread::spawn(move || {
+        for line in err.lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let addr = loop {
+        let line = rx.recv_timeout(Duration::from_secs(30)).expect("the master logs its address");
+        if let Some(a) = line.split("addr=").nth(1).filter(|_| line.contains("listening for workers")) {
+            break a.split_whitespace().next().unwrap().to_string();
+        }
+    };
+    let worker = Command::new(rtrt_tests::bin("rtrt-worker"))
+        .args(["--master", &addr, "--threads", "1", "--token-file"])
+        .arg(&token)
+        .arg("--health-file")
+        .arg(dir.path().join("worker.health"))
+        .env_remove("RTRT_TOKEN")
+        .env("XDG_CACHE_HOME", dir.path().join("cache"))
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(worker.status.success(), "{}", String::from_utf8_lossy(&worker.stderr));
+    let status = master.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(s["frames"], 4);
+    let health = |file: &str, max_age: &str| {
+        Command::new(rtrt_tests::bin("rtrt-worker"))
+            .args(["health", dir.path().join(file).to_str().unwrap(), "--max-age", max_age])
+            .output()
+            .unwrap()
+    };
+    for file in ["master.health", "worker.health"] {
+        assert!(health(file, "600").status.success(), "{file} was written while running");
+        let stale = health(file, "0");
+        assert!(!stale.status.success(), "{file} is stale for --max-age 0");
+        assert!(String::from_utf8_lossy(&stale.stderr).contains("unhealthy"));
+    }
+    assert!(!health("none.health", "600").status.success());
+
+    let missing = dir.path().join("no-such-token");
+    let out = Command::new(master_bin())
+        .args(["--headless", "--listen", "127.0.0.1:0", "--token-file"])
+        .arg(&missing)
+        .env_remove("RTRT_TOKEN")
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("no-such-token"), "{err}");
+    let out = Command::new(rtrt_tests::bin("rtrt-worker"))
+        .args(["--master", "127.0.0.1:9", "--token-file"])
+        .arg(&token)
+        .env("RTRT_TOKEN", "another")
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("given twice"), "{err}");
 }

@@ -28,6 +28,18 @@ enum Command {
     Node(node::NodeArgs),
     /// Measure each triangle test's error against the double-precision reference.
     Accuracy(AccuracyArgs),
+    /// Container health check: succeed only if FILE (a master's or node's
+    /// --health-file) was rewritten within --max-age seconds.
+    Health(HealthArgs),
+}
+
+#[derive(Args, Debug)]
+struct HealthArgs {
+    /// The --health-file of the process to check.
+    file: PathBuf,
+    /// Seconds since its last rewrite after which the process is unhealthy.
+    #[arg(long, default_value_t = 5.0)]
+    max_age: f64,
 }
 
 /// Options shared by the single-machine commands.
@@ -250,6 +262,12 @@ fn run(cli: Cli) -> Result<()> {
         }),
         Some(Command::Bench(a)) => bench_cmd(a),
         Some(Command::Node(a)) => node::run_cli(a),
+        Some(Command::Health(a)) => {
+            if !(a.max_age.is_finite() && a.max_age >= 0.0) {
+                anyhow::bail!("--max-age must be a non-negative number of seconds");
+            }
+            node::health::check(&a.file, std::time::Duration::from_secs_f64(a.max_age)).map_err(anyhow::Error::msg)
+        }
         None if cli.node.master.is_some() => node::run_cli(cli.node),
         Some(Command::Accuracy(a)) => {
             a.scene.check_size()?;

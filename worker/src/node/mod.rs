@@ -16,8 +16,10 @@
 //! refuses it (wrong token, wrong version), so a misconfigured node exits
 //! non-zero.
 
+pub mod health;
 pub mod scene_store;
 pub mod tiles;
+pub mod token_file;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -58,10 +60,16 @@ pub struct NodeArgs {
     /// [default: $XDG_CACHE_HOME/rtrt/scenes or ~/.cache/rtrt/scenes].
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
-    /// Shared secret proving this node may serve the master (prefer the
-    /// RTRT_TOKEN environment variable: arguments are visible to other users).
+    /// Shared secret proving this node may serve the master (prefer
+    /// --token-file, or the RTRT_TOKEN environment variable: arguments are
+    /// visible to other users).
     #[arg(long, env = "RTRT_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// File holding the shared secret (one line; a trailing newline is
+    /// ignored), e.g. a Docker secret at /run/secrets/NAME: the token then
+    /// appears in no command line and no environment listing.
+    #[arg(long, value_name = "PATH")]
+    pub token_file: Option<PathBuf>,
     /// Trace mode to use regardless of what the master asks (single, auto, ...).
     #[arg(long)]
     pub mode: Option<TraceMode>,
@@ -75,6 +83,10 @@ pub struct NodeArgs {
     /// which the connection counts as lost and the node reconnects.
     #[arg(long, default_value_t = 15.0)]
     pub master_timeout: f64,
+    /// File rewritten every second while the node is in touch with a master,
+    /// for container health checks (`rtrt-worker health PATH`).
+    #[arg(long, value_name = "PATH")]
+    pub health_file: Option<PathBuf>,
 }
 
 /// Everything [`run`] needs; built from [`NodeArgs`] or by tests.
@@ -100,6 +112,8 @@ pub struct NodeConfig {
     pub heartbeat: Duration,
     /// Silence from the master after which the connection counts as lost.
     pub master_timeout: Duration,
+    /// Rewritten at each heartbeat while in touch with a master ([`health`]).
+    pub health_file: Option<PathBuf>,
 }
 
 impl NodeConfig {
@@ -116,13 +130,15 @@ impl NodeConfig {
             retry_for: Duration::from_secs(30),
             heartbeat: Duration::from_secs(1),
             master_timeout: Duration::from_secs(15),
+            health_file: None,
         }
     }
 
     /// Checks and completes `args`.
     pub fn from_args(args: NodeArgs) -> Result<Self, String> {
         let master = args.master.ok_or("--master HOST:PORT is required")?;
-        let token = args.token.filter(|t| !t.is_empty()).ok_or("no token: pass --token or set RTRT_TOKEN")?;
+        let token = token_file::resolve_token(args.token, args.token_file.as_deref())?
+            .ok_or("no token: pass --token-file PATH, set RTRT_TOKEN or pass --token")?;
         let mut c = NodeConfig::new(master, token);
         if let Some(t) = args.threads {
             c.threads = t.max(1);
@@ -143,6 +159,7 @@ impl NodeConfig {
             return Err("--master-timeout must be a positive number of seconds".into());
         }
         c.master_timeout = Duration::from_secs_f64(args.master_timeout);
+        c.health_file = args.health_file;
         Ok(c)
     }
 }
@@ -398,6 +415,9 @@ async fn session(
                 }
                 let jobs_in_flight = out.in_flight.load(Ordering::Relaxed);
                 let _ = tx.send(WorkerMsg::Heartbeat { seq: last_seq, jobs_in_flight });
+                if let Some(path) = &config.health_file {
+                    health::touch(path);
+                }
             }
             Some(outcome) = scene_rx.recv() => {
                 let Some(s) = scene.as_mut() else { continue };

@@ -172,9 +172,8 @@ pub fn receive_into_cache(
         return Err(format!("received scene files hash to {got}, the master announced {hash}"));
     }
     let entry = cache_dir.join(hash.to_hex());
-    // Always rewrite: an existing entry did not match (or it would have been used).
     {
-        let tmp = cache_dir.join(format!(".tmp-{}-{}", hash.to_hex(), std::process::id()));
+        let tmp = cache_dir.join(format!(".tmp-{}-{}", hash.to_hex(), unique_suffix()));
         let write = || -> std::io::Result<()> {
             let _ = std::fs::remove_dir_all(&tmp);
             for f in &files {
@@ -187,7 +186,18 @@ pub fn receive_into_cache(
                 std::fs::write(&path, &f.bytes)?;
             }
             std::fs::write(tmp.join(COMPLETE_MARKER), hash.to_hex())?;
-            let _ = std::fs::remove_dir_all(&entry);
+            if std::fs::rename(&tmp, &entry).is_ok() {
+                return Ok(());
+            }
+            // The entry exists. Nodes sharing the cache (replicas on one host
+            // share its volume) may just have put the same files in place:
+            // keep theirs, which one of them may be reading. Otherwise it is
+            // a stale entry that did not match (or it would have been used).
+            if entry.join(COMPLETE_MARKER).is_file() && local_hash(&entry, spec) == Some(hash) {
+                let _ = std::fs::remove_dir_all(&tmp);
+                return Ok(());
+            }
+            std::fs::remove_dir_all(&entry)?;
             std::fs::rename(&tmp, &entry)
         };
         if let Err(e) = write() {
@@ -196,6 +206,16 @@ pub fn receive_into_cache(
         }
     }
     load_and_build(&entry, spec, hash)
+}
+
+/// A temporary-folder suffix no other node writing the same cache uses at
+/// the same time: the process id alone repeats across containers sharing a
+/// volume (each is pid 1 in its own), so the clock and a counter are added.
+fn unique_suffix() -> String {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos());
+    format!("{}-{nanos}-{}", std::process::id(), NEXT.fetch_add(1, Ordering::Relaxed))
 }
 
 #[cfg(test)]
@@ -225,6 +245,11 @@ mod tests {
         let built = receive_into_cache(&cache, &obj_ref(), hash, files()).unwrap();
         assert_eq!(built.stats.triangles, 1);
         assert_eq!(cached_hashes(&cache), vec![hash]);
+        // A second node sharing the cache receives the same files: the entry
+        // stays, and no temporary folder is left behind.
+        receive_into_cache(&cache, &obj_ref(), hash, files()).unwrap();
+        let names: Vec<_> = std::fs::read_dir(&cache).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names, vec![std::ffi::OsString::from(hash.to_hex())]);
         assert!(matches!(load_local(&cache, None, &obj_ref(), None, hash), Ok(LocalLoad::Built(_))));
         // A scenes folder with different content is not used.
         let other = cache.join("elsewhere");
