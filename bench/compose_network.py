@@ -79,6 +79,7 @@ def override_file(scene, width, height, frames, enc, threads, camera_flags, mast
     flags, static = ENCODINGS[enc]
     cmd = [
         "--listen=0.0.0.0:7878",
+        "--token-file=/run/secrets/rtrt_token",
         "--headless",
         f"--scene={scene}",
         f"--width={width}",
@@ -88,8 +89,9 @@ def override_file(scene, width, height, frames, enc, threads, camera_flags, mast
         *flags,
     ]
     cmd += ["--static-camera"] if static else camera_flags
-    worker = [f"--master={master_addr}", f"--threads={threads}", "--scenes-dir=/scenes", "--cache-dir=/cache"]
-    text = "version: \"3.8\"\nservices:\n  master:\n    command: %s\n  worker:\n    command: %s\n" % (
+    worker = [f"--master={master_addr}", "--token-file=/run/secrets/rtrt_token", f"--threads={threads}",
+              "--scenes-dir=/scenes", "--cache-dir=/cache"]
+    text = "services:\n  master:\n    command: %s\n  worker:\n    command: %s\n" % (
         json.dumps(cmd),
         json.dumps(worker),
     )
@@ -116,7 +118,10 @@ def run_one(a, scene, size, workers, link, enc, delay_ms=0.0):
     width, height = map(int, size.split("x"))
     frames = a.frames_for(size, link, enc)
     out_dir = tempfile.mkdtemp(prefix="rtrtnet-", dir=os.path.join(ROOT, "target"))
-    env = dict(os.environ, RTRT_TOKEN="bench-" + str(os.getpid()), RTRT_SCENES_DIR=a.scenes_dir, RTRT_OUT_DIR=out_dir,
+    token = os.path.join(out_dir, "token")
+    with open(os.open(token, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600), "w") as f:
+        f.write(os.urandom(16).hex() + "\n")
+    env = dict(os.environ, RTRT_TOKEN_FILE=token, RTRT_SCENES_DIR=a.scenes_dir, RTRT_OUT_DIR=out_dir,
                RTRT_DELAY_MS=str(delay_ms))
     # Added latency: workers reach the master through rtrt-relay (each way delay_ms).
     relay = delay_ms > 0

@@ -20,7 +20,9 @@ root="$PWD"
 
 project="rtrtci$$"
 work="$(mktemp -d)"
-export RTRT_TOKEN="ci-$$-$RANDOM"
+# The token reaches the containers as a secret file, as in production.
+export RTRT_TOKEN_FILE="$work/token"
+(umask 077 && printf 'ci-%s-%s\n' "$$" "$RANDOM$RANDOM$RANDOM" >"$RTRT_TOKEN_FILE")
 export RTRT_OUT_DIR="$work/out"
 export RTRT_IMAGE="rtrt:ci"
 mkdir -p "$RTRT_OUT_DIR"
@@ -70,16 +72,17 @@ fi
 
 # Short timeouts, so a partition of a few seconds is noticed on both sides.
 cat >"$override" <<EOF
-version: "3.8"
 services:
   master:
-    command: ["--listen=0.0.0.0:7878", "--headless", "--scene=builtin:default",
+    command: ["--listen=0.0.0.0:7878", "--token-file=/run/secrets/rtrt_token",
+              "--headless", "--scene=builtin:default",
               "--width=$width", "--height=$height", "--frames=$frames", "--static-camera",
               "--compression=none", "--no-unchanged-tiles",
               "--lease-ms=1500", "--worker-timeout-ms=3000",
               "--stats-json=/out/stats.json", "--out=/out/last.png"]
   worker:
-    command: ["--master=master:7878", "--threads=1", "--cache-dir=/cache",
+    command: ["--master=master:7878", "--token-file=/run/secrets/rtrt_token",
+              "--threads=1", "--cache-dir=/cache",
               "--master-timeout=3", "--retry-for=60"]
 EOF
 
@@ -155,46 +158,7 @@ print(f"compose test: {st['frames']} frames, {st['abandoned_jobs']} jobs abandon
       f"{st['reconnects']} reconnects, {st['fps_median']:.1f} fps, {st['wire_mb_per_s']:.2f} MB/s")
 EOF
 
-python3 - "$work/reference.png" "$RTRT_OUT_DIR/last.png" <<'EOF' || fail "the final frame differs from rtrt-worker render"
-# PNG decoding with the standard library only (8-bit RGB/RGBA, no interlace).
-import struct, sys, zlib
-
-def pixels(path):
-    data = open(path, "rb").read()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path}: not a PNG"
-    pos, idat = 8, b""
-    while pos < len(data):
-        n, kind = struct.unpack(">I4s", data[pos:pos + 8])
-        body = data[pos + 8:pos + 8 + n]
-        if kind == b"IHDR":
-            w, h, depth, color, _, _, interlace = struct.unpack(">IIBBBBB", body)
-            assert depth == 8 and color in (2, 6) and interlace == 0, f"{path}: unsupported PNG"
-            bpp = 3 if color == 2 else 4
-        elif kind == b"IDAT":
-            idat += body
-        pos += 12 + n
-    raw, stride, out, prev = zlib.decompress(idat), w * bpp, [], bytearray(w * bpp)
-    for y in range(h):
-        f, line = raw[y * (stride + 1)], bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
-        for i in range(stride):
-            a = line[i - bpp] if i >= bpp else 0
-            b, c = prev[i], prev[i - bpp] if i >= bpp else 0
-            if f == 1: line[i] = (line[i] + a) & 255
-            elif f == 2: line[i] = (line[i] + b) & 255
-            elif f == 3: line[i] = (line[i] + (a + b) // 2) & 255
-            elif f == 4:
-                p = a + b - c
-                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
-                line[i] = (line[i] + (a if pa <= pb and pa <= pc else b if pb <= pc else c)) & 255
-        out.append(bytes(line[j] for j in range(stride) if bpp == 3 or j % 4 != 3))
-        prev = line
-    return w, h, b"".join(out)
-
-ref, got = pixels(sys.argv[1]), pixels(sys.argv[2])
-assert ref[:2] == got[:2], f"sizes differ: {ref[:2]} vs {got[:2]}"
-diff = sum(1 for i in range(0, len(ref[2]), 3) if ref[2][i:i + 3] != got[2][i:i + 3])
-assert diff == 0, f"{diff} pixels differ"
-print(f"compose test: the final {ref[0]}x{ref[1]} frame equals rtrt-worker render")
-EOF
+python3 tests/compare_png.py "$work/reference.png" "$RTRT_OUT_DIR/last.png" ||
+    fail "the final frame differs from rtrt-worker render"
 
 say "passed"
