@@ -12,7 +12,7 @@ use std::time::Duration;
 
 use clap::Parser;
 use rtrt_core::{CameraDesc, TraceMode, TriangleTestKind};
-use rtrt_proto::Compression;
+use rtrt_proto::{ChannelMode, Compression};
 
 use crate::assembler::Frame;
 use crate::camera_path::{parse_keyframes, Keyframe, DEFAULT_ORBIT_DEG, DEFAULT_PATH_FPS};
@@ -65,6 +65,15 @@ pub struct Args {
     /// appears in no command line and no environment listing.
     #[arg(long, value_name = "PATH")]
     pub token_file: Option<PathBuf>,
+    /// Accept a short or repetitive token (see SECURITY.md) although
+    /// --listen is reachable from other machines.
+    #[arg(long)]
+    pub allow_weak_token: bool,
+    /// How frames are protected after the handshake: encrypted (the
+    /// default), authenticated (readable on the way, but not forgeable), or
+    /// plain (neither; workers must be started with --allow-plain-channel).
+    #[arg(long, default_value = "encrypted", value_name = "MODE")]
+    pub channel: ChannelMode,
     /// rtrt-worker processes to start on this machine and stop on exit (found
     /// beside this executable or at RTRT_WORKER_BIN; without one they run
     /// inside the master) [default: 2 without --listen, 0 with it].
@@ -229,6 +238,8 @@ pub struct Config {
     pub triangle_test: TriangleTestKind,
     /// Shared secret.
     pub token: String,
+    /// How frames are protected after the handshake.
+    pub channel: ChannelMode,
     /// Stop after this many frames.
     pub frames: Option<u64>,
     /// Camera source.
@@ -282,6 +293,7 @@ impl Config {
             mode: TraceMode::Auto,
             triangle_test: TriangleTestKind::default(),
             token: token.into(),
+            channel: ChannelMode::Encrypted,
             frames: None,
             camera: CameraChoice::Orbit(DEFAULT_ORBIT_DEG),
             pipeline: 2,
@@ -350,6 +362,7 @@ impl Config {
         c.tile_size = args.tile_size;
         c.max_depth = args.max_depth;
         c.mode = args.mode;
+        c.channel = args.channel;
         c.triangle_test = args.triangle_test;
         c.frames = args.frames;
         c.camera = camera;

@@ -77,9 +77,9 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
     let health_file = config.health_file.clone();
     let finished = CancellationToken::new();
     let stop = CancellationToken::new();
-    let token = config.token.clone();
+    let (token, channel) = (config.token.clone(), config.channel);
     let hub = server::Hub::new(config, &scene, finished.clone());
-    let shared = server::Shared::new(hub, scene, token, stop.clone());
+    let shared = server::Shared::new(hub, scene, token, channel, stop.clone());
     let tracker = TaskTracker::new();
     tracker.spawn(server::accept_loop(listener, shared.clone(), tracker.clone()));
 

@@ -38,6 +38,8 @@ pub struct LocalSpec {
     pub token: String,
     /// The scene root, so workers read file scenes in place instead of copying them.
     pub scenes_dir: Option<PathBuf>,
+    /// Whether the master asks for a plain channel, which workers must be told to accept.
+    pub plain_channel: bool,
 }
 
 /// The running children; dropping this stops them.
@@ -83,6 +85,9 @@ impl LocalWorkers {
             }
             if let Some(dir) = &spec.scenes_dir {
                 cmd.arg("--scenes-dir").arg(dir);
+            }
+            if spec.plain_channel {
+                cmd.arg("--allow-plain-channel");
             }
             die_with_parent(&mut cmd);
             // On error `workers` drops and stops the ones already started.
@@ -132,6 +137,7 @@ pub fn spawn_in_process(spec: &LocalSpec, stop: &CancellationToken) -> Vec<tokio
             c.name = format!("local-{i}");
             c.mode = spec.modes.get(i).copied();
             c.scenes_dir = spec.scenes_dir.clone();
+            c.allow_plain_channel = spec.plain_channel;
             c.retry_for = std::time::Duration::from_secs(5);
             let stop = stop.clone();
             tokio::spawn(async move {

@@ -47,6 +47,17 @@ fn real_main(args: Args) -> anyhow::Result<()> {
         }
     };
     let listen = args.listen.unwrap_or_else(|| "127.0.0.1:0".parse().expect("a valid address"));
+    if !listen.ip().is_loopback() {
+        if let Some(why) = rtrt_proto::auth::weak_token(&token) {
+            if !args.allow_weak_token {
+                anyhow::bail!(
+                    "the token is too weak for --listen {listen}, which other machines can reach: {why}; \
+                     leave RTRT_TOKEN unset to have a strong one generated, or pass --allow-weak-token"
+                );
+            }
+            warn!("the token is weak ({why}), and --listen {listen} is reachable from other machines");
+        }
+    }
     let std_listener =
         std::net::TcpListener::bind(listen).map_err(|e| anyhow::anyhow!("cannot listen on {listen}: {e}"))?;
     std_listener.set_nonblocking(true)?;
@@ -98,6 +109,7 @@ fn real_main(args: Args) -> anyhow::Result<()> {
         master: addr,
         token: token.clone(),
         scenes_dir,
+        plain_channel: args.channel == rtrt_proto::ChannelMode::Plain,
     };
     let mut in_process = false;
     let _workers = if local > 0 {

@@ -22,8 +22,9 @@ use futures::{SinkExt, StreamExt};
 use rtrt_core::CameraDesc;
 use rtrt_proto::aovs::{DEPTH_BYTES_PER_PIXEL, NORMAL_BYTES_PER_PIXEL};
 use rtrt_proto::{
-    chunk_scene_files, frame_len, server_handshake, AovPlanes, CameraMsg, FrameCodec, FrameStart, MasterMsg,
-    PixelEncoding, ProtoError, RenderSettingsMsg, TileAovs, TileRect, TileResult, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT,
+    chunk_scene_files, frame_len, server_handshake_with, AovPlanes, CameraMsg, ChannelMode, FrameCodec, FrameStart,
+    MasterMsg, PixelEncoding, ProtoError, RenderSettingsMsg, TileAovs, TileRect, TileResult, WorkerMsg,
+    DEFAULT_HANDSHAKE_TIMEOUT,
 };
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{mpsc, watch};
@@ -408,6 +409,8 @@ pub(crate) struct Shared {
     scene: ServedScene,
     /// The shared secret.
     token: String,
+    /// How frames are protected after the handshake.
+    channel: ChannelMode,
     /// Next worker id.
     next_id: AtomicU32,
     /// Tells connections to say goodbye.
@@ -416,12 +419,19 @@ pub(crate) struct Shared {
 
 impl Shared {
     /// Shared state for a run.
-    pub(crate) fn new(hub: Hub, scene: ServedScene, token: String, stop: CancellationToken) -> Arc<Self> {
+    pub(crate) fn new(
+        hub: Hub,
+        scene: ServedScene,
+        token: String,
+        channel: ChannelMode,
+        stop: CancellationToken,
+    ) -> Arc<Self> {
         Arc::new(Shared {
             hub: Mutex::new(hub),
             work: watch::channel(0).0,
             scene,
             token,
+            channel,
             next_id: AtomicU32::new(1),
             stop,
         })
@@ -508,18 +518,21 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, pass: Pass, shared: Arc<
         r = async {
             // An address whose proofs failed waits before it is answered.
             tokio::time::sleep(pass.delay).await;
-            server_handshake(&mut stream, &shared.token, DEFAULT_HANDSHAKE_TIMEOUT, |_| {
-                Ok(id_source.fetch_add(1, Ordering::Relaxed))
-            })
+            server_handshake_with(
+                &mut stream,
+                &shared.token,
+                shared.channel,
+                DEFAULT_HANDSHAKE_TIMEOUT,
+                |_| Ok(id_source.fetch_add(1, Ordering::Relaxed)),
+                // Counted before the refusal goes out, so the next guess already waits.
+                || pass.failed(Instant::now()),
+            )
             .await
         } => r,
     };
-    let (hello, wid) = match handshake {
-        Ok(v) => v,
+    let (hello, wid, channel) = match handshake {
+        Ok(a) => (a.hello, a.worker_id, a.channel),
         Err(e) => {
-            if matches!(e, ProtoError::AuthFailed) {
-                pass.failed(Instant::now());
-            }
             warn!(%peer, "refused a peer: {e}");
             shared.lock().stats.rejected_peers += 1;
             return;
@@ -532,7 +545,7 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, pass: Pass, shared: Arc<
     info!(%peer, worker = id, name = %hello.name, threads, simd = %hello.simd, "worker joined");
     shared.lock().stats.worker_joined(id, &hello.name, threads as u32, Instant::now());
 
-    let (mut sink, mut source) = Framed::new(stream, FrameCodec::<WorkerMsg, MasterMsg>::new()).split();
+    let (mut sink, mut source) = Framed::new(stream, FrameCodec::<WorkerMsg, MasterMsg>::with_channel(channel)).split();
     let (tx, mut rx) = mpsc::channel::<Outgoing>(SEND_QUEUE);
     let write_timeout = shared.lock().cfg.write_timeout;
     let files = shared.scene.files.clone();
@@ -788,7 +801,7 @@ async fn connection_loop(
                     return end;
                 }
             }
-            other @ (WorkerMsg::Hello(_) | WorkerMsg::Proof { .. }) => {
+            other @ (WorkerMsg::Hello(..) | WorkerMsg::Proof { .. }) => {
                 return ConnEnd::Failed(format!("unexpected {} after the handshake", other.kind()));
             }
         }

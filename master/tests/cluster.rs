@@ -388,8 +388,8 @@ async fn fake_worker(addr: &str, name: &str, how: Fake) -> JoinHandle<()> {
         simd: "none".into(),
         cached_scenes: vec![],
     };
-    client_handshake(&mut s, &hello, TOKEN, Duration::from_secs(5)).await.unwrap();
-    let mut f = tokio_util::codec::Framed::new(s, FrameCodec::<MasterMsg, WorkerMsg>::new());
+    let joined = client_handshake(&mut s, &hello, TOKEN, Duration::from_secs(5)).await.unwrap();
+    let mut f = tokio_util::codec::Framed::new(s, FrameCodec::<MasterMsg, WorkerMsg>::with_channel(joined.channel));
     tokio::spawn(async move {
         while let Some(Ok(msg)) = f.next().await {
             let reply = match msg {

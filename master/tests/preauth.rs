@@ -99,10 +99,10 @@ async fn failed_proofs_slow_the_next_guess_and_an_honest_worker_still_joins() {
             other => panic!("expected a rejection, got {other:?}"),
         }
     }
-    // Waits of up to 100, 200 and 400 ms before the second, third and fourth
+    // Waits of 100, 200 and 400 ms before the second, third and fourth
     // guess (without them, four guesses take a few milliseconds).
     let took = start.elapsed();
-    assert!(took >= Duration::from_millis(300), "four guesses in {took:?}: no back-off");
+    assert!(took >= Duration::from_millis(650), "four guesses in {took:?}: no back-off");
     assert!(took < MAX_BACKOFF * 4, "{took:?}");
     let w = tokio::spawn(node::run(worker(&m.addr, TOKEN, cache.path()), CancellationToken::new()));
     let summary = finish(m).await;

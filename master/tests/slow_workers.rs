@@ -216,8 +216,8 @@ async fn hoarder(addr: &str, every: Duration, reference: Arc<Vec<Rgb8>>) -> Arc<
         simd: "none".into(),
         cached_scenes: vec![],
     };
-    client_handshake(&mut s, &hello, TOKEN, Duration::from_secs(5)).await.unwrap();
-    let mut f = tokio_util::codec::Framed::new(s, FrameCodec::<MasterMsg, WorkerMsg>::new());
+    let joined = client_handshake(&mut s, &hello, TOKEN, Duration::from_secs(5)).await.unwrap();
+    let mut f = tokio_util::codec::Framed::new(s, FrameCodec::<MasterMsg, WorkerMsg>::with_channel(joined.channel));
     tokio::spawn(async move {
         let mut held = std::collections::VecDeque::new();
         let mut tick = tokio::time::interval(every);

@@ -69,8 +69,8 @@ async fn peer_that_stops_reading_is_dropped_and_others_carry_on() {
         simd: "none".into(),
         cached_scenes: vec![],
     };
-    client_handshake(&mut s, &hello, TOKEN, Duration::from_secs(5)).await.unwrap();
-    let mut f = tokio_util::codec::Framed::new(s, FrameCodec::<MasterMsg, WorkerMsg>::new());
+    let joined = client_handshake(&mut s, &hello, TOKEN, Duration::from_secs(5)).await.unwrap();
+    let mut f = tokio_util::codec::Framed::new(s, FrameCodec::<MasterMsg, WorkerMsg>::with_channel(joined.channel));
     let scene_id = loop {
         match f.next().await.unwrap().unwrap() {
             MasterMsg::LoadScene { scene_id, .. } => break scene_id,

@@ -63,6 +63,13 @@ pub enum ProtoError {
         /// A short description of what arrived.
         got: String,
     },
+    /// A frame of the protected channel failed authentication.
+    #[error("protected channel: {0}")]
+    Forged(&'static str),
+    /// The master could not prove it knows the token (or reflected the
+    /// worker's own challenge): the worker refuses it.
+    #[error("refused the master: {0}")]
+    MasterNotAuthentic(String),
     /// A deadline passed (e.g. the handshake took too long).
     #[error("timed out during {0}")]
     Timeout(&'static str),

@@ -18,6 +18,7 @@ use serde::{de::DeserializeOwned, Serialize};
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 use tokio_util::codec::{Decoder, Encoder};
 
+use crate::channel::{Channel, ChannelMode};
 use crate::error::{ProtoError, Result};
 
 /// Largest payload a frame may carry (16 MiB), excluding the 4-byte prefix.
@@ -101,6 +102,29 @@ fn encode_frame_into<T: Serialize>(msg: &T, dst: &mut BytesMut) -> Result<()> {
     Ok(())
 }
 
+/// Appends one frame to `dst`, sealed by `channel` if there is one: the
+/// payload is protected in place and the tag appended, and the prefix
+/// counts both.
+fn encode_sealed<T: Serialize>(msg: &T, dst: &mut BytesMut, channel: Option<&mut Channel>) -> Result<()> {
+    let start = dst.len();
+    encode_frame_into(msg, dst)?;
+    let Some(channel) = channel else { return Ok(()) };
+    let sealed = channel.seal(&mut dst[start + FRAME_HEADER_BYTES..]);
+    match sealed {
+        Ok(Some(tag)) => {
+            dst.extend_from_slice(&tag);
+            let len = (dst.len() - start - FRAME_HEADER_BYTES) as u32;
+            dst[start..start + FRAME_HEADER_BYTES].copy_from_slice(&len.to_le_bytes());
+            Ok(())
+        }
+        Ok(None) => Ok(()),
+        Err(e) => {
+            dst.truncate(start);
+            Err(e)
+        }
+    }
+}
+
 /// Checks a length prefix against the limit.
 fn check_len(len: u32) -> Result<usize> {
     if len > MAX_FRAME_BYTES {
@@ -115,13 +139,27 @@ fn check_len(len: u32) -> Result<usize> {
 /// `FrameCodec<MasterMsg, WorkerMsg>`. At end of stream, leftover bytes of an
 /// incomplete frame yield [`ProtoError::Truncated`].
 pub struct FrameCodec<In, Out> {
+    /// The protected channel, once the handshake set it up (none: plain frames).
+    channel: Option<Channel>,
     _marker: PhantomData<fn(Out) -> In>,
 }
 
 impl<In, Out> FrameCodec<In, Out> {
-    /// A new codec; it holds no state beyond the buffer `Framed` owns.
+    /// A codec of plain frames, holding no state beyond the buffer `Framed` owns.
     pub fn new() -> Self {
-        FrameCodec { _marker: PhantomData }
+        FrameCodec { channel: None, _marker: PhantomData }
+    }
+
+    /// A codec whose frames go through `channel` (as agreed in the
+    /// handshake): a payload is sealed after encoding and opened before
+    /// decoding, and a frame that fails is an error that ends the stream.
+    pub fn with_channel(channel: Channel) -> Self {
+        let channel = (channel.mode() != ChannelMode::Plain).then_some(channel);
+        FrameCodec { channel, _marker: PhantomData }
+    }
+
+    fn overhead(&self) -> usize {
+        self.channel.as_ref().map_or(0, Channel::overhead)
     }
 }
 
@@ -133,7 +171,7 @@ impl<In, Out> Default for FrameCodec<In, Out> {
 
 impl<In, Out> Clone for FrameCodec<In, Out> {
     fn clone(&self) -> Self {
-        Self::new()
+        FrameCodec { channel: self.channel.clone(), _marker: PhantomData }
     }
 }
 
@@ -153,7 +191,9 @@ impl<In: DeserializeOwned, Out> Decoder for FrameCodec<In, Out> {
         };
         let mut len_bytes = [0u8; FRAME_HEADER_BYTES];
         len_bytes.copy_from_slice(prefix);
-        let len = check_len(u32::from_le_bytes(len_bytes))?;
+        let claimed = u32::from_le_bytes(len_bytes);
+        let overhead = self.overhead();
+        let len = check_len(claimed.saturating_sub(overhead as u32))? + overhead.min(claimed as usize);
         let total = FRAME_HEADER_BYTES + len;
         if src.len() < total {
             // Bounded by MAX_FRAME_BYTES thanks to check_len.
@@ -161,8 +201,12 @@ impl<In: DeserializeOwned, Out> Decoder for FrameCodec<In, Out> {
             return Ok(None);
         }
         src.advance(FRAME_HEADER_BYTES);
-        let payload = src.split_to(len);
-        decode_payload(&payload).map(Some)
+        let mut body = src.split_to(len);
+        let n = match &mut self.channel {
+            Some(c) => c.open(&mut body)?,
+            None => body.len(),
+        };
+        decode_payload(&body[..n]).map(Some)
     }
 
     fn decode_eof(&mut self, src: &mut BytesMut) -> Result<Option<In>> {
@@ -190,7 +234,7 @@ impl<In, Out: Serialize> Encoder<Out> for FrameCodec<In, Out> {
     type Error = ProtoError;
 
     fn encode(&mut self, item: Out, dst: &mut BytesMut) -> Result<()> {
-        encode_frame_into(&item, dst)
+        encode_sealed(&item, dst, self.channel.as_mut())
     }
 }
 
@@ -198,7 +242,7 @@ impl<'a, In, Out: Serialize> Encoder<&'a Out> for FrameCodec<In, Out> {
     type Error = ProtoError;
 
     fn encode(&mut self, item: &'a Out, dst: &mut BytesMut) -> Result<()> {
-        encode_frame_into(item, dst)
+        encode_sealed(item, dst, self.channel.as_mut())
     }
 }
 

@@ -22,6 +22,7 @@
 
 pub mod aovs;
 pub mod auth;
+pub mod channel;
 pub mod error;
 pub mod framing;
 pub mod handshake;
@@ -31,12 +32,16 @@ pub mod pixels;
 pub mod scene_files;
 
 pub use aovs::{decode_plane, encode_plane, AovPlanes};
+pub use channel::{Channel, ChannelMode, Role};
 pub use error::{ProtoError, Result};
 pub use framing::{
     decode_payload, encode_frame, encode_payload, frame_len, read_frame, read_frame_limited, read_msg, write_msg,
     FrameCodec, FRAME_HEADER_BYTES, MAX_FRAME_BYTES, MAX_HANDSHAKE_FRAME_BYTES,
 };
-pub use handshake::{client_handshake, server_handshake, DEFAULT_HANDSHAKE_TIMEOUT};
+pub use handshake::{
+    client_handshake, client_handshake_with, server_handshake, server_handshake_with, Admitted, Joined,
+    DEFAULT_HANDSHAKE_TIMEOUT, PROTECTED_MODES,
+};
 pub use hash::{content_hash_builtin, content_hash_files, content_hash_scene_files, pixels_hash, ContentHash};
 pub use messages::*;
 pub use pixels::{decode_pixels, decode_pixels_into, encode_pixels, Compression};

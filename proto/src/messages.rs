@@ -3,9 +3,11 @@
 //!
 //! Conversation, in order:
 //!
-//! 1. worker [`WorkerMsg::Hello`] → master [`MasterMsg::Challenge`] → worker
-//!    [`WorkerMsg::Proof`] → master [`MasterMsg::Accept`] or [`MasterMsg::Reject`]
-//!    (see [`crate::handshake`]).
+//! 1. worker [`WorkerMsg::Hello`] (with its nonce) → master
+//!    [`MasterMsg::Challenge`] (its nonce) → worker [`WorkerMsg::Proof`]
+//!    → master [`MasterMsg::Accept`] (with its own proof) or
+//!    [`MasterMsg::Reject`] (see [`crate::handshake`]); every later frame
+//!    goes through the protected channel ([`crate::channel`]).
 //! 2. master [`MasterMsg::LoadScene`]; a worker without the scene cached
 //!    answers [`WorkerMsg::NeedSceneFiles`] and receives a run of
 //!    [`MasterMsg::SceneFileChunk`]s (see [`crate::scene_files`]); then
@@ -30,7 +32,7 @@ use crate::pixels::Compression;
 /// The protocol version spoken by this crate. Peers must match exactly.
 ///
 /// History: 2 added [`FrameStart::aovs`] and [`WorkerMsg::TileResultWithAovs`].
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 
 /// Most pixels a [`MasterMsg::TileJob`] rect may cover (4 Mi pixels, 12 MiB
 /// of RGB8), so that even a `Raw` [`TileResult`] always fits in a frame of
@@ -49,10 +51,10 @@ pub const MAX_AOV_TILE_PIXELS: u64 = 512 * 1024;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum WorkerMsg {
     /// First message on a connection. Must stay variant 0 (see module docs).
-    Hello(WorkerHello),
+    Hello(WorkerHello, Challenge),
     /// Answer to [`MasterMsg::Challenge`].
     Proof {
-        /// HMAC-SHA256 over the nonce, see [`crate::auth::prove`].
+        /// The worker's answer to the master's nonce, see [`crate::auth::prove`].
         mac: [u8; 32],
     },
     /// The worker lacks the files of a scene it was told to load.
@@ -100,6 +102,9 @@ pub enum WorkerMsg {
     TileResultWithAovs(TileResult, TileAovs),
 }
 
+/// A fresh nonce one side sends for the other to answer.
+pub type Challenge = [u8; 32];
+
 /// What a worker says about itself when it connects.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct WorkerHello {
@@ -123,15 +128,19 @@ pub const MAX_HELLO_CACHED_SCENES: usize = 128;
 /// Messages the master sends to a worker.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum MasterMsg {
-    /// Authentication challenge, answered by [`WorkerMsg::Proof`].
+    /// The master's challenge, answered by [`WorkerMsg::Proof`].
     Challenge {
         /// Fresh random bytes, never reused, see [`crate::auth::new_nonce`].
         nonce: [u8; 32],
+        /// How frames are protected after the handshake.
+        channel: crate::channel::ChannelMode,
     },
-    /// Handshake succeeded.
+    /// The worker proved the token; the master proves it in turn.
     Accept {
         /// The id the master will use for this worker in logs and displays.
         worker_id: u32,
+        /// The master's answer to the worker's nonce, see [`crate::auth::prove`].
+        mac: [u8; 32],
     },
     /// Handshake failed; the master closes the connection next. Do not retry.
     Reject {
@@ -434,7 +443,7 @@ impl WorkerMsg {
     /// The variant's name, for logs and [`crate::ProtoError::Unexpected`].
     pub fn kind(&self) -> &'static str {
         match self {
-            WorkerMsg::Hello(_) => "Hello",
+            WorkerMsg::Hello(..) => "Hello",
             WorkerMsg::Proof { .. } => "Proof",
             WorkerMsg::NeedSceneFiles { .. } => "NeedSceneFiles",
             WorkerMsg::SceneReady { .. } => "SceneReady",

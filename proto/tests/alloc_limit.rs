@@ -83,13 +83,16 @@ fn inner_byte_vec_claiming_4gb_errors_without_allocating() {
 #[test]
 fn inner_seq_and_string_claims_error_without_allocating() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let hello = WorkerMsg::Hello(WorkerHello {
-        version: PROTOCOL_VERSION,
-        name: "n".into(),
-        threads: 1,
-        simd: "s".into(),
-        cached_scenes: vec![ContentHash([0; 32])],
-    });
+    let hello = WorkerMsg::Hello(
+        WorkerHello {
+            version: PROTOCOL_VERSION,
+            name: "n".into(),
+            threads: 1,
+            simd: "s".into(),
+            cached_scenes: vec![ContentHash([0; 32])],
+        },
+        [7; 32],
+    );
     let payload = encode_payload(&hello).expect("encodes");
     // variant(4) version(4) name len(8) 'n'(1) threads(4) simd len(8) 's'(1) => scenes len at 30.
     let mut bad_name = payload.clone();

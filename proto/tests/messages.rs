@@ -12,13 +12,16 @@ fn rect() -> TileRect {
 
 fn worker_msgs() -> Vec<WorkerMsg> {
     vec![
-        WorkerMsg::Hello(WorkerHello {
-            version: PROTOCOL_VERSION,
-            name: "render-01".into(),
-            threads: 32,
-            simd: "avx512".into(),
-            cached_scenes: vec![hash(1), hash(2)],
-        }),
+        WorkerMsg::Hello(
+            WorkerHello {
+                version: PROTOCOL_VERSION,
+                name: "render-01".into(),
+                threads: 32,
+                simd: "avx512".into(),
+                cached_scenes: vec![hash(1), hash(2)],
+            },
+            [7; 32],
+        ),
         WorkerMsg::Proof { mac: [9; 32] },
         WorkerMsg::NeedSceneFiles { scene_id: 7 },
         WorkerMsg::SceneReady {
@@ -77,8 +80,8 @@ fn worker_msgs() -> Vec<WorkerMsg> {
 
 fn master_msgs() -> Vec<MasterMsg> {
     vec![
-        MasterMsg::Challenge { nonce: [3; 32] },
-        MasterMsg::Accept { worker_id: 12 },
+        MasterMsg::Challenge { nonce: [3; 32], channel: ChannelMode::Encrypted },
+        MasterMsg::Accept { worker_id: 12, mac: [4; 32] },
         MasterMsg::Reject { reason: "authentication failed".into() },
         MasterMsg::LoadScene {
             scene_id: 1,
@@ -199,13 +202,10 @@ async fn read_write_msg_round_trip_over_duplex() {
 #[test]
 fn hello_layout_keeps_version_first() {
     // The compatibility rule the master relies on to reject old/new workers.
-    let payload = encode_payload(&WorkerMsg::Hello(WorkerHello {
-        version: 0xABCD,
-        name: String::new(),
-        threads: 0,
-        simd: String::new(),
-        cached_scenes: vec![],
-    }))
+    let payload = encode_payload(&WorkerMsg::Hello(
+        WorkerHello { version: 0xABCD, name: String::new(), threads: 0, simd: String::new(), cached_scenes: vec![] },
+        [7; 32],
+    ))
     .expect("encodes");
     assert_eq!(&payload[0..4], &0u32.to_le_bytes());
     assert_eq!(&payload[4..8], &0xABCDu32.to_le_bytes());

@@ -54,3 +54,16 @@ fn a_huge_image_is_refused_before_any_work() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_weak_token_is_refused_when_other_machines_can_connect() {
+    let out = Command::new(bin("rtrt-master"))
+        .args(["--headless", "--local-workers", "0", "--listen", "0.0.0.0:0", "--scene", "builtin:cornell"])
+        .env("RTRT_TOKEN", "a")
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("too weak") && err.contains("--allow-weak-token"), "{err}");
+}

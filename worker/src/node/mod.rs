@@ -30,8 +30,8 @@ use std::time::{Duration, Instant};
 use futures::{SinkExt, StreamExt};
 use rtrt_core::{Camera, CameraDesc, RenderSettings, TraceMode, TriangleTestKind};
 use rtrt_proto::{
-    client_handshake, ContentHash, FrameCodec, FrameStart, MasterMsg, ProtoError, SceneFileAssembler, SceneRef,
-    WorkerHello, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT, MAX_SCENE_BYTES, PROTOCOL_VERSION,
+    client_handshake_with, ChannelMode, ContentHash, FrameCodec, FrameStart, MasterMsg, ProtoError, SceneFileAssembler,
+    SceneRef, WorkerHello, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT, MAX_SCENE_BYTES, PROTECTED_MODES, PROTOCOL_VERSION,
 };
 use tokio::net::TcpStream;
 use tokio::sync::mpsc;
@@ -87,6 +87,11 @@ pub struct NodeArgs {
     /// for container health checks (`rtrt-worker health PATH`).
     #[arg(long, value_name = "PATH")]
     pub health_file: Option<PathBuf>,
+    /// Also accept a master that asks for an unprotected channel (`rtrt-master
+    /// --channel plain`, for measuring on a trusted link); by default only an
+    /// encrypted or authenticated one is accepted.
+    #[arg(long)]
+    pub allow_plain_channel: bool,
 }
 
 /// Everything [`run`] needs; built from [`NodeArgs`] or by tests.
@@ -114,6 +119,8 @@ pub struct NodeConfig {
     pub master_timeout: Duration,
     /// Rewritten at each heartbeat while in touch with a master ([`health`]).
     pub health_file: Option<PathBuf>,
+    /// Whether a master asking for a plain channel is accepted.
+    pub allow_plain_channel: bool,
 }
 
 impl NodeConfig {
@@ -131,6 +138,7 @@ impl NodeConfig {
             heartbeat: Duration::from_secs(1),
             master_timeout: Duration::from_secs(15),
             health_file: None,
+            allow_plain_channel: false,
         }
     }
 
@@ -148,6 +156,7 @@ impl NodeConfig {
             c.cache_dir = d;
         }
         c.mode = args.mode;
+        c.allow_plain_channel = args.allow_plain_channel;
         if let Some(n) = args.name {
             c.name = n;
         }
@@ -190,6 +199,16 @@ pub enum NodeError {
         secs: f64,
         /// The last failure.
         last: String,
+    },
+    /// This node refused the master: it could not prove the token (a wrong
+    /// token here, or not the real master), or asked for a channel this
+    /// node does not accept. Retrying would not help.
+    #[error("refused the master at {master}: {reason}")]
+    RefusedMaster {
+        /// The address connected to.
+        master: String,
+        /// Why.
+        reason: String,
     },
     /// Local setup failed (e.g. the render pool could not start).
     #[error("{0}")]
@@ -369,13 +388,22 @@ async fn session(
             .take(rtrt_proto::MAX_HELLO_CACHED_SCENES)
             .collect(),
     };
-    let worker_id = match client_handshake(&mut stream, &hello, &config.token, DEFAULT_HANDSHAKE_TIMEOUT).await {
-        Ok(id) => id,
+    let modes: &[ChannelMode] = if config.allow_plain_channel {
+        &[ChannelMode::Encrypted, ChannelMode::Authenticated, ChannelMode::Plain]
+    } else {
+        PROTECTED_MODES
+    };
+    let handshake = client_handshake_with(&mut stream, &hello, &config.token, modes, DEFAULT_HANDSHAKE_TIMEOUT).await;
+    let (worker_id, channel) = match handshake {
+        Ok(j) => (j.worker_id, j.channel),
         Err(ProtoError::Rejected { reason }) => return Err(NodeError::Rejected(reason)),
+        Err(ProtoError::MasterNotAuthentic(reason)) => {
+            return Err(NodeError::RefusedMaster { master: config.master.clone(), reason })
+        }
         Err(e) => return Ok(SessionEnd::Lost(Lost { reason: format!("handshake failed: {e}"), served: false })),
     };
-    info!(worker_id, master = %config.master, "connected");
-    let (mut sink, mut source) = Framed::new(stream, FrameCodec::<MasterMsg, WorkerMsg>::new()).split();
+    info!(worker_id, master = %config.master, channel = %channel.mode(), "connected");
+    let (mut sink, mut source) = Framed::new(stream, FrameCodec::<MasterMsg, WorkerMsg>::with_channel(channel)).split();
     let (tx, mut rx) = mpsc::unbounded_channel::<WorkerMsg>();
     let writer = tokio::spawn(async move {
         while let Some(msg) = rx.recv().await {
