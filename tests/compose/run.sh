@@ -22,7 +22,8 @@ project="rtrtci$$"
 work="$(mktemp -d)"
 # The token reaches the containers as a secret file, as in production.
 export RTRT_TOKEN_FILE="$work/token"
-(umask 077 && printf 'ci-%s-%s\n' "$$" "$RANDOM$RANDOM$RANDOM" >"$RTRT_TOKEN_FILE")
+# Strong: the master refuses a weak token on an address other machines reach.
+(umask 077 && od -An -N32 -tx1 /dev/urandom | tr -d ' \n' >"$RTRT_TOKEN_FILE")
 export RTRT_OUT_DIR="$work/out"
 export RTRT_IMAGE="rtrt:ci"
 mkdir -p "$RTRT_OUT_DIR"
