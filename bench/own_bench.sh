@@ -1,16 +1,16 @@
 #!/usr/bin/env bash
-# Our own `rtrt-worker bench --json` on every scene of a manifest and on the terrain series
+# Our own `rtrt-bench bench --json` on every scene of a manifest and on the terrain series
 # (the paper's Figure 5). Usage, from the repository root:
 #   bench/own_bench.sh [MANIFEST] [OUT_DIR]
 # MANIFEST defaults to ../shared/scenes/scenes.toml, OUT_DIR to target/bench-results.
-# Environment: BIN (the rtrt-worker binary; default: $CARGO_TARGET_DIR or target, release),
+# Environment: BIN (the rtrt-bench binary, or rtrt-worker, whose `bench` is the same; default: $CARGO_TARGET_DIR or target, release),
 # SCENES (manifest scene names, default all eight), TERRAIN (terrain sizes, empty for none),
 # ONE_LIGHT (0 skips the one-light conference run),
 # WAIT_IDLE (seconds to wait for an idle machine before each run, default 60), RETRY (reruns of a disturbed run, default 1), ARGS (extra bench options for every run), TERRAIN_ARGS (for the terrain runs; default --runs 3 --min-time 0.3).
 set -euo pipefail
 MANIFEST="${1:-../shared/scenes/scenes.toml}"
 OUT="${2:-target/bench-results}"
-BIN="${BIN:-${CARGO_TARGET_DIR:-target}/release/rtrt-worker}"
+BIN="${BIN:-${CARGO_TARGET_DIR:-target}/release/rtrt-bench}"
 SCENES="${SCENES:-cornell teapot bunny sponza conference faerie dragon hawaii}"
 TERRAIN="${TERRAIN:-10k 30k 100k 300k 1M 2M 4M}"
 ARGS="${ARGS:-}"

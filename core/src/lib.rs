@@ -10,12 +10,10 @@
 //! Start reading at [`PreparedScene::build`], then [`render_tile`] and the
 //! generic [`shade::shade`]; the hot loops are in [`kdtree`] and [`tri`].
 
-pub mod batch;
 pub mod camera;
 pub mod kdtree;
 pub mod lanes;
 pub mod prepared;
-pub mod reference;
 pub mod render;
 pub mod scene;
 pub mod shade;

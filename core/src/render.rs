@@ -322,8 +322,10 @@ const MIN_PACKET_LANES: u32 = 2;
 
 /// A packet path as a [`RayTracer`] with triangle test `T`: lanes are
 /// grouped by direction signs, groups traced as packets, tiny groups as
-/// single rays (by the same test).
-pub(crate) struct PacketTracer<'a, T: TriangleTest> {
+/// single rays (by the same test). Public for tools that trace rays of their
+/// own; call it only inside a `#[target_feature]` function of `F`'s
+/// instruction set, as the renderer does.
+pub struct PacketTracer<'a, T: TriangleTest> {
     scene: &'a PreparedScene,
     tris: &'a [T::Tri],
     mailbox: &'a mut Mailbox,
@@ -336,7 +338,7 @@ pub(crate) struct PacketTracer<'a, T: TriangleTest> {
 impl<'a, T: TriangleTest> PacketTracer<'a, T> {
     /// A tracer whose rays all count as secondary (for batches).
     #[inline(always)]
-    pub(crate) fn new(
+    pub fn new(
         scene: &'a PreparedScene,
         mailbox: &'a mut Mailbox,
         packet_mailbox: &'a mut PacketMailbox,

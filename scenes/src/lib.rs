@@ -38,6 +38,7 @@
 mod bundled;
 mod error;
 mod framing;
+pub mod image_size;
 pub mod manifest;
 mod mtl;
 mod obj;

@@ -109,7 +109,7 @@ fn overflowing_coordinates_do_not_panic() {
     d.positions.extend([Vec3::ZERO, Vec3::X, Vec3::Y]);
     d.triangles.push(TriangleDesc::new([3, 4, 5], 0));
     let Ok(scene) = PreparedScene::build(d) else { return };
-    let t = Traced { reference: rtrt_core::reference::ReferenceScene::new(&scene), scene };
+    let t = Traced { reference: rtrt_bench::reference::ReferenceScene::new(&scene), scene };
     let mut mb = Mailbox::default();
     let mut r = Rng(9);
     for _ in 0..500 {

@@ -1,5 +1,7 @@
-//! The largest image a command accepts, checked before any work: a size
-//! the machine cannot hold is a clear error, not a failed allocation.
+//! The largest image a command accepts (`render`, `bench`, `accuracy`, the
+//! master), checked before any work: a size the machine cannot hold is a
+//! clear error, not a failed allocation. Here, below every command's crate,
+//! so that each checks by the same rule.
 
 /// The default of `--max-pixels`: 8192 x 8192 pixels (64 Mi), about 192 MiB
 /// of 8-bit RGB for one frame and 1 GiB more with depth and normals.

@@ -6,7 +6,7 @@
 mod stress_common;
 
 use glam::Vec3;
-use rtrt_core::reference::{image as refimage, ReferenceScene};
+use rtrt_bench::reference::{image as refimage, ReferenceScene};
 use rtrt_core::{render_image, Camera, PreparedScene, RenderSettings};
 use stress_common::{closed_box, icosphere, scene_desc, Mesh};
 

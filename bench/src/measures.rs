@@ -1,4 +1,4 @@
-//! `rtrt-worker bench`: the paper's measures on one scene.
+//! `bench`: the paper's measures on one scene.
 //!
 //! For each trace mode and thread count: primary-ray throughput (rays only,
 //! no shading), microseconds per primary ray for the whole shaded frame (the

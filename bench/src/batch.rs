@@ -8,15 +8,15 @@
 //! mode traces batches as packets of its sub-packets' width (4x4 with
 //! AVX-512, 4x2 with AVX2): its frustum test needs one origin.
 
-use crate::kdtree::Mailbox;
-use crate::lanes::{Mask, Real, V3};
-use crate::prepared::PreparedScene;
-use crate::render::{PacketTracer, PrimaryHit, RayCounters, TraceMode};
-use crate::shade::RayTracer;
-use crate::simd::Isa;
-use crate::tri::{Barycentric, TriangleTest, TriangleTestKind};
-use crate::watertight::Watertight;
 use glam::Vec3;
+use rtrt_core::kdtree::Mailbox;
+use rtrt_core::lanes::{Mask, Real, V3};
+use rtrt_core::prepared::PreparedScene;
+use rtrt_core::render::{PacketTracer, PrimaryHit, RayCounters, TraceMode};
+use rtrt_core::shade::RayTracer;
+use rtrt_core::simd::Isa;
+use rtrt_core::tri::{Barycentric, TriangleTest, TriangleTestKind};
+use rtrt_core::watertight::Watertight;
 
 /// Rays to trace: origins, unit directions and the far end of each segment.
 #[derive(Clone, Debug, Default)]
@@ -50,7 +50,7 @@ impl RayBatch {
 #[derive(Clone, Default)]
 pub struct BatchScratch {
     mailbox: Mailbox,
-    packet_mailbox: crate::kdtree::PacketMailbox,
+    packet_mailbox: rtrt_core::kdtree::PacketMailbox,
     /// Rays traced.
     pub counters: RayCounters,
 }
@@ -131,9 +131,9 @@ macro_rules! batch_entries {
         }
     };
 }
-batch_entries!(occ_sse41, near_sse41, "sse4.1", crate::simd::sse::F32x4);
-batch_entries!(occ_avx2, near_avx2, "avx2", crate::simd::avx2::F32x8);
-batch_entries!(occ_avx512, near_avx512, "avx512f", crate::simd::avx512::F32x16);
+batch_entries!(occ_sse41, near_sse41, "sse4.1", rtrt_core::simd::sse::F32x4);
+batch_entries!(occ_avx2, near_avx2, "avx2", rtrt_core::simd::avx2::F32x8);
+batch_entries!(occ_avx512, near_avx512, "avx512f", rtrt_core::simd::avx512::F32x16);
 
 /// For each ray of `b`, whether something blocks it within `(0, t_max)`,
 /// with the triangle test `test`.
@@ -171,7 +171,7 @@ fn occlusion_with<T: TriangleTest>(
         _ => {
             let tris = T::records(scene);
             for (i, o) in out.iter_mut().enumerate() {
-                let ray = crate::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
+                let ray = rtrt_core::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
                 s.counters.shadow += 1;
                 *o = scene.tree.occluded_with::<T>(tris, &ray, 0.0, b.t_max[i], &mut s.mailbox);
             }
@@ -215,7 +215,7 @@ fn nearest_with<T: TriangleTest>(
         _ => {
             let tris = T::records(scene);
             for (i, o) in out.iter_mut().enumerate() {
-                let ray = crate::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
+                let ray = rtrt_core::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
                 s.counters.secondary += 1;
                 *o = match scene.tree.intersect_with::<T>(tris, &ray, 0.0, f32::INFINITY, &mut s.mailbox) {
                     Some(h) => PrimaryHit { prim: h.prim, t: h.t },

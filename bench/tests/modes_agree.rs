@@ -104,7 +104,7 @@ fn check_modes_agree_with(scene: &PreparedScene, w: u32, h: u32, tile: u32, tria
 /// dominant direction axes differ, so the watertight test's per-lane axis
 /// selects run) give the same hits and occlusion in every mode as single rays.
 fn check_batches_agree(scene: &PreparedScene, rays: usize, seed: u64) {
-    use rtrt_core::batch::{trace_nearest, trace_occlusion, BatchScratch, RayBatch};
+    use rtrt_bench::batch::{trace_nearest, trace_occlusion, BatchScratch, RayBatch};
     let mut r = common::rng(seed);
     let mut b = RayBatch::default();
     for _ in 0..rays {

@@ -4,10 +4,10 @@
 #![allow(dead_code)]
 
 use glam::{DVec3, Vec3};
+use rtrt_bench::reference::ReferenceScene;
 use rtrt_core::kdtree::traverse::{Hit, TravRay};
 use rtrt_core::kdtree::Mailbox;
 use rtrt_core::lanes::V3;
-use rtrt_core::reference::ReferenceScene;
 use rtrt_core::tri::intersect;
 use rtrt_core::watertight::{self, Watertight};
 use rtrt_core::{CameraDesc, Material, PointLight, PreparedScene, SceneDesc, TriangleDesc};

@@ -3,9 +3,9 @@
 //! stored in 4x4-pixel-block order so consecutive rays are coherent, and
 //! split into chunks (a multiple of 16 rays) that threads trace apart.
 
+use crate::batch::{trace_nearest, trace_occlusion, BatchScratch, RayBatch};
 use glam::Vec3;
 use rayon::prelude::*;
-use rtrt_core::batch::{trace_nearest, trace_occlusion, BatchScratch, RayBatch};
 use rtrt_core::shade::offset_origin_scaled;
 use rtrt_core::{Camera, PreparedScene, PrimaryHit, TraceMode, TriangleTestKind};
 

@@ -1,5 +1,5 @@
 //! A fixed tracing workload for profilers:
-//! `cargo run --release -p rtrt-core --example trace_loop -- SPEC MODE [primary|shaded] [passes]`
+//! `cargo run --release -p rtrt-bench --example trace_loop -- SPEC MODE [primary|shaded] [passes]`
 //! (e.g. `perf record -g` or `valgrind --tool=callgrind` around it).
 //! `RTRT_KD_COSTS=KT,KI,BONUS` builds the kd-tree with other cost constants
 //! (traversal step, triangle test, empty-space factor), for tuning them;

@@ -1,4 +1,4 @@
-//! `rtrt-worker accuracy`: what each speed trick costs in correctness.
+//! `accuracy`: what each speed trick costs in correctness.
 //!
 //! For each triangle test (the paper's projected barycentric test and the
 //! watertight test) and each trace mode: primary-ray throughput, and the
@@ -15,11 +15,11 @@
 //! each of a set of closed meshes per test and mode, counting the rays that
 //! hit nothing.
 
+use crate::batch::{trace_nearest, BatchScratch, RayBatch};
+use crate::reference::{image as refimage, ReferenceScene};
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use rayon::prelude::*;
-use rtrt_core::batch::{trace_nearest, BatchScratch, RayBatch};
-use rtrt_core::reference::{image as refimage, ReferenceScene};
 use rtrt_core::{
     render_image_in, thread_pool, trace_primary_image, Camera, Material, PointLight, PreparedScene, PrimaryHit,
     RenderSettings, SceneDesc, TraceMode, TriangleDesc,
@@ -187,7 +187,7 @@ pub struct HitErrors {
 }
 
 /// Compares primary hits with the reference hits of the same rays.
-pub fn compare_hits(ours: &[PrimaryHit], reference: &[Option<rtrt_core::reference::RefHit>]) -> HitErrors {
+pub fn compare_hits(ours: &[PrimaryHit], reference: &[Option<crate::reference::RefHit>]) -> HitErrors {
     let n = ours.len().max(1) as f64;
     let (mut hitmiss, mut mismatch, mut false_misses) = (0u64, 0u64, 0u64);
     let mut rel = Vec::new();
