@@ -9,14 +9,14 @@
 //! AVX-512, 4x2 with AVX2): its frustum test needs one origin.
 
 use glam::Vec3;
+use rtrt_core::geometry::Watertight;
+use rtrt_core::geometry::{Barycentric, TriangleTest, TriangleTestKind};
 use rtrt_core::kdtree::Mailbox;
+use rtrt_core::lanes::Isa;
 use rtrt_core::lanes::{Mask, Real, V3};
-use rtrt_core::prepared::PreparedScene;
 use rtrt_core::render::{PacketTracer, PrimaryHit, RayCounters, TraceMode};
-use rtrt_core::shade::RayTracer;
-use rtrt_core::simd::Isa;
-use rtrt_core::tri::{Barycentric, TriangleTest, TriangleTestKind};
-use rtrt_core::watertight::Watertight;
+use rtrt_core::scene::PreparedScene;
+use rtrt_core::shading::shade::RayTracer;
 
 /// Rays to trace: origins, unit directions and the far end of each segment.
 #[derive(Clone, Debug, Default)]
@@ -131,9 +131,9 @@ macro_rules! batch_entries {
         }
     };
 }
-batch_entries!(occ_sse41, near_sse41, "sse4.1", rtrt_core::simd::sse::F32x4);
-batch_entries!(occ_avx2, near_avx2, "avx2", rtrt_core::simd::avx2::F32x8);
-batch_entries!(occ_avx512, near_avx512, "avx512f", rtrt_core::simd::avx512::F32x16);
+batch_entries!(occ_sse41, near_sse41, "sse4.1", rtrt_core::lanes::sse::F32x4);
+batch_entries!(occ_avx2, near_avx2, "avx2", rtrt_core::lanes::avx2::F32x8);
+batch_entries!(occ_avx512, near_avx512, "avx512f", rtrt_core::lanes::avx512::F32x16);
 
 /// For each ray of `b`, whether something blocks it within `(0, t_max)`,
 /// with the triangle test `test`.
@@ -169,7 +169,7 @@ fn occlusion_with<T: TriangleTest>(
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 => unsafe { occ_avx512::<T>(scene, b, s, out) },
         _ => {
-            let tris = T::records(scene);
+            let tris = T::records(&scene.triangles());
             for (i, o) in out.iter_mut().enumerate() {
                 let ray = rtrt_core::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
                 s.counters.shadow += 1;
@@ -213,7 +213,7 @@ fn nearest_with<T: TriangleTest>(
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 => unsafe { near_avx512::<T>(scene, b, s, out) },
         _ => {
-            let tris = T::records(scene);
+            let tris = T::records(&scene.triangles());
             for (i, o) in out.iter_mut().enumerate() {
                 let ray = rtrt_core::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
                 s.counters.secondary += 1;

@@ -3,10 +3,10 @@
 mod common;
 
 use glam::Vec3;
+use rtrt_core::geometry::{intersect, TriAccel};
 use rtrt_core::kdtree::traverse::TravRay;
 use rtrt_core::kdtree::Mailbox;
 use rtrt_core::lanes::V3;
-use rtrt_core::tri::{intersect, TriAccel};
 use rtrt_core::{BuildOptions, PreparedScene};
 
 /// Nearest hit by brute force, lower index on equal t.

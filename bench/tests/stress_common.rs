@@ -5,11 +5,11 @@
 
 use glam::{DVec3, Vec3};
 use rtrt_bench::reference::ReferenceScene;
+use rtrt_core::geometry::intersect;
+use rtrt_core::geometry::{self, Watertight};
 use rtrt_core::kdtree::traverse::{Hit, TravRay};
 use rtrt_core::kdtree::Mailbox;
 use rtrt_core::lanes::V3;
-use rtrt_core::tri::intersect;
-use rtrt_core::watertight::{self, Watertight};
 use rtrt_core::{CameraDesc, Material, PointLight, PreparedScene, SceneDesc, TriangleDesc};
 
 /// A deterministic generator (SplitMix64), so the tests need no seeds from outside.
@@ -136,7 +136,7 @@ impl Traced {
         let bary = pick(s.tree.intersect(&s.tris, &ray, 0.0, f32::INFINITY, mb));
         let wt = pick(s.tree.intersect_with::<Watertight>(s.watertight_tris(), &ray, 0.0, f32::INFINITY, mb));
         let wt_brute =
-            watertight::brute_force_intersect(s.watertight_tris(), org, dir, 0.0, f32::INFINITY).map(|h| (h.0, h.1));
+            geometry::brute_force_intersect(s.watertight_tris(), org, dir, 0.0, f32::INFINITY).map(|h| (h.0, h.1));
         let reference =
             self.reference.intersect(org.as_dvec3(), dir.as_dvec3(), 0.0, f64::INFINITY).map(|h| (h.t, h.prim));
         Results { bary, bary_brute: bary_brute(&s.tris, org, dir), wt, wt_brute, reference }
@@ -152,7 +152,7 @@ impl Traced {
             h.mask.then_some(h.t)
         };
         let t_of_wt = |p: u32| {
-            watertight::brute_force_intersect(
+            geometry::brute_force_intersect(
                 &self.scene.watertight_tris()[p as usize..p as usize + 1],
                 org,
                 dir,
@@ -200,7 +200,7 @@ impl Traced {
 }
 
 /// Nearest hit by testing every record with the paper's test (lower index on equal t).
-pub fn bary_brute(tris: &[rtrt_core::tri::TriAccel], o: Vec3, d: Vec3) -> Option<(f32, u32)> {
+pub fn bary_brute(tris: &[rtrt_core::geometry::TriAccel], o: Vec3, d: Vec3) -> Option<(f32, u32)> {
     let mut best: Option<(f32, u32)> = None;
     for (i, t) in tris.iter().enumerate() {
         let h = intersect::<f32>(t, &V3::splat(o), &V3::splat(d), 0.0, f32::INFINITY);

@@ -8,28 +8,26 @@
 //! It deliberately does no I/O and knows nothing of files, sockets, async or
 //! serialisation: scenes arrive as a [`SceneDesc`] and pixels leave as bytes.
 //! Start reading at [`PreparedScene::build`], then [`render_tile`] and the
-//! generic [`shade::shade`]; the hot loops are in [`kdtree`] and [`tri`].
+//! generic [`shading::shade::shade`]; the hot loops are in [`kdtree`] and
+//! [`geometry`].
 
-pub mod camera;
+// The layers, bottom to top: lanes, geometry, kdtree, scene, shading,
+// render; each module uses only the layers below it.
+pub mod geometry;
 pub mod kdtree;
 pub mod lanes;
-pub mod prepared;
 pub mod render;
 pub mod scene;
-pub mod shade;
-pub mod simd;
-pub mod srgb;
-pub mod texture;
-pub mod tri;
-pub mod watertight;
+pub mod shading;
 
-pub use camera::{Camera, CameraError};
+pub use geometry::TriangleTestKind;
 pub use kdtree::{BuildOptions, KdTree, TreeStats};
-pub use prepared::{BuildStats, PreparedScene, SceneFeatures};
 pub use render::{
     render_image, render_image_in, render_tile, render_tile_aov, thread_pool, tile_misses_scene, trace_primary_image,
     trace_primary_tile, Aov, ForceWork, Image, PrimaryHit, RayCounters, RenderSettings, Rgb8, TileRect, TileScratch,
     TraceMode,
 };
-pub use scene::{CameraDesc, Material, PointLight, SceneDesc, SceneError, Texture, TriangleDesc, NO_INDEX};
-pub use tri::TriangleTestKind;
+pub use scene::{
+    BuildStats, Camera, CameraDesc, CameraError, Material, PointLight, PreparedScene, SceneDesc, SceneError,
+    SceneFeatures, Texture, TriangleDesc, NO_INDEX,
+};

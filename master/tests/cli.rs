@@ -179,7 +179,7 @@ fn exr_output_holds_linear_rgb_and_aov_channels() {
     let red: Vec<f32> = red.sample_data.values_as_f32().collect();
     let png = image::open(&png_path).unwrap().to_rgb8();
     for (i, p) in png.pixels().enumerate() {
-        let want = rtrt_core::srgb::decode(p[0] as f32 / 255.0);
+        let want = rtrt_core::shading::srgb::decode(p[0] as f32 / 255.0);
         assert!((red[i] - want).abs() < 1e-6, "pixel {i}: linear {} vs sRGB {}", red[i], p[0]);
     }
 }

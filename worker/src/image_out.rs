@@ -85,8 +85,9 @@ pub fn write(path: &Path, format: OutputFormat, planes: &Planes<'_>) -> Result<(
 /// extra channels): linear RGB plus the AOVs that are present.
 fn write_exr(path: &Path, p: &Planes<'_>) -> exr::error::UnitResult {
     use exr::prelude::*;
-    let linear =
-        |c: usize| -> Vec<f32> { p.rgb.iter().map(|px| rtrt_core::srgb::decode(px[c] as f32 / 255.0)).collect() };
+    let linear = |c: usize| -> Vec<f32> {
+        p.rgb.iter().map(|px| rtrt_core::shading::srgb::decode(px[c] as f32 / 255.0)).collect()
+    };
     let mut list: Vec<AnyChannel<FlatSamples>> = vec![
         AnyChannel::new("R", FlatSamples::F32(linear(0))),
         AnyChannel::new("G", FlatSamples::F32(linear(1))),

@@ -3,7 +3,7 @@
 //!
 //! The mesh comes from `--obj`, the camera and the one point light from the
 //! arguments (the harness's camera convention is ours, see
-//! `rtrt_core::camera`). Builds are timed on 1 and 2 threads; then, on 1
+//! `rtrt_core::scene::camera`). Builds are timed on 1 and 2 threads; then, on 1
 //! and 2 threads, every trace mode's primary rays (rays only), shadow rays
 //! (one per primary hit toward the light), incoherent rays (one
 //! cosine-distributed bounce per primary hit) and whole shaded frames. The

@@ -6,7 +6,7 @@
 use crate::batch::{trace_nearest, trace_occlusion, BatchScratch, RayBatch};
 use glam::Vec3;
 use rayon::prelude::*;
-use rtrt_core::shade::offset_origin_scaled;
+use rtrt_core::geometry::offset_origin_scaled;
 use rtrt_core::{Camera, PreparedScene, PrimaryHit, TraceMode, TriangleTestKind};
 
 /// Rays per chunk: a multiple of every packet width (16), small enough that

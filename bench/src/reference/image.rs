@@ -1,4 +1,4 @@
-//! The reference image: the shading model of [`rtrt_core::shade`] in f64 on the
+//! The reference image: the shading model of [`rtrt_core::shading::shade`] in f64 on the
 //! reference tracer's hits.
 //!
 //! Same terms in the same order: ambient, then per light a shadow ray and the
@@ -7,7 +7,7 @@
 //! reflectivity, recursing to `max_depth`. Differences that are deliberate:
 //! hits come from [`ReferenceScene`]; geometry (hit point, normals, light
 //! vectors) is f64; shadow and reflection rays start a relative 1e-9 off the
-//! surface instead of at [`rtrt_core::shade::offset_origin`] (f64 leaves no
+//! surface instead of at [`rtrt_core::geometry::offset_origin`] (f64 leaves no
 //! self-intersection to fight at that distance). Texture lookups reuse the
 //! f32 sampler (bilinear on the mip level of the ray cone's footprint), with
 //! texture coordinates and footprint rounded from f64.
@@ -15,10 +15,10 @@
 use super::ReferenceScene;
 use glam::DVec3;
 use rayon::prelude::*;
-use rtrt_core::camera::Camera;
-use rtrt_core::prepared::PreparedScene;
+use rtrt_core::scene::Camera;
+use rtrt_core::scene::PreparedScene;
 use rtrt_core::scene::NO_INDEX;
-use rtrt_core::srgb;
+use rtrt_core::shading::srgb;
 
 /// A linear-colour reference render.
 #[derive(Clone, Debug, PartialEq)]

@@ -9,12 +9,12 @@
 //! (about 1e-16 relative), nine orders of magnitude below the f32 paths.
 //!
 //! Used by tests and by the worker's `accuracy` command; never on the
-//! rendering path. [`image`] shades with the model of [`rtrt_core::shade`] in f64.
+//! rendering path. [`image`] shades with the model of [`rtrt_core::shading::shade`] in f64.
 
 pub mod image;
 
 use glam::DVec3;
-use rtrt_core::prepared::PreparedScene;
+use rtrt_core::scene::PreparedScene;
 
 /// The nearest hit of a reference ray.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -193,7 +193,7 @@ impl std::fmt::Display for BuildError {
 impl std::error::Error for BuildError {}
 
 /// Builds the tree over triangles given by their corners. Triangles must be
-/// non-degenerate and finite (see [`crate::prepared`]); their index in
+/// non-degenerate and finite (see the prepared scene); their index in
 /// `tris` is the index stored in leaves.
 pub fn build(tris: &[[Vec3; 3]], opts: &BuildOptions) -> Result<KdTree, BuildError> {
     let start = Instant::now();

@@ -20,8 +20,8 @@
 
 use super::traverse::{clip_to_box, TraversalStack, SPLIT_PAD};
 use super::KdTree;
+use crate::geometry::{TriAccel, TriangleTest, MOD3};
 use crate::lanes::{Mask, Real, V3};
-use crate::tri::{TriAccel, TriangleTest, MOD3};
 use glam::Vec3;
 
 /// The corner directions of a common-origin packet, for the whole-packet test.

@@ -1,4 +1,12 @@
-//! The kd-tree: 8-byte nodes, SAH build, single-ray traversal.
+//! The kd-tree: the acceleration layer, above geometry.
+//!
+//! What it is: 8-byte nodes (`node.rs`), the SAH build (`build.rs`, with the
+//! leaf-order triangle numbering of `order.rs`), and the walks that find a
+//! ray's nearest hit or any blocker: single rays (`traverse.rs`), packets of
+//! one direction octant (`packet.rs`) and large packets under one frustum
+//! (`large.rs`), each generic over the lane type and the triangle test. What
+//! it is not: shading, cameras or scenes; the walks see a tree and the
+//! triangle records, nothing else.
 
 mod aabb;
 mod build;

@@ -13,8 +13,8 @@
 
 use super::traverse::{clip_to_box, TraversalStack, SPLIT_PAD};
 use super::KdTree;
+use crate::geometry::{Barycentric, TriAccel, TriangleTest};
 use crate::lanes::{Mask, Real, V3};
-use crate::tri::{Barycentric, TriAccel, TriangleTest};
 
 const SLOTS: usize = 256;
 

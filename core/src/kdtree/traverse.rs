@@ -19,8 +19,8 @@
 //! per clamp) that a segment end, never NaN, does not need.
 
 use super::KdTree;
+use crate::geometry::{Barycentric, TriAccel, TriangleTest};
 use crate::lanes::{Mask, Real, V3};
-use crate::tri::{Barycentric, TriAccel, TriangleTest};
 
 /// Depth of the traversal stack; the build never makes deeper trees.
 pub const MAX_STACK: usize = 64;

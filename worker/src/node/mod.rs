@@ -630,5 +630,5 @@ fn frame_ctx(fs: &FrameStart, forced: Option<TraceMode>) -> Result<Arc<FrameCtx>
 
 /// The widest SIMD instruction set this CPU runs packets with, for the master's display.
 fn simd_name() -> &'static str {
-    rtrt_core::simd::Isa::detect().name()
+    rtrt_core::lanes::Isa::detect().name()
 }

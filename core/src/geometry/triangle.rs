@@ -1,4 +1,6 @@
-//! Triangle intersection records: the paper's projected barycentric test.
+//! The triangle records both tests read ([`TriAccel`], [`WatertightTri`],
+//! held together by a [`TriangleStore`]), the [`TriangleTest`] trait every
+//! traversal is generic over, and the paper's projected barycentric test.
 //!
 //! After Badouel (1990) as optimised by Wald et al. (2001, section 3): the
 //! triangle is projected onto the coordinate plane perpendicular to the
@@ -6,10 +8,9 @@
 //! divided by the normal's `k` component and the two scaled edge equations in
 //! the projected (u, v) plane, so a test costs one division and a handful of
 //! multiply-adds. 48 bytes, 16-byte aligned: three 16-byte quarters of a cache
-//! line, nothing a shader needs (that lives in [`crate::prepared`]).
+//! line, nothing a shader needs (that lives in the prepared scene's shading data).
 
 use crate::lanes::{Mask, Real, V3};
-use crate::prepared::PreparedScene;
 use glam::Vec3;
 
 /// One triangle's intersection data (48 bytes, 16-byte aligned).
@@ -150,6 +151,37 @@ pub fn intersect<F: Real>(tri: &TriAccel, org: &V3<F>, dir: &V3<F>, t_min: F, t_
     TriHit { mask: in_range.and(inside), inside, t, u: lambda, v: mue }
 }
 
+/// One triangle's vertices, as the watertight test reads them (36 bytes).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
+pub struct WatertightTri {
+    /// Vertex A (barycentric weight `1 - u - v`).
+    pub a: Vec3,
+    /// Vertex B (weight `u`).
+    pub b: Vec3,
+    /// Vertex C (weight `v`).
+    pub c: Vec3,
+}
+
+const _: () = assert!(std::mem::size_of::<WatertightTri>() == 36);
+
+impl From<[Vec3; 3]> for WatertightTri {
+    fn from([a, b, c]: [Vec3; 3]) -> Self {
+        WatertightTri { a, b, c }
+    }
+}
+
+/// The triangle records of a scene, one array per test, indexed alike by
+/// triangle number (in the kd-tree's leaf order): what a [`TriangleTest`]
+/// picks its records from.
+#[derive(Clone, Copy, Debug)]
+pub struct TriangleStore<'a> {
+    /// The paper's 48-byte records.
+    pub accel: &'a [TriAccel],
+    /// The corners, as the watertight test reads them.
+    pub corners: &'a [WatertightTri],
+}
+
 /// A ray/triangle test that traversal can be instantiated with.
 ///
 /// The traversal calls [`TriangleTest::prepare`] once per ray (or packet)
@@ -172,8 +204,8 @@ pub trait TriangleTest {
     /// Tests `tri` for `t` in the open interval `(t_min, t_max)`; two-sided,
     /// edges and vertices count as inside.
     fn intersect<F: Real>(tri: &Self::Tri, ray: &Self::Ray<F>, t_min: F, t_max: F) -> TriHit<F>;
-    /// The scene's records for this test, indexed like `scene.tris`.
-    fn records(scene: &PreparedScene) -> &[Self::Tri];
+    /// This test's records in `store`, indexed by triangle number.
+    fn records<'a>(store: &TriangleStore<'a>) -> &'a [Self::Tri];
 }
 
 /// The paper's projected barycentric test ([`intersect`] on [`TriAccel`]):
@@ -202,8 +234,8 @@ impl TriangleTest for Barycentric {
         intersect(tri, &ray.org, &ray.dir, t_min, t_max)
     }
     #[inline(always)]
-    fn records(scene: &PreparedScene) -> &[TriAccel] {
-        &scene.tris
+    fn records<'a>(store: &TriangleStore<'a>) -> &'a [TriAccel] {
+        store.accel
     }
 }
 
@@ -213,7 +245,7 @@ impl TriangleTest for Barycentric {
 pub enum TriangleTestKind {
     /// The paper's projected barycentric test ([`Barycentric`], on `TriAccel`).
     Bary,
-    /// Woop, Benthin and Wald's watertight test ([`crate::watertight::Watertight`]):
+    /// Woop, Benthin and Wald's watertight test ([`crate::geometry::Watertight`]):
     /// the default, since no ray escapes a closed mesh through it and it
     /// costs 0-7 % of packet primary-ray throughput (BENCHMARKS.md, "Accuracy").
     #[default]

@@ -1,7 +1,7 @@
 //! Linear to sRGB8 through a table, so every path quantises identically.
 
+use crate::lanes::MAX_LANES;
 use crate::lanes::{Real, V3};
-use crate::shade::MAX_LANES;
 use std::sync::OnceLock;
 
 const STEPS: usize = 4096;

@@ -1,7 +1,7 @@
-//! 8-lane f32 vectors on AVX2 (`__m256`), the [`Real`] of the 4x2 packets.
+//! 16-lane f32 vectors on AVX-512F (`__m512`), the [`Real`] of the 4x4 packets.
 //!
 //! Every method is `#[inline(always)]` and must only run inside a function
-//! compiled with `avx2` (see [`crate::simd`]): the packet kernels are
+//! compiled with `avx512f` (see [`crate::lanes`]): the packet kernels are
 //! generic and inlined into one `#[target_feature]` entry point per
 //! instruction set, chosen at run time.
 
@@ -9,179 +9,177 @@ use crate::lanes::{Mask, Real};
 use std::arch::x86_64::*;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-/// 8 f32 lanes.
+/// 16 f32 lanes.
 #[derive(Clone, Copy, Debug)]
 #[repr(transparent)]
-pub struct F32x8(pub __m256);
+pub struct F32x16(pub __m512);
 
-/// A 8-lane mask.
+/// A 16-lane mask.
 #[derive(Clone, Copy, Debug)]
 #[repr(transparent)]
-pub struct M8(pub __m256);
+pub struct M16(pub __mmask16);
 
-impl Mask for M8 {
+impl Mask for M16 {
     #[inline(always)]
     fn and(self, o: Self) -> Self {
-        // SAFETY: only reached from AVX2 code (module doc).
-        unsafe { M8(_mm256_and_ps(self.0, o.0)) }
+        M16(self.0 & o.0)
     }
     #[inline(always)]
     fn or(self, o: Self) -> Self {
-        // SAFETY: as above.
-        unsafe { M8(_mm256_or_ps(self.0, o.0)) }
+        M16(self.0 | o.0)
     }
     #[inline(always)]
     fn and_not(self, o: Self) -> Self {
-        // SAFETY: as above.
-        unsafe { M8(_mm256_andnot_ps(o.0, self.0)) }
+        M16(self.0 & !o.0)
     }
     #[inline(always)]
     fn any(self) -> bool {
-        self.bits() != 0
+        self.0 != 0
     }
     #[inline(always)]
     fn all(self) -> bool {
-        self.bits() == 0xff
+        self.0 == 0xffff
     }
     #[inline(always)]
     fn bits(self) -> u32 {
-        // SAFETY: as above.
-        unsafe { _mm256_movemask_ps(self.0) as u32 }
+        self.0 as u32
     }
     #[inline(always)]
     fn from_bits(b: u32) -> Self {
-        let l = |i: u32| if b >> i & 1 != 0 { -1i32 } else { 0 };
-        // SAFETY: as above.
-        unsafe { M8(_mm256_castsi256_ps(_mm256_setr_epi32(l(0), l(1), l(2), l(3), l(4), l(5), l(6), l(7)))) }
+        M16(b as u16)
     }
 }
 
 macro_rules! binop {
     ($tr:ident, $f:ident, $intr:ident) => {
-        impl $tr for F32x8 {
-            type Output = F32x8;
+        impl $tr for F32x16 {
+            type Output = F32x16;
             #[inline(always)]
-            fn $f(self, o: F32x8) -> F32x8 {
+            fn $f(self, o: F32x16) -> F32x16 {
                 // SAFETY: only reached from code compiled with the instruction set (module doc).
-                unsafe { F32x8($intr(self.0, o.0)) }
+                unsafe { F32x16($intr(self.0, o.0)) }
             }
         }
     };
 }
-binop!(Add, add, _mm256_add_ps);
-binop!(Sub, sub, _mm256_sub_ps);
-binop!(Mul, mul, _mm256_mul_ps);
-binop!(Div, div, _mm256_div_ps);
+binop!(Add, add, _mm512_add_ps);
+binop!(Sub, sub, _mm512_sub_ps);
+binop!(Mul, mul, _mm512_mul_ps);
+binop!(Div, div, _mm512_div_ps);
 
-impl Neg for F32x8 {
-    type Output = F32x8;
+impl Neg for F32x16 {
+    type Output = F32x16;
     #[inline(always)]
-    fn neg(self) -> F32x8 {
+    fn neg(self) -> F32x16 {
         // SAFETY: see the module doc. Flipping the sign bit is what f32's `-` does.
-        unsafe { F32x8(_mm256_xor_ps(self.0, _mm256_set1_ps(-0.0))) }
+        unsafe {
+            F32x16(_mm512_castsi512_ps(_mm512_xor_si512(_mm512_castps_si512(self.0), _mm512_set1_epi32(i32::MIN))))
+        }
     }
 }
 
-impl Real for F32x8 {
-    type M = M8;
-    const LANES: usize = 8;
+impl Real for F32x16 {
+    type M = M16;
+    const LANES: usize = 16;
     #[inline(always)]
     fn splat(v: f32) -> Self {
         // SAFETY: see the module doc.
-        unsafe { F32x8(_mm256_set1_ps(v)) }
+        unsafe { F32x16(_mm512_set1_ps(v)) }
     }
     #[inline(always)]
     fn load(v: &[f32]) -> Self {
-        assert!(v.len() >= 8);
+        assert!(v.len() >= 16);
         // SAFETY: see the module doc; the length is checked above.
-        unsafe { F32x8(_mm256_loadu_ps(v.as_ptr())) }
+        unsafe { F32x16(_mm512_loadu_ps(v.as_ptr())) }
     }
     #[inline(always)]
     fn store(self, out: &mut [f32]) {
-        assert!(out.len() >= 8);
+        assert!(out.len() >= 16);
         // SAFETY: see the module doc; the length is checked above.
-        unsafe { _mm256_storeu_ps(out.as_mut_ptr(), self.0) }
+        unsafe { _mm512_storeu_ps(out.as_mut_ptr(), self.0) }
     }
     #[inline(always)]
     fn lane(self, i: usize) -> f32 {
         // A plain reinterpretation, not an intrinsic: it needs no instruction
         // set, so it stays cheap in closures that are not inlined.
-        // SAFETY: `__m256` and `[f32; 8]` have the same size and any bits are valid.
-        let a: [f32; 8] = unsafe { std::mem::transmute::<__m256, [f32; 8]>(self.0) };
+        // SAFETY: `__m512` and `[f32; 16]` have the same size and any bits are valid.
+        let a: [f32; 16] = unsafe { std::mem::transmute::<__m512, [f32; 16]>(self.0) };
         a[i]
     }
     #[inline(always)]
     fn min(self, o: Self) -> Self {
         // SAFETY: see the module doc. minps returns the second operand when unordered.
-        unsafe { F32x8(_mm256_min_ps(self.0, o.0)) }
+        unsafe { F32x16(_mm512_min_ps(self.0, o.0)) }
     }
     #[inline(always)]
     fn max(self, o: Self) -> Self {
         // SAFETY: see the module doc.
-        unsafe { F32x8(_mm256_max_ps(self.0, o.0)) }
+        unsafe { F32x16(_mm512_max_ps(self.0, o.0)) }
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
         // SAFETY: see the module doc.
-        unsafe { F32x8(_mm256_sqrt_ps(self.0)) }
+        unsafe { F32x16(_mm512_sqrt_ps(self.0)) }
     }
     #[inline(always)]
-    fn lt(self, o: Self) -> M8 {
+    fn lt(self, o: Self) -> M16 {
         // SAFETY: see the module doc.
-        unsafe { M8(_mm256_cmp_ps::<_CMP_LT_OQ>(self.0, o.0)) }
+        unsafe { M16(_mm512_cmp_ps_mask::<_CMP_LT_OQ>(self.0, o.0)) }
     }
     #[inline(always)]
-    fn le(self, o: Self) -> M8 {
+    fn le(self, o: Self) -> M16 {
         // SAFETY: see the module doc.
-        unsafe { M8(_mm256_cmp_ps::<_CMP_LE_OQ>(self.0, o.0)) }
+        unsafe { M16(_mm512_cmp_ps_mask::<_CMP_LE_OQ>(self.0, o.0)) }
     }
     #[inline(always)]
-    fn gt(self, o: Self) -> M8 {
+    fn gt(self, o: Self) -> M16 {
         o.lt(self)
     }
     #[inline(always)]
-    fn ge(self, o: Self) -> M8 {
+    fn ge(self, o: Self) -> M16 {
         o.le(self)
     }
     #[inline(always)]
-    fn eq(self, o: Self) -> M8 {
+    fn eq(self, o: Self) -> M16 {
         // SAFETY: see the module doc.
-        unsafe { M8(_mm256_cmp_ps::<_CMP_EQ_OQ>(self.0, o.0)) }
+        unsafe { M16(_mm512_cmp_ps_mask::<_CMP_EQ_OQ>(self.0, o.0)) }
     }
     #[inline(always)]
-    fn select(m: M8, a: Self, b: Self) -> Self {
+    fn select(m: M16, a: Self, b: Self) -> Self {
         // SAFETY: see the module doc.
-        unsafe { F32x8(_mm256_blendv_ps(b.0, a.0, m.0)) }
+        unsafe { F32x16(_mm512_mask_blend_ps(m.0, b.0, a.0)) }
     }
     #[inline(always)]
-    fn sign_bit(self) -> M8 {
+    fn sign_bit(self) -> M16 {
         // SAFETY: see the module doc.
-        unsafe { M8(_mm256_castsi256_ps(_mm256_srai_epi32(_mm256_castps_si256(self.0), 31))) }
+        unsafe { M16(_mm512_cmplt_epi32_mask(_mm512_castps_si512(self.0), _mm512_setzero_si512())) }
     }
     #[inline(always)]
     fn abs(self) -> Self {
         // SAFETY: see the module doc.
-        unsafe { F32x8(_mm256_andnot_ps(_mm256_set1_ps(-0.0), self.0)) }
+        unsafe {
+            F32x16(_mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(self.0), _mm512_set1_epi32(i32::MAX))))
+        }
     }
     #[inline(always)]
     fn floor(self) -> Self {
-        // SAFETY: see the module doc.
-        unsafe { F32x8(_mm256_floor_ps(self.0)) }
+        // SAFETY: see the module doc. Round toward -inf (1), exceptions suppressed (8).
+        unsafe { F32x16(_mm512_roundscale_ps::<0x09>(self.0)) }
     }
     #[inline(always)]
     fn trunc_i32(self) -> Self {
-        // SAFETY: see the module doc (AVX and AVX2).
-        unsafe { F32x8(_mm256_castsi256_ps(_mm256_cvttps_epi32(self.0))) }
+        // SAFETY: see the module doc (AVX-512F).
+        unsafe { F32x16(_mm512_castsi512_ps(_mm512_cvttps_epi32(self.0))) }
     }
     #[inline(always)]
     fn add_i32(self, o: Self) -> Self {
         // SAFETY: see the module doc.
-        unsafe { F32x8(_mm256_castsi256_ps(_mm256_add_epi32(_mm256_castps_si256(self.0), _mm256_castps_si256(o.0)))) }
+        unsafe { F32x16(_mm512_castsi512_ps(_mm512_add_epi32(_mm512_castps_si512(self.0), _mm512_castps_si512(o.0)))) }
     }
     #[inline(always)]
     fn sub_i32(self, o: Self) -> Self {
         // SAFETY: see the module doc.
-        unsafe { F32x8(_mm256_castsi256_ps(_mm256_sub_epi32(_mm256_castps_si256(self.0), _mm256_castps_si256(o.0)))) }
+        unsafe { F32x16(_mm512_castsi512_ps(_mm512_sub_epi32(_mm512_castps_si512(self.0), _mm512_castps_si512(o.0)))) }
     }
     #[inline(always)]
     fn splat_bits(v: u32) -> Self {

@@ -280,6 +280,6 @@ mod tests {
         assert_eq!(d.validate(), Ok(()));
         d.textures[0] = texture(15);
         assert_eq!(d.validate(), Err(SceneError::BadTexture { index: 0 }));
-        assert!(crate::PreparedScene::build(d).is_err());
+        assert!(crate::scene::PreparedScene::build(d).is_err());
     }
 }

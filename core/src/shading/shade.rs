@@ -6,17 +6,14 @@
 //! hits: their pixels are bit-identical. What a scene does not need is
 //! compiled out through the const flags (no lights: no shadow rays; no
 //! textures: no texcoord fetch; no reflective material: no secondary rays; no
-//! vertex normals: geometric normals), chosen once per scene by
-//! [`crate::render`].
+//! vertex normals: geometric normals), chosen once per scene by the
+//! renderer.
 
-use crate::lanes::{Mask, Real, V3};
-use crate::prepared::PreparedScene;
-use crate::scene::NO_INDEX;
-use crate::texture::{sample_lanes, NO_TEXTURE};
+use super::texture::{sample_lanes, NO_TEXTURE};
+use crate::geometry::offset_lanes;
+use crate::lanes::{Mask, Real, MAX_LANES, V3};
+use crate::scene::{PreparedScene, NO_INDEX};
 use glam::Vec3;
-
-/// Most lanes any [`Real`] has.
-pub const MAX_LANES: usize = 16;
 
 /// The nearest hits of a vector of rays.
 #[derive(Clone, Copy, Debug)]
@@ -47,7 +44,7 @@ pub struct ShadeParams {
     /// Mirror-reflection bounces after the first hit.
     pub max_depth: u32,
     /// The angle (radians) a pixel subtends at the eye
-    /// ([`crate::camera::Camera::pixel_spread`]): a ray stands for a cone
+    /// ([`crate::scene::Camera::pixel_spread`]): a ray stands for a cone
     /// this wide, whose width at a hit, over the path's whole length, picks
     /// the texture's mip level (Akenine-Moeller et al., "Texture Level of
     /// Detail Strategies for Real-Time Ray Tracing", Ray Tracing Gems, 2019).
@@ -57,7 +54,7 @@ pub struct ShadeParams {
 
 impl ShadeParams {
     /// The parameters for `camera`'s pixels, `max_depth` bounces.
-    pub fn new(camera: &crate::camera::Camera, max_depth: u32) -> ShadeParams {
+    pub fn new(camera: &crate::scene::Camera, max_depth: u32) -> ShadeParams {
         ShadeParams { max_depth, pixel_spread: camera.pixel_spread() }
     }
 }
@@ -71,51 +68,6 @@ pub struct Shaded<F: Real> {
     pub t: F,
     /// Shading normal at the first hit, facing the ray (0 where it missed).
     pub normal: V3<F>,
-}
-
-/// Offsets a secondary ray's origin off the surface (Wächter and Binder, "A
-/// Fast and Robust Method for Avoiding Self-Intersection", Ray Tracing Gems,
-/// 2019): a few ulps along the normal in integer space for large coordinates,
-/// a small fixed step near the origin where ulps are tiny. `n` is the unit
-/// geometric normal on the side the ray leaves to. The paper's constants, for
-/// scenes of unit size: [`offset_origin_scaled`] with scale 1.
-#[inline]
-pub fn offset_origin(p: Vec3, n: Vec3) -> Vec3 {
-    offset_origin_scaled(p, n, 1.0)
-}
-
-/// [`offset_origin`] for a scene of size `scale` (a power of two, see
-/// [`crate::prepared::offset_scale`]): the near-origin region (`|p| <
-/// scale / 32`) and the absolute step there (`scale / 65536` along `n`)
-/// scale with the scene; the integer offset (256 ulps along `n`) already
-/// scales with the coordinates. Scale 1 gives the paper's constants.
-#[inline]
-pub fn offset_origin_scaled(p: Vec3, n: Vec3, scale: f32) -> Vec3 {
-    offset_lanes::<f32>(&V3::splat(p), &V3::splat(n), scale).lane(0)
-}
-
-/// [`offset_origin_scaled`] for every lane, in SIMD: the one definition,
-/// so single rays and packets offset bit for bit alike.
-#[inline(always)]
-fn offset_lanes<F: Real>(p: &V3<F>, n: &V3<F>, scale: f32) -> V3<F> {
-    const ORIGIN: f32 = 1.0 / 32.0;
-    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
-    const INT_SCALE: f32 = 256.0;
-    let (origin, float_scale) = (F::splat(ORIGIN * scale), F::splat(FLOAT_SCALE * scale));
-    // A nested function, not a closure: closures may stay out of line and
-    // lose the `#[target_feature]` instruction set.
-    #[inline(always)]
-    fn axis<F: Real>(p: F, n: F, origin: F, float_scale: F) -> F {
-        // 256 n as an integer count of ulps: |n| <= 1, so always in range.
-        let of = (F::splat(INT_SCALE) * n).trunc_i32();
-        let pi = F::select(p.lt(F::splat(0.0)), p.sub_i32(of), p.add_i32(of));
-        F::select(p.abs().lt(origin), p + float_scale * n, pi)
-    }
-    V3::new(
-        axis(p.x, n.x, origin, float_scale),
-        axis(p.y, n.y, origin, float_scale),
-        axis(p.z, n.z, origin, float_scale),
-    )
 }
 
 #[inline(always)]
@@ -384,7 +336,8 @@ fn add_lights<F: Real, T: RayTracer<F>>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::srgb;
+    use crate::geometry::offset_origin;
+    use crate::shading::srgb;
 
     /// The offset as first written, one scalar at a time: the reference the
     /// SIMD form must reproduce bit for bit.
@@ -455,19 +408,19 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "sse4.1")]
     fn run_sse(c: &[(Vec3, Vec3)], v: &[f32]) -> (Vec<[u32; 3]>, Vec<u8>) {
-        (run_offsets::<crate::simd::sse::F32x4>(c), run_encode::<crate::simd::sse::F32x4>(v))
+        (run_offsets::<crate::lanes::sse::F32x4>(c), run_encode::<crate::lanes::sse::F32x4>(v))
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn run_avx2(c: &[(Vec3, Vec3)], v: &[f32]) -> (Vec<[u32; 3]>, Vec<u8>) {
-        (run_offsets::<crate::simd::avx2::F32x8>(c), run_encode::<crate::simd::avx2::F32x8>(v))
+        (run_offsets::<crate::lanes::avx2::F32x8>(c), run_encode::<crate::lanes::avx2::F32x8>(v))
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     fn run_avx512(c: &[(Vec3, Vec3)], v: &[f32]) -> (Vec<[u32; 3]>, Vec<u8>) {
-        (run_offsets::<crate::simd::avx512::F32x16>(c), run_encode::<crate::simd::avx512::F32x16>(v))
+        (run_offsets::<crate::lanes::avx512::F32x16>(c), run_encode::<crate::lanes::avx512::F32x16>(v))
     }
 
     #[test]

@@ -1,20 +1,5 @@
-//! SIMD lane types and run-time selection of the instruction set.
-//!
-//! One file per instruction set with the same shape (`sse.rs`, `avx2.rs`,
-//! `avx512.rs`), each a [`crate::lanes::Real`] of 4, 8 or 16 lanes written
-//! with `std::arch` (stable Rust; the `wide` crate fixes the instruction set
-//! at compile time, which would rule out one binary for every x86-64).
-//! Kernels are generic over the lane type and `#[inline(always)]`; each
-//! packet width has one `#[target_feature]` entry point (in
-//! [`crate::render`]) into which the whole kernel is inlined, called only
-//! after [`Isa::detect`] said the CPU has the instructions.
-
-#[cfg(target_arch = "x86_64")]
-pub mod avx2;
-#[cfg(target_arch = "x86_64")]
-pub mod avx512;
-#[cfg(target_arch = "x86_64")]
-pub mod sse;
+//! Run-time choice of the instruction set: what the CPU has, checked once
+//! before any SIMD kernel runs.
 
 /// An instruction set the packet paths can use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]

@@ -9,7 +9,7 @@
 //! function depends only on the edge's two vertices and the ray, so two
 //! triangles sharing an edge compute the same value with opposite sign: a ray
 //! can not slip between them (no cracks), which the projected barycentric
-//! test of [`crate::tri`] does not promise. An edge function that rounds to
+//! test of [`super::triangle`] does not promise. An edge function that rounds to
 //! exactly 0 is recomputed in f64, as in the paper, so that its sign is right.
 //!
 //! Hits nearer than a conservative bound on the rounding error of `t` (PBRT
@@ -25,33 +25,13 @@
 //! watertight`) give the same hits bit for bit.
 //!
 //! The test works on raw vertices ([`WatertightTri`], 36 bytes), kept apart
-//! from shading data; [`triangles`] builds them for a [`PreparedScene`] in
-//! its triangle order, so hit `prim` numbers are the same as the paper's test.
+//! from shading data and indexed like the paper's records (a
+//! [`TriangleStore`] holds both), so hit `prim` numbers are the same as the
+//! paper's test.
 
+use super::triangle::{TriHit, TriangleStore, TriangleTest, WatertightTri};
 use crate::lanes::{Mask, Real, V3};
-use crate::prepared::PreparedScene;
-use crate::tri::{TriHit, TriangleTest};
 use glam::Vec3;
-
-/// One triangle's vertices, as the watertight test reads them (36 bytes).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[repr(C)]
-pub struct WatertightTri {
-    /// Vertex A (barycentric weight `1 - u - v`).
-    pub a: Vec3,
-    /// Vertex B (weight `u`).
-    pub b: Vec3,
-    /// Vertex C (weight `v`).
-    pub c: Vec3,
-}
-
-const _: () = assert!(std::mem::size_of::<WatertightTri>() == 36);
-
-impl From<[Vec3; 3]> for WatertightTri {
-    fn from([a, b, c]: [Vec3; 3]) -> Self {
-        WatertightTri { a, b, c }
-    }
-}
 
 /// The watertight test, for [`crate::KdTree::intersect_with`].
 #[derive(Clone, Copy, Debug, Default)]
@@ -294,8 +274,8 @@ impl TriangleTest for Watertight {
     }
 
     #[inline(always)]
-    fn records(scene: &PreparedScene) -> &[WatertightTri] {
-        scene.watertight_tris()
+    fn records<'a>(store: &TriangleStore<'a>) -> &'a [WatertightTri] {
+        store.corners
     }
 }
 
@@ -394,7 +374,7 @@ mod tests {
         for i in 0..2000 {
             let f = i as f32 / 2000.0;
             let p = Vec3::new(-800.0 + 1500.0 * f, -1.57216, -1000.0 + 900.0 * (1.0 - f));
-            let o = crate::shade::offset_origin(p, Vec3::Y);
+            let o = crate::geometry::offset_origin(p, Vec3::Y);
             let d = Vec3::new(1.0 - f, 0.02 + 0.1 * f, f - 0.5).normalize();
             rehits += hit(&floor, o, d).is_some() as usize;
         }

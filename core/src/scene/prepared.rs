@@ -4,11 +4,10 @@
 //! arrays; everything only a shader reads (vertex indices, normals, texture
 //! coordinates, materials) lives in [`ShadingData`], touched once per hit.
 
+use super::desc::{CameraDesc, Material, PointLight, SceneDesc, SceneError, NO_INDEX};
+use super::texels::PackedTexture;
+use crate::geometry::{TriAccel, TriangleStore, WatertightTri};
 use crate::kdtree::{self, BuildOptions, KdTree, TreeStats};
-use crate::scene::{CameraDesc, Material, PointLight, SceneDesc, SceneError, NO_INDEX};
-use crate::texture::PackedTexture;
-use crate::tri::TriAccel;
-use crate::watertight::WatertightTri;
 use glam::{Vec2, Vec3};
 use std::time::Instant;
 
@@ -129,7 +128,7 @@ pub struct PreparedScene {
     /// Scene name.
     pub name: String,
     /// The length scale of secondary-ray origin offsets
-    /// ([`crate::shade::offset_origin_scaled`]): the scene's extent rounded
+    /// ([`crate::geometry::offset_origin_scaled`]): the scene's extent rounded
     /// up to a power of two, at most 1 (see [`offset_scale`]).
     pub offset_scale: f32,
     stats: BuildStats,
@@ -233,6 +232,12 @@ impl PreparedScene {
     /// data's corners ([`ShadingData::corners`]).
     pub fn watertight_tris(&self) -> &[WatertightTri] {
         &self.shading.corners
+    }
+
+    /// The triangle records every test picks from.
+    #[inline(always)]
+    pub fn triangles(&self) -> TriangleStore<'_> {
+        TriangleStore { accel: &self.tris, corners: &self.shading.corners }
     }
 
     /// Statistics of the preparation and the build.

@@ -9,8 +9,8 @@
 //! `dir = normalize(w + sx u + sy v)`, origin = eye, and `t` is the distance
 //! along the unit direction.
 
+use super::desc::CameraDesc;
 use crate::lanes::{Real, V3};
-use crate::scene::CameraDesc;
 use glam::Vec3;
 
 /// Why a camera cannot be used.

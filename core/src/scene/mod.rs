@@ -1,0 +1,18 @@
+//! Scenes: as loaded, and as traced. The layer above the kd-tree.
+//!
+//! What it is: the hand-over format from the loaders ([`SceneDesc`] and its
+//! parts, `desc.rs`), the camera and its primary rays (`camera.rs`), the
+//! texel store with its mip chains (`texels.rs`), and [`PreparedScene`]
+//! (`prepared.rs`): the triangle records, the tree and the shading data
+//! apart, built once and only read afterwards. What it is not: how a hit is
+//! shaded or a tile traced; and no I/O (the loaders are `rtrt-scenes`).
+
+pub mod camera;
+mod desc;
+pub mod prepared;
+pub mod texels;
+
+pub use camera::{Camera, CameraError};
+pub use desc::{CameraDesc, Material, PointLight, SceneDesc, SceneError, Texture, TriangleDesc, NO_INDEX};
+pub use prepared::{auto_camera, offset_scale, BuildStats, PreparedScene, SceneFeatures, ShadingData};
+pub use texels::PackedTexture;
