@@ -94,14 +94,18 @@ fn thread_count_does_not_change_the_pixels() {
 
 #[test]
 fn a_missing_scene_is_a_clear_error_not_a_panic() {
+    let dir = temp_dir("missing");
+    let png = dir.join("frame.png");
     let out = Command::new(bin("rtrt-worker"))
-        .args(["render", "--scene", "no/such/file.obj", "--out", "/dev/null"])
+        .args(["render", "--scene", "no/such/file.obj", "--out"])
+        .arg(&png)
         .output()
         .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("no/such/file.obj"), "names the file: {err}");
     assert!(!err.contains("panicked"), "{err}");
+    assert!(!png.exists(), "no image for a scene that failed to load");
 }
 
 #[test]
