@@ -191,7 +191,10 @@ async fn stopped_worker_costs_only_its_share() {
     // The stopped worker's jobs were finished by the fast one's copies...
     assert!(fast["copies_won"].as_u64().unwrap() >= 1, "{s}");
     assert!(slow_stats["jobs_outrun"].as_u64().unwrap() >= 1, "{s}");
-    assert_eq!(s["lost_jobs"], 0, "{s}");
+    // No lease expired. (`lost_jobs` also counts the jobs a worker still holds
+    // when its connection fails, which a stopped worker's can at shutdown.)
+    assert_eq!(slow_stats["jobs_taken_back"], 0, "{s}");
+    assert_eq!(s["jobs_taken_back"], 0, "{s}");
     // ...and its measured share kept it to a small part of the tiles (its
     // speed and window at the moment of the summary depend on where in its
     // cycle it was, so they are not compared).
