@@ -7,27 +7,27 @@ use clap::Args;
 use rtrt_core::{TraceMode, TriangleTestKind};
 use std::path::PathBuf;
 
-/// The scene and image size every measure takes.
+/// The scene and image size every measure takes, and `rtrt-worker render` too.
 #[derive(Args, Debug, Clone)]
 pub struct SceneArgs {
     /// Scene: PATH/scenes.toml:NAME (a manifest entry), PATH/model.obj, builtin:cornell,
     /// builtin:terrain:N or builtin:default (the bundled scene).
     #[arg(long, default_value = "builtin:default")]
-    scene: String,
+    pub scene: String,
     /// Image width in pixels.
     #[arg(long, default_value_t = 512)]
-    width: u32,
+    pub width: u32,
     /// Image height in pixels.
     #[arg(long, default_value_t = 512)]
-    height: u32,
+    pub height: u32,
     /// Largest image accepted, in pixels (width x height), checked before any work.
     #[arg(long, default_value_t = rtrt_scenes::image_size::DEFAULT_MAX_PIXELS)]
-    max_pixels: u64,
+    pub max_pixels: u64,
 }
 
 impl SceneArgs {
     /// Refuses an image larger than --max-pixels before anything is loaded.
-    fn check_size(&self) -> Result<()> {
+    pub fn check_size(&self) -> Result<()> {
         rtrt_scenes::image_size::check(self.width, self.height, self.max_pixels).map_err(anyhow::Error::msg)
     }
 }

@@ -42,35 +42,10 @@ struct HealthArgs {
     max_age: f64,
 }
 
-/// Options shared by the single-machine commands.
-#[derive(Args, Debug, Clone)]
-struct SceneArgs {
-    /// Scene: PATH/scenes.toml:NAME (a manifest entry), PATH/model.obj, builtin:cornell,
-    /// builtin:terrain:N or builtin:default (the bundled scene).
-    #[arg(long, default_value = "builtin:default")]
-    scene: String,
-    /// Image width in pixels.
-    #[arg(long, default_value_t = 512)]
-    width: u32,
-    /// Image height in pixels.
-    #[arg(long, default_value_t = 512)]
-    height: u32,
-    /// Largest image accepted, in pixels (width x height), checked before any work.
-    #[arg(long, default_value_t = rtrt_worker::image_size::DEFAULT_MAX_PIXELS)]
-    max_pixels: u64,
-}
-
-impl SceneArgs {
-    /// Refuses an image larger than --max-pixels before anything is loaded.
-    fn check_size(&self) -> Result<()> {
-        rtrt_worker::image_size::check(self.width, self.height, self.max_pixels).map_err(anyhow::Error::msg)
-    }
-}
-
 #[derive(Args, Debug)]
 struct RenderArgs {
     #[command(flatten)]
-    scene: SceneArgs,
+    scene: rtrt_bench::cli::SceneArgs,
     /// Render threads (0 = one per core).
     #[arg(long, default_value_t = 0)]
     threads: usize,
