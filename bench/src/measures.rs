@@ -101,46 +101,22 @@ pub struct ModeResult {
     pub shaded_runs: usize,
 }
 
-/// Tree statistics as the JSON reports them.
-#[derive(Clone, Debug, Serialize)]
-pub struct TreeReport {
-    /// All nodes.
-    pub nodes: usize,
-    /// Leaves.
-    pub leaves: usize,
-    /// Empty leaves.
-    pub empty_leaves: usize,
-    /// Deepest leaf.
-    pub max_depth: u32,
-    /// Mean leaf depth.
-    pub avg_depth: f64,
-    /// Mean triangles per non-empty leaf.
-    pub avg_leaf_tris: f64,
-    /// Triangle references in leaves.
-    pub item_refs: usize,
-    /// SAH cost.
-    pub sah_cost: f64,
-    /// Build time (ms).
-    pub build_ms: f64,
-    /// Bytes of nodes and item lists.
-    pub memory_bytes: usize,
-}
-
-impl From<&TreeStats> for TreeReport {
-    fn from(t: &TreeStats) -> Self {
-        TreeReport {
-            nodes: t.nodes,
-            leaves: t.leaves,
-            empty_leaves: t.empty_leaves,
-            max_depth: t.max_depth,
-            avg_depth: t.avg_depth,
-            avg_leaf_tris: t.avg_leaf_tris,
-            item_refs: t.item_refs,
-            sah_cost: t.sah_cost,
-            build_ms: t.build_ms,
-            memory_bytes: t.memory_bytes,
-        }
-    }
+/// Writes core's tree statistics into the JSON report (core itself has no
+/// serde), field for field under the same names.
+fn serialize_tree<S: serde::Serializer>(t: &TreeStats, s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::SerializeStruct;
+    let mut m = s.serialize_struct("TreeStats", 10)?;
+    m.serialize_field("nodes", &t.nodes)?;
+    m.serialize_field("leaves", &t.leaves)?;
+    m.serialize_field("empty_leaves", &t.empty_leaves)?;
+    m.serialize_field("max_depth", &t.max_depth)?;
+    m.serialize_field("avg_depth", &t.avg_depth)?;
+    m.serialize_field("avg_leaf_tris", &t.avg_leaf_tris)?;
+    m.serialize_field("item_refs", &t.item_refs)?;
+    m.serialize_field("sah_cost", &t.sah_cost)?;
+    m.serialize_field("build_ms", &t.build_ms)?;
+    m.serialize_field("memory_bytes", &t.memory_bytes)?;
+    m.end()
 }
 
 /// What one specialisation saves: a shaded frame with its `ForceWork` flag
@@ -202,7 +178,8 @@ pub struct BenchReport {
     /// Load time (ms).
     pub load_ms: f64,
     /// Tree statistics.
-    pub tree: TreeReport,
+    #[serde(serialize_with = "serialize_tree")]
+    pub tree: TreeStats,
     /// Lights used by shading (after `--max-lights`).
     pub lights: usize,
     /// Which lights the shadow-ray measure uses.
@@ -383,7 +360,7 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
         build_ms: b.tree.build_ms,
         prepare_ms: b.prepare_ms,
         load_ms,
-        tree: TreeReport::from(&b.tree),
+        tree: b.tree.clone(),
         lights: scene.lights.len(),
         shadow_light: if scene.lights.is_empty() { "none (no light)".into() } else { "first light".into() },
         shadow_rays: shadow.as_deref().map_or(0, rays::ray_count),
