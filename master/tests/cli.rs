@@ -198,6 +198,10 @@ fn worker_that_cannot_reach_its_master_exits_non_zero_and_says_why() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "{stderr}");
     assert!(stderr.contains("cannot reach or join the master at 127.0.0.1:1"), "{stderr}");
+    // While it retries it says why it waits, at the default level, once rather than per attempt,
+    // and as plain text (no colour codes) when its output is not a terminal.
+    assert_eq!(stderr.matches("master not reached yet").count(), 1, "{stderr}");
+    assert!(!stderr.contains('\x1b'), "colour codes in a log that is not a terminal: {stderr:?}");
 }
 
 #[test]

@@ -48,7 +48,10 @@ const CHUNK: usize = 64 * 1024;
 
 #[tokio::main]
 async fn main() -> Result<()> {
-    tracing_subscriber::fmt().with_writer(std::io::stderr).init();
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .init();
     let args = Args::parse();
     if !(args.delay_ms.is_finite() && args.delay_ms >= 0.0) {
         anyhow::bail!("--delay-ms must be a non-negative number");

@@ -287,6 +287,11 @@ pub async fn run(config: NodeConfig, shutdown: CancellationToken) -> Result<(), 
     // A master that served us and then went away for good ended the run; one
     // never reached or joined is a misconfiguration.
     let mut served_once = false;
+    // Failed attempts are said at the default level, but not each one: the
+    // first, then one line every few seconds, so a worker started before its
+    // master shows why it waits without filling the log.
+    let mut failed_attempts = 0u32;
+    let mut last_said: Option<Instant> = None;
     loop {
         let stream = tokio::select! {
             _ = shutdown.cancelled() => return Ok(()),
@@ -310,6 +315,8 @@ pub async fn run(config: NodeConfig, shutdown: CancellationToken) -> Result<(), 
                             warn!("connection to the master lost: {}; reconnecting", why.reason);
                             trying_since = Instant::now();
                             backoff = Duration::from_millis(50);
+                            failed_attempts = 0;
+                            last_said = None;
                             continue;
                         }
                         why.reason
@@ -328,7 +335,18 @@ pub async fn run(config: NodeConfig, shutdown: CancellationToken) -> Result<(), 
                 last: failure,
             });
         }
-        debug!(master = %config.master, "{failure}; retrying in {backoff:?}");
+        failed_attempts += 1;
+        if last_said.is_none_or(|t| t.elapsed() >= RETRY_REPORT_EVERY) {
+            let left = config.retry_for.saturating_sub(trying_since.elapsed());
+            warn!(
+                master = %config.master,
+                "master not reached yet: {failure}; attempt {failed_attempts}, retrying for up to {:.0} s more",
+                left.as_secs_f64()
+            );
+            last_said = Some(Instant::now());
+        } else {
+            debug!(master = %config.master, "{failure}; retrying in {backoff:?}");
+        }
         tokio::select! {
             _ = shutdown.cancelled() => return Ok(()),
             _ = tokio::time::sleep(backoff) => {}
@@ -336,6 +354,9 @@ pub async fn run(config: NodeConfig, shutdown: CancellationToken) -> Result<(), 
         backoff = (backoff * 2).min(Duration::from_secs(2));
     }
 }
+
+/// How often a worker that cannot reach its master says so.
+const RETRY_REPORT_EVERY: Duration = Duration::from_secs(10);
 
 /// Why a connection was lost.
 #[derive(Debug)]
