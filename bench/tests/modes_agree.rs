@@ -55,14 +55,22 @@ fn rich_scene(n: usize, seed: u64) -> SceneDesc {
 
 fn check_modes_agree(scene: &PreparedScene, w: u32, h: u32, tile: u32) {
     for test in TriangleTestKind::ALL {
-        check_modes_agree_with(scene, w, h, tile, test);
+        check_modes_agree_with(scene, w, h, tile, test, 0);
     }
 }
 
-/// Every mode against the single-ray path, for one triangle test.
-fn check_modes_agree_with(scene: &PreparedScene, w: u32, h: u32, tile: u32, triangle_test: TriangleTestKind) {
+/// Every mode against the single-ray path, for one triangle test and one
+/// sample of each pixel (0: the centres; others jittered over the pixel).
+fn check_modes_agree_with(
+    scene: &PreparedScene,
+    w: u32,
+    h: u32,
+    tile: u32,
+    triangle_test: TriangleTestKind,
+    sample: u32,
+) {
     let pool = thread_pool(2);
-    let camera = Camera::new(&scene.camera_desc(), w, h).unwrap();
+    let camera = Camera::new(&scene.camera_desc(), w, h).unwrap().with_sample(sample);
     let base = RenderSettings {
         width: w,
         height: h,
@@ -156,6 +164,39 @@ fn the_cornell_box_renders_identically_in_every_mode() {
     let desc = rtrt_scenes::load_scene("builtin:cornell").unwrap().desc;
     let scene = PreparedScene::build(desc).unwrap();
     check_modes_agree(&scene, 64, 64, 16);
+}
+
+/// Jittered samples (the progressive frames of a resting camera) trace the
+/// same rays in every mode too: the large packets' frustum and the empty-tile
+/// test must hold rays anywhere in their pixels, not only at the centres.
+#[test]
+fn jittered_samples_render_identically_in_every_mode() {
+    for (spec, w, h, tile) in [("builtin:default", 96, 80, 32), ("builtin:cornell", 64, 64, 16)] {
+        let scene = PreparedScene::build(rtrt_scenes::load_scene(spec).unwrap().desc).unwrap();
+        for sample in [1, 2, 37] {
+            check_modes_agree_with(&scene, w, h, tile, TriangleTestKind::Watertight, sample);
+        }
+        let camera = Camera::new(&scene.camera_desc(), w, h).unwrap();
+        let s = RenderSettings { width: w, height: h, mode: TraceMode::Single, ..Default::default() };
+        let pool = thread_pool(2);
+        let (a, b) = (
+            render_image_in(&pool, &scene, &camera, &s, false).pixels,
+            render_image_in(&pool, &scene, &camera.with_sample(1), &s, false).pixels,
+        );
+        assert!(a != b, "{spec}: sample 1 is not the centre sample");
+    }
+    // Culling on a far view, where most tiles are empty, with jittered rays.
+    let mut d = rich_scene(50, 77);
+    d.camera = Some(rtrt_core::CameraDesc {
+        eye: Vec3::new(0.5, 0.5, 20.0),
+        look_at: Vec3::splat(0.5),
+        up: Vec3::Y,
+        fov_y_deg: 60.0,
+    });
+    let scene = PreparedScene::build(d).unwrap();
+    for sample in [1, 5] {
+        check_modes_agree_with(&scene, 128, 96, 8, TriangleTestKind::Watertight, sample);
+    }
 }
 
 #[test]

@@ -25,7 +25,9 @@ use crate::stats::Rates;
 /// opens a window (or runs headless where no display is available).
 ///
 /// Window controls: W/S or Up/Down move, A/D strafe, Q/E down/up (Shift:
-/// faster), Left/Right turn, drag with the left mouse button to look, Esc quits.
+/// faster; +/- or the wheel: speed), Left/Right turn, drag with the left
+/// mouse button to look, R resets the view, H the heads-up display, F1 help,
+/// P a screenshot, C prints the camera, K records it in --record-path, Esc quits.
 #[derive(Parser, Debug, Clone)]
 #[command(version)]
 pub struct Args {
@@ -113,6 +115,15 @@ pub struct Args {
     /// Keep the scene's own view for every frame (unchanged tiles then cost no pixel bytes).
     #[arg(long, conflicts_with = "camera_path")]
     pub static_camera: bool,
+    /// Samples per pixel a resting camera gathers: while the window's camera
+    /// (or, with --static-camera, the scene's) stays put, each frame adds one
+    /// sample per pixel, spread over the pixel, and the mean is shown; after
+    /// N samples no more frames are rendered until the camera moves. With
+    /// --static-camera and --frames, the run ends once converged; the last
+    /// frame (--out) is then what `rtrt-worker render --spp N` writes
+    /// [default: 64 with a window, 1 (every frame the pixel centres) otherwise].
+    #[arg(long, value_name = "N")]
+    pub max_spp: Option<u32>,
     /// Turn speed of the default headless camera, degrees per frame about the
     /// scene camera's up axis: through its look-at point (an orbit) when the
     /// eye is outside the scene's bounds, through the eye (a look-around)
@@ -131,6 +142,14 @@ pub struct Args {
     /// of every tile (16 more bytes per pixel before compression).
     #[arg(long, value_name = "DIR")]
     pub aov_dir: Option<PathBuf>,
+    /// The camera-path file the window's K key appends the current camera
+    /// to, as a keyframe (`--camera-path` replays it).
+    #[arg(long, value_name = "FILE", default_value = "rtrt-camera-path.txt")]
+    pub record_path: PathBuf,
+    /// Folder the window's P key writes screenshots to
+    /// (rtrt-frame-NUMBER.png, the settings in a PNG text chunk).
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    pub screenshot_dir: PathBuf,
     /// Write run statistics as JSON to this file at exit.
     #[arg(long, value_name = "FILE")]
     pub stats_json: Option<PathBuf>,
@@ -173,6 +192,8 @@ pub struct Args {
 /// three processes on two cores: two local workers drew 18-23 fps with 32,
 /// 26-30 with 64 and 1-23 % more with 128 (BENCHMARKS.md, "Tile size").
 pub const DEFAULT_TILE_SIZE: u32 = 128;
+/// Default samples per pixel a resting window camera gathers.
+pub const DEFAULT_WINDOW_SPP: u32 = 64;
 /// Default jobs in flight per worker thread (before the round trip is known):
 /// enough that a render thread still has work when the master's process is
 /// descheduled for a few milliseconds on a busy host.
@@ -210,6 +231,19 @@ pub enum CameraChoice {
 /// (reader). `None` until the master has loaded the scene and set its view.
 pub type SharedCamera = Arc<Mutex<Option<CameraDesc>>>;
 
+/// What the window needs to know of the scene: its own view (where "reset
+/// the view" goes) and its bounds (what movement speed is scaled to).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SceneInfo {
+    /// The scene's camera.
+    pub camera: CameraDesc,
+    /// The corners of the scene's bounding box.
+    pub bounds: (glam::Vec3, glam::Vec3),
+}
+
+/// Set once by [`crate::run`] when the scene is loaded, read by the window.
+pub type SharedSceneInfo = Arc<std::sync::OnceLock<SceneInfo>>;
+
 /// A frame as shown, with the camera it was rendered with.
 #[derive(Clone, Debug)]
 pub struct ShownFrame {
@@ -217,6 +251,8 @@ pub struct ShownFrame {
     pub frame: Frame,
     /// Its camera.
     pub camera: CameraDesc,
+    /// Samples per pixel its pixels are the mean of (1 unless the camera rests).
+    pub samples: u32,
 }
 
 /// Everything [`crate::run`] needs.
@@ -244,6 +280,9 @@ pub struct Config {
     pub frames: Option<u64>,
     /// Camera source.
     pub camera: CameraChoice,
+    /// Samples per pixel a resting window (or static) camera gathers; 1:
+    /// every frame samples the pixel centres.
+    pub max_spp: u32,
     /// Frames in flight at once.
     pub pipeline: usize,
     /// Jobs in flight per worker thread.
@@ -279,6 +318,8 @@ pub struct Config {
     pub frame_sink: Option<Sender<ShownFrame>>,
     /// Receives the rates once per statistics interval (the window title).
     pub rates_sink: Option<Sender<Rates>>,
+    /// Where to tell the window about the scene once it is loaded.
+    pub scene_info: Option<SharedSceneInfo>,
 }
 
 impl Config {
@@ -296,6 +337,7 @@ impl Config {
             channel: ChannelMode::Encrypted,
             frames: None,
             camera: CameraChoice::Orbit(DEFAULT_ORBIT_DEG),
+            max_spp: 1,
             pipeline: 2,
             jobs_per_thread: DEFAULT_JOBS_PER_THREAD,
             policy: QueuePolicy::default(),
@@ -313,6 +355,7 @@ impl Config {
             aov_dir: None,
             frame_sink: None,
             rates_sink: None,
+            scene_info: None,
         }
     }
 
@@ -356,7 +399,13 @@ impl Config {
             }
             CameraChoice::Orbit(args.orbit_deg)
         };
+        if args.max_spp == Some(0) {
+            return Err("--max-spp must be at least 1".into());
+        }
+        let max_spp =
+            args.max_spp.unwrap_or(if matches!(camera, CameraChoice::Interactive(_)) { DEFAULT_WINDOW_SPP } else { 1 });
         let mut c = Config::new(args.scene.clone(), token);
+        c.max_spp = max_spp;
         c.width = args.width;
         c.height = args.height;
         c.tile_size = args.tile_size;

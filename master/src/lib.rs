@@ -37,7 +37,7 @@ use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 use tracing::{info, warn};
 
-pub use config::{Args, CameraChoice, Config, SharedCamera, ShownFrame};
+pub use config::{Args, CameraChoice, Config, SceneInfo, SharedCamera, SharedSceneInfo, ShownFrame};
 
 /// What a finished run leaves behind.
 #[derive(Debug)]
@@ -63,6 +63,9 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
     let scene = tokio::task::spawn_blocking(move || scene::prepare(&spec))
         .await?
         .map_err(|e| anyhow::anyhow!("cannot load scene {}: {e}", config.scene))?;
+    if let Some(info) = &config.scene_info {
+        let _ = info.set(SceneInfo { camera: scene.camera, bounds: scene.bounds });
+    }
     info!(
         scene = %scene.spec,
         triangles_loaded = scene.triangles,

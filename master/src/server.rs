@@ -19,7 +19,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
 
 use futures::{SinkExt, StreamExt};
-use rtrt_core::CameraDesc;
+use rtrt_core::{Accumulator, CameraDesc};
 use rtrt_proto::aovs::{DEPTH_BYTES_PER_PIXEL, NORMAL_BYTES_PER_PIXEL};
 use rtrt_proto::{
     chunk_scene_files, frame_len, server_handshake_with, AovPlanes, CameraMsg, ChannelMode, FrameCodec, FrameStart,
@@ -90,6 +90,13 @@ struct FrameRecord {
     first_out: Option<Instant>,
 }
 
+impl FrameRecord {
+    /// The sample of each pixel the frame renders.
+    fn sample(&self) -> u32 {
+        self.start.sample
+    }
+}
+
 /// State shared by all connections; see the module docs.
 pub(crate) struct Hub {
     /// The run's configuration.
@@ -118,8 +125,10 @@ pub(crate) struct Hub {
     next_verify: u64,
     /// Fires when the frame limit is reached.
     finished: CancellationToken,
-    /// The camera of the last frame started.
-    last_started: Option<CameraDesc>,
+    /// The camera and sample of the last frame started.
+    last_started: Option<(CameraDesc, u32)>,
+    /// The running mean of the shown frames of a resting camera.
+    accumulator: Accumulator,
 }
 
 /// What the hub should do with a result (chosen when the job was sent).
@@ -157,6 +166,11 @@ impl Hub {
             next_verify: 0,
             finished,
             last_started: None,
+            accumulator: Accumulator::new(if progressive_camera(&cfg) {
+                cfg.width as usize * cfg.height as usize
+            } else {
+                0
+            }),
             path,
             cfg,
         }
@@ -177,18 +191,30 @@ impl Hub {
         self.cfg.aov_dir.is_some()
     }
 
-    /// Whether the window's camera is where the last frame was started: that
-    /// frame shows it already, so a still camera costs no rendering.
-    fn window_camera_rests(&self, camera: &CameraDesc) -> bool {
-        matches!(self.cfg.camera, CameraChoice::Interactive(_)) && self.last_started == Some(*camera)
+    /// The sample a frame of `camera` started next would render, or `None`
+    /// when it would add nothing: the camera rests (it is the last frame's)
+    /// and its pixels have `max_spp` samples already. A camera that moved
+    /// starts again at sample 0; only the window's camera and a static one
+    /// take further samples while they rest, the others always sample 0.
+    fn next_sample(&self, camera: &CameraDesc) -> Option<u32> {
+        let rests = self.last_started.filter(|(c, _)| c == camera).map(|(_, s)| s);
+        match (&self.cfg.camera, rests) {
+            (_, None) => Some(0),
+            (CameraChoice::Interactive(_), Some(s)) => (s + 1 < self.cfg.max_spp).then_some(s + 1),
+            (CameraChoice::Static, Some(s)) if progressive_camera(&self.cfg) => {
+                (s + 1 < self.cfg.max_spp).then_some(s + 1)
+            }
+            _ => Some(0),
+        }
     }
 
-    /// Whether the window's camera moved while no frame was being made (the
-    /// connections must be woken to start one).
+    /// Whether the window's camera has a frame to start while none is being
+    /// made (it moved, or rests with samples to add): the connections must
+    /// be woken to start it.
     pub(crate) fn window_camera_moved(&self) -> bool {
         matches!(self.cfg.camera, CameraChoice::Interactive(_))
             && self.assembler.in_progress() == 0
-            && !self.window_camera_rests(&self.camera_for(self.next_frame))
+            && self.next_sample(&self.camera_for(self.next_frame)).is_some()
     }
 
     /// Starts frames until the pipeline is full or the frame limit is reached.
@@ -199,10 +225,8 @@ impl Hub {
         {
             let id = self.next_frame;
             let camera = self.camera_for(id);
-            if self.window_camera_rests(&camera) {
-                break;
-            }
-            self.last_started = Some(camera);
+            let Some(sample) = self.next_sample(&camera) else { break };
+            self.last_started = Some((camera, sample));
             self.next_frame += 1;
             let start = FrameStart {
                 frame_id: id,
@@ -224,6 +248,7 @@ impl Hub {
                 compression: self.cfg.compression,
                 allow_unchanged: self.cfg.allow_unchanged,
                 aovs: self.wants_aovs(),
+                sample,
             };
             self.frames.insert(id, FrameRecord { start, camera, first_out: None });
             self.queue.push_frame(id, &self.tiles);
@@ -331,15 +356,17 @@ impl Hub {
 
     /// Shows every complete frame that is next in order.
     fn release_frames(&mut self, now: Instant) {
-        while let Some((frame, _begun)) = self.assembler.pop_ready() {
+        while let Some((mut frame, _begun)) = self.assembler.pop_ready() {
             let record = self.frames.get(&frame.id);
             let camera = record.map_or(self.path.at(frame.id), |r| r.camera);
+            let sample = record.map_or(0, FrameRecord::sample);
             let latency = record.and_then(|r| r.first_out).map_or(Default::default(), |t| now - t);
+            let samples = self.accumulate(&mut frame, sample);
             self.stats.frame_shown(now, latency);
             self.shown += 1;
             // One line per frame at debug level: how a log shows every frame arrived, in order.
             debug!(frame = frame.id, latency_ms = latency.as_millis() as u64, "frame shown");
-            let shown = ShownFrame { frame, camera };
+            let shown = ShownFrame { frame, camera, samples };
             if let Some(sink) = &self.cfg.frame_sink {
                 let _ = sink.send(shown.clone());
             }
@@ -349,7 +376,37 @@ impl Hub {
             if self.cfg.frames.is_some_and(|limit| self.shown >= limit) {
                 self.finished.cancel();
             }
+            // A fixed-length run whose still camera has converged has nothing more to show.
+            if self.cfg.frames.is_some()
+                && matches!(self.cfg.camera, CameraChoice::Static)
+                && progressive_camera(&self.cfg)
+                && samples >= self.cfg.max_spp
+            {
+                self.finished.cancel();
+            }
         }
+    }
+
+    /// Adds `frame`, sample `sample` of its camera, to the running mean and
+    /// makes its pixels that mean; returns the samples per pixel it now
+    /// shows. Frames arrive in order, so sample 0 starts a new mean and
+    /// each later one continues the mean of the samples before it.
+    fn accumulate(&mut self, frame: &mut crate::assembler::Frame, sample: u32) -> u32 {
+        if !progressive_camera(&self.cfg) {
+            return 1;
+        }
+        let acc = &mut self.accumulator;
+        if sample == 0 || acc.samples() != sample {
+            if sample != 0 {
+                warn!(frame = frame.id, sample, held = acc.samples(), "a sample is missing; the mean starts again");
+            }
+            acc.clear();
+        }
+        acc.add(&frame.pixels);
+        if acc.samples() > 1 {
+            acc.mean_into(&mut frame.pixels);
+        }
+        acc.samples()
     }
 
     /// Copies the queue's pace and fault counters of `worker` into the statistics.
@@ -381,6 +438,16 @@ impl Hub {
         }
         self.stats.lost_jobs += expired.len() as u64;
         expired.len()
+    }
+}
+
+/// Whether frames of a resting camera are averaged: the window's camera
+/// always, a static one when more than one sample per pixel is asked for.
+fn progressive_camera(cfg: &Config) -> bool {
+    match cfg.camera {
+        CameraChoice::Interactive(_) => cfg.max_spp > 1,
+        CameraChoice::Static => cfg.max_spp > 1,
+        _ => false,
     }
 }
 
@@ -784,6 +851,7 @@ async fn connection_loop(
                 }
                 info!(worker = id, name, triangles_kept = stats.triangles, build_ms = stats.build_ms, "worker ready");
                 ready = true;
+                shared.lock().stats.worker_ready(id);
             }
             WorkerMsg::SceneError { message, .. } => {
                 return ConnEnd::Failed(format!("could not load the scene: {message}"));

@@ -39,6 +39,10 @@ pub struct WorkerStats {
     pub left: Option<Instant>,
     /// Its measured pace and fault counters, as last copied from the queue.
     pub pace: PaceReport,
+    /// Whether it has loaded the scene (it gets jobs only then).
+    pub ready: bool,
+    /// `tiles` at the previous [`Stats::tick`].
+    tiles_at_tick: u64,
 }
 
 impl WorkerStats {
@@ -194,6 +198,19 @@ pub struct Rates {
     /// The worker holding the oldest frame back: one whose job of it has been
     /// out for several median turnarounds (`None` if none is).
     pub holding_back: Option<HoldingBack>,
+    /// Each connected worker, in the order they joined.
+    pub per_worker: Vec<WorkerRate>,
+}
+
+/// One connected worker's share of the last interval, for the window.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WorkerRate {
+    /// The name it announced.
+    pub name: String,
+    /// Tiles of it accepted per second.
+    pub tiles_per_s: f64,
+    /// Seconds it has been loading the scene, while it has not finished.
+    pub loading_s: Option<f64>,
 }
 
 /// The value at quantile `q` (0..=1) of `sorted` (nearest rank).
@@ -246,8 +263,17 @@ impl Stats {
             joined: now,
             left: None,
             pace: PaceReport::default(),
+            ready: false,
+            tiles_at_tick: 0,
         };
         self.workers.insert(id, ws);
+    }
+
+    /// A worker has loaded the scene.
+    pub fn worker_ready(&mut self, id: WorkerId) {
+        if let Some(w) = self.workers.get_mut(&id) {
+            w.ready = true;
+        }
     }
 
     /// A worker's connection ended.
@@ -328,6 +354,19 @@ impl Stats {
             message: self.message_bytes,
         };
         let frames = self.frames() - last.frames;
+        let per_worker = self
+            .workers
+            .values_mut()
+            .filter(|w| w.left.is_none())
+            .map(|w| {
+                let tiles = w.tiles - std::mem::replace(&mut w.tiles_at_tick, w.tiles);
+                WorkerRate {
+                    name: w.name.clone(),
+                    tiles_per_s: tiles as f64 / dt,
+                    loading_s: (!w.ready).then(|| now.saturating_duration_since(w.joined).as_secs_f64()),
+                }
+            })
+            .collect();
         Rates {
             fps: frames as f64 / dt,
             wire_mb_per_s: (self.wire_bytes - last.wire) as f64 / dt / 1e6,
@@ -340,6 +379,7 @@ impl Stats {
                 self.message_bytes - last.message,
             ),
             holding_back: None,
+            per_worker,
         }
     }
 

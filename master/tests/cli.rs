@@ -7,7 +7,7 @@
 //! Tests:
 //! * `headless_run_writes_stats_and_png`
 //! * `camera_path_file_is_followed_and_bad_files_are_reported`
-//! * `aov_dir_matches_worker_render_byte_for_byte`
+//! * `aov_dir_matches_worker_render_byte_for_byte`, `resting_frames_average_to_render_spp_bit_for_bit`
 //! * `ctrl_c_stops_master_and_local_workers`, `sigterm_stops_master_and_local_workers`
 //! * `finished_runs_exit_zero_with_a_summary`
 //! * `bad_output_names_fail_before_any_work`, `exr_output_holds_linear_rgb_and_aov_channels`
@@ -271,6 +271,51 @@ fn aov_dir_matches_worker_render_byte_for_byte() {
     let (a, b) =
         (image::open(dir.path().join("cluster.png")).unwrap(), image::open(dir.path().join("render.png")).unwrap());
     assert!(a.to_rgb8() == b.to_rgb8(), "the pixels agree too");
+}
+
+/// A still camera's frames gather samples: after 4 of them the master's
+/// frame is, bit for bit, `rtrt-worker render --spp 4`, with workers in
+/// different trace modes; and it is anti-aliased (differs from 1 sample).
+#[test]
+fn resting_frames_average_to_render_spp_bit_for_bit() {
+    if !have_worker() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let size = ["--width", "96", "--height", "64"];
+    let out = Command::new(master_bin())
+        .args(["--headless", "--scene", "builtin:default", "--static-camera", "--frames", "50", "--max-spp", "4"])
+        .args(size)
+        .args(["--local-workers", "2", "--worker-threads", "1", "--local-worker-modes", "single,auto"])
+        .arg("--stats-json")
+        .arg(dir.path().join("s.json"))
+        .arg("--out")
+        .arg(dir.path().join("cluster.png"))
+        .env_remove("RTRT_TOKEN")
+        .env("XDG_CACHE_HOME", dir.path().join("cache"))
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("s.json")).unwrap()).unwrap();
+    assert_eq!(s["frames"], 4, "a converged still camera ends the run after --max-spp frames");
+    let worker = master_bin().with_file_name(format!("rtrt-worker{}", std::env::consts::EXE_SUFFIX));
+    for spp in ["4", "1"] {
+        let out = Command::new(&worker)
+            .args(["render", "--scene", "builtin:default", "--mode", "large", "--spp", spp])
+            .args(size)
+            .arg("--out")
+            .arg(dir.path().join(format!("render{spp}.png")))
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let load = |n: &str| image::open(dir.path().join(n)).unwrap().to_rgb8();
+    let (cluster, four, one) = (load("cluster.png"), load("render4.png"), load("render1.png"));
+    assert!(cluster == four, "the master's frame after 4 resting samples is render --spp 4");
+    let differ = four.pixels().zip(one.pixels()).filter(|(a, b)| a != b).count();
+    assert!(differ > 50, "4 samples smooth the edges of 1: {differ} pixels differ");
 }
 
 #[test]

@@ -18,6 +18,7 @@
 //! * `stalled_worker_loses_its_leases`, `copies_route_around_a_stalled_worker`,
 //!   `verify_catches_a_lying_worker`, `verify_passes_honest_workers`
 //! * `aovs_of_every_frame_match_render_image`, `result_without_asked_aovs_costs_the_connection`
+//! * `a_still_window_camera_is_rendered_once`, `a_resting_window_camera_converges_then_goes_quiet`
 //! * `worker_binary_with_wrong_token_exits_non_zero` (needs the rtrt-worker binary built)
 
 use std::sync::mpsc::Receiver;
@@ -677,5 +678,51 @@ async fn a_still_window_camera_is_rendered_once() {
     assert_ne!(seen[0].camera, seen[1].camera);
     m.shutdown.cancel();
     finish(m).await;
+    let _ = w.await;
+}
+
+/// A resting window camera gathers `max_spp` samples, one frame each, every
+/// frame the running mean (as `Accumulator` over `render_image` of each
+/// sample); then no frame is requested and no tile is sent until the
+/// camera moves, which starts again at one sample.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_resting_window_camera_converges_then_goes_quiet() {
+    let cache = tempfile::tempdir().unwrap();
+    let shared: rtrt_master::SharedCamera = std::sync::Arc::new(std::sync::Mutex::new(None));
+    let m =
+        start_master_with("builtin:cornell", None, CameraChoice::Interactive(shared.clone()), |c| c.max_spp = 4).await;
+    let (w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+    let mut seen = Vec::new();
+    wait_frames(&m.frames, &mut seen, 4).await;
+    // Tiles sent so far, then a quiet spell: the statistics must not move.
+    tokio::time::sleep(Duration::from_millis(800)).await;
+    seen.extend(m.frames.try_iter());
+    assert_eq!(seen.len(), 4, "a converged camera is rendered no more");
+    assert_eq!(seen.iter().map(|f| f.samples).collect::<Vec<_>>(), [1, 2, 3, 4]);
+    let scene = PreparedScene::build(rtrt_scenes::load_scene("builtin:cornell").unwrap().desc).unwrap();
+    let settings = RenderSettings { width: SIZE, height: SIZE, mode: TraceMode::Single, ..Default::default() };
+    let camera = Camera::new(&seen[0].camera, SIZE, SIZE).unwrap();
+    let mut acc = rtrt_core::Accumulator::new((SIZE * SIZE) as usize);
+    let mut mean = Vec::new();
+    for (s, f) in seen.iter().enumerate() {
+        acc.add(&rtrt_core::render_image(&scene, &camera.with_sample(s as u32), &settings, 2));
+        acc.mean_into(&mut mean);
+        assert!(f.frame.pixels == mean, "frame {s} is the mean of samples 0..={s}");
+    }
+    assert_ne!(seen[0].frame.pixels, seen[3].frame.pixels, "samples smooth the edges");
+    {
+        let mut c = shared.lock().unwrap();
+        c.as_mut().unwrap().eye.x += 1.0;
+    }
+    wait_frames(&m.frames, &mut seen, 8).await;
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    seen.extend(m.frames.try_iter());
+    assert_eq!(seen.len(), 8, "the moved camera converges again, then rests");
+    assert_eq!(seen[4].samples, 1, "a move starts again at one sample");
+    let moved = Camera::new(&seen[4].camera, SIZE, SIZE).unwrap();
+    assert!(seen[4].frame.pixels == rtrt_core::render_image(&scene, &moved, &settings, 2));
+    m.shutdown.cancel();
+    let (summary, _) = finish(m).await;
+    assert_eq!(summary.stats["frames"], 8);
     let _ = w.await;
 }

@@ -31,8 +31,9 @@ use crate::pixels::Compression;
 
 /// The protocol version spoken by this crate. Peers must match exactly.
 ///
-/// History: 2 added [`FrameStart::aovs`] and [`WorkerMsg::TileResultWithAovs`].
-pub const PROTOCOL_VERSION: u32 = 3;
+/// History: 2 added [`FrameStart::aovs`] and [`WorkerMsg::TileResultWithAovs`];
+/// 4 added [`FrameStart::sample`].
+pub const PROTOCOL_VERSION: u32 = 4;
 
 /// Most pixels a [`MasterMsg::TileJob`] rect may cover (4 Mi pixels, 12 MiB
 /// of RGB8), so that even a `Raw` [`TileResult`] always fits in a frame of
@@ -278,6 +279,10 @@ pub struct FrameStart {
     /// Whether the master wants the depth and normal AOVs of this frame: the
     /// jobs are then answered with [`WorkerMsg::TileResultWithAovs`].
     pub aovs: bool,
+    /// Which sample of each pixel the frame's rays go through: 0 is the
+    /// pixel centre, later ones are spread over the pixel (the core's
+    /// `scene::sample`), so a master can average frames of a still camera.
+    pub sample: u32,
 }
 
 /// A pinhole camera as plain data (right-handed, world units).

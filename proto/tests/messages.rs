@@ -124,6 +124,7 @@ fn master_msgs() -> Vec<MasterMsg> {
             compression: Compression::Lz4,
             allow_unchanged: true,
             aovs: false,
+            sample: 0,
         }),
         MasterMsg::FrameStart(FrameStart {
             frame_id: 11,
@@ -140,6 +141,7 @@ fn master_msgs() -> Vec<MasterMsg> {
             compression: Compression::None,
             allow_unchanged: false,
             aovs: true,
+            sample: 63,
         }),
         MasterMsg::TileJob { frame_id: 10, job_id: 77, rect: rect() },
         MasterMsg::CancelFrame { frame_id: 9 },

@@ -73,6 +73,11 @@ struct RenderArgs {
     /// Tile edge in pixels.
     #[arg(long, default_value_t = 32)]
     tile_size: u32,
+    /// Samples per pixel: sample 0 through each pixel's centre, the others
+    /// spread over the pixel, averaged in linear light; bit for bit the
+    /// frame a master shows after its camera has rested for N frames.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    spp: u32,
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -89,6 +94,7 @@ fn run(cli: Cli) -> Result<()> {
                 triangle_test: a.triangle_test,
                 max_depth: a.max_depth,
                 tile_size: a.tile_size,
+                spp: a.spp,
             })
         }),
         Some(Command::Bench(a)) => rtrt_bench::cli::bench(a),

@@ -3,7 +3,7 @@
 use crate::image_out::{self, OutputFormat, Planes};
 use crate::{pfm, scene_setup};
 use anyhow::{bail, Context, Result};
-use rtrt_core::{render_image_in, thread_pool, Camera, RenderSettings, TraceMode, TriangleTestKind};
+use rtrt_core::{render_image_in, thread_pool, Accumulator, Camera, RenderSettings, TraceMode, TriangleTestKind};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -30,12 +30,18 @@ pub struct RenderOptions {
     pub max_depth: u32,
     /// Tile size.
     pub tile_size: u32,
+    /// Samples per pixel: the image is the mean of samples 0..spp, as a
+    /// master shows a camera that has rested for `spp` frames.
+    pub spp: u32,
 }
 
 /// Renders and writes the image; prints the statistics to stdout.
 pub fn run(o: &RenderOptions) -> Result<()> {
     if o.width == 0 || o.height == 0 {
         bail!("--width and --height must be at least 1");
+    }
+    if o.spp == 0 {
+        bail!("--spp must be at least 1");
     }
     let format = OutputFormat::for_path(&o.out).map_err(anyhow::Error::msg)?;
     let setup = scene_setup::load_and_prepare(&o.scene)?;
@@ -53,18 +59,35 @@ pub fn run(o: &RenderOptions) -> Result<()> {
     };
     let pool = thread_pool(o.threads);
     let t = Instant::now();
-    let img = render_image_in(&pool, scene, &camera, &settings, o.aov_dir.is_some());
+    // The same running mean a master keeps for a resting camera, sample by
+    // sample in the same order; the AOVs are those of the last sample.
+    let mut img = render_image_in(&pool, scene, &camera, &settings, o.aov_dir.is_some() && o.spp == 1);
+    if o.spp > 1 {
+        let mut acc = Accumulator::new(img.pixels.len());
+        acc.add(&img.pixels);
+        for s in 1..o.spp {
+            let last = s + 1 == o.spp;
+            let next = render_image_in(&pool, scene, &camera.with_sample(s), &settings, o.aov_dir.is_some() && last);
+            acc.add(&next.pixels);
+            img.counters.add(&next.counters);
+            if last {
+                (img.depth, img.normal) = (next.depth, next.normal);
+            }
+        }
+        acc.mean_into(&mut img.pixels);
+    }
     let secs = t.elapsed().as_secs_f64();
     let c = img.counters;
     println!(
-        "render       {}x{} on {} threads, mode {}, triangle test {}: {:.1} ms, {:.3} us per primary ray (shaded)",
+        "render       {}x{} at {} spp on {} threads, mode {}, triangle test {}: {:.1} ms, {:.3} us per primary ray (shaded)",
         o.width,
         o.height,
+        o.spp,
         pool.current_num_threads(),
         o.mode.resolve(),
         o.triangle_test,
         secs * 1e3,
-        secs * 1e6 / (o.width as f64 * o.height as f64)
+        secs * 1e6 / (o.width as f64 * o.height as f64 * o.spp as f64)
     );
     println!(
         "rays         {} primary, {} shadow, {} secondary: {} total, {:.2} Mrays/s",

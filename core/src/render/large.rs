@@ -58,15 +58,7 @@ pub(super) fn large_block<F: Real, const S: usize>(
     let uniform = (0..3).all(|k| neg[k] == 0 || pos[k] == 0);
     let (x0, y0) = (rect.x + bx, rect.y + by);
     let (x1, y1) = (rect.x + (bx + 7).min(rect.w - 1), rect.y + (by + 7).min(rect.h - 1));
-    let frustum = Frustum {
-        origin: camera.eye,
-        corners: [
-            camera.direction(x0, y0),
-            camera.direction(x1, y0),
-            camera.direction(x1, y1),
-            camera.direction(x0, y1),
-        ],
-    };
+    let frustum = Frustum { origin: camera.eye, corners: camera.corner_directions(x0, y0, x1, y1) };
     LargeBlock { dirs, active, offsets, uniform, frustum }
 }
 

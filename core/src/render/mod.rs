@@ -2,7 +2,8 @@
 //!
 //! What it is: the trace modes and settings (`mode.rs`, `settings.rs`), the
 //! tracers shading runs on (`tracer.rs`), the packet and large-packet
-//! kernels (`packets.rs`, `large.rs`), the public per-tile entry points with
+//! kernels (`packets.rs`, `large.rs`), the running mean of samples
+//! (`accumulate.rs`), the public per-tile entry points with
 //! the `#[target_feature]` ones and the one dispatch among them
 //! (`kernels.rs`), the tile's types and its frustum culling (`tile.rs`), and
 //! whole images (`image.rs`). What it is not: threads beyond a rayon pool,
@@ -13,6 +14,7 @@
 //! tile order or the trace mode, so tiles from different workers fit together
 //! bit for bit. [`render_image`] renders all tiles on a thread pool.
 
+mod accumulate;
 mod image;
 mod kernels;
 mod large;
@@ -22,6 +24,7 @@ mod settings;
 mod tile;
 mod tracer;
 
+pub use accumulate::{encode_mean, Accumulator};
 pub use image::{render_image, render_image_in, thread_pool, trace_primary_image, Image};
 pub use kernels::{render_tile, render_tile_aov, trace_primary_tile};
 pub use mode::TraceMode;

@@ -50,8 +50,8 @@ pub struct Aov<'a> {
 
 /// Whether every primary ray of `rect` certainly misses the scene's bounds:
 /// all eight corners of the box lie outside one side of the tile's frustum
-/// (the cone of the rays through its corner pixel centres, which holds every
-/// ray of the tile), by a margin that covers rounding. Never true when the
+/// (the cone of [`Camera::corner_directions`], which holds every ray of the
+/// tile), by a margin that covers rounding. Never true when the
 /// eye is inside the box.
 pub fn tile_misses_scene(scene: &PreparedScene, camera: &Camera, rect: TileRect) -> bool {
     let b = scene.tree.bounds;
@@ -62,7 +62,7 @@ pub fn tile_misses_scene(scene: &PreparedScene, camera: &Camera, rect: TileRect)
     }
     let (x0, y0, x1, y1) = (rect.x, rect.y, rect.x + rect.w - 1, rect.y + rect.h - 1);
     // Corners in order around the tile, so adjacent pairs span its sides.
-    let c = [camera.direction(x0, y0), camera.direction(x1, y0), camera.direction(x1, y1), camera.direction(x0, y1)];
+    let c = camera.corner_directions(x0, y0, x1, y1);
     let centre = (c[0] + c[1] + c[2] + c[3]).normalize();
     let corners = (0..8).map(|i| {
         glam::Vec3::new(

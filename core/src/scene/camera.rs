@@ -7,9 +7,12 @@
 //! `sx = (2 (x + 0.5) / W - 1) tan(fov_y / 2) W / H`,
 //! `sy = (1 - 2 (y + 0.5) / H) tan(fov_y / 2)`,
 //! `dir = normalize(w + sx u + sy v)`, origin = eye, and `t` is the distance
-//! along the unit direction.
+//! along the unit direction. A camera's [`Camera::sample`] other than 0
+//! replaces each pixel's 0.5 offsets by that sample's offsets from
+//! [`super::sample::subpixel_offset`].
 
 use super::desc::CameraDesc;
+use super::sample::subpixel_offset;
 use crate::lanes::{Real, V3};
 use glam::Vec3;
 
@@ -58,6 +61,8 @@ pub struct Camera {
     pub width: u32,
     /// Image height in pixels.
     pub height: u32,
+    /// Which sample of each pixel the rays go through (0: the pixel centre).
+    pub sample: u32,
 }
 
 impl Camera {
@@ -89,24 +94,65 @@ impl Camera {
         let u = w.cross(desc.up).normalize();
         let v = u.cross(w);
         let t = (desc.fov_y_deg.to_radians() * 0.5).tan();
-        Ok(Camera { eye: desc.eye, u, v, w, scale_x: t * width as f32 / height as f32, scale_y: t, width, height })
+        Ok(Camera {
+            eye: desc.eye,
+            u,
+            v,
+            w,
+            scale_x: t * width as f32 / height as f32,
+            scale_y: t,
+            width,
+            height,
+            sample: 0,
+        })
     }
 
-    /// Unit directions through pixel centres `(px, py)` (integer coordinates as f32).
+    /// This camera with its rays through sample `sample` of each pixel.
+    pub fn with_sample(self, sample: u32) -> Camera {
+        Camera { sample, ..self }
+    }
+
+    /// Unit directions through the pixels `(px, py)` (integer coordinates
+    /// as f32) at [`Camera::sample`]: their centres for sample 0.
     #[inline(always)]
     pub fn directions<F: Real>(&self, px: F, py: F) -> V3<F> {
-        let half = F::splat(0.5);
+        let (ox, oy) = if self.sample == 0 {
+            (F::splat(0.5), F::splat(0.5))
+        } else {
+            let at = |i: usize| subpixel_offset(px.lane(i) as u32, py.lane(i) as u32, self.sample);
+            (F::from_fn(|i| at(i).0), F::from_fn(|i| at(i).1))
+        };
+        self.directions_at(px + ox, py + oy)
+    }
+
+    /// Unit directions through image-plane points `(x, y)` in pixels from
+    /// the top-left corner of the image (`x + 0.5` is the centre of column `x`).
+    #[inline(always)]
+    pub fn directions_at<F: Real>(&self, x: F, y: F) -> V3<F> {
         let two = F::splat(2.0);
         let one = F::splat(1.0);
-        let sx = (two * (px + half) / F::splat(self.width as f32) - one) * F::splat(self.scale_x);
-        let sy = (one - two * (py + half) / F::splat(self.height as f32)) * F::splat(self.scale_y);
+        let sx = (two * x / F::splat(self.width as f32) - one) * F::splat(self.scale_x);
+        let sy = (one - two * y / F::splat(self.height as f32)) * F::splat(self.scale_y);
         let (u, v, w) = (V3::<F>::splat(self.u), V3::<F>::splat(self.v), V3::<F>::splat(self.w));
         w.add(u.scale(sx)).add(v.scale(sy)).normalize()
     }
 
-    /// The unit direction through pixel (x, y).
+    /// The unit direction through pixel (x, y) at [`Camera::sample`].
     pub fn direction(&self, x: u32, y: u32) -> Vec3 {
         self.directions::<f32>(x as f32, y as f32).lane(0)
+    }
+
+    /// Four directions, in order around the block of pixels from (`x0`,
+    /// `y0`) to (`x1`, `y1`) (inclusive), whose positive combinations hold
+    /// every ray of those pixels at [`Camera::sample`]: the corner pixels'
+    /// centre rays for sample 0, the block's outer corners otherwise.
+    pub fn corner_directions(&self, x0: u32, y0: u32, x1: u32, y1: u32) -> [Vec3; 4] {
+        if self.sample == 0 {
+            return [self.direction(x0, y0), self.direction(x1, y0), self.direction(x1, y1), self.direction(x0, y1)];
+        }
+        let (l, t, r, b) = (x0 as f32, y0 as f32, (x1 + 1) as f32, (y1 + 1) as f32);
+        let at = |x: f32, y: f32| self.directions_at::<f32>(x, y).lane(0);
+        [at(l, t), at(r, t), at(r, b), at(l, b)]
     }
 }
 

@@ -1,7 +1,8 @@
 //! Scenes: as loaded, and as traced. The layer above the kd-tree.
 //!
 //! What it is: the hand-over format from the loaders ([`SceneDesc`] and its
-//! parts, `desc.rs`), the camera and its primary rays (`camera.rs`), the
+//! parts, `desc.rs`), the camera and its primary rays (`camera.rs`), where each sample's ray
+//! crosses its pixel (`sample.rs`), the
 //! texel store with its mip chains (`texels.rs`), and [`PreparedScene`]
 //! (`prepared.rs`): the triangle records, the tree and the shading data
 //! apart, built once and only read afterwards. What it is not: how a hit is
@@ -10,6 +11,7 @@
 pub mod camera;
 mod desc;
 pub mod prepared;
+pub mod sample;
 pub mod texels;
 
 pub use camera::{Camera, CameraError};

@@ -638,8 +638,9 @@ fn frame_ctx(fs: &FrameStart, forced: Option<TraceMode>) -> Result<Arc<FrameCtx>
     };
     let c = &fs.camera;
     let desc = CameraDesc { eye: c.eye.into(), look_at: c.look_at.into(), up: c.up.into(), fov_y_deg: c.fov_y_deg };
-    let camera =
-        Camera::new(&desc, s.width, s.height).map_err(|e| format!("bad camera for frame {}: {e}", fs.frame_id))?;
+    let camera = Camera::new(&desc, s.width, s.height)
+        .map_err(|e| format!("bad camera for frame {}: {e}", fs.frame_id))?
+        .with_sample(fs.sample);
     Ok(Arc::new(FrameCtx {
         camera,
         settings,
