@@ -22,6 +22,7 @@ pub mod camera_path;
 pub mod config;
 pub mod display;
 pub mod gate;
+pub mod hud;
 pub mod local_workers;
 pub mod queue;
 pub mod scene;

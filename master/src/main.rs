@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use std::sync::{Arc, Mutex};
 
 use clap::Parser;
-use rtrt_master::display::Display;
+use rtrt_master::display::{Display, DisplayOptions};
 use rtrt_master::local_workers::{spawn_in_process, worker_binary, LocalSpec, LocalWorkers};
 use rtrt_master::{Args, Config};
 use tokio_util::sync::CancellationToken;
@@ -65,10 +65,21 @@ fn real_main(args: Args) -> anyhow::Result<()> {
     info!(%addr, "listening for workers");
 
     // The window, when there is a display and it was not declined.
-    let display = if args.headless {
+    let scene_info = rtrt_master::SharedSceneInfo::default();
+    let mut display = if args.headless {
         None
     } else {
-        match Display::open(args.width, args.height) {
+        let opts = DisplayOptions {
+            max_spp: 1,
+            settings: format!(
+                "scene {}\nsize {}x{}\nmax depth {}\ntriangle test {}\nmode {}",
+                args.scene, args.width, args.height, args.max_depth, args.triangle_test, args.mode
+            ),
+            record_path: args.record_path.clone(),
+            screenshot_dir: args.screenshot_dir.clone(),
+            scene_info: scene_info.clone(),
+        };
+        match Display::open(args.width, args.height, opts) {
             Ok(d) => Some(d),
             Err(e) => {
                 info!("running headless: {e}");
@@ -78,6 +89,10 @@ fn real_main(args: Args) -> anyhow::Result<()> {
     };
     let shared_camera = display.as_ref().map(|_| Arc::new(Mutex::new(None)));
     let mut config = Config::from_args(&args, token.clone(), shared_camera.clone()).map_err(anyhow::Error::msg)?;
+    if let Some(d) = display.as_mut() {
+        d.set_max_spp(config.max_spp);
+        config.scene_info = Some(scene_info);
+    }
     // Headless on local workers only (the main job on a machine without a
     // display): a walkthrough of HEADLESS_DEFAULT_FRAMES frames, then exit.
     if display.is_none() && config.frames.is_none() && args.listen.is_none() {
