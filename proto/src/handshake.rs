@@ -88,9 +88,12 @@ pub async fn client_handshake_with<S: AsyncRead + AsyncWrite + Unpin>(
         let ours = new_nonce();
         write_msg(stream, &WorkerMsg::Hello(hello.clone(), ours)).await?;
         let (theirs, mode) = match read_small::<MasterMsg, _>(stream).await? {
-            MasterMsg::Challenge { nonce, channel } => (nonce, channel),
-            MasterMsg::Reject { reason } => return Err(ProtoError::Rejected { reason }),
-            other => return Err(ProtoError::Unexpected { expected: "Challenge", got: other.kind().into() }),
+            Ok(MasterMsg::Challenge { nonce, channel }) => (nonce, channel),
+            Ok(MasterMsg::Reject { reason }) => return Err(ProtoError::Rejected { reason }),
+            other => {
+                let got = other.map_or_else(|kind| kind, |m| m.kind());
+                return Err(ProtoError::Unexpected { expected: "Challenge", got: got.into() });
+            }
         };
         if theirs == ours {
             return Err(ProtoError::MasterNotAuthentic("it sent this worker's own challenge back".into()));
@@ -103,7 +106,7 @@ pub async fn client_handshake_with<S: AsyncRead + AsyncWrite + Unpin>(
         let worker_t = Transcript { theirs: &theirs, ours: &ours, mode, name: &hello.name };
         write_msg(stream, &WorkerMsg::Proof { mac: prove(token, Prover::Worker, &worker_t) }).await?;
         match read_small::<MasterMsg, _>(stream).await? {
-            MasterMsg::Accept { worker_id, mac } => {
+            Ok(MasterMsg::Accept { worker_id, mac }) => {
                 // The master answered our nonce with its own as `ours`.
                 let master_t = Transcript { theirs: &ours, ours: &theirs, mode, name: &hello.name };
                 if !verify(token, Prover::Master, &master_t, &mac) {
@@ -113,8 +116,11 @@ pub async fn client_handshake_with<S: AsyncRead + AsyncWrite + Unpin>(
                 }
                 Ok(Joined { worker_id, channel: Channel::derive(token, &ours, &theirs, Role::Worker, mode) })
             }
-            MasterMsg::Reject { reason } => Err(ProtoError::Rejected { reason }),
-            other => Err(ProtoError::Unexpected { expected: "Accept or Reject", got: other.kind().into() }),
+            Ok(MasterMsg::Reject { reason }) => Err(ProtoError::Rejected { reason }),
+            other => {
+                let got = other.map_or_else(|kind| kind, |m| m.kind());
+                Err(ProtoError::Unexpected { expected: "Accept or Reject", got: got.into() })
+            }
         }
     };
     tokio::time::timeout(timeout, exchange).await.map_err(|_| ProtoError::Timeout("handshake"))?
@@ -156,10 +162,10 @@ where
 {
     let exchange = async {
         let payload = read_frame_limited(stream, MAX_HANDSHAKE_FRAME_BYTES).await?;
-        let (hello, theirs) = match decode_payload::<WorkerMsg>(&payload) {
-            Ok(WorkerMsg::Hello(hello, nonce)) => (hello, nonce),
+        let (hello, theirs) = match decode_early::<WorkerMsg>(&payload) {
+            Ok(Ok(WorkerMsg::Hello(hello, nonce))) => (hello, nonce),
             Ok(other) => {
-                let got = other.kind();
+                let got = other.map_or_else(|kind| kind, |m| m.kind());
                 reject(stream, format!("expected Hello, got {got}")).await;
                 return Err(ProtoError::Unexpected { expected: "Hello", got: got.into() });
             }
@@ -185,9 +191,9 @@ where
         }
         write_msg(stream, &MasterMsg::Challenge { nonce: ours, channel: mode }).await?;
         let mac = match read_small::<WorkerMsg, _>(stream).await? {
-            WorkerMsg::Proof { mac } => mac,
+            Ok(WorkerMsg::Proof { mac }) => mac,
             other => {
-                let got = other.kind();
+                let got = other.map_or_else(|kind| kind, |m| m.kind());
                 reject(stream, format!("expected Proof, got {got}")).await;
                 return Err(ProtoError::Unexpected { expected: "Proof", got: got.into() });
             }
@@ -217,9 +223,41 @@ where
     tokio::time::timeout(timeout, exchange).await.map_err(|_| ProtoError::Timeout("handshake"))?
 }
 
-/// One handshake message, at most [`MAX_HANDSHAKE_FRAME_BYTES`] long.
-async fn read_small<T: serde::de::DeserializeOwned, R: AsyncRead + Unpin>(r: &mut R) -> Result<T> {
-    decode_payload(&read_frame_limited(r, MAX_HANDSHAKE_FRAME_BYTES).await?)
+/// One handshake message, at most [`MAX_HANDSHAKE_FRAME_BYTES`] long
+/// (see [`decode_early`]).
+async fn read_small<T: Early, R: AsyncRead + Unpin>(r: &mut R) -> Result<Result<T, &'static str>> {
+    decode_early(&read_frame_limited(r, MAX_HANDSHAKE_FRAME_BYTES).await?)
+}
+
+/// A message type whose first variants are the handshake's.
+trait Early: serde::de::DeserializeOwned {
+    /// Variants `0..HANDSHAKE` are sent during the handshake.
+    const HANDSHAKE: u32;
+    /// Every variant's name, by index.
+    const NAMES: &'static [&'static str];
+}
+
+impl Early for WorkerMsg {
+    const HANDSHAKE: u32 = 2;
+    const NAMES: &'static [&'static str] = &WorkerMsg::KINDS;
+}
+
+impl Early for MasterMsg {
+    const HANDSHAKE: u32 = 3;
+    const NAMES: &'static [&'static str] = &MasterMsg::KINDS;
+}
+
+/// Decodes a frame from a peer that has proved nothing yet: a handshake
+/// variant in full, any later one only by name (`Err(name)`), so that its
+/// fields' length claims never reach serde, which reserves up to 1 MiB
+/// for a claimed `Vec` before reading it.
+fn decode_early<T: Early>(payload: &[u8]) -> Result<Result<T, &'static str>> {
+    let index = payload.get(..4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
+    match index.and_then(|i| if i >= T::HANDSHAKE { T::NAMES.get(i as usize) } else { None }) {
+        Some(name) => Ok(Err(name)),
+        // A handshake variant, or an index bincode refuses before any field.
+        None => decode_payload(payload).map(Ok),
+    }
 }
 
 fn version_reason(theirs: u32) -> String {

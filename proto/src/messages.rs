@@ -120,7 +120,29 @@ pub struct WorkerHello {
     /// Scenes already in the worker's cache, so the master can skip sending
     /// files; at most [`MAX_HELLO_CACHED_SCENES`], so the hello fits in
     /// [`crate::MAX_HANDSHAKE_FRAME_BYTES`].
+    #[serde(deserialize_with = "cached_scenes")]
     pub cached_scenes: Vec<ContentHash>,
+}
+
+/// Reads a hello's cached scenes, reserving room for at most
+/// [`MAX_HELLO_CACHED_SCENES`] before they arrive: serde would reserve up
+/// to 1 MiB for a count claimed by a peer that has proved nothing yet.
+fn cached_scenes<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<ContentHash>, D::Error> {
+    struct Hashes;
+    impl<'de> serde::de::Visitor<'de> for Hashes {
+        type Value = Vec<ContentHash>;
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str("a sequence of content hashes")
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+            let mut out = Vec::with_capacity(seq.size_hint().unwrap_or(0).min(MAX_HELLO_CACHED_SCENES));
+            while let Some(h) = seq.next_element()? {
+                out.push(h);
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_seq(Hashes)
 }
 
 /// Most cached scenes a [`WorkerHello`] lists.
@@ -445,6 +467,21 @@ impl std::fmt::Debug for PixelEncoding {
 }
 
 impl WorkerMsg {
+    /// The variants' names in declaration order: bincode names a variant by
+    /// this index, so a message can be named before its fields are read.
+    pub const KINDS: [&'static str; 10] = [
+        "Hello",
+        "Proof",
+        "NeedSceneFiles",
+        "SceneReady",
+        "SceneError",
+        "TileResult",
+        "JobError",
+        "Heartbeat",
+        "Goodbye",
+        "TileResultWithAovs",
+    ];
+
     /// The variant's name, for logs and [`crate::ProtoError::Unexpected`].
     pub fn kind(&self) -> &'static str {
         match self {
@@ -463,6 +500,20 @@ impl WorkerMsg {
 }
 
 impl MasterMsg {
+    /// The variants' names in declaration order, as [`WorkerMsg::KINDS`].
+    pub const KINDS: [&'static str; 10] = [
+        "Challenge",
+        "Accept",
+        "Reject",
+        "LoadScene",
+        "SceneFileChunk",
+        "FrameStart",
+        "TileJob",
+        "CancelFrame",
+        "Heartbeat",
+        "Shutdown",
+    ];
+
     /// The variant's name, for logs and [`crate::ProtoError::Unexpected`].
     pub fn kind(&self) -> &'static str {
         match self {

@@ -138,3 +138,48 @@ fn read_msg_with_huge_prefix_allocates_nothing_big() {
     });
     assert!(largest < SMALL, "allocated {largest} bytes");
 }
+
+/// What the handshake reserves for a frame from a peer that has proved
+/// nothing, whose claims serde would honour with up to 1 MiB.
+fn largest_alloc_in_handshake(first_frame: &[u8]) -> usize {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_time().build().expect("runtime");
+    let (mut m, mut w) = tokio::io::duplex(64 << 10);
+    let frame = first_frame.to_vec();
+    largest_alloc_during(|| {
+        rt.block_on(async {
+            use tokio::io::AsyncWriteExt;
+            w.write_all(&frame).await.expect("write");
+            drop(w);
+            let res = server_handshake(&mut m, "tok", std::time::Duration::from_secs(5), |_| Ok(1)).await;
+            assert!(res.is_err(), "{res:?}");
+        })
+    })
+}
+
+#[test]
+fn an_unauthenticated_frame_reserves_no_more_than_its_size() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    // A hello claiming 2^20 cached scenes in a frame holding two of them.
+    let hello = WorkerMsg::Hello(
+        WorkerHello {
+            version: PROTOCOL_VERSION,
+            name: "n".into(),
+            threads: 1,
+            simd: "s".into(),
+            cached_scenes: vec![ContentHash([0; 32]); 2],
+        },
+        [7; 32],
+    );
+    let mut payload = encode_payload(&hello).expect("encodes");
+    payload[30..38].copy_from_slice(&(1u64 << 20).to_le_bytes());
+    let mut hello_frame = (payload.len() as u32).to_le_bytes().to_vec();
+    hello_frame.extend_from_slice(&payload);
+    // A tile result as the first frame, its pixels claiming 4 GB.
+    let tile = tile_with_raw(FOUR_GB);
+    let mut tile_frame = (tile.len() as u32).to_le_bytes().to_vec();
+    tile_frame.extend_from_slice(&tile);
+    for frame in [hello_frame, tile_frame] {
+        let largest = largest_alloc_in_handshake(&frame);
+        assert!(largest < 64 << 10, "allocated {largest} bytes for a frame of {} bytes", frame.len());
+    }
+}

@@ -162,6 +162,9 @@ fn every_worker_variant_round_trips() {
         let payload = encode_payload(&msg).expect("encodes");
         let back: WorkerMsg = decode_payload(&payload).expect("decodes");
         assert_eq!(back, msg);
+        // The name a frame gets from its variant index alone is its kind.
+        let index = u32::from_le_bytes(payload[..4].try_into().unwrap()) as usize;
+        assert_eq!(WorkerMsg::KINDS[index], msg.kind());
         let frame = encode_frame(&msg).expect("frames");
         assert_eq!(frame.len(), payload.len() + FRAME_HEADER_BYTES);
         assert_eq!(&frame[FRAME_HEADER_BYTES..], &payload[..]);
@@ -179,6 +182,8 @@ fn every_master_variant_round_trips() {
         let payload = encode_payload(&msg).expect("encodes");
         let back: MasterMsg = decode_payload(&payload).expect("decodes");
         assert_eq!(back, msg);
+        let index = u32::from_le_bytes(payload[..4].try_into().unwrap()) as usize;
+        assert_eq!(MasterMsg::KINDS[index], msg.kind());
     }
 }
 
