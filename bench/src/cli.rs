@@ -205,3 +205,76 @@ pub fn accuracy(a: AccuracyArgs) -> Result<()> {
     }
     Ok(())
 }
+
+/// `fuzz` options.
+#[derive(Args, Debug)]
+pub struct FuzzArgs {
+    /// Targets to fuzz, comma-separated (default: all).
+    #[arg(long, value_delimiter = ',')]
+    target: Vec<crate::fuzz::Target>,
+    /// Inputs per target.
+    #[arg(long, default_value_t = 100_000)]
+    inputs: u64,
+    /// Seed of the input generator: the same seed gives the same inputs.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Folder where inputs that fail are saved, for `--replay`.
+    #[arg(long, default_value = "fuzz-failures")]
+    save_dir: PathBuf,
+    /// Feed this one saved input to the (single) target and say what it did.
+    #[arg(long)]
+    replay: Option<PathBuf>,
+    /// Print one JSON array instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `fuzz`: a table (or JSON) of inputs, rate, panics and peak
+/// allocation per target; an error when any target found something.
+pub fn fuzz(a: FuzzArgs) -> Result<()> {
+    use crate::fuzz::{self, Target};
+    let targets = if a.target.is_empty() { Target::ALL.to_vec() } else { a.target };
+    if let Some(path) = a.replay {
+        let [target] = targets[..] else { anyhow::bail!("--replay needs exactly one --target") };
+        let input = std::fs::read(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        println!("{}", fuzz::replay(target, &input));
+        return Ok(());
+    }
+    let mut reports = Vec::new();
+    if !a.json {
+        println!(
+            "{:<10} {:>10} {:>10} {:>9} {:>7} {:>10} {:>11} {:>13} {:>9}",
+            "target", "inputs", "accepted", "inputs/s", "panics", "violations", "over limit", "peak alloc", "max input"
+        );
+    }
+    for t in targets {
+        let r = fuzz::run(t, a.inputs, a.seed, Some(&a.save_dir));
+        if !a.json {
+            let peak = r.peak_alloc.map_or("-".into(), |p| format!("{:.1} KiB", p as f64 / 1024.0));
+            println!(
+                "{:<10} {:>10} {:>10} {:>9.0} {:>7} {:>10} {:>11} {:>13} {:>9}",
+                r.target,
+                r.inputs,
+                r.accepted,
+                r.rate(),
+                r.panics,
+                r.violations,
+                r.over_limit,
+                peak,
+                r.max_input
+            );
+            for (p, why) in &r.failures {
+                println!("  {}: {why}", p.display());
+            }
+        }
+        reports.push(r);
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&reports)?);
+    }
+    let bad: Vec<&str> = reports.iter().filter(|r| !r.clean()).map(|r| r.target.as_str()).collect();
+    if !bad.is_empty() {
+        anyhow::bail!("findings in {} (inputs saved under {})", bad.join(", "), a.save_dir.display());
+    }
+    Ok(())
+}

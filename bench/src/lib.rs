@@ -7,7 +7,8 @@
 //! harness. [`accuracy`] measures each triangle test's error against
 //! [`reference`], a double-precision tracer of the same scene. [`batch`]
 //! traces rays made by the caller (shadow and incoherent rays made before
-//! timing). [`cli`] holds the command lines, which the `rtrt-bench` binary
+//! timing). [`fuzz`] feeds the decoders of peer data and scene files
+//! generated and mutated inputs. [`cli`] holds the command lines, which the `rtrt-bench` binary
 //! and the `rtrt-worker bench` and `accuracy` fronts share.
 //!
 //! Nothing here is on the render path: the node and the master never call it.
@@ -15,6 +16,7 @@
 pub mod accuracy;
 pub mod batch;
 pub mod cli;
+pub mod fuzz;
 pub mod measures;
 pub mod reference;
 pub mod rss;

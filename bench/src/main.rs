@@ -19,12 +19,19 @@ enum Command {
     Bench(cli::BenchArgs),
     /// Measure each triangle test's error against the double-precision reference.
     Accuracy(cli::AccuracyArgs),
+    /// Fuzz the decoders of peer data and scene files: panics, broken promises, peak allocation.
+    Fuzz(cli::FuzzArgs),
 }
+
+// Counts heap bytes, so `fuzz` can bound each input's allocation.
+#[global_allocator]
+static ALLOC: rtrt_bench::fuzz::CountingAlloc = rtrt_bench::fuzz::CountingAlloc;
 
 fn run(c: Cli) -> Result<()> {
     match c.command {
         Command::Bench(a) => cli::bench(a),
         Command::Accuracy(a) => cli::accuracy(a),
+        Command::Fuzz(a) => cli::fuzz(a),
     }
 }
 

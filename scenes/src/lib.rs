@@ -149,28 +149,50 @@ fn load_confined(spec: &str, root: Option<&Path>) -> Result<LoadedScene, LoadErr
     let start = Instant::now();
     let parsed = Spec::parse(spec)?;
     let disk = disk_for(&parsed, root)?;
-    let mut loaded = match (parsed, &disk) {
+    let mut loaded = load_parsed(parsed, disk.as_ref().map(|d| d as &dyn FileSource))?;
+    loaded.root = disk.map(|d| d.root().to_path_buf());
+    finish(loaded, spec, start)
+}
+
+/// Loads `spec` (a manifest entry or an `.obj`; builtins too) from files
+/// held in memory, `(path, bytes)`, through the same loaders as
+/// [`load_scene`]: for checking the loaders against arbitrary bytes
+/// without a file system. A path the scene names that is not among
+/// `files` is missing, as on disk; no file on disk is ever read.
+pub fn load_scene_from_memory(spec: &str, files: &[(&str, &[u8])]) -> Result<LoadedScene, LoadError> {
+    let start = Instant::now();
+    let parsed = Spec::parse(spec)?;
+    let loaded = load_parsed(parsed, Some(&source::Memory(files)))?;
+    finish(loaded, spec, start)
+}
+
+/// The scene `parsed` names, its files read from `src` (none for builtins).
+fn load_parsed(parsed: Spec, src: Option<&dyn FileSource>) -> Result<LoadedScene, LoadError> {
+    Ok(match (parsed, src) {
         (Spec::Builtin(Builtin::Default), _) => {
             let m = Manifest::parse(bundled::MANIFEST, "")?;
             load_entry(m.get("default")?, &bundled::FILES)?
         }
         (Spec::Builtin(Builtin::Cornell), _) => from_desc(procedural::cornell::build()),
         (Spec::Builtin(Builtin::Terrain(n)), _) => from_desc(procedural::terrain::build(n)),
-        (Spec::Obj(path), Some(disk)) => {
-            let o = obj::load(&path, disk)?;
+        (Spec::Obj(path), Some(src)) => {
+            let o = obj::load(&path, src)?;
             let mut l = LoadedScene { desc: o.desc, files: o.files, root: None, stats: o.stats };
             frame(&mut l.desc, None, &[]);
             l
         }
-        (Spec::Manifest { path, name }, Some(disk)) => {
-            let m = load_manifest(&path, disk)?;
-            let mut l = load_entry(m.get(&name)?, disk)?;
+        (Spec::Manifest { path, name }, Some(src)) => {
+            let m = load_manifest(&path, src)?;
+            let mut l = load_entry(m.get(&name)?, src)?;
             l.files.insert(0, path);
             l
         }
         (_, None) => unreachable!("file specs always have a root"),
-    };
-    loaded.root = disk.map(|d| d.root().to_path_buf());
+    })
+}
+
+/// Checks the loaded scene and stamps its load time.
+fn finish(mut loaded: LoadedScene, spec: &str, start: Instant) -> Result<LoadedScene, LoadError> {
     let origin = PathBuf::from(spec);
     loaded
         .desc
@@ -181,8 +203,8 @@ fn load_confined(spec: &str, root: Option<&Path>) -> Result<LoadedScene, LoadErr
 }
 
 /// The manifest at `path`, read through the confined file system.
-fn load_manifest(path: &Path, disk: &Disk) -> Result<Manifest, LoadError> {
-    let bytes = disk.read(path).map_err(|e| LoadError::read(path, e))?;
+fn load_manifest(path: &Path, src: &dyn FileSource) -> Result<Manifest, LoadError> {
+    let bytes = src.read(path).map_err(|e| LoadError::read(path, e))?;
     Manifest::from_bytes(&bytes, path)
 }
 

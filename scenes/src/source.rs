@@ -175,6 +175,31 @@ impl FileSource for Embedded {
     }
 }
 
+/// Files held in memory by path, e.g. for feeding the loaders arbitrary
+/// bytes: a path is found only as given (compared by component), and
+/// nothing else exists.
+pub(crate) struct Memory<'a>(pub &'a [(&'a str, &'a [u8])]);
+
+impl Memory<'_> {
+    fn find(&self, path: &Path) -> Option<&[u8]> {
+        self.0.iter().find(|(p, _)| Path::new(p) == path).map(|(_, b)| *b)
+    }
+}
+
+impl FileSource for Memory<'_> {
+    fn read(&self, path: &Path) -> Result<Cow<'static, [u8]>, ReadError> {
+        self.find(path)
+            .map(|b| Cow::Owned(b.to_vec()))
+            .ok_or_else(|| ReadError::Io(io::Error::new(io::ErrorKind::NotFound, "not among the files in memory")))
+    }
+    fn recorded(&self, path: &Path) -> Option<PathBuf> {
+        Some(path.to_path_buf())
+    }
+    fn exists(&self, path: &Path) -> bool {
+        self.find(path).is_some()
+    }
+}
+
 /// Joins a path written inside a model file onto `dir`: backslashes (from
 /// Windows exporters) become separators, absolute paths stay as they are
 /// (and are then refused by [`Disk`] unless they lie under the root).

@@ -470,3 +470,33 @@ fn indented_and_tab_separated_material_statements_work() {
     let names: Vec<&str> = d.triangles.iter().map(|t| d.materials[t.material as usize].name.as_str()).collect();
     assert_eq!(names, ["red", "green"]);
 }
+
+#[test]
+fn files_in_memory_load_as_the_same_files_on_disk() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = "mtllib a.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl t\nf 1/1 2/2 3/3\n";
+    let mtl = "newmtl t\nKd 0.5 0.5 0.5\nmap_Kd t.ppm\n";
+    let ppm: &[u8] = b"P6\n1 1\n255\n\x10\x20\x30";
+    let manifest = "[[scene]]\nname = \"s\"\nfile = \"m.obj\"\n";
+    for (name, bytes) in
+        [("m.obj", obj.as_bytes()), ("a.mtl", mtl.as_bytes()), ("t.ppm", ppm), ("scenes.toml", manifest.as_bytes())]
+    {
+        std::fs::write(dir.path().join(name), bytes).unwrap();
+    }
+    let on_disk = load_scene(&format!("{}:s", dir.path().join("scenes.toml").display())).unwrap();
+    let files: [(&str, &[u8]); 4] = [
+        ("d/m.obj", obj.as_bytes()),
+        ("d/a.mtl", mtl.as_bytes()),
+        ("d/t.ppm", ppm),
+        ("d/scenes.toml", manifest.as_bytes()),
+    ];
+    let in_memory = rtrt_scenes::load_scene_from_memory("d/scenes.toml:s", &files).unwrap();
+    assert_eq!(in_memory.desc.triangles, on_disk.desc.triangles);
+    assert_eq!(in_memory.desc.textures[0].texels, on_disk.desc.textures[0].texels);
+    assert_eq!(in_memory.desc.camera, on_disk.desc.camera);
+    let names: Vec<_> = in_memory.files.iter().map(|p| p.display().to_string()).collect();
+    assert_eq!(names, ["d/scenes.toml", "d/m.obj", "d/a.mtl", "d/t.ppm"]);
+    // Nothing outside the given files exists, not even on disk.
+    let outside = rtrt_scenes::load_scene_from_memory(on_disk.files[1].to_str().unwrap(), &files);
+    assert!(outside.is_err());
+}
