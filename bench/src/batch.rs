@@ -11,12 +11,13 @@
 use glam::Vec3;
 use rtrt_core::geometry::Watertight;
 use rtrt_core::geometry::{Barycentric, TriangleTest, TriangleTestKind};
+use rtrt_core::kdtree::traverse::TravRay;
 use rtrt_core::kdtree::Mailbox;
-use rtrt_core::lanes::Isa;
-use rtrt_core::lanes::{Mask, Real, V3};
+use rtrt_core::lanes::{dispatch, LaneKernel, Mask, Real, V3};
 use rtrt_core::render::{PacketTracer, PrimaryHit, RayCounters, TraceMode};
 use rtrt_core::scene::PreparedScene;
 use rtrt_core::shading::shade::RayTracer;
+use std::marker::PhantomData;
 
 /// Rays to trace: origins, unit directions and the far end of each segment.
 #[derive(Clone, Debug, Default)]
@@ -108,32 +109,60 @@ fn nearest_generic<F: Real, T: TriangleTest>(
     }
 }
 
-macro_rules! batch_entries {
-    ($occ:ident, $near:ident, $feature:literal, $lanes:ty) => {
-        /// # Safety
-        /// The CPU must support the instruction set (checked by [`TraceMode::resolve`]).
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = $feature)]
-        unsafe fn $occ<T: TriangleTest>(scene: &PreparedScene, b: &RayBatch, s: &mut BatchScratch, out: &mut [bool]) {
-            occluded_generic::<$lanes, T>(scene, b, s, out)
-        }
-        /// # Safety
-        /// As above.
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = $feature)]
-        unsafe fn $near<T: TriangleTest>(
-            scene: &PreparedScene,
-            b: &RayBatch,
-            s: &mut BatchScratch,
-            out: &mut [PrimaryHit],
-        ) {
-            nearest_generic::<$lanes, T>(scene, b, s, out)
-        }
-    };
+/// A batch to trace for blockers, as [`dispatch`] runs it.
+struct Occlusion<'a, T> {
+    scene: &'a PreparedScene,
+    b: &'a RayBatch,
+    s: &'a mut BatchScratch,
+    out: &'a mut [bool],
+    test: PhantomData<T>,
 }
-batch_entries!(occ_sse41, near_sse41, "sse4.1", rtrt_core::lanes::sse::F32x4);
-batch_entries!(occ_avx2, near_avx2, "avx2", rtrt_core::lanes::avx2::F32x8);
-batch_entries!(occ_avx512, near_avx512, "avx512f", rtrt_core::lanes::avx512::F32x16);
+
+impl<T: TriangleTest> LaneKernel for Occlusion<'_, T> {
+    type Output = ();
+    #[inline(always)]
+    fn run<F: Real, const S: usize>(self) {
+        let (scene, b, s, out) = (self.scene, self.b, self.s, self.out);
+        if const { F::LANES > 1 } {
+            return occluded_generic::<F, T>(scene, b, s, out);
+        }
+        let tris = T::records(&scene.triangles());
+        for (i, o) in out.iter_mut().enumerate() {
+            let ray = TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
+            s.counters.shadow += 1;
+            *o = scene.tree.occluded_with::<T>(tris, &ray, 0.0, b.t_max[i], &mut s.mailbox);
+        }
+    }
+}
+
+/// A batch to trace for nearest hits, as [`dispatch`] runs it.
+struct Nearest<'a, T> {
+    scene: &'a PreparedScene,
+    b: &'a RayBatch,
+    s: &'a mut BatchScratch,
+    out: &'a mut [PrimaryHit],
+    test: PhantomData<T>,
+}
+
+impl<T: TriangleTest> LaneKernel for Nearest<'_, T> {
+    type Output = ();
+    #[inline(always)]
+    fn run<F: Real, const S: usize>(self) {
+        let (scene, b, s, out) = (self.scene, self.b, self.s, self.out);
+        if const { F::LANES > 1 } {
+            return nearest_generic::<F, T>(scene, b, s, out);
+        }
+        let tris = T::records(&scene.triangles());
+        for (i, o) in out.iter_mut().enumerate() {
+            let ray = TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
+            s.counters.secondary += 1;
+            *o = match scene.tree.intersect_with::<T>(tris, &ray, 0.0, f32::INFINITY, &mut s.mailbox) {
+                Some(h) => PrimaryHit { prim: h.prim, t: h.t },
+                None => PrimaryHit { prim: u32::MAX, t: f32::INFINITY },
+            };
+        }
+    }
+}
 
 /// For each ray of `b`, whether something blocks it within `(0, t_max)`,
 /// with the triangle test `test`.
@@ -160,23 +189,7 @@ fn occlusion_with<T: TriangleTest>(
     out: &mut [bool],
 ) {
     // Large packets trace batches at their sub-packets' width.
-    match mode.resolve().lanes_isa() {
-        // SAFETY (all): `lanes_isa` of a resolved mode is one this CPU has.
-        #[cfg(target_arch = "x86_64")]
-        Isa::Sse41 => unsafe { occ_sse41::<T>(scene, b, s, out) },
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { occ_avx2::<T>(scene, b, s, out) },
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { occ_avx512::<T>(scene, b, s, out) },
-        _ => {
-            let tris = T::records(&scene.triangles());
-            for (i, o) in out.iter_mut().enumerate() {
-                let ray = rtrt_core::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
-                s.counters.shadow += 1;
-                *o = scene.tree.occluded_with::<T>(tris, &ray, 0.0, b.t_max[i], &mut s.mailbox);
-            }
-        }
-    }
+    dispatch(mode.resolve().lanes_isa(), Occlusion { scene, b, s, out, test: PhantomData::<T> })
 }
 
 /// For each ray of `b`, the nearest hit in `(0, inf)` (`t_max` is ignored),
@@ -204,24 +217,5 @@ fn nearest_with<T: TriangleTest>(
     out: &mut [PrimaryHit],
 ) {
     // Large packets trace batches at their sub-packets' width.
-    match mode.resolve().lanes_isa() {
-        // SAFETY (all): `lanes_isa` of a resolved mode is one this CPU has.
-        #[cfg(target_arch = "x86_64")]
-        Isa::Sse41 => unsafe { near_sse41::<T>(scene, b, s, out) },
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { near_avx2::<T>(scene, b, s, out) },
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { near_avx512::<T>(scene, b, s, out) },
-        _ => {
-            let tris = T::records(&scene.triangles());
-            for (i, o) in out.iter_mut().enumerate() {
-                let ray = rtrt_core::kdtree::traverse::TravRay::new(V3::splat(b.org[i]), V3::splat(b.dir[i]));
-                s.counters.secondary += 1;
-                *o = match scene.tree.intersect_with::<T>(tris, &ray, 0.0, f32::INFINITY, &mut s.mailbox) {
-                    Some(h) => PrimaryHit { prim: h.prim, t: h.t },
-                    None => PrimaryHit { prim: u32::MAX, t: f32::INFINITY },
-                };
-            }
-        }
-    }
+    dispatch(mode.resolve().lanes_isa(), Nearest { scene, b, s, out, test: PhantomData::<T> })
 }

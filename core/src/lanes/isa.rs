@@ -1,49 +1,116 @@
-//! Run-time choice of the instruction set: what the CPU has, checked once
-//! before any SIMD kernel runs.
+//! The instruction sets and the one dispatch among them: [`Isa`], what the
+//! CPU has (checked once, cached by `std`), and [`dispatch`], which runs a
+//! [`LaneKernel`] at an instruction set's lane type inside a
+//! `#[target_feature]` function of that instruction set.
+//!
+//! Both come from the one table at the end of this file, so an instruction
+//! set (and with it a packet width) is added by one row there and its lane
+//! type; every kernel of the renderer, the batch tracer and the tests
+//! reaches SIMD code only through [`dispatch`].
 
-/// An instruction set the packet paths can use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Isa {
-    /// No SIMD packets: the scalar path only.
-    Scalar,
+use super::Real;
+
+/// A kernel generic over the lane type: what [`dispatch`] runs.
+///
+/// A trait, not a closure: a closure cannot be generic over the lane type,
+/// and one that is not inlined into the `#[target_feature]` function loses
+/// its instruction set (every intrinsic becomes a call). The implementing
+/// struct carries the kernel's arguments.
+pub trait LaneKernel {
+    /// What the kernel returns.
+    type Output;
+    /// Runs the kernel with lanes `F`. `S` is `64 / F::LANES`, how many `F`
+    /// packets make an 8x8 block (large packets), passed in because stable
+    /// Rust cannot compute a const parameter from `F`. Implementations must
+    /// be `#[inline(always)]`, so that they compile inside the entry point's
+    /// instruction set.
+    fn run<F: Real, const S: usize>(self) -> Self::Output;
+}
+
+/// One row per instruction set, narrowest first: variant, target feature,
+/// name as reports print it, lane type, and the `#[target_feature]` entry
+/// point made for it.
+macro_rules! instruction_sets {
+    ($(
+        $(#[$doc:meta])*
+        $isa:ident, $feature:tt, $name:literal, $lanes:ty, $entry:ident;
+    )*) => {
+        /// An instruction set the packet paths can use, narrowest first.
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+        pub enum Isa {
+            /// No SIMD packets: the scalar path only.
+            Scalar,
+            $($(#[$doc])* $isa,)*
+        }
+
+        impl Isa {
+            /// Every instruction set, narrowest first.
+            pub const ALL: &'static [Isa] = &[Isa::Scalar, $(Isa::$isa),*];
+
+            /// The best instruction set of this CPU.
+            pub fn detect() -> Isa {
+                #[allow(unused_mut)]
+                let mut best = Isa::Scalar;
+                #[cfg(target_arch = "x86_64")]
+                {
+                    // Each set needs the narrower ones, so the widest detected is the best.
+                    $(
+                        if std::arch::is_x86_feature_detected!($feature) {
+                            best = Isa::$isa;
+                        }
+                    )*
+                }
+                best
+            }
+
+            /// Name as reports print it.
+            pub fn name(self) -> &'static str {
+                match self {
+                    Isa::Scalar => "scalar",
+                    $(Isa::$isa => $name,)*
+                }
+            }
+        }
+
+        $(
+            /// # Safety
+            /// The CPU must have the instruction set.
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = $feature)]
+            unsafe fn $entry<K: LaneKernel>(kernel: K) -> K::Output {
+                kernel.run::<$lanes, { 64 / <$lanes as Real>::LANES }>()
+            }
+        )*
+
+        /// Runs `kernel` with the lane type of `isa`, or of the widest
+        /// instruction set this CPU has below it, compiled for that
+        /// instruction set; [`Isa::Scalar`] runs it with `f32`.
+        #[inline]
+        pub fn dispatch<K: LaneKernel>(isa: Isa, kernel: K) -> K::Output {
+            match isa.min(Isa::detect()) {
+                $(
+                    // SAFETY: `detect` found the instruction set on this CPU.
+                    #[cfg(target_arch = "x86_64")]
+                    Isa::$isa => unsafe { $entry(kernel) },
+                )*
+                _ => kernel.run::<f32, 64>(),
+            }
+        }
+    };
+}
+
+instruction_sets! {
     /// SSE4.1: 4-lane (2x2) packets.
-    Sse41,
+    Sse41, "sse4.1", "sse4.1", super::x86::F32x4, run_sse41;
     /// AVX2: 8-lane (4x2) packets.
-    Avx2,
+    Avx2, "avx2", "avx2", super::x86::F32x8, run_avx2;
     /// AVX-512F: 16-lane (4x4) packets.
-    Avx512,
+    Avx512, "avx512f", "avx512", super::x86::F32x16, run_avx512;
 }
 
 impl Isa {
-    /// The best instruction set of this CPU.
-    pub fn detect() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Isa::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Isa::Avx2;
-            }
-            if std::arch::is_x86_feature_detected!("sse4.1") {
-                return Isa::Sse41;
-            }
-        }
-        Isa::Scalar
-    }
-
     /// Whether this CPU can run code for `self`.
     pub fn available(self) -> bool {
         self <= Isa::detect()
-    }
-
-    /// Name as reports print it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Isa::Scalar => "scalar",
-            Isa::Sse41 => "sse4.1",
-            Isa::Avx2 => "avx2",
-            Isa::Avx512 => "avx512",
-        }
     }
 }

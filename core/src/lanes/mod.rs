@@ -1,14 +1,16 @@
 //! Lane types: the SIMD width written once. The lowest layer of the core.
 //!
 //! What it is: the [`Real`] and [`Mask`] traits, the 3-vector of lanes
-//! [`V3`], their scalar `f32` case and one type per instruction set (`sse.rs`,
-//! `avx2.rs`, `avx512.rs`: 4, 8 and 16 lanes, written with `std::arch` on
-//! stable Rust, since the `wide` crate fixes the instruction set at compile
-//! time and would rule out one binary for every x86-64), and [`Isa`], the
-//! run-time choice among them. What it is not: any knowledge of rays,
-//! triangles or scenes; and no code here runs outside a `#[target_feature]`
-//! function of its instruction set (the renderer's entry points, chosen after
-//! [`Isa::detect`]), into which the `#[inline(always)]` methods are inlined.
+//! [`V3`], their scalar `f32` case (`scalar.rs`) and one type per
+//! instruction set (`x86.rs`: 4, 8 and 16 lanes, each made from a table of
+//! its intrinsics, with `std::arch` on stable Rust, since the `wide` crate
+//! fixes the instruction set at compile time and would rule out one binary
+//! for every x86-64), [`Isa`], the
+//! run-time choice among them, and [`dispatch`], the one place that turns an
+//! [`Isa`] into a lane type (`isa.rs`). What it is not: any knowledge of
+//! rays, triangles or scenes; and no SIMD code here runs outside the
+//! `#[target_feature]` function [`dispatch`] calls a [`LaneKernel`] in, into
+//! which the `#[inline(always)]` methods are inlined.
 //!
 //! Every kernel that must give bit-identical results in the single-ray and the
 //! packet paths (the triangle test, ray generation, shading) is written once,
@@ -22,16 +24,12 @@
 //! the first operand yields the second. Kernels rely on that to ignore NaNs
 //! (put the candidate first and the accumulator second).
 
-#[cfg(target_arch = "x86_64")]
-pub mod avx2;
-#[cfg(target_arch = "x86_64")]
-pub mod avx512;
 mod isa;
 mod scalar;
 #[cfg(target_arch = "x86_64")]
-pub mod sse;
+pub mod x86;
 
-pub use isa::Isa;
+pub use isa::{dispatch, Isa, LaneKernel};
 
 /// Most lanes any [`Real`] has.
 pub const MAX_LANES: usize = 16;

@@ -1,49 +1,70 @@
-//! Rendering a tile or tracing its primary rays: the public entry points, the
-//! `#[target_feature]` entry points, and the one place that picks among them
-//! per tile: the triangle test, the scene's shading specialisation and the
-//! trace mode's instruction set.
+//! Rendering a tile or tracing its primary rays: the public entry points and
+//! the kernels they pick per tile, by the triangle test, the scene's shading
+//! flags ([`ShadeFlags::specialise`]) and the trace mode's instruction set
+//! ([`dispatch`], which compiles each kernel for it).
 
-use super::large::{large_subs, primary_large, tile_large};
+use super::large::{primary_large, tile_large};
 use super::mode::TraceMode;
 use super::packets::{primary_packets, tile_packets, tile_single};
 use super::settings::RenderSettings;
 use super::tile::{fill_background, tile_misses_scene, Aov, PrimaryHit, Rgb8, TileRect};
 use super::tracer::TileScratch;
 use crate::geometry::{Barycentric, TriangleTest, TriangleTestKind, Watertight};
-use crate::lanes::Isa;
+use crate::lanes::{dispatch, Isa, LaneKernel, Real};
 use crate::scene::{Camera, PreparedScene};
 use crate::shading::shade::ShadeParams;
+use crate::shading::{ShadeFlags, Specialised};
+use std::marker::PhantomData;
 
-/// One `#[target_feature]` entry point per packet width and kind (packets,
-/// large packets): the generic kernel is inlined into it, so all of it is
-/// compiled for that instruction set. `$kernel[$lead]` names the kernel and
-/// its generic arguments before the triangle test (the lane type, and for
-/// large packets the sub-packet count).
-macro_rules! packet_entry {
-    ($name:ident, $feature:literal, $kernel:ident[$($lead:tt)*]) => {
-        /// # Safety
-        /// The CPU must support the instruction set (checked by [`TraceMode::resolve`]).
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = $feature)]
-        #[allow(clippy::too_many_arguments)]
-        unsafe fn $name<T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool>(
-            scene: &PreparedScene,
-            camera: &Camera,
-            params: ShadeParams,
-            rect: TileRect,
-            scratch: &mut TileScratch,
-            out: &mut [Rgb8],
-            aov: Option<Aov>,
-        ) {
-            $kernel::<$($lead)*, T, L, X, R, N>(scene, camera, params, rect, scratch, out, aov)
-        }
-    };
+/// One tile to shade, with what the kernels read of the settings.
+struct TileJob<'a, T> {
+    scene: &'a PreparedScene,
+    camera: &'a Camera,
+    params: ShadeParams,
+    rect: TileRect,
+    scratch: &'a mut TileScratch,
+    out: &'a mut [Rgb8],
+    aov: Option<Aov<'a>>,
+    /// Large packets (8x8 blocks of `isa`'s packets) rather than packets.
+    large: bool,
+    isa: Isa,
+    test: PhantomData<T>,
 }
-packet_entry!(tile_sse41, "sse4.1", tile_packets[crate::lanes::sse::F32x4]);
-packet_entry!(tile_avx2, "avx2", tile_packets[crate::lanes::avx2::F32x8]);
-packet_entry!(tile_avx512, "avx512f", tile_packets[crate::lanes::avx512::F32x16]);
-packet_entry!(tile_large_avx2, "avx2", tile_large[crate::lanes::avx2::F32x8, { large_subs(8) }]);
-packet_entry!(tile_large_avx512, "avx512f", tile_large[crate::lanes::avx512::F32x16, { large_subs(16) }]);
+
+impl<T: TriangleTest> Specialised for TileJob<'_, T> {
+    type Output = ();
+    #[inline(always)]
+    fn run<const L: bool, const X: bool, const R: bool, const N: bool>(self) {
+        dispatch(self.isa, ShadeTile::<T, L, X, R, N>(self))
+    }
+}
+
+/// A [`TileJob`] for the shading flags `L`, `X`, `R`, `N`, at a lane width.
+struct ShadeTile<'a, T, const L: bool, const X: bool, const R: bool, const N: bool>(TileJob<'a, T>);
+
+impl<T: TriangleTest, const L: bool, const X: bool, const R: bool, const N: bool> LaneKernel
+    for ShadeTile<'_, T, L, X, R, N>
+{
+    type Output = ();
+    #[inline(always)]
+    fn run<F: Real, const S: usize>(self) {
+        let j = self.0;
+        let (scene, camera, params, rect, scratch, out, aov) =
+            (j.scene, j.camera, j.params, j.rect, j.scratch, j.out, j.aov);
+        // `const` conditions, so that no width gets kernels it never runs.
+        if const { F::LANES == 1 } {
+            tile_single::<T, L, X, R, N>(scene, camera, params, rect, scratch, out, aov)
+        } else if const { F::LANES >= 8 } {
+            if j.large {
+                tile_large::<F, S, T, L, X, R, N>(scene, camera, params, rect, scratch, out, aov)
+            } else {
+                tile_packets::<F, T, L, X, R, N>(scene, camera, params, rect, scratch, out, aov)
+            }
+        } else {
+            tile_packets::<F, T, L, X, R, N>(scene, camera, params, rect, scratch, out, aov)
+        }
+    }
+}
 
 /// [`render_tile_aov`] specialised for the triangle test `T`, then for the
 /// scene's features and the trace mode.
@@ -57,61 +78,53 @@ pub(super) fn tile_with<T: TriangleTest>(
     out: &mut [Rgb8],
     aov: Option<Aov>,
 ) {
-    let f = scene.features;
-    let force = settings.force;
+    let (f, force) = (scene.features, settings.force);
     let mode = settings.mode.resolve();
-    // Once per tile, for every kernel: the only part of the settings they read.
-    let params = ShadeParams::new(camera, settings.max_depth);
-    macro_rules! go {
-        ($l:literal, $x:literal, $r:literal, $n:literal) => {
-            match (mode, mode.lanes_isa()) {
-                // SAFETY (all): `lanes_isa` of a resolved mode is one this CPU has.
-                #[cfg(target_arch = "x86_64")]
-                (TraceMode::Large, Isa::Avx512) => unsafe {
-                    tile_large_avx512::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
-                },
-                #[cfg(target_arch = "x86_64")]
-                (TraceMode::Large, _) => unsafe {
-                    tile_large_avx2::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
-                },
-                #[cfg(target_arch = "x86_64")]
-                (_, Isa::Sse41) => unsafe {
-                    tile_sse41::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
-                },
-                #[cfg(target_arch = "x86_64")]
-                (_, Isa::Avx2) => unsafe {
-                    tile_avx2::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
-                },
-                #[cfg(target_arch = "x86_64")]
-                (_, Isa::Avx512) => unsafe {
-                    tile_avx512::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov)
-                },
-                _ => tile_single::<T, $l, $x, $r, $n>(scene, camera, params, rect, scratch, out, aov),
-            }
-        };
-    }
-    let refl = (f.reflections || force.reflections) && settings.max_depth > 0;
-    match (f.lights || force.lights, f.textures || force.textures, refl, f.vertex_normals || force.vertex_normals) {
-        (false, false, false, false) => go!(false, false, false, false),
-        (false, false, false, true) => go!(false, false, false, true),
-        (false, false, true, false) => go!(false, false, true, false),
-        (false, false, true, true) => go!(false, false, true, true),
-        (false, true, false, false) => go!(false, true, false, false),
-        (false, true, false, true) => go!(false, true, false, true),
-        (false, true, true, false) => go!(false, true, true, false),
-        (false, true, true, true) => go!(false, true, true, true),
-        (true, false, false, false) => go!(true, false, false, false),
-        (true, false, false, true) => go!(true, false, false, true),
-        (true, false, true, false) => go!(true, false, true, false),
-        (true, false, true, true) => go!(true, false, true, true),
-        (true, true, false, false) => go!(true, true, false, false),
-        (true, true, false, true) => go!(true, true, false, true),
-        (true, true, true, false) => go!(true, true, true, false),
-        (true, true, true, true) => go!(true, true, true, true),
+    let flags = ShadeFlags {
+        lights: f.lights || force.lights,
+        textures: f.textures || force.textures,
+        reflections: (f.reflections || force.reflections) && settings.max_depth > 0,
+        vertex_normals: f.vertex_normals || force.vertex_normals,
+    };
+    flags.specialise(TileJob {
+        scene,
+        camera,
+        // Once per tile, for every kernel: the only part of the settings they read.
+        params: ShadeParams::new(camera, settings.max_depth),
+        rect,
+        scratch,
+        out,
+        aov,
+        large: mode == TraceMode::Large,
+        isa: mode.lanes_isa(),
+        test: PhantomData::<T>,
+    })
+}
+
+/// One tile's primary rays, traced without shading.
+struct PrimaryTile<'a, T> {
+    scene: &'a PreparedScene,
+    camera: &'a Camera,
+    rect: TileRect,
+    scratch: &'a mut TileScratch,
+    out: &'a mut [PrimaryHit],
+    large: bool,
+    test: PhantomData<T>,
+}
+
+impl<T: TriangleTest> LaneKernel for PrimaryTile<'_, T> {
+    type Output = ();
+    #[inline(always)]
+    fn run<F: Real, const S: usize>(self) {
+        let (scene, camera, rect, scratch, out) = (self.scene, self.camera, self.rect, self.scratch, self.out);
+        if const { F::LANES >= 8 } && self.large {
+            return primary_large::<F, S, T>(scene, camera, rect, scratch, out);
+        }
+        primary_packets::<F, T>(scene, camera, rect, scratch, out)
     }
 }
 
-pub(super) fn primary_with<T: TriangleTest>(
+fn primary_with<T: TriangleTest>(
     scene: &PreparedScene,
     camera: &Camera,
     mode: TraceMode,
@@ -120,45 +133,9 @@ pub(super) fn primary_with<T: TriangleTest>(
     out: &mut [PrimaryHit],
 ) {
     let mode = mode.resolve();
-    match (mode, mode.lanes_isa()) {
-        // SAFETY (all): `lanes_isa` of a resolved mode is one this CPU has.
-        #[cfg(target_arch = "x86_64")]
-        (TraceMode::Large, Isa::Avx512) => unsafe { primary_large_avx512::<T>(scene, camera, rect, scratch, out) },
-        #[cfg(target_arch = "x86_64")]
-        (TraceMode::Large, _) => unsafe { primary_large_avx2::<T>(scene, camera, rect, scratch, out) },
-        #[cfg(target_arch = "x86_64")]
-        (_, Isa::Sse41) => unsafe { primary_sse41::<T>(scene, camera, rect, scratch, out) },
-        #[cfg(target_arch = "x86_64")]
-        (_, Isa::Avx2) => unsafe { primary_avx2::<T>(scene, camera, rect, scratch, out) },
-        #[cfg(target_arch = "x86_64")]
-        (_, Isa::Avx512) => unsafe { primary_avx512::<T>(scene, camera, rect, scratch, out) },
-        _ => primary_packets::<f32, T>(scene, camera, rect, scratch, out),
-    }
+    let large = mode == TraceMode::Large;
+    dispatch(mode.lanes_isa(), PrimaryTile { scene, camera, rect, scratch, out, large, test: PhantomData::<T> })
 }
-
-/// `$kernel[$lead]` as for [`packet_entry!`].
-macro_rules! primary_entry {
-    ($name:ident, $feature:literal, $kernel:ident[$($lead:tt)*]) => {
-        /// # Safety
-        /// The CPU must support the instruction set (checked by [`TraceMode::resolve`]).
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = $feature)]
-        unsafe fn $name<T: TriangleTest>(
-            scene: &PreparedScene,
-            camera: &Camera,
-            rect: TileRect,
-            scratch: &mut TileScratch,
-            out: &mut [PrimaryHit],
-        ) {
-            $kernel::<$($lead)*, T>(scene, camera, rect, scratch, out)
-        }
-    };
-}
-primary_entry!(primary_sse41, "sse4.1", primary_packets[crate::lanes::sse::F32x4]);
-primary_entry!(primary_avx2, "avx2", primary_packets[crate::lanes::avx2::F32x8]);
-primary_entry!(primary_avx512, "avx512f", primary_packets[crate::lanes::avx512::F32x16]);
-primary_entry!(primary_large_avx2, "avx2", primary_large[crate::lanes::avx2::F32x8, { large_subs(8) }]);
-primary_entry!(primary_large_avx512, "avx512f", primary_large[crate::lanes::avx512::F32x16, { large_subs(16) }]);
 
 /// Renders one tile into `out` (`rect.w * rect.h` pixels, row-major).
 ///

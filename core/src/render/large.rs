@@ -11,13 +11,6 @@ use crate::lanes::{Mask, Real, MAX_LANES, V3};
 use crate::scene::{Camera, PreparedScene};
 use crate::shading::shade::{shade, HitLanes, RayTracer, ShadeParams};
 
-/// Sub-packets of an 8x8 large packet of `lanes`-wide packets: four 4x4
-/// (AVX-512) or eight 4x2 (AVX2).
-pub(super) const fn large_subs(lanes: usize) -> usize {
-    let (w, h) = packet_shape(lanes);
-    (8 / w as usize) * (8 / h as usize)
-}
-
 /// An 8x8 block's `S` sub-packets (row by row): directions and active
 /// lanes, and whether the whole block may be traced as one large packet (all
 /// active rays share direction signs).
@@ -36,7 +29,7 @@ pub(super) fn large_block<F: Real, const S: usize>(
     bx: u32,
     by: u32,
 ) -> LargeBlock<F, S> {
-    debug_assert_eq!(S, large_subs(F::LANES));
+    debug_assert_eq!(S * F::LANES, 64, "S: the sub-packets of an 8x8 block");
     let (pw, ph) = packet_shape(F::LANES);
     let per_row = 8 / pw;
     let zero = F::splat(0.0);

@@ -44,7 +44,7 @@ impl TraceMode {
     /// mode's own, except that large packets are made of the widest
     /// packets the CPU has (4x4 with AVX-512, else 4x2), and their batches
     /// (which have no frustum) run at that width too. Never an instruction
-    /// set this CPU lacks, so the dispatch on it is sound.
+    /// set this CPU lacks.
     pub fn lanes_isa(self) -> Isa {
         match self {
             TraceMode::Large => Isa::detect(),
@@ -123,7 +123,7 @@ mod tests {
     fn every_resolved_mode_dispatches_to_an_instruction_set_this_cpu_has() {
         for m in TraceMode::ALL.into_iter().chain([TraceMode::Auto]) {
             let r = m.resolve();
-            // The dispatch's safety rests on this.
+            // A mode runs at the width it names, never a narrower fallback.
             assert!(r.lanes_isa().available(), "{m:?} -> {r:?} runs at {:?}", r.lanes_isa());
             // Large packets are made of the widest packets the CPU has.
             if r == TraceMode::Large {

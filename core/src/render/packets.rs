@@ -11,14 +11,11 @@ use crate::scene::{Camera, PreparedScene};
 use crate::shading::shade::{shade, HitLanes, RayTracer, ShadeParams, Shaded};
 use crate::shading::srgb;
 
-/// Packet shape (width x height in pixels) for a lane count.
+/// Packet shape (width x height in pixels) for a lane count, a power of
+/// two: as wide as high, or twice as wide (1x1, 2x2, 4x2, 4x4, 8x4, ...).
 pub(super) const fn packet_shape(lanes: usize) -> (u32, u32) {
-    match lanes {
-        4 => (2, 2),
-        8 => (4, 2),
-        16 => (4, 4),
-        _ => (1, 1),
-    }
+    let w = 1u32 << lanes.trailing_zeros().div_ceil(2);
+    (w, lanes as u32 / w)
 }
 
 /// The packet whose top-left pixel is (`x`, `y`) of `rect` (tile-relative):

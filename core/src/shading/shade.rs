@@ -337,6 +337,7 @@ fn add_lights<F: Real, T: RayTracer<F>>(
 mod tests {
     use super::*;
     use crate::geometry::offset_origin;
+    use crate::lanes::{dispatch, Isa, LaneKernel};
     use crate::shading::srgb;
 
     /// The offset as first written, one scalar at a time: the reference the
@@ -405,22 +406,15 @@ mod tests {
         out
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "sse4.1")]
-    fn run_sse(c: &[(Vec3, Vec3)], v: &[f32]) -> (Vec<[u32; 3]>, Vec<u8>) {
-        (run_offsets::<crate::lanes::sse::F32x4>(c), run_encode::<crate::lanes::sse::F32x4>(v))
-    }
+    /// The cases and values of the test, run at one lane width.
+    struct Runs<'a>(&'a [(Vec3, Vec3)], &'a [f32]);
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn run_avx2(c: &[(Vec3, Vec3)], v: &[f32]) -> (Vec<[u32; 3]>, Vec<u8>) {
-        (run_offsets::<crate::lanes::avx2::F32x8>(c), run_encode::<crate::lanes::avx2::F32x8>(v))
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    fn run_avx512(c: &[(Vec3, Vec3)], v: &[f32]) -> (Vec<[u32; 3]>, Vec<u8>) {
-        (run_offsets::<crate::lanes::avx512::F32x16>(c), run_encode::<crate::lanes::avx512::F32x16>(v))
+    impl LaneKernel for Runs<'_> {
+        type Output = (Vec<[u32; 3]>, Vec<u8>);
+        #[inline(always)]
+        fn run<F: Real, const S: usize>(self) -> Self::Output {
+            (run_offsets::<F>(self.0), run_encode::<F>(self.1))
+        }
     }
 
     #[test]
@@ -450,19 +444,8 @@ mod tests {
                 assert_eq!(g, w, "{name}: sRGB code of {}", values[i]);
             }
         };
-        check("f32", (run_offsets::<f32>(&cases), run_encode::<f32>(&values)));
-        #[cfg(target_arch = "x86_64")]
-        {
-            // SAFETY (each call): the instruction set was detected just before.
-            if is_x86_feature_detected!("sse4.1") {
-                check("sse4.1", unsafe { run_sse(&cases, &values) });
-            }
-            if is_x86_feature_detected!("avx2") {
-                check("avx2", unsafe { run_avx2(&cases, &values) });
-            }
-            if is_x86_feature_detected!("avx512f") {
-                check("avx512f", unsafe { run_avx512(&cases, &values) });
-            }
+        for &isa in Isa::ALL.iter().filter(|i| i.available()) {
+            check(isa.name(), dispatch(isa, Runs(&cases, &values)));
         }
     }
 

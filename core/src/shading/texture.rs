@@ -130,6 +130,7 @@ fn corner<F: Real>(texels: &[[f32; MAX_LANES]; 12], c: usize) -> V3<F> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lanes::{dispatch, Isa, LaneKernel};
     use crate::scene::texels::{downsample, wrap};
     use crate::scene::Texture;
 
@@ -236,22 +237,15 @@ mod tests {
         out
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "sse4.1")]
-    fn run_sse(textures: &[PackedTexture], cases: &[(u32, f32, f32, f32)]) -> Vec<[u32; 3]> {
-        run::<crate::lanes::sse::F32x4>(textures, cases)
-    }
+    /// [`run`] as [`dispatch`] runs it.
+    struct Runs<'a>(&'a [PackedTexture], &'a [(u32, f32, f32, f32)]);
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn run_avx2(textures: &[PackedTexture], cases: &[(u32, f32, f32, f32)]) -> Vec<[u32; 3]> {
-        run::<crate::lanes::avx2::F32x8>(textures, cases)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    fn run_avx512(textures: &[PackedTexture], cases: &[(u32, f32, f32, f32)]) -> Vec<[u32; 3]> {
-        run::<crate::lanes::avx512::F32x16>(textures, cases)
+    impl LaneKernel for Runs<'_> {
+        type Output = Vec<[u32; 3]>;
+        #[inline(always)]
+        fn run<F: Real, const S: usize>(self) -> Self::Output {
+            run::<F>(self.0, self.1)
+        }
     }
 
     #[test]
@@ -274,7 +268,6 @@ mod tests {
                 assert_eq!(g, w, "{name}: case {:?}", cases[i]);
             }
         };
-        check("f32", run::<f32>(&packed, &cases));
         let level0: Vec<[u32; 3]> = cases
             .iter()
             .map(|&(t, u, v, _)| packed.get(t as usize).map_or(Vec3::ONE, |p| p.sample_bilinear(u, v)))
@@ -286,18 +279,8 @@ mod tests {
         // The footprints reach past level 0 in a good share of the cases.
         let deeper = cases.iter().zip(&want).zip(&level0).filter(|((c, w), l)| c.0 != NO_TEXTURE && w != l).count();
         assert!(deeper > 1000, "only {deeper} cases sampled a smaller level");
-        #[cfg(target_arch = "x86_64")]
-        {
-            // SAFETY (each call): the instruction set was detected just before.
-            if is_x86_feature_detected!("sse4.1") {
-                check("sse4.1", unsafe { run_sse(&packed, &cases) });
-            }
-            if is_x86_feature_detected!("avx2") {
-                check("avx2", unsafe { run_avx2(&packed, &cases) });
-            }
-            if is_x86_feature_detected!("avx512f") {
-                check("avx512f", unsafe { run_avx512(&packed, &cases) });
-            }
+        for &isa in Isa::ALL.iter().filter(|i| i.available()) {
+            check(isa.name(), dispatch(isa, Runs(&packed, &cases)));
         }
     }
 
