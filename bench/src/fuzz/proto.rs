@@ -132,6 +132,7 @@ pub(super) fn master_msg(rng: &mut Rng) -> MasterMsg {
         }
         6 => MasterMsg::FrameStart(FrameStart {
             frame_id: rng.u64(),
+            sample: rng.u64() as u32,
             scene_id: 1,
             camera: CameraMsg {
                 eye: [f32::from_bits(rng.u64() as u32), 0.0, 1.0],
