@@ -17,8 +17,14 @@ import tempfile
 
 
 def read_ppm(path):
+    """The RGB bytes of a binary PPM (P6) or of a PAM (P7) of RGB tuples."""
     with open(path, "rb") as f:
         data = f.read()
+    if data.startswith(b"P7"):
+        end = data.index(b"ENDHDR\n") + len(b"ENDHDR\n")
+        head = data[:end].split()
+        assert head[head.index(b"DEPTH") + 1] == b"3" and head[head.index(b"MAXVAL") + 1] == b"255", head
+        return data[end:]
     # P6 <w> <h> <max>\n<bytes>: header fields separated by whitespace.
     fields, i = [], 0
     while len(fields) < 4:

@@ -43,6 +43,8 @@ const MOVE_PER_S: f32 = 0.1;
 const FAST: f32 = 4.0;
 /// Speed factor of one +/- press or wheel step.
 const SPEED_STEP: f32 = 1.25;
+/// Milliseconds between input polls while nothing changes on screen.
+const IDLE_POLL_MS: u64 = 12;
 /// Path time between a recording's first keyframe and the file's last one.
 const FIRST_KEY_GAP_S: f32 = 2.0;
 
@@ -259,6 +261,7 @@ impl Display {
                 last_update = now;
                 dirty |= self.steer_camera(shared, &mut last_mouse, dt);
             }
+            let drew = dirty;
             let ok = if dirty {
                 dirty = false;
                 self.compose(shown.as_ref(), last_rates.as_ref(), camera.as_ref());
@@ -270,7 +273,9 @@ impl Display {
             if !ok {
                 return true;
             }
-            std::thread::sleep(Duration::from_millis(1));
+            // An idle window polls its input less often: a resting view then
+            // costs about 1 % of a core, and a key press still lasts several polls.
+            std::thread::sleep(Duration::from_millis(if drew { 1 } else { IDLE_POLL_MS }));
         }
     }
 
