@@ -151,7 +151,6 @@ pub(super) fn master_msg(rng: &mut Rng) -> MasterMsg {
             compression: Compression::Lz4,
             allow_unchanged: rng.one_in(2),
             aovs: rng.one_in(2),
-            sample: rng.u64() as u32,
         }),
         7 => MasterMsg::TileJob { frame_id: rng.u64(), job_id: rng.u64(), rect: rect(rng) },
         8 => MasterMsg::CancelFrame { frame_id: rng.u64() },
