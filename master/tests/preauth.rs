@@ -110,3 +110,103 @@ async fn failed_proofs_slow_the_next_guess_and_an_honest_worker_still_joins() {
     assert!(summary.stats["rejected_peers"].as_u64().unwrap() >= 4);
     w.await.unwrap().unwrap();
 }
+
+/// CPU seconds (user and system) the process `pid` has used so far.
+fn cpu_seconds(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).expect("the master's /proc entry");
+    // Fields after the command name, which is in parentheses and may hold spaces.
+    let rest = &stat[stat.rfind(')').expect("a stat line") + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap();
+    // The kernel's USER_HZ, 100 on every Linux configuration of note.
+    ticks / 100.0
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn out_of_file_descriptors_the_master_pauses_and_recovers() {
+    use std::io::BufRead;
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().unwrap();
+    let stats = dir.path().join("stats.json");
+    // The real binary, with 40 descriptors: a few dozen idle connections exhaust them.
+    let mut master = Command::new("sh")
+        .args(["-c", "ulimit -n 40 && exec \"$0\" \"$@\""])
+        .arg(env!("CARGO_BIN_EXE_rtrt-master"))
+        .args(["--headless", "--scene", "builtin:cornell", "--width", "64", "--height", "48", "--static-camera"])
+        .args(["--listen", "127.0.0.1:0", "--frames", "3", "--stats-json"])
+        .arg(&stats)
+        .env("RTRT_TOKEN", TOKEN)
+        .env("RUST_LOG", "info")
+        .stdin(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = master.id();
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let err = std::io::BufReader::new(master.stderr.take().unwrap());
+    std::thread::spawn(move || {
+        for line in err.lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let mut log = Vec::new();
+    let mut next_line = |within: Duration, log: &mut Vec<String>| -> Option<String> {
+        let line = rx.recv_timeout(within).ok()?;
+        log.push(line.clone());
+        Some(line)
+    };
+    let addr = loop {
+        let line = next_line(Duration::from_secs(30), &mut log).expect("the master logs its address");
+        if let Some(a) = line.split("addr=").nth(1).filter(|_| line.contains("listening for workers")) {
+            break a.split_whitespace().next().unwrap().parse::<std::net::SocketAddr>().unwrap();
+        }
+    };
+    // Idle connections from four loopback addresses (16 per address are
+    // let into the handshake): more than the master has descriptors left.
+    let mut idle = Vec::new();
+    for i in 0..64u8 {
+        let s = tokio::net::TcpSocket::new_v4().unwrap();
+        s.bind(std::net::SocketAddr::from(([127, 0, 0, 2 + i % 4], 0))).unwrap();
+        idle.push(s.connect(addr).await.unwrap());
+    }
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !log.iter().any(|l| l.contains("accept failed")) {
+        let left = deadline.saturating_duration_since(Instant::now());
+        assert!(next_line(left, &mut log).is_some(), "no accept failure logged: {log:#?}");
+    }
+    // Out of descriptors with connections waiting: no spinning, no flood.
+    let (cpu0, lines0) = (cpu_seconds(pid), log.len());
+    let watch = Instant::now() + Duration::from_secs(2);
+    while let Some(left) = watch.checked_duration_since(Instant::now()) {
+        if next_line(left, &mut log).is_none() {
+            break;
+        }
+    }
+    let cpu = cpu_seconds(pid) - cpu0;
+    assert!(cpu < 0.5, "the master used {cpu:.2} s of CPU in 2 s while out of descriptors");
+    assert!(log.len() - lines0 <= 3, "log lines while out of descriptors: {:#?}", &log[lines0..]);
+    assert!(master.try_wait().unwrap().is_none(), "the master died: {log:#?}");
+    // Once the idle connections are gone, a real worker joins and frames render.
+    drop(idle);
+    let cache = tempfile::tempdir().unwrap();
+    let w = tokio::spawn(node::run(worker(&addr.to_string(), TOKEN, cache.path()), CancellationToken::new()));
+    let give_up = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(status) = master.try_wait().unwrap() {
+            break status;
+        }
+        if Instant::now() > give_up {
+            let _ = master.kill();
+            panic!("the master did not finish its frames after recovering: {log:#?}");
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    while let Some(line) = next_line(Duration::from_millis(100), &mut log) {
+        drop(line);
+    }
+    assert!(status.success(), "{status:?}: {log:#?}");
+    assert!(log.iter().any(|l| l.contains("accepting again after")), "{log:#?}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(s["frames"], 3);
+    w.await.unwrap().unwrap();
+}
