@@ -18,8 +18,7 @@
 //! coefficients) is far wider than the rounding of either test, so it culls
 //! only triangles that no ray of the packet hits by the watertight test either.
 
-use super::step::{nearest_step, resume_nearest, Group, GroupRays, Segments, TraversalStack};
-use super::traverse::{clip_to_box, SPLIT_PAD};
+use super::traverse::{clip_to_box, TraversalStack, SPLIT_PAD};
 use super::KdTree;
 use crate::geometry::{TriAccel, TriangleTest, MOD3};
 use crate::lanes::{Mask, Real, V3};
@@ -86,50 +85,107 @@ impl KdTree {
         }
         let mut out: [super::PacketHit<F>; S] =
             [super::PacketHit { mask: F::M::from_bits(0), t: inf, u: zero, v: zero, prim: F::splat_bits(u32::MAX) }; S];
-        let mut seg = Group { tn: [zero; S], tf: [zero; S], alive: active };
+        let mut tn = [zero; S];
+        let mut tf = [zero; S];
+        let mut alive = active;
         let mut any = false;
         for s in 0..S {
             let (a, b) = clip_to_box(org, &inv[s], self.bounds.min, self.bounds.max, zero, inf);
-            seg.tn[s] = a;
-            seg.tf[s] = b;
-            seg.alive[s] = active[s].and(a.le(b));
-            any |= seg.alive[s].any();
+            tn[s] = a;
+            tf[s] = b;
+            alive[s] = active[s].and(a.le(b));
+            any |= alive[s].any();
         }
         if !any {
             return out;
         }
         mb.next_packet();
-        let lane0 = (0..S).find(|&s| seg.alive[s].any()).unwrap_or(0);
-        let l0 = seg.alive[lane0].bits().trailing_zeros() as usize;
+        let lane0 = (0..S).find(|&s| alive[s].any()).unwrap_or(0);
+        let l0 = alive[lane0].bits().trailing_zeros() as usize;
         let neg = [
             dir[lane0].x.lane_bits(l0) >> 31 != 0,
             dir[lane0].y.lane_bits(l0) >> 31 != 0,
             dir[lane0].z.lane_bits(l0) >> 31 != 0,
         ];
-        let mut rays = GroupRays { org: *org, inv, pad: [zero; S] };
+        let mut pad = [zero; S];
         for s in 0..S {
-            rays.pad[s] = seg.tf[s] * F::splat(SPLIT_PAD);
+            pad[s] = tf[s] * F::splat(SPLIT_PAD);
         }
         // Per sub-packet, as the 4x4 traversal prepares each packet.
-        let mut prepared = [T::prepare::<F>(org, &dir[0]); S];
+        let mut rays = [T::prepare::<F>(org, &dir[0]); S];
         for s in 1..S {
-            prepared[s] = T::prepare::<F>(org, &dir[s]);
+            rays[s] = T::prepare::<F>(org, &dir[s]);
         }
-        // The best hits' distances apart from the rest: what the step clamps to.
-        let mut best = [inf; S];
-        let mut stack = TraversalStack::<<Group<F, S> as Segments>::Entry>::new();
+        type Entry<F, const S: usize> = (u32, [u32; S], [F; S], [F; S]);
+        let mut stack = TraversalStack::<Entry<F, S>>::new();
         let mut node = 0usize;
         loop {
             let n = self.nodes[node];
             if !n.is_leaf() {
-                if let Some(next) = nearest_step(n, &neg, &rays, &mut seg, &best, &mut stack) {
-                    node = next;
+                let k = n.axis();
+                let split = F::splat(n.split());
+                let ok = org.axis(k);
+                let mut go_near = [F::M::from_bits(0); S];
+                let mut go_far = [F::M::from_bits(0); S];
+                let mut near_hi = [zero; S];
+                let mut far_lo = [zero; S];
+                let (mut any_near, mut any_far) = (false, false);
+                for s in 0..S {
+                    if !alive[s].any() {
+                        continue;
+                    }
+                    let t_split = (split - ok) * inv[s].axis(k);
+                    near_hi[s] = (t_split + pad[s]).min(tf[s]);
+                    far_lo[s] = (t_split - pad[s]).max(tn[s]);
+                    go_near[s] = alive[s].and(tn[s].le(near_hi[s]));
+                    go_far[s] = alive[s].and(far_lo[s].le(tf[s]));
+                    any_near |= go_near[s].any();
+                    any_far |= go_far[s].any();
+                }
+                let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
+                let any_far = any_far && !far_empty;
+                if any_near && near_empty {
+                    // Stepping into the empty near leaf would test nothing
+                    // and then pop the far child: pop it here, with the
+                    // pop's clamp to each lane's best hit.
+                    if any_far {
+                        let mut any = false;
+                        for s in 0..S {
+                            go_far[s] = go_far[s].and(far_lo[s].le(out[s].t));
+                            any |= go_far[s].any();
+                        }
+                        if any {
+                            node = far;
+                            tn = far_lo;
+                            for s in 0..S {
+                                tf[s] = tf[s].min(out[s].t);
+                            }
+                            alive = go_far;
+                            continue;
+                        }
+                    }
+                } else if any_near {
+                    if any_far {
+                        let mut m = [0u32; S];
+                        for s in 0..S {
+                            m[s] = go_far[s].bits();
+                        }
+                        stack.push((far as u32, m, far_lo, tf));
+                    }
+                    node = near;
+                    tf = near_hi;
+                    alive = go_near;
+                    continue;
+                } else if any_far {
+                    node = far;
+                    tn = far_lo;
+                    alive = go_far;
                     continue;
                 }
             } else {
                 let (o, c) = (n.items_offset(), n.items_count());
                 let mut bits = 0u64;
-                for (s, a) in seg.alive.iter().enumerate() {
+                for (s, a) in alive.iter().enumerate() {
                     bits |= (a.bits() as u64) << (s * F::LANES);
                 }
                 for &prim in &self.items[o..o + c] {
@@ -141,20 +197,20 @@ impl KdTree {
                     }
                     let tri = &tris[prim as usize];
                     for s in 0..S {
-                        if !seg.alive[s].any() {
+                        if !alive[s].any() {
                             continue;
                         }
-                        let h = T::intersect::<F>(tri, &prepared[s], zero, best[s]);
-                        let upd = h.mask.and(seg.alive[s]);
+                        let h = T::intersect::<F>(tri, &rays[s], zero, out[s].t);
+                        let upd = h.mask.and(alive[s]);
                         let o = &mut out[s];
                         if upd.any() {
-                            best[s] = F::select(upd, h.t, best[s]);
+                            o.t = F::select(upd, h.t, o.t);
                             o.u = F::select(upd, h.u, o.u);
                             o.v = F::select(upd, h.v, o.v);
                             o.prim = F::select(upd, F::splat_bits(prim), o.prim);
                             o.mask = o.mask.or(upd);
                         }
-                        let tie = h.inside.and(seg.alive[s]).and(o.mask).and(h.t.eq(best[s])).and_not(upd);
+                        let tie = h.inside.and(alive[s]).and(o.mask).and(h.t.eq(o.t)).and_not(upd);
                         if tie.any() {
                             let tb = tie.bits();
                             let mut fb = 0u32;
@@ -173,13 +229,24 @@ impl KdTree {
                     }
                 }
             }
-            let Some((next, g)) = resume_nearest(&mut stack, &best) else {
+            loop {
+                let Some((nd, m, a, b)) = stack.pop() else {
+                    return out;
+                };
+                let mut any = false;
                 for s in 0..S {
-                    out[s].t = best[s];
+                    alive[s] = F::M::from_bits(m[s]).and(a[s].le(out[s].t));
+                    any |= alive[s].any();
                 }
-                return out;
-            };
-            (node, seg) = (next, g);
+                if any {
+                    node = nd as usize;
+                    tn = a;
+                    for s in 0..S {
+                        tf[s] = b[s].min(out[s].t);
+                    }
+                    break;
+                }
+            }
         }
     }
 }

@@ -4,8 +4,7 @@
 //! leaf-order triangle numbering of `order.rs`), and the walks that find a
 //! ray's nearest hit or any blocker: single rays (`traverse.rs`), packets of
 //! one direction octant (`packet.rs`) and large packets under one frustum
-//! (`large.rs`), each generic over the lane type and the triangle test and
-//! all sharing one interior-node step and stack (`step.rs`). What
+//! (`large.rs`), each generic over the lane type and the triangle test. What
 //! it is not: shading, cameras or scenes; the walks see a tree and the
 //! triangle records, nothing else.
 
@@ -15,7 +14,6 @@ pub mod large;
 mod node;
 mod order;
 pub mod packet;
-mod step;
 pub mod traverse;
 
 pub use aabb::Aabb;
@@ -24,5 +22,4 @@ pub use large::Frustum;
 pub use node::{KdNode, MAX_NODES};
 pub use order::permute;
 pub use packet::{OctantGroups, PacketHit, PacketMailbox};
-pub use step::MAX_STACK;
-pub use traverse::Mailbox;
+pub use traverse::{Mailbox, MAX_STACK};

@@ -11,8 +11,7 @@
 //! for bit the same. Mailboxing is per packet, remembering which lanes tested
 //! a triangle.
 
-use super::step::{nearest_step, occluded_step, resume_nearest, Lanes, Segments, SplitRays, TraversalStack};
-use super::traverse::{clip_to_box, SPLIT_PAD};
+use super::traverse::{clip_to_box, TraversalStack, SPLIT_PAD};
 use super::KdTree;
 use crate::geometry::{Barycentric, TriAccel, TriangleTest};
 use crate::lanes::{Mask, Real, V3};
@@ -115,28 +114,61 @@ impl KdTree {
     ) -> PacketHit<F> {
         let zero = F::splat(0.0);
         let inf = F::splat(f32::INFINITY);
-        let (tn, tf) = clip_to_box(org, inv, self.bounds.min, self.bounds.max, zero, inf);
-        let mut seg = Lanes { tn, tf, alive: active.and(tn.le(tf)) };
+        let (mut tn, mut tf) = clip_to_box(org, inv, self.bounds.min, self.bounds.max, zero, inf);
+        let mut alive = active.and(tn.le(tf));
         let mut out = PacketHit { mask: F::M::from_bits(0), t: inf, u: zero, v: zero, prim: F::splat_bits(u32::MAX) };
-        if !seg.alive.any() {
+        if !alive.any() {
             return out;
         }
         mb.next_packet();
         let tray = T::prepare::<F>(org, dir);
-        let neg = direction_signs(dir, seg.alive);
-        let rays = SplitRays { org: *org, inv: *inv, pad: tf * F::splat(SPLIT_PAD) };
-        let mut stack = TraversalStack::<<Lanes<F> as Segments>::Entry>::new();
+        let neg = direction_signs(dir, alive);
+        let pad = tf * F::splat(SPLIT_PAD);
+        let mut stack = TraversalStack::<(u32, u32, F, F)>::new();
         let mut node = 0usize;
         loop {
             let n = self.nodes[node];
             if !n.is_leaf() {
-                if let Some(next) = nearest_step(n, &neg, &rays, &mut seg, &out.t, &mut stack) {
-                    node = next;
+                let k = n.axis();
+                let t_split = (F::splat(n.split()) - org.axis(k)) * inv.axis(k);
+                let near_hi = (t_split + pad).min(tf);
+                let far_lo = (t_split - pad).max(tn);
+                let go_near = alive.and(tn.le(near_hi));
+                let go_far = alive.and(far_lo.le(tf));
+                let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
+                let go_far = if far_empty { F::M::from_bits(0) } else { go_far };
+                if go_near.any() {
+                    if near_empty {
+                        // Stepping into the empty near leaf would test
+                        // nothing and then pop the far child: pop it here,
+                        // with the pop's clamp to each lane's best hit.
+                        if go_far.any() {
+                            let a = go_far.and(far_lo.le(out.t));
+                            if a.any() {
+                                node = far;
+                                tn = far_lo;
+                                tf = tf.min(out.t);
+                                alive = a;
+                                continue;
+                            }
+                        }
+                    } else {
+                        if go_far.any() {
+                            stack.push((far as u32, go_far.bits(), far_lo, tf));
+                        }
+                        node = near;
+                        tf = near_hi;
+                        alive = go_near;
+                        continue;
+                    }
+                } else if go_far.any() {
+                    node = far;
+                    tn = far_lo;
+                    alive = go_far;
                     continue;
                 }
             } else {
                 let (o, c) = (n.items_offset(), n.items_count());
-                let alive = seg.alive;
                 let bits = alive.bits();
                 for &prim in &self.items[o..o + c] {
                     if mb.check_and_mark(prim, bits as u64) {
@@ -170,11 +202,20 @@ impl KdTree {
                     }
                 }
             }
-            // Resume as the single-ray traversal does per ray.
-            let Some((next, s)) = resume_nearest(&mut stack, &out.t) else {
-                return out;
-            };
-            (node, seg) = (next, s);
+            // Pop the next subtree that starts at or before a lane's best hit
+            // (clamped to it), as the single-ray traversal does per ray.
+            loop {
+                let Some((nd, m, a, b)) = stack.pop() else {
+                    return out;
+                };
+                alive = F::M::from_bits(m).and(a.le(out.t));
+                if alive.any() {
+                    node = nd as usize;
+                    tn = a;
+                    tf = b.min(out.t);
+                    break;
+                }
+            }
         }
     }
 
@@ -209,37 +250,58 @@ impl KdTree {
         mb: &mut PacketMailbox,
     ) -> F::M {
         let zero = F::splat(0.0);
-        let (tn, tf) = clip_to_box(org, inv, self.bounds.min, self.bounds.max, zero, t_max);
-        let mut seg = Lanes { tn, tf, alive: active.and(tn.le(tf)) };
+        let (mut tn, mut tf) = clip_to_box(org, inv, self.bounds.min, self.bounds.max, zero, t_max);
+        let mut alive = active.and(tn.le(tf));
         let mut blocked = F::M::from_bits(0);
-        if !seg.alive.any() {
+        if !alive.any() {
             return blocked;
         }
         mb.next_packet();
         let tray = T::prepare::<F>(org, dir);
-        let neg = direction_signs(dir, seg.alive);
-        let rays = SplitRays { org: *org, inv: *inv, pad: tf * F::splat(SPLIT_PAD) };
-        let mut stack = TraversalStack::<<Lanes<F> as Segments>::Entry>::new();
+        let neg = direction_signs(dir, alive);
+        let pad = tf * F::splat(SPLIT_PAD);
+        let mut stack = TraversalStack::<(u32, u32, F, F)>::new();
         let mut node = 0usize;
         loop {
             let n = self.nodes[node];
             if !n.is_leaf() {
-                if let Some(next) = occluded_step(n, &neg, &rays, &mut seg, &mut stack) {
-                    node = next;
+                let k = n.axis();
+                let t_split = (F::splat(n.split()) - org.axis(k)) * inv.axis(k);
+                let near_hi = (t_split + pad).min(tf);
+                let far_lo = (t_split - pad).max(tn);
+                let go_near = alive.and(tn.le(near_hi));
+                let go_far = alive.and(far_lo.le(tf));
+                let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
+                // An empty child is never entered: entering it would test
+                // nothing, and an occlusion pop has no clamp to apply.
+                let go_near = if near_empty { F::M::from_bits(0) } else { go_near };
+                let go_far = if far_empty { F::M::from_bits(0) } else { go_far };
+                if go_near.any() {
+                    if go_far.any() {
+                        stack.push((far as u32, go_far.bits(), far_lo, tf));
+                    }
+                    node = near;
+                    tf = near_hi;
+                    alive = go_near;
+                    continue;
+                } else if go_far.any() {
+                    node = far;
+                    tn = far_lo;
+                    alive = go_far;
                     continue;
                 }
             } else {
                 let (o, c) = (n.items_offset(), n.items_count());
                 for &prim in &self.items[o..o + c] {
-                    if mb.check_and_mark(prim, seg.alive.bits() as u64) {
+                    if mb.check_and_mark(prim, alive.bits() as u64) {
                         continue;
                     }
                     let h = T::intersect::<F>(&tris[prim as usize], &tray, zero, t_max);
-                    let b = h.mask.and(seg.alive);
+                    let b = h.mask.and(alive);
                     if b.any() {
                         blocked = blocked.or(b);
-                        seg.alive = seg.alive.and_not(b);
-                        if !seg.alive.any() {
+                        alive = alive.and_not(b);
+                        if !alive.any() {
                             break;
                         }
                     }
@@ -248,15 +310,15 @@ impl KdTree {
                     return blocked;
                 }
             }
-            // Resume with the lanes of the deferred subtree not yet blocked.
             loop {
-                let Some(e) = stack.pop() else {
+                let Some((nd, m, a, b)) = stack.pop() else {
                     return blocked;
                 };
-                let (next, s) = Lanes::<F>::from_entry(e);
-                let alive = s.alive.and_not(blocked);
+                alive = F::M::from_bits(m).and_not(blocked);
                 if alive.any() {
-                    (node, seg) = (next, Lanes { alive, ..s });
+                    node = nd as usize;
+                    tn = a;
+                    tf = b;
                     break;
                 }
             }

@@ -8,8 +8,8 @@
 //! visited when its segment is not empty. After a leaf, traversal resumes with
 //! the next stacked subtree that starts at or before the best hit (clamped to
 //! it) and ends when none is left. The packet paths apply exactly these rules
-//! per lane, through the same interior step (`step.rs`), so every ray visits
-//! the same leaves in the same order whatever path traces it. A NaN `t_split` (a ray lying in the split plane) makes both
+//! per lane, so every ray visits the same leaves in the same order whatever
+//! path traces it. A NaN `t_split` (a ray lying in the split plane) makes both
 //! segments whole, so such a ray visits both sides.
 //!
 //! The clamps use [`Real::min`] and [`Real::max`] (`if a < b { a } else { b }`,
@@ -18,12 +18,52 @@
 //! for NaN, a fix-up on every step's dependent chain (four more instructions
 //! per clamp) that a segment end, never NaN, does not need.
 
-use super::step::{nearest_step, occluded_step, resume_nearest, Segments, Span, SplitRays, TraversalStack};
 use super::KdTree;
 use crate::geometry::{Barycentric, TriAccel, TriangleTest};
 use crate::lanes::{Mask, Real, V3};
 
+/// Depth of the traversal stack; the build never makes deeper trees.
+pub const MAX_STACK: usize = 64;
+
 const MAILBOX_SLOTS: usize = 256;
+
+/// A traversal's stack of deferred subtrees, [`MAX_STACK`] deep (the build
+/// caps tree depth below it, and a walk pushes at most once per level).
+///
+/// Written by hand rather than as an initialised array: a 4x4 packet's
+/// entry holds two 16-lane vectors, and zeroing all 64 entries (about 12 KB)
+/// on every walk, one per packet and one more per light for its shadow rays,
+/// cost cornell's shaded frame 13 % (BENCHMARKS.md, "Where the time goes").
+pub(crate) struct TraversalStack<T: Copy> {
+    entries: [std::mem::MaybeUninit<T>; MAX_STACK],
+    len: usize,
+}
+
+impl<T: Copy> TraversalStack<T> {
+    #[inline(always)]
+    pub(crate) fn new() -> Self {
+        TraversalStack { entries: [const { std::mem::MaybeUninit::uninit() }; MAX_STACK], len: 0 }
+    }
+
+    /// Defers `entry`; panics (rather than writing out of bounds) past
+    /// [`MAX_STACK`], which no tree the build makes can reach.
+    #[inline(always)]
+    pub(crate) fn push(&mut self, entry: T) {
+        self.entries[self.len].write(entry);
+        self.len += 1;
+    }
+
+    /// The most recently deferred entry, or `None` when the walk is done.
+    #[inline(always)]
+    pub(crate) fn pop(&mut self) -> Option<T> {
+        if self.len == 0 {
+            return None;
+        }
+        self.len -= 1;
+        // SAFETY: entries below `len` were written by `push` and `T: Copy`.
+        Some(unsafe { self.entries[self.len].assume_init() })
+    }
+}
 
 /// Overlap of the two child segments at a split, relative to the far end of
 /// the ray's segment in the scene bounds (finite: the ray was clipped to
@@ -145,23 +185,53 @@ impl KdTree {
         t_max: f32,
         mb: &mut Mailbox,
     ) -> Option<Hit> {
-        let (tn, tf) = clip_to_box(&ray.org, &ray.inv, self.bounds.min, self.bounds.max, t_min, t_max);
+        let (mut tn, mut tf) = clip_to_box(&ray.org, &ray.inv, self.bounds.min, self.bounds.max, t_min, t_max);
         if !(tn <= tf) {
             return None;
         }
         mb.next_ray();
         let tray = T::prepare::<f32>(&ray.org, &ray.dir);
-        let rays = SplitRays { org: ray.org, inv: ray.inv, pad: tf * SPLIT_PAD };
-        let mut seg = Span { tn, tf };
+        let pad = tf * SPLIT_PAD;
         let mut best = Hit { t: t_max, prim: u32::MAX, u: 0.0, v: 0.0 };
-        let mut stack = TraversalStack::<<Span as Segments>::Entry>::new();
+        let mut stack = TraversalStack::<(u32, f32, f32)>::new();
         let mut node = 0usize;
         let neg = [ray.dir.x.is_sign_negative(), ray.dir.y.is_sign_negative(), ray.dir.z.is_sign_negative()];
         loop {
             let n = self.nodes[node];
             if !n.is_leaf() {
-                if let Some(next) = nearest_step(n, &neg, &rays, &mut seg, &best.t, &mut stack) {
-                    node = next;
+                let k = n.axis();
+                let t_split = (n.split() - ray.org.axis(k)) * ray.inv.axis(k);
+                // Padded so both children overlap a little: where the ray passes
+                // through a point shared by several split planes (a mesh vertex,
+                // with perfect splits), rounding must not make the one cell that
+                // holds the vertex's triangles look empty.
+                let near_hi = Real::min(t_split + pad, tf);
+                let far_lo = Real::max(t_split - pad, tn);
+                let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
+                let go_near = tn <= near_hi;
+                let go_far = far_lo <= tf && !far_empty;
+                if go_near {
+                    if near_empty {
+                        // Stepping into the empty near leaf would test
+                        // nothing and then pop the far child: pop it here,
+                        // with the pop's clamp to the best hit.
+                        if go_far && far_lo <= best.t {
+                            node = far;
+                            tn = far_lo;
+                            tf = Real::min(tf, best.t);
+                            continue;
+                        }
+                    } else {
+                        if go_far {
+                            stack.push((far as u32, far_lo, tf));
+                        }
+                        node = near;
+                        tf = near_hi;
+                        continue;
+                    }
+                } else if go_far {
+                    node = far;
+                    tn = far_lo;
                     continue;
                 }
             } else {
@@ -178,10 +248,23 @@ impl KdTree {
                     }
                 }
             }
-            let Some((next, s)) = resume_nearest(&mut stack, &best.t) else {
-                return (best.prim != u32::MAX).then_some(best);
-            };
-            (node, seg) = (next, s);
+            // Resume with the next subtree that can still hold a nearer or tied
+            // hit, rather than stopping at the first leaf whose range holds the
+            // hit: a ray lying in a split plane (NaN t_split) gives both
+            // children the whole segment, so the stack can hold a sibling that
+            // starts before the hit; and with padded segments a triangle of the
+            // next leaf may round to a t just before the hit.
+            loop {
+                let Some((nd, a, b)) = stack.pop() else {
+                    return (best.prim != u32::MAX).then_some(best);
+                };
+                if a <= best.t {
+                    node = nd as usize;
+                    tn = a;
+                    tf = Real::min(b, best.t);
+                    break;
+                }
+            }
         }
     }
 
@@ -200,22 +283,42 @@ impl KdTree {
         t_max: f32,
         mb: &mut Mailbox,
     ) -> bool {
-        let (tn, tf) = clip_to_box(&ray.org, &ray.inv, self.bounds.min, self.bounds.max, t_min, t_max);
+        let (mut tn, mut tf) = clip_to_box(&ray.org, &ray.inv, self.bounds.min, self.bounds.max, t_min, t_max);
         if !(tn <= tf) {
             return false;
         }
         mb.next_ray();
         let tray = T::prepare::<f32>(&ray.org, &ray.dir);
-        let rays = SplitRays { org: ray.org, inv: ray.inv, pad: tf * SPLIT_PAD };
-        let mut seg = Span { tn, tf };
-        let mut stack = TraversalStack::<<Span as Segments>::Entry>::new();
+        let pad = tf * SPLIT_PAD;
+        let mut stack = TraversalStack::<(u32, f32, f32)>::new();
         let mut node = 0usize;
         let neg = [ray.dir.x.is_sign_negative(), ray.dir.y.is_sign_negative(), ray.dir.z.is_sign_negative()];
         loop {
             let n = self.nodes[node];
             if !n.is_leaf() {
-                if let Some(next) = occluded_step(n, &neg, &rays, &mut seg, &mut stack) {
-                    node = next;
+                let k = n.axis();
+                let t_split = (n.split() - ray.org.axis(k)) * ray.inv.axis(k);
+                // Padded so both children overlap a little: where the ray passes
+                // through a point shared by several split planes (a mesh vertex,
+                // with perfect splits), rounding must not make the one cell that
+                // holds the vertex's triangles look empty.
+                let near_hi = Real::min(t_split + pad, tf);
+                let far_lo = Real::max(t_split - pad, tn);
+                let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
+                // An empty child is never entered: entering it would test
+                // nothing, and an occlusion pop has no clamp to apply.
+                let go_near = tn <= near_hi && !near_empty;
+                let go_far = far_lo <= tf && !far_empty;
+                if go_near {
+                    if go_far {
+                        stack.push((far as u32, far_lo, tf));
+                    }
+                    node = near;
+                    tf = near_hi;
+                    continue;
+                } else if go_far {
+                    node = far;
+                    tn = far_lo;
                     continue;
                 }
             } else {
@@ -229,10 +332,32 @@ impl KdTree {
                     }
                 }
             }
-            let Some(e) = stack.pop() else {
+            let Some((nd, a, b)) = stack.pop() else {
                 return false;
             };
-            (node, seg) = Span::from_entry(e);
+            node = nd as usize;
+            tn = a;
+            tf = b;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn traversal_stack_is_last_in_first_out_and_refuses_to_overflow() {
+        let mut s = TraversalStack::<(u32, f32)>::new();
+        assert_eq!(s.pop(), None);
+        for i in 0..MAX_STACK as u32 {
+            s.push((i, i as f32));
+        }
+        let overflow = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| s.push((0, 0.0))));
+        assert!(overflow.is_err(), "a push past MAX_STACK must panic, not write out of bounds");
+        for i in (0..MAX_STACK as u32).rev() {
+            assert_eq!(s.pop(), Some((i, i as f32)));
+        }
+        assert_eq!(s.pop(), None);
     }
 }
