@@ -70,15 +70,29 @@ pub struct Planes<'a> {
 pub fn write(path: &Path, format: OutputFormat, planes: &Planes<'_>) -> Result<(), String> {
     let fail = |e: &dyn std::fmt::Display| format!("cannot write {}: {e}", path.display());
     let (w, h) = (planes.width, planes.height);
+    let flat: &[u8] = planes.rgb.as_flattened();
     let image_format = match format {
         OutputFormat::Png => image::ImageFormat::Png,
         OutputFormat::Jpeg => image::ImageFormat::Jpeg,
-        OutputFormat::Ppm => image::ImageFormat::Pnm,
+        OutputFormat::Ppm => return write_ppm(path, flat, w, h).map_err(|e| fail(&e)),
         OutputFormat::Bmp => image::ImageFormat::Bmp,
         OutputFormat::Exr => return write_exr(path, planes).map_err(|e| fail(&e)),
     };
-    let flat: &[u8] = planes.rgb.as_flattened();
     image::save_buffer_with_format(path, flat, w, h, image::ExtendedColorType::Rgb8, image_format).map_err(|e| fail(&e))
+}
+
+/// Binary PPM (P6): the `image` crate's default PNM encoder writes PAM (P7),
+/// which most PPM readers refuse, so the subtype is named.
+fn write_ppm(path: &Path, rgb: &[u8], w: u32, h: u32) -> image::ImageResult<()> {
+    use image::codecs::pnm::{PnmEncoder, PnmSubtype, SampleEncoding};
+    use image::ImageEncoder;
+    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+    PnmEncoder::new(file).with_subtype(PnmSubtype::Pixmap(SampleEncoding::Binary)).write_image(
+        rgb,
+        w,
+        h,
+        image::ExtendedColorType::Rgb8,
+    )
 }
 
 /// OpenEXR through the `exr` crate (the `image` crate's EXR writer has no
@@ -125,6 +139,20 @@ mod tests {
         assert!(OutputFormat::for_path(Path::new("noext")).unwrap_err().contains("extension"));
         let e = OutputFormat::for_path(Path::new("/no/such/folder/a.png")).unwrap_err();
         assert!(e.contains("does not exist"), "{e}");
+    }
+
+    #[test]
+    fn ppm_is_a_p6_pixmap_that_reads_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.ppm");
+        let rgb = [[255u8, 0, 188], [1, 2, 3]];
+        let planes = Planes { width: 2, height: 1, rgb: &rgb, depth: None, normal: None };
+        write(&path, OutputFormat::Ppm, &planes).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert!(bytes.starts_with(b"P6"), "header {:?}", String::from_utf8_lossy(&bytes[..8.min(bytes.len())]));
+        assert!(bytes.ends_with(&[255, 0, 188, 1, 2, 3]));
+        let back = image::open(&path).unwrap().to_rgb8();
+        assert_eq!(back.as_raw(), rgb.as_flattened());
     }
 
     #[test]
