@@ -118,7 +118,10 @@ fn finished_runs_exit_zero_with_a_summary() {
         assert!(out.status.success(), "run {run}: {:?}\n{stderr}", out.status);
         assert!(stdout.starts_with("4 frames in "), "run {run}: {stdout}");
         assert!(stdout.contains(" fps, ") && stdout.contains("MB/s"), "{stdout}");
-        assert_eq!(stdout.matches("local-").count(), 2, "one line per worker: {stdout}");
+        // One line per worker that took part: on a loaded machine the second
+        // local worker may still be building its tree when four small frames are done.
+        let lines = stdout.matches("local-").count();
+        assert!((1..=2).contains(&lines), "one line per worker: {stdout}");
         assert!(!stderr.contains("aov//"), "{stderr}");
     }
 }
