@@ -29,7 +29,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PROJECT = "rtrtnet"
@@ -75,6 +74,42 @@ def pan_path(camera, frames, out_dir):
     return "/out/pan.path"
 
 
+def run_dir(prefix):
+    """A fresh folder under target/ for one run, holding a strong token in a file only its owner
+    reads; returns (folder, token file)."""
+    out_dir = tempfile.mkdtemp(prefix=prefix, dir=os.path.join(ROOT, "target"))
+    token = os.path.join(out_dir, "token")
+    with open(os.open(token, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600), "w") as f:
+        f.write(os.urandom(32).hex() + "\n")
+    return out_dir, token
+
+
+def manifest_cameras(scenes_dir):
+    """Each entry of SCENES_DIR/scenes.toml with a camera: name -> camera ({} without a manifest)."""
+    import tomllib
+
+    manifest = os.path.join(scenes_dir, "scenes.toml")
+    if not os.path.exists(manifest):
+        return {}
+    with open(manifest, "rb") as f:
+        return {e["name"]: e["camera"] for e in tomllib.load(f).get("scene", []) if "camera" in e}
+
+
+def read_rows(path):
+    """The result rows of a JSON lines file."""
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def keep_row(row, rows, json_path):
+    """Prints a run's row, keeps it, and appends it to the JSON lines file when one is named."""
+    print(json.dumps(row), flush=True)
+    rows.append(row)
+    if json_path:
+        with open(json_path, "a") as f:
+            f.write(json.dumps(row) + "\n")
+
+
 def override_file(scene, width, height, frames, enc, threads, camera_flags, master_addr):
     flags, static = ENCODINGS[enc]
     cmd = [
@@ -117,10 +152,7 @@ def steady_wire_mb_s(log):
 def run_one(a, scene, size, workers, link, enc, delay_ms=0.0):
     width, height = map(int, size.split("x"))
     frames = a.frames_for(size, link, enc)
-    out_dir = tempfile.mkdtemp(prefix="rtrtnet-", dir=os.path.join(ROOT, "target"))
-    token = os.path.join(out_dir, "token")
-    with open(os.open(token, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600), "w") as f:
-        f.write(os.urandom(16).hex() + "\n")
+    out_dir, token = run_dir("rtrtnet-")
     env = dict(os.environ, RTRT_TOKEN_FILE=token, RTRT_SCENES_DIR=a.scenes_dir, RTRT_OUT_DIR=out_dir,
                RTRT_DELAY_MS=str(delay_ms))
     # Added latency: workers reach the master through rtrt-relay (each way delay_ms).
@@ -170,7 +202,6 @@ def run_one(a, scene, size, workers, link, enc, delay_ms=0.0):
         # arrive unevenly).
         "fps_over_bound": st["fps_mean"] / bound if bound else None,
     }
-    print(json.dumps(row), flush=True)
     return row
 
 
@@ -230,8 +261,7 @@ def main():
     p.add_argument("--table", help="print the Markdown table of a results file and exit")
     a = p.parse_args()
     if a.table:
-        with open(a.table) as f:
-            print(table([json.loads(line) for line in f if line.strip()]))
+        print(table(read_rows(a.table)))
         return
     a.scenes_dir = os.path.abspath(a.scenes_dir)
 
@@ -247,15 +277,7 @@ def main():
 
     a.frames_for = frames_for
     # Scene cameras, for the panning path (builtins without one orbit instead).
-    a.cameras = {}
-    manifest = os.path.join(a.scenes_dir, "scenes.toml")
-    if os.path.exists(manifest):
-        import tomllib
-
-        with open(manifest, "rb") as f:
-            for entry in tomllib.load(f).get("scene", []):
-                if "camera" in entry:
-                    a.cameras[f"/scenes/scenes.toml:{entry['name']}"] = entry["camera"]
+    a.cameras = {f"/scenes/scenes.toml:{name}": c for name, c in manifest_cameras(a.scenes_dir).items()}
     rows = []
     for scene in a.scenes.split(","):
         spec = scene if ":" in scene else f"/scenes/scenes.toml:{scene}"
@@ -268,10 +290,7 @@ def main():
                         except subprocess.CalledProcessError as e:
                             print(f"run failed: {e.cmd}: {e.stderr}", file=sys.stderr)
                             continue
-                        rows.append(row)
-                        if a.json:
-                            with open(a.json, "a") as f:
-                                f.write(json.dumps(row) + "\n")
+                        keep_row(row, rows, a.json)
     print(table(rows))
 
 

@@ -36,10 +36,9 @@ import os
 import statistics
 import subprocess
 import sys
-import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from compose_network import pan_path, steady_wire_mb_s  # noqa: E402
+from compose_network import keep_row, manifest_cameras, pan_path, read_rows, run_dir, steady_wire_mb_s  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PREFIX = "rtrtov"
@@ -109,10 +108,7 @@ def run_one(a, kind, camera):
         sh(["docker", "network", "rm", f"{PREFIX}-probe"], check=False)
         return {"network": kind, "error": (why.stderr or "refused").strip().splitlines()[-1]}
     width, height = map(int, a.size.split("x"))
-    out_dir = tempfile.mkdtemp(prefix="rtrtov-", dir=os.path.join(ROOT, "target"))
-    token = os.path.join(out_dir, "token")
-    with open(os.open(token, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600), "w") as f:
-        f.write(os.urandom(32).hex() + "\n")
+    out_dir, token = run_dir("rtrtov-")
     spec = a.scene if ":" in a.scene else f"/scenes/scenes.toml:{a.scene}"
     camera_flags = ([f"--camera-path={pan_path(camera, a.frames, out_dir)}", "--path-fps=30"]
                     if camera else [])
@@ -224,22 +220,13 @@ def main():
     p.add_argument("--table", help="print the Markdown table of a results file and exit")
     a = p.parse_args()
     if a.table:
-        with open(a.table) as f:
-            print(table([json.loads(line) for line in f if line.strip()]))
+        print(table(read_rows(a.table)))
         return
     a.scenes_dir = os.path.abspath(a.scenes_dir)
     kinds = a.networks.split(",")
     if "host" in kinds and not (a.master_node_addr and a.worker_engine):
         sys.exit("--networks host needs --worker-engine and --master-node-addr")
-    camera = None
-    manifest = os.path.join(a.scenes_dir, "scenes.toml")
-    if ":" not in a.scene and os.path.exists(manifest):
-        import tomllib
-
-        with open(manifest, "rb") as f:
-            for entry in tomllib.load(f).get("scene", []):
-                if entry.get("name") == a.scene:
-                    camera = entry.get("camera")
+    camera = None if ":" in a.scene else manifest_cameras(a.scenes_dir).get(a.scene)
     ensure_image(a)
     rows = []
     for _ in range(a.pairs):
@@ -249,11 +236,7 @@ def main():
             except (subprocess.CalledProcessError, RuntimeError) as e:
                 print(f"run on {kind} failed: {e}", file=sys.stderr)
                 continue
-            print(json.dumps(row), flush=True)
-            rows.append(row)
-            if a.json:
-                with open(a.json, "a") as f:
-                    f.write(json.dumps(row) + "\n")
+            keep_row(row, rows, a.json)
             if "error" in row:
                 kinds = [k for k in kinds if k != kind]
     print(table(rows))

@@ -24,11 +24,9 @@ import re
 import statistics
 import subprocess
 import sys
-import tempfile
-import tomllib
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from compose_network import pan_path  # noqa: E402
+from compose_network import keep_row, manifest_cameras, pan_path, read_rows, run_dir  # noqa: E402
 from overlay_network import PREFIX, cleanup, container, make_network, sh  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -41,10 +39,7 @@ def shape(name, rate):
 def run_one(a, scene, camera, with_slow):
     cleanup(a)
     net = make_network("bridge")
-    out_dir = tempfile.mkdtemp(prefix="rtrtsl-", dir=os.path.join(ROOT, "target"))
-    token = os.path.join(out_dir, "token")
-    with open(os.open(token, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600), "w") as f:
-        f.write(os.urandom(32).hex() + "\n")
+    out_dir, token = run_dir("rtrtsl-")
     width, height = map(int, a.size.split("x"))
     spec = f"/scenes/scenes.toml:{scene}"
     path = [f"--camera-path={pan_path(camera, a.frames, out_dir)}", "--path-fps=30"] if camera else []
@@ -144,13 +139,11 @@ def main():
     p.add_argument("--table")
     a = p.parse_args()
     if a.table:
-        with open(a.table) as f:
-            print(table([json.loads(line) for line in f if line.strip()]))
+        print(table(read_rows(a.table)))
         return
     a.worker_engine = None  # for overlay_network.cleanup: one engine here
     a.scenes_dir = os.path.abspath(a.scenes_dir)
-    with open(os.path.join(a.scenes_dir, "scenes.toml"), "rb") as f:
-        cameras = {e["name"]: e.get("camera") for e in tomllib.load(f).get("scene", [])}
+    cameras = manifest_cameras(a.scenes_dir)
     rows = []
     for scene in a.scenes.split(","):
         for _ in range(a.pairs):
@@ -160,11 +153,7 @@ def main():
                 except (subprocess.CalledProcessError, RuntimeError) as e:
                     print(f"run failed: {e}", file=sys.stderr)
                     continue
-                print(json.dumps(row), flush=True)
-                rows.append(row)
-                if a.json:
-                    with open(a.json, "a") as f:
-                        f.write(json.dumps(row) + "\n")
+                keep_row(row, rows, a.json)
     print(table(rows))
 
 
