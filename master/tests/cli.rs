@@ -1,7 +1,7 @@
 //! The real `rtrt-master` binary with real `rtrt-worker` processes.
 //!
 //! These need the `rtrt-worker` binary in the same target folder: the first
-//! test to ask builds it (`cargo build -p rtrt-worker -p rtrt-master` in the
+//! test to ask builds it (`cargo test --workspace --no-run` in the
 //! same profile), so they never run against a stale worker or skip.
 //!
 //! Tests:

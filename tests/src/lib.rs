@@ -6,7 +6,7 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 /// The path of a workspace binary built in the same profile as this test,
-/// building it first if it is not there (e.g. when only this crate was tested).
+/// building the workspace's test targets first (a no-op within `cargo test --workspace`).
 pub fn bin(name: &str) -> PathBuf {
     static BUILT: OnceLock<()> = OnceLock::new();
     let exe = std::env::current_exe().expect("the test knows its own path");
@@ -15,8 +15,12 @@ pub fn bin(name: &str) -> PathBuf {
     let path = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
     BUILT.get_or_init(|| {
         let release = dir.file_name().is_some_and(|n| n == "release");
+        // `cargo test --workspace --no-run`, not `cargo build -p ...`: the same
+        // packages and dev-dependencies as the usual test run, so the same
+        // feature set. A narrower build resolves other features and compiles a
+        // second copy of the dependency tree (and its disk) for nothing.
         let mut c = Command::new(env!("CARGO"));
-        c.args(["build", "-p", "rtrt-worker", "-p", "rtrt-master"]);
+        c.args(["test", "--workspace", "--no-run", "--quiet"]);
         if release {
             c.arg("--release");
         }
