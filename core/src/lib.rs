@@ -21,7 +21,7 @@ pub mod scene;
 pub mod shading;
 
 pub use geometry::TriangleTestKind;
-pub use kdtree::{BuildOptions, KdTree, TreeStats};
+pub use kdtree::{BuildOptions, BuildProgress, KdTree, TreeStats};
 pub use render::{
     encode_mean, render_image, render_image_in, render_tile, render_tile_aov, thread_pool, tile_misses_scene,
     trace_primary_image, trace_primary_tile, Accumulator, Aov, ForceWork, Image, PrimaryHit, RayCounters,

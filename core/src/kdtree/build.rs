@@ -17,6 +17,7 @@
 
 use super::aabb::Aabb;
 use super::node::{KdNode, MAX_NODES};
+use super::progress::{BuildProgress, Share};
 use glam::{DVec3, Vec3};
 use std::time::Instant;
 
@@ -161,6 +162,7 @@ struct Ctx<'a> {
     tris: &'a [[Vec3; 3]],
     opts: BuildOptions,
     max_depth: u32,
+    progress: Option<&'a BuildProgress>,
 }
 
 #[derive(Clone, Copy)]
@@ -196,6 +198,16 @@ impl std::error::Error for BuildError {}
 /// non-degenerate and finite (see the prepared scene); their index in
 /// `tris` is the index stored in leaves.
 pub fn build(tris: &[[Vec3; 3]], opts: &BuildOptions) -> Result<KdTree, BuildError> {
+    build_with_progress(tris, opts, None)
+}
+
+/// As [`build`], adding the finished part of the build to `progress` as it
+/// goes (see [`BuildProgress`]); the tree is the same.
+pub fn build_with_progress(
+    tris: &[[Vec3; 3]],
+    opts: &BuildOptions,
+    progress: Option<&BuildProgress>,
+) -> Result<KdTree, BuildError> {
     let start = Instant::now();
     if tris.len() >= TRI_MASK as usize {
         return Err(BuildError::TooManyTriangles(tris.len()));
@@ -203,12 +215,14 @@ pub fn build(tris: &[[Vec3; 3]], opts: &BuildOptions) -> Result<KdTree, BuildErr
     let bounds = tris.iter().fold(Aabb::EMPTY, |b, t| b.union(Aabb::of_points(t)));
     let n = tris.len();
     let max_depth = opts.max_depth.unwrap_or_else(|| (8.0 + 1.3 * (n.max(1) as f64).log2()).round() as u32).min(60);
-    let ctx = Ctx { tris, opts: *opts, max_depth };
+    let ctx = Ctx { tris, opts: *opts, max_depth, progress };
     let root = if n == 0 {
+        Share::WHOLE.finish(progress);
         BuildNode::Leaf(Vec::new())
     } else {
         let events = root_events(tris, opts.parallel);
-        build_node(&ctx, NodeInput { tris: (0..n as u32).collect(), events, voxel: bounds, depth: 0 })
+        let root = NodeInput { tris: (0..n as u32).collect(), events, voxel: bounds, depth: 0 };
+        build_node(&ctx, root, Share::WHOLE)
     };
     let mut tree = flatten(root, bounds, opts)?;
     tree.stats.build_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -255,10 +269,11 @@ fn root_events(tris: &[[Vec3; 3]], parallel: bool) -> [Vec<Event>; 3] {
     [a, b, c]
 }
 
-fn build_node(ctx: &Ctx, input: NodeInput) -> BuildNode {
+fn build_node(ctx: &Ctx, input: NodeInput, share: Share) -> BuildNode {
     let n = input.tris.len();
     let leaf_cost = ctx.opts.intersect_cost as f64 * n as f64;
     if n == 0 || input.depth >= ctx.max_depth {
+        share.finish(ctx.progress);
         return BuildNode::Leaf(input.tris);
     }
     // Near the root a node is most of the work: sweep its three axes in parallel.
@@ -273,14 +288,19 @@ fn build_node(ctx: &Ctx, input: NodeInput) -> BuildNode {
     };
     let split = match best {
         Some(s) if s.cost < leaf_cost => s,
-        _ => return BuildNode::Leaf(input.tris),
+        _ => {
+            share.finish(ctx.progress);
+            return BuildNode::Leaf(input.tris);
+        }
     };
     let (left, right) = partition(ctx, input, split);
+    let (ls, rs, own) = share.split(n, left.tris.len(), right.tris.len());
     let (l, r) = if ctx.opts.parallel && n >= PARALLEL_MIN_TRIS {
-        rayon::join(|| build_node(ctx, left), || build_node(ctx, right))
+        rayon::join(|| build_node(ctx, left, ls), || build_node(ctx, right, rs))
     } else {
-        (build_node(ctx, left), build_node(ctx, right))
+        (build_node(ctx, left, ls), build_node(ctx, right, rs))
     };
+    own.finish(ctx.progress);
     BuildNode::Interior { axis: split.axis as u32, split: split.pos, children: Box::new([l, r]) }
 }
 

@@ -7,7 +7,7 @@
 use super::desc::{CameraDesc, Material, PointLight, SceneDesc, SceneError, NO_INDEX};
 use super::texels::PackedTexture;
 use crate::geometry::{TriAccel, TriangleStore, WatertightTri};
-use crate::kdtree::{self, BuildOptions, KdTree, TreeStats};
+use crate::kdtree::{self, BuildOptions, BuildProgress, KdTree, TreeStats};
 use glam::{Vec2, Vec3};
 use std::time::Instant;
 
@@ -143,6 +143,16 @@ impl PreparedScene {
 
     /// As [`PreparedScene::build`] with explicit tree options.
     pub fn build_with(desc: SceneDesc, opts: &BuildOptions) -> Result<PreparedScene, SceneError> {
+        Self::build_with_progress(desc, opts, None)
+    }
+
+    /// As [`PreparedScene::build_with`], counting the tree build's progress
+    /// in `progress` (see [`BuildProgress`]) for a display on another thread.
+    pub fn build_with_progress(
+        desc: SceneDesc,
+        opts: &BuildOptions,
+        progress: Option<&BuildProgress>,
+    ) -> Result<PreparedScene, SceneError> {
         desc.validate()?;
         let t0 = Instant::now();
         let mut desc = desc;
@@ -191,7 +201,7 @@ impl PreparedScene {
         };
         let textures: Vec<PackedTexture> = desc.textures.iter().map(PackedTexture::new).collect();
         let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let mut tree = kdtree::build(&corners, opts).map_err(SceneError::TooLarge)?;
+        let mut tree = kdtree::build_with_progress(&corners, opts, progress).map_err(SceneError::TooLarge)?;
         // The tree's input becomes the shading corners, not a second copy
         // (the same layout, so the collect can reuse the allocation).
         sh.corners = corners.into_iter().map(WatertightTri::from).collect();
