@@ -66,6 +66,11 @@ pub struct BenchArgs {
     /// Skip timing what each shading specialisation saves.
     #[arg(long)]
     no_specialisations: bool,
+    /// Also time shaded images of N accumulated samples per pixel (the frame a
+    /// resting camera shows after N frames, the same pixels as `rtrt-worker
+    /// render --spp N`), per mode and thread count: ms per image and per sample.
+    #[arg(long, value_name = "N")]
+    spp: Option<u32>,
     /// Peer-harness mode: the mesh (camera and light from the options below, the harness's JSON to
     /// `--json FILE`, hits to `--out-dir DIR/<json stem>_hits.bin`).
     #[arg(long)]
@@ -99,6 +104,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     let modes = if a.modes.is_empty() { TraceMode::available_modes() } else { a.modes };
     if let Some(obj) = a.obj {
         use anyhow::Context;
+        anyhow::ensure!(a.spp.is_none(), "--spp is not an option of the peer harness's run (--obj)");
         use measures::peer::parse_vec3;
         let eye = parse_vec3(a.eye.as_deref().context("--eye is required with --obj")?)?;
         let o = measures::peer::PeerOptions {
@@ -132,6 +138,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     o.fps_1024 = !a.no_1024;
     o.specialisations = !a.no_specialisations;
     o.triangle_test = a.triangle_test;
+    o.spp = a.spp;
     let r = measures::run(&o)?;
     match a.json {
         Some(p) if p.as_os_str() == "-" => println!("{}", serde_json::to_string_pretty(&r)?),

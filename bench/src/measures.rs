@@ -4,8 +4,10 @@
 //! no shading), microseconds per primary ray for the whole shaded frame (the
 //! paper's Table 3 measure), shadow-ray and incoherent-ray throughput (rays
 //! made before timing from the primary hits, see [`rays`]) and full shaded
-//! frames per second at 512x512 and 1024x1024. Then what each shading
-//! specialisation saves, peak memory and bytes per triangle.
+//! frames per second at 512x512 and 1024x1024; with `--spp N`, the time of
+//! an image of N accumulated samples per pixel (what a resting camera
+//! shows after N frames, see [`rtrt_core::render_samples_in`]). Then what
+//! each shading specialisation saves, peak memory and bytes per triangle.
 //!
 //! Every figure is the median of several passes after a warm-up pass; the
 //! modes of one measure are timed interleaved, round after round, so a slow
@@ -20,8 +22,8 @@ pub mod timing;
 
 use anyhow::{Context, Result};
 use rtrt_core::{
-    render_image_in, thread_pool, tile_misses_scene, trace_primary_image, Camera, ForceWork, PreparedScene,
-    RenderSettings, SceneFeatures, TileRect, TraceMode, TreeStats, TriangleTestKind,
+    render_image_in, render_samples_in, thread_pool, tile_misses_scene, trace_primary_image, Camera, ForceWork,
+    PreparedScene, RenderSettings, SceneFeatures, TileRect, TraceMode, TreeStats, TriangleTestKind,
 };
 use serde::Serialize;
 use timing::{interleaved, Plan};
@@ -51,6 +53,8 @@ pub struct BenchOptions {
     pub specialisations: bool,
     /// The ray/triangle test every measure runs.
     pub triangle_test: TriangleTestKind,
+    /// Also time images of this many accumulated samples per pixel.
+    pub spp: Option<u32>,
 }
 
 impl BenchOptions {
@@ -68,6 +72,7 @@ impl BenchOptions {
             fps_1024: true,
             specialisations: true,
             triangle_test: TriangleTestKind::default(),
+            spp: None,
         }
     }
 }
@@ -99,6 +104,13 @@ pub struct ModeResult {
     pub primary_runs: usize,
     /// Timed passes behind the shaded figure.
     pub shaded_runs: usize,
+    /// Milliseconds per shaded image of [`BenchReport::spp`] accumulated
+    /// samples per pixel at the bench's width x height (`None` without `--spp`).
+    pub ms_per_spp_image: Option<f64>,
+    /// The same per sample: `ms_per_spp_image / spp`.
+    pub ms_per_sample: Option<f64>,
+    /// Timed passes behind the accumulated-samples figure.
+    pub spp_runs: Option<usize>,
 }
 
 /// Writes core's tree statistics into the JSON report (core itself has no
@@ -202,6 +214,13 @@ pub struct BenchReport {
     pub bytes_per_triangle: f64,
     /// What each specialisation saves (`None` when not measured).
     pub skipped: Option<SkippedReport>,
+    /// Samples per pixel of the accumulated images (`--spp`).
+    pub spp: Option<u32>,
+    /// The accumulated image's FNV-1a 64 hash (16 hex digits) over its
+    /// row-major RGB8 bytes: the same in every mode and thread count (the
+    /// bench fails otherwise), and the same as the pixels `rtrt-worker render
+    /// --spp N` writes.
+    pub spp_pixels_hash: Option<String>,
 }
 
 /// [`SceneFeatures`] for the JSON.
@@ -270,6 +289,9 @@ fn settings(w: u32, h: u32, mode: TraceMode, triangle_test: TriangleTestKind) ->
 
 /// Runs the bench.
 pub fn run(o: &BenchOptions) -> Result<BenchReport> {
+    if o.spp == Some(0) {
+        anyhow::bail!("--spp must be at least 1");
+    }
     let (scene, load_ms) = load(&o.scene, o.max_lights)?;
     let scene = &scene;
     let camera = Camera::new(&scene.camera_desc(), o.width, o.height).context("the scene's camera")?;
@@ -279,6 +301,7 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
     let plan = Plan::new(o.runs, o.min_time_s);
     let plan1024 = Plan::new((o.runs / 2).max(3), 0.0);
     let same512 = o.width == 512 && o.height == 512;
+    let mut spp_hash: Option<u64> = None;
 
     // Secondary rays, made once before any timing from the primary hits.
     let pool1 = thread_pool(1);
@@ -327,6 +350,25 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
                 std::hint::black_box(render_image_in(&pool, scene, &cam1024, &s1024[i], false));
             })
         });
+        let spp_t = o.spp.map(|spp| {
+            let mut last: Vec<Option<Vec<rtrt_core::Rgb8>>> = vec![None; modes.len()];
+            let t = interleaved(modes.len(), &plan, |i| {
+                last[i] = Some(render_samples_in(&pool, scene, &camera, &s[i], spp, false).pixels);
+            });
+            (t, last)
+        });
+        if let Some((_, last)) = &spp_t {
+            for (m, px) in modes.iter().zip(last) {
+                let h = rtrt_proto::pixels_hash(px.as_deref().unwrap_or_default().as_flattened());
+                match spp_hash {
+                    Some(first) if first != h => anyhow::bail!(
+                        "the accumulated image differs in mode {} on {nt} threads ({h:016x}, not {first:016x})",
+                        m.name()
+                    ),
+                    _ => spp_hash = Some(h),
+                }
+            }
+        }
         let n_shadow = shadow.as_deref().map_or(0, rays::ray_count) as f64;
         let n_inc = rays::ray_count(&incoherent) as f64;
         for (i, &m) in modes.iter().enumerate() {
@@ -342,6 +384,9 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
                 fps_shaded_1024: f1024.as_ref().map(|t| 1.0 / t[i].median_s),
                 primary_runs: primary[i].n,
                 shaded_runs: shaded[i].n,
+                ms_per_spp_image: spp_t.as_ref().map(|(t, _)| t[i].median_s * 1e3),
+                ms_per_sample: spp_t.as_ref().zip(o.spp).map(|((t, _), spp)| t[i].median_s * 1e3 / spp as f64),
+                spp_runs: spp_t.as_ref().map(|(t, _)| t[i].n),
             });
         }
     }
@@ -372,6 +417,8 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
         peak_rss_bytes: crate::rss::peak_rss_bytes(),
         bytes_per_triangle: scene.stats().bytes_per_triangle(),
         skipped,
+        spp: o.spp,
+        spp_pixels_hash: spp_hash.map(|h| format!("{h:016x}")),
     })
 }
 
@@ -495,6 +542,24 @@ pub fn table(r: &BenchReport) -> String {
         );
     }
     s += "(primary, shadow, incoherent: Mrays/s)\n";
+    if let Some(spp) = r.spp {
+        s += &format!(
+            "accumulated samples ({spp} spp, {}x{}, pixels {}):\n",
+            r.width,
+            r.height,
+            r.spp_pixels_hash.as_deref().unwrap_or("-")
+        );
+        s += &format!("  {:<10} {:>7} {:>12} {:>12}\n", "mode", "threads", "ms/image", "ms/sample");
+        for m in &r.modes {
+            s += &format!(
+                "  {:<10} {:>7} {:>12} {:>12}\n",
+                m.mode,
+                m.threads,
+                opt(m.ms_per_spp_image, 1),
+                opt(m.ms_per_sample, 2)
+            );
+        }
+    }
     if let Some(k) = &r.skipped {
         s += &format!("specialisation savings ({}, {} thread(s), {}x{}):\n", k.mode, k.threads, k.width, k.height);
         for f in &k.flags {

@@ -23,9 +23,9 @@ pub mod shading;
 pub use geometry::TriangleTestKind;
 pub use kdtree::{BuildOptions, BuildProgress, KdTree, TreeStats};
 pub use render::{
-    encode_mean, render_image, render_image_in, render_tile, render_tile_aov, thread_pool, tile_misses_scene,
-    trace_primary_image, trace_primary_tile, Accumulator, Aov, ForceWork, Image, PrimaryHit, RayCounters,
-    RenderSettings, Rgb8, TileRect, TileScratch, TraceMode,
+    encode_mean, render_image, render_image_in, render_samples_in, render_tile, render_tile_aov, thread_pool,
+    tile_misses_scene, trace_primary_image, trace_primary_tile, Accumulator, Aov, ForceWork, Image, PrimaryHit,
+    RayCounters, RenderSettings, Rgb8, TileRect, TileScratch, TraceMode,
 };
 pub use scene::{
     BuildStats, Camera, CameraDesc, CameraError, Material, PointLight, PreparedScene, SceneDesc, SceneError,

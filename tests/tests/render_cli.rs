@@ -139,6 +139,55 @@ fn bench_json_has_the_documented_fields() {
     assert!(m["primary_mrays_per_s"].as_f64().unwrap() > 0.0);
 }
 
+/// FNV-1a 64 over `bytes`: the pixel hash the bench reports.
+fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
+#[test]
+fn bench_spp_times_accumulated_images_with_the_pixels_of_render_spp() {
+    let dir = temp_dir("bench-spp");
+    let png = dir.join("spp4.png");
+    let size = ["--scene", "builtin:cornell", "--width", "48", "--height", "40"];
+    render(&[&size[..], &["--spp", "4", "--out", png.to_str().unwrap()]].concat());
+    let rendered = format!("{:016x}", fnv1a64(load_rgb(&png).as_raw()));
+    render(&[&size[..], &["--out", dir.join("spp1.png").to_str().unwrap()]].concat());
+    let single = format!("{:016x}", fnv1a64(load_rgb(&dir.join("spp1.png")).as_raw()));
+    assert_ne!(rendered, single, "four samples differ from one on the box's edges");
+
+    let out = Command::new(bin("rtrt-worker"))
+        .arg("bench")
+        .args(size)
+        .args(["--threads", "1,2", "--runs", "1", "--min-time", "0", "--no-1024", "--no-specialisations"])
+        .args(["--spp", "4", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["spp"], 4);
+    assert_eq!(v["spp_pixels_hash"].as_str(), Some(rendered.as_str()), "the bench's image is render's");
+    let modes = v["modes"].as_array().unwrap();
+    assert!(modes.len() >= 2, "every mode at two thread counts");
+    for m in modes {
+        let (image, sample) = (m["ms_per_spp_image"].as_f64().unwrap(), m["ms_per_sample"].as_f64().unwrap());
+        assert!(image > 0.0 && (sample * 4.0 - image).abs() < 1e-9 * image.max(1.0), "{m}");
+        assert!(m["spp_runs"].as_u64().unwrap() >= 1);
+    }
+
+    let table = Command::new(bin("rtrt-worker"))
+        .arg("bench")
+        .args(size)
+        .args(["--threads", "1", "--modes", "single", "--runs", "1", "--min-time", "0", "--no-1024"])
+        .args(["--no-specialisations", "--spp", "2"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&table.stdout);
+    assert!(table.status.success() && text.contains("accumulated samples (2 spp"), "{text}");
+    let zero = Command::new(bin("rtrt-worker")).args(["bench", "--spp", "0"]).args(size).output().unwrap();
+    assert!(!zero.status.success());
+    assert!(String::from_utf8_lossy(&zero.stderr).contains("--spp must be at least 1"));
+}
+
 #[test]
 fn a_shared_manifest_scene_renders() {
     let Some(manifest) = shared_manifest() else {

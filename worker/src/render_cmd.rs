@@ -3,7 +3,7 @@
 use crate::image_out::{self, OutputFormat, Planes};
 use crate::{pfm, scene_setup};
 use anyhow::{bail, Context, Result};
-use rtrt_core::{render_image_in, thread_pool, Accumulator, Camera, RenderSettings, TraceMode, TriangleTestKind};
+use rtrt_core::{render_samples_in, thread_pool, Camera, RenderSettings, TraceMode, TriangleTestKind};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -61,21 +61,7 @@ pub fn run(o: &RenderOptions) -> Result<()> {
     let t = Instant::now();
     // The same running mean a master keeps for a resting camera, sample by
     // sample in the same order; the AOVs are those of the last sample.
-    let mut img = render_image_in(&pool, scene, &camera, &settings, o.aov_dir.is_some() && o.spp == 1);
-    if o.spp > 1 {
-        let mut acc = Accumulator::new(img.pixels.len());
-        acc.add(&img.pixels);
-        for s in 1..o.spp {
-            let last = s + 1 == o.spp;
-            let next = render_image_in(&pool, scene, &camera.with_sample(s), &settings, o.aov_dir.is_some() && last);
-            acc.add(&next.pixels);
-            img.counters.add(&next.counters);
-            if last {
-                (img.depth, img.normal) = (next.depth, next.normal);
-            }
-        }
-        acc.mean_into(&mut img.pixels);
-    }
+    let img = render_samples_in(&pool, scene, &camera, &settings, o.spp, o.aov_dir.is_some());
     let secs = t.elapsed().as_secs_f64();
     let c = img.counters;
     println!(

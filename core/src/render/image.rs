@@ -1,6 +1,7 @@
 //! Whole images on a thread pool: tiles in parallel into one tile-major
 //! buffer, then scattered into the row-major image.
 
+use super::accumulate::Accumulator;
 use super::kernels::{render_tile_aov, trace_primary_tile};
 use super::settings::RenderSettings;
 use super::tile::{Aov, PrimaryHit, Rgb8, TileRect};
@@ -23,6 +24,39 @@ pub struct Image {
     pub normal: Option<Vec<[f32; 3]>>,
     /// Rays traced.
     pub counters: RayCounters,
+}
+
+/// The mean of samples `0..spp` of the image (`spp` at least 1), each
+/// rendered by [`render_image_in`] with [`Camera::with_sample`] and added to
+/// an [`Accumulator`] in order: the frame a master shows after its camera
+/// has rested for `spp` frames, bit for bit. The counters are those of all
+/// samples, the AOVs (when asked for) those of the last sample.
+pub fn render_samples_in(
+    pool: &rayon::ThreadPool,
+    scene: &PreparedScene,
+    camera: &Camera,
+    settings: &RenderSettings,
+    spp: u32,
+    with_aov: bool,
+) -> Image {
+    let spp = spp.max(1);
+    let mut img = render_image_in(pool, scene, camera, settings, with_aov && spp == 1);
+    if spp == 1 {
+        return img;
+    }
+    let mut acc = Accumulator::new(img.pixels.len());
+    acc.add(&img.pixels);
+    for s in 1..spp {
+        let last = s + 1 == spp;
+        let next = render_image_in(pool, scene, &camera.with_sample(s), settings, with_aov && last);
+        acc.add(&next.pixels);
+        img.counters.add(&next.counters);
+        if last {
+            (img.depth, img.normal) = (next.depth, next.normal);
+        }
+    }
+    acc.mean_into(&mut img.pixels);
+    img
 }
 
 /// Renders the whole image on `pool`, tile by tile (all tiles in parallel).

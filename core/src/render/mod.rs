@@ -25,7 +25,7 @@ mod tile;
 mod tracer;
 
 pub use accumulate::{encode_mean, Accumulator};
-pub use image::{render_image, render_image_in, thread_pool, trace_primary_image, Image};
+pub use image::{render_image, render_image_in, render_samples_in, thread_pool, trace_primary_image, Image};
 pub use kernels::{render_tile, render_tile_aov, trace_primary_tile};
 pub use mode::TraceMode;
 pub use settings::{ForceWork, RenderSettings};
