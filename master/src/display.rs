@@ -113,10 +113,10 @@ pub fn steer(c: &CameraDesc, forward: f32, right: f32, up: f32, yaw_deg: f32, pi
 /// frame waits for) once frames come; until the first one, that the scene is
 /// still loading, so a slow start does not look like a hang.
 fn title(r: Rates, shown_any: bool) -> String {
-    let workers = format!("{} worker{}", r.workers, if r.workers == 1 { "" } else { "s" });
     if !shown_any {
-        return format!("rtrt - loading the scene - {workers} connected");
+        return format!("rtrt - {}", hud::loading_headline(&r));
     }
+    let workers = format!("{} worker{}", r.workers, if r.workers == 1 { "" } else { "s" });
     if r.fps == 0.0 && r.wire_mb_per_s == 0.0 {
         // A still camera's frame is shown already: nothing is rendered.
         return format!("rtrt - at rest - {workers}");
@@ -423,8 +423,10 @@ mod tests {
 
     #[test]
     fn title_says_loading_until_the_first_frame() {
-        let r = Rates { fps: 12.5, wire_mb_per_s: 3.0, workers: 2, ..Default::default() };
-        assert_eq!(title(r.clone(), false), "rtrt - loading the scene - 2 workers connected");
+        let w = |name: &str, loading_s| crate::stats::WorkerRate { name: name.into(), loading_s, ..Default::default() };
+        let per_worker = vec![w("a", None), w("b", Some(2.0))];
+        let r = Rates { fps: 12.5, wire_mb_per_s: 3.0, workers: 2, per_worker, ..Default::default() };
+        assert_eq!(title(r.clone(), false), "rtrt - loading: 1 of 2 workers ready");
         assert_eq!(title(r, true), "rtrt - 12.5 fps - 3.00 MB/s - 2 workers");
         let idle = Rates { workers: 1, ..Default::default() };
         assert_eq!(title(idle, true), "rtrt - at rest - 1 worker");

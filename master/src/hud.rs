@@ -8,7 +8,7 @@
 
 use rtrt_core::CameraDesc;
 
-use crate::stats::Rates;
+use crate::stats::{LoadNote, Rates, WorkerRate};
 
 /// Every key of the window and what it does, as the help page lists them.
 pub const HELP: &[&str] = &[
@@ -54,7 +54,7 @@ pub fn hud_lines(r: &Rates, s: &HudState) -> Vec<String> {
     lines.push(format!("{} worker{}", r.workers, if r.workers == 1 { "" } else { "s" }));
     for w in &r.per_worker {
         lines.push(match w.loading_s {
-            Some(t) => format!("  {}  loading the scene ({t:.0} s)", w.name),
+            Some(t) => format!("  {}  {} ({t:.0} s)", w.name, load_words(w.load)),
             None => format!("  {}  {:.0} tiles/s", w.name, w.tiles_per_s),
         });
     }
@@ -64,21 +64,43 @@ pub fn hud_lines(r: &Rates, s: &HudState) -> Vec<String> {
     lines
 }
 
-/// What the window says before its first frame: that the scene loads, and
-/// how long each worker has been at it.
+/// A loading worker's step in a few words: "building 40 %", "reading the
+/// scene files"; "loading the scene" before it has said.
+pub fn load_words(note: Option<LoadNote>) -> String {
+    let Some(n) = note else { return "loading the scene".into() };
+    match n.permille {
+        Some(p) => format!("{} {} %", n.stage.verb(), p.min(1000) / 10),
+        None => format!("{} the scene files", n.stage.verb()),
+    }
+}
+
+/// One line for the log and the window while workers load: how many are
+/// ready, and the step of the one furthest on (the next to be ready), e.g.
+/// "loading: 1 of 3 workers ready, building 40 %".
+pub fn loading_headline(r: &Rates) -> String {
+    if r.per_worker.is_empty() {
+        return "loading: waiting for workers".into();
+    }
+    let loading: Vec<&WorkerRate> = r.per_worker.iter().filter(|w| w.loading_s.is_some()).collect();
+    let n = r.per_worker.len();
+    let mut line = format!("loading: {} of {n} worker{} ready", n - loading.len(), if n == 1 { "" } else { "s" });
+    if let Some(furthest) = loading.iter().filter_map(|w| w.load).max() {
+        line += &format!(", {}", load_words(Some(furthest)));
+    }
+    line
+}
+
+/// What the window says before its first frame: the headline of
+/// [`loading_headline`], then each worker's step and how long it has been
+/// at it.
 pub fn loading_lines(r: Option<&Rates>) -> Vec<String> {
-    let mut lines = vec!["loading the scene".to_string()];
-    match r {
-        None => lines.push("waiting for workers".into()),
-        Some(r) if r.workers == 0 => lines.push("waiting for workers".into()),
-        Some(r) => {
-            for w in &r.per_worker {
-                lines.push(match w.loading_s {
-                    Some(t) => format!("{}: loading and building ({t:.0} s)", w.name),
-                    None => format!("{}: ready", w.name),
-                });
-            }
-        }
+    let Some(r) = r else { return vec![loading_headline(&Rates::default())] };
+    let mut lines = vec![loading_headline(r)];
+    for w in &r.per_worker {
+        lines.push(match w.loading_s {
+            Some(t) => format!("  {}: {} ({t:.0} s)", w.name, load_words(w.load)),
+            None => format!("  {}: ready", w.name),
+        });
     }
     lines
 }
@@ -140,8 +162,8 @@ fn draw_text(buf: &mut [u32], w: usize, h: usize, x: usize, y: usize, text: &str
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stats::WorkerRate;
     use glam::Vec3;
+    use rtrt_proto::LoadStage;
 
     fn state(samples: u32) -> HudState {
         let camera = CameraDesc { eye: Vec3::new(1.0, 2.5, -3.0), look_at: Vec3::ZERO, up: Vec3::Y, fov_y_deg: 45.0 };
@@ -155,8 +177,8 @@ mod tests {
             wire_mb_per_s: 1.5,
             workers: 2,
             per_worker: vec![
-                WorkerRate { name: "a".into(), tiles_per_s: 120.0, loading_s: None },
-                WorkerRate { name: "b".into(), tiles_per_s: 0.0, loading_s: Some(3.2) },
+                WorkerRate { name: "a".into(), tiles_per_s: 120.0, loading_s: None, load: None },
+                WorkerRate { name: "b".into(), tiles_per_s: 0.0, loading_s: Some(3.2), load: None },
             ],
             ..Default::default()
         };
@@ -165,10 +187,51 @@ mod tests {
         assert_eq!(l[1], "16/64 spp");
         assert_eq!(l[3], "  a  120 tiles/s");
         assert_eq!(l[4], "  b  loading the scene (3 s)");
+        let mut building = r.clone();
+        building.per_worker[1].load = Some(LoadNote { stage: LoadStage::Building, permille: Some(405) });
+        assert_eq!(hud_lines(&building, &state(16))[4], "  b  building 40 % (3 s)");
         assert_eq!(l[5], "eye 1.00 2.50 -3.00  speed 0.500/s");
         assert_eq!(hud_lines(&r, &state(64))[1], "64 spp, converged");
         let idle = hud_lines(&Rates::default(), &state(64));
         assert_eq!(idle[0], "0.0 fps  - ms/frame  0.00 MB/s");
+    }
+
+    #[test]
+    fn loading_says_how_many_workers_are_ready_and_how_far_the_next_one_is() {
+        let worker = |name: &str, loading_s: Option<f64>, load: Option<(LoadStage, Option<u16>)>| WorkerRate {
+            name: name.into(),
+            tiles_per_s: 0.0,
+            loading_s,
+            load: load.map(|(stage, permille)| LoadNote { stage, permille }),
+        };
+        let rates = |per_worker: Vec<WorkerRate>| Rates { workers: per_worker.len(), per_worker, ..Default::default() };
+        assert_eq!(loading_lines(None), vec!["loading: waiting for workers"]);
+        assert_eq!(loading_lines(Some(&rates(vec![]))), vec!["loading: waiting for workers"]);
+        let r = rates(vec![
+            worker("a", None, None),
+            worker("b", Some(4.0), Some((LoadStage::Building, Some(400)))),
+            worker("c", Some(2.6), Some((LoadStage::Building, Some(129)))),
+            worker("d", Some(1.0), Some((LoadStage::Receiving, None))),
+            worker("e", Some(0.2), None),
+        ]);
+        assert_eq!(
+            loading_lines(Some(&r)),
+            vec![
+                "loading: 1 of 5 workers ready, building 40 %",
+                "  a: ready",
+                "  b: building 40 % (4 s)",
+                "  c: building 12 % (3 s)",
+                "  d: receiving the scene files (1 s)",
+                "  e: loading the scene (0 s)",
+            ]
+        );
+        let early = rates(vec![worker("d", Some(1.0), Some((LoadStage::Reading, None))), worker("e", Some(0.2), None)]);
+        assert_eq!(loading_headline(&early), "loading: 0 of 2 workers ready, reading the scene files");
+        let one = rates(vec![worker("e", Some(0.2), None)]);
+        assert_eq!(loading_headline(&one), "loading: 0 of 1 worker ready");
+        let done =
+            rates(vec![worker("a", None, None), worker("b", Some(9.0), Some((LoadStage::Building, Some(1000))))]);
+        assert_eq!(loading_headline(&done), "loading: 1 of 2 workers ready, building 100 %");
     }
 
     #[test]

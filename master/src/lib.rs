@@ -151,6 +151,9 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
                     holding_back = %holding_back,
                     "stats"
                 );
+                if r.per_worker.iter().any(|w| w.loading_s.is_some()) {
+                    info!("{}", hud::loading_headline(&r));
+                }
                 if let Some(sink) = &rates_sink {
                     let _ = sink.send(r);
                 }

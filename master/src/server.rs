@@ -39,7 +39,7 @@ use crate::config::{CameraChoice, Config, ShownFrame};
 use crate::gate::{accept_error_pause, Gate, Pass};
 use crate::queue::{tiles_for, Completion, FrameId, JobId, Tile, TileQueue, WorkerId};
 use crate::scene::ServedScene;
-use crate::stats::{HoldingBack, ResultBytes, Stats};
+use crate::stats::{HoldingBack, LoadNote, ResultBytes, Stats};
 use crate::window::JobWindow;
 
 /// The scene handle used on the wire (one scene per run).
@@ -852,6 +852,13 @@ async fn connection_loop(
                 info!(worker = id, name, triangles_kept = stats.triangles, build_ms = stats.build_ms, "worker ready");
                 ready = true;
                 shared.lock().stats.worker_ready(id);
+            }
+            WorkerMsg::LoadProgress(p) => {
+                if p.scene_id != SCENE_ID || !p.is_valid() {
+                    return ConnEnd::Failed(format!("load progress out of range: {p:?}"));
+                }
+                debug!(worker = id, name, stage = p.stage.verb(), permille = ?p.permille, "worker loading");
+                shared.lock().stats.worker_loading(id, LoadNote { stage: p.stage, permille: p.permille });
             }
             WorkerMsg::SceneError { message, .. } => {
                 return ConnEnd::Failed(format!("could not load the scene: {message}"));

@@ -18,6 +18,7 @@
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
+use rtrt_proto::LoadStage;
 use serde_json::{json, Value};
 
 use crate::queue::{PaceReport, WorkerId};
@@ -41,6 +42,8 @@ pub struct WorkerStats {
     pub pace: PaceReport,
     /// Whether it has loaded the scene (it gets jobs only then).
     pub ready: bool,
+    /// What it last said about its load, while it loads.
+    pub load: Option<LoadNote>,
     /// `tiles` at the previous [`Stats::tick`].
     tiles_at_tick: u64,
 }
@@ -50,6 +53,15 @@ impl WorkerStats {
     fn seconds(&self, now: Instant) -> f64 {
         self.left.unwrap_or(now).saturating_duration_since(self.joined).as_secs_f64().max(1e-9)
     }
+}
+
+/// What a loading worker last said it was doing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct LoadNote {
+    /// The step.
+    pub stage: LoadStage,
+    /// Thousandths of the step done, where known (at most 1000).
+    pub permille: Option<u16>,
 }
 
 /// The counters of a run; see the module docs.
@@ -211,6 +223,8 @@ pub struct WorkerRate {
     pub tiles_per_s: f64,
     /// Seconds it has been loading the scene, while it has not finished.
     pub loading_s: Option<f64>,
+    /// What it last said about its load, while it has not finished.
+    pub load: Option<LoadNote>,
 }
 
 /// The value at quantile `q` (0..=1) of `sorted` (nearest rank).
@@ -264,6 +278,7 @@ impl Stats {
             left: None,
             pace: PaceReport::default(),
             ready: false,
+            load: None,
             tiles_at_tick: 0,
         };
         self.workers.insert(id, ws);
@@ -273,6 +288,14 @@ impl Stats {
     pub fn worker_ready(&mut self, id: WorkerId) {
         if let Some(w) = self.workers.get_mut(&id) {
             w.ready = true;
+            w.load = None;
+        }
+    }
+
+    /// A loading worker said how far it has got (ignored once it is ready).
+    pub fn worker_loading(&mut self, id: WorkerId, note: LoadNote) {
+        if let Some(w) = self.workers.get_mut(&id).filter(|w| !w.ready) {
+            w.load = Some(note);
         }
     }
 
@@ -364,6 +387,7 @@ impl Stats {
                     name: w.name.clone(),
                     tiles_per_s: tiles as f64 / dt,
                     loading_s: (!w.ready).then(|| now.saturating_duration_since(w.joined).as_secs_f64()),
+                    load: w.load.filter(|_| !w.ready),
                 }
             })
             .collect();

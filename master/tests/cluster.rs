@@ -25,7 +25,9 @@ use std::sync::mpsc::Receiver;
 use std::time::Duration;
 
 use rtrt_core::{Camera, PreparedScene, RenderSettings, TraceMode, TriangleTestKind};
+use rtrt_master::stats::{LoadNote, Rates};
 use rtrt_master::{CameraChoice, Config, RunSummary, ShownFrame};
+use rtrt_proto::LoadStage;
 use rtrt_worker::node::{self, NodeConfig, NodeError};
 use tokio::io::AsyncWriteExt;
 use tokio::task::JoinHandle;
@@ -373,6 +375,10 @@ enum Fake {
     Lie,
     /// Never finishes loading the scene.
     NeverReady,
+    /// Says it is building, 40 % done, and never gets ready.
+    Building,
+    /// Says it has done more than all of its load.
+    BadProgress,
 }
 
 /// A worker written directly against rtrt-proto, to misbehave on purpose.
@@ -396,11 +402,15 @@ async fn fake_worker(addr: &str, name: &str, how: Fake) -> JoinHandle<()> {
             let reply = match msg {
                 MasterMsg::LoadScene { scene_id, .. } => match how {
                     Fake::NeverReady => None,
+                    Fake::Building | Fake::BadProgress => {
+                        let permille = Some(if matches!(how, Fake::Building) { 400 } else { 5000 });
+                        Some(WorkerMsg::LoadProgress(LoadProgress { scene_id, stage: LoadStage::Building, permille }))
+                    }
                     _ => Some(WorkerMsg::SceneReady { scene_id, stats: BuildStatsMsg::default() }),
                 },
                 MasterMsg::Heartbeat { seq } => Some(WorkerMsg::Heartbeat { seq, jobs_in_flight: 0 }),
                 MasterMsg::TileJob { frame_id, job_id, rect } => match how {
-                    Fake::Stall | Fake::NeverReady => None,
+                    Fake::Stall | Fake::NeverReady | Fake::Building | Fake::BadProgress => None,
                     Fake::Lie => {
                         // Slow enough that the honest worker gets ready and shares the work.
                         tokio::time::sleep(Duration::from_millis(3)).await;
@@ -489,6 +499,59 @@ async fn worker_still_loading_does_not_hold_back_others() {
     assert_frames_exact("builtin:cornell", &frames);
     assert_eq!(summary.stats["lost_jobs"], 0);
     loader.abort();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn loading_workers_tell_the_master_how_far_they_are() {
+    use rtrt_master::hud::loading_headline;
+    let cache = tempfile::tempdir().unwrap();
+    // A scene whose build takes long enough (about half a second) to be seen.
+    let scene = "builtin:terrain:100000";
+    let (rates_tx, rates_rx) = std::sync::mpsc::channel();
+    let m = start_master_with(scene, None, CameraChoice::Orbit(2.0), |c| {
+        c.stats_interval = Duration::from_millis(20);
+        c.rates_sink = Some(rates_tx);
+    })
+    .await;
+    let fake = fake_worker(&m.addr, "fake", Fake::Building).await;
+    let mut cfg = worker_config(&m.addr, TOKEN, 1, cache.path());
+    cfg.name = "real".into();
+    cfg.progress_every = Duration::from_millis(10);
+    let (_w, _) = start_worker(cfg);
+    // Until the real worker is ready and renders while the fake one still builds.
+    let mut rates: Vec<Rates> = Vec::new();
+    let mut seen = Vec::new();
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(30);
+    while !rates.iter().any(|r| loading_headline(r) == "loading: 1 of 2 workers ready, building 40 %") {
+        rates.extend(rates_rx.try_iter());
+        let headlines: Vec<String> = rates.iter().map(loading_headline).collect();
+        assert!(tokio::time::Instant::now() < deadline, "{headlines:?}");
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    wait_frames(&m.frames, &mut seen, 1).await;
+    m.shutdown.cancel();
+    finish(m).await;
+    let load_of = |r: &Rates, name: &str| r.per_worker.iter().find(|w| w.name == name).and_then(|w| w.load);
+    let real: Vec<LoadNote> = rates.iter().filter_map(|r| load_of(r, "real")).collect();
+    let building: Vec<u16> =
+        real.iter().filter(|n| n.stage == LoadStage::Building).filter_map(|n| n.permille).collect();
+    assert!(!building.is_empty(), "the real worker's build was seen: {real:?}");
+    assert!(building.windows(2).all(|w| w[0] <= w[1]), "the build only goes forward: {building:?}");
+    let headlines: Vec<String> = rates.iter().map(loading_headline).collect();
+    assert!(headlines.iter().any(|h| h.starts_with("loading: 0 of 2 workers ready, building ")), "{headlines:?}");
+    fake.abort();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn load_progress_out_of_range_costs_only_that_connection() {
+    let cache = tempfile::tempdir().unwrap();
+    let m = start_master("builtin:cornell", Some(3), CameraChoice::Static).await;
+    let liar = fake_worker(&m.addr, "liar", Fake::BadProgress).await;
+    // The master drops the liar: its task ends when the connection closes.
+    tokio::time::timeout(Duration::from_secs(10), liar).await.expect("the connection is closed").unwrap();
+    let (_w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+    let (_, frames) = finish(m).await;
+    assert_frames_exact("builtin:cornell", &frames);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -11,7 +11,8 @@
 //! 2. master [`MasterMsg::LoadScene`]; a worker without the scene cached
 //!    answers [`WorkerMsg::NeedSceneFiles`] and receives a run of
 //!    [`MasterMsg::SceneFileChunk`]s (see [`crate::scene_files`]); then
-//!    [`WorkerMsg::SceneReady`] or [`WorkerMsg::SceneError`].
+//!    [`WorkerMsg::SceneReady`] or [`WorkerMsg::SceneError`]. Until then the
+//!    worker says how far it has got with [`WorkerMsg::LoadProgress`].
 //! 3. per frame: [`MasterMsg::FrameStart`], then any number of
 //!    [`MasterMsg::TileJob`]s, each answered by a [`WorkerMsg::TileResult`]
 //!    (or [`WorkerMsg::JobError`]); in a frame whose [`FrameStart::aovs`] is
@@ -32,8 +33,8 @@ use crate::pixels::Compression;
 /// The protocol version spoken by this crate. Peers must match exactly.
 ///
 /// History: 2 added [`FrameStart::aovs`] and [`WorkerMsg::TileResultWithAovs`];
-/// 4 added [`FrameStart::sample`].
-pub const PROTOCOL_VERSION: u32 = 4;
+/// 4 added [`FrameStart::sample`]; 5 added [`WorkerMsg::LoadProgress`].
+pub const PROTOCOL_VERSION: u32 = 5;
 
 /// Most pixels a [`MasterMsg::TileJob`] rect may cover (4 Mi pixels, 12 MiB
 /// of RGB8), so that even a `Raw` [`TileResult`] always fits in a frame of
@@ -101,6 +102,54 @@ pub enum WorkerMsg {
     /// [`FrameStart::aovs`] is set: the pixels and the tile's AOVs. (A
     /// separate variant, so that results without AOVs carry no extra byte.)
     TileResultWithAovs(TileResult, TileAovs),
+    /// How far the loading of a scene has got, sent between
+    /// [`MasterMsg::LoadScene`] and [`WorkerMsg::SceneReady`] when it changes,
+    /// at most a few times a second. Only for display: nothing waits for it.
+    LoadProgress(LoadProgress),
+}
+
+/// What a loading worker is doing, and how much of it is done.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LoadProgress {
+    /// The [`MasterMsg::LoadScene::scene_id`] being loaded.
+    pub scene_id: u32,
+    /// The step it is at.
+    pub stage: LoadStage,
+    /// Thousandths of the step done, where known (at most
+    /// [`LoadProgress::PERMILLE_MAX`]; a master refuses more).
+    pub permille: Option<u16>,
+}
+
+impl LoadProgress {
+    /// The whole of a step, in [`LoadProgress::permille`].
+    pub const PERMILLE_MAX: u16 = 1000;
+
+    /// Whether the fields are in range.
+    pub fn is_valid(&self) -> bool {
+        self.permille.is_none_or(|p| p <= Self::PERMILLE_MAX)
+    }
+}
+
+/// The steps of loading a scene, in the order they happen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub enum LoadStage {
+    /// Reading and parsing the scene's files (models, materials, textures).
+    Reading,
+    /// Receiving the scene's files from the master.
+    Receiving,
+    /// Building the triangle records and the kd-tree.
+    Building,
+}
+
+impl LoadStage {
+    /// The step in a few words, for logs and displays ("building").
+    pub fn verb(self) -> &'static str {
+        match self {
+            LoadStage::Reading => "reading",
+            LoadStage::Receiving => "receiving",
+            LoadStage::Building => "building",
+        }
+    }
 }
 
 /// A fresh nonce one side sends for the other to answer.
@@ -469,7 +518,7 @@ impl std::fmt::Debug for PixelEncoding {
 impl WorkerMsg {
     /// The variants' names in declaration order: bincode names a variant by
     /// this index, so a message can be named before its fields are read.
-    pub const KINDS: [&'static str; 10] = [
+    pub const KINDS: [&'static str; 11] = [
         "Hello",
         "Proof",
         "NeedSceneFiles",
@@ -480,6 +529,7 @@ impl WorkerMsg {
         "Heartbeat",
         "Goodbye",
         "TileResultWithAovs",
+        "LoadProgress",
     ];
 
     /// The variant's name, for logs and [`crate::ProtoError::Unexpected`].
@@ -495,6 +545,7 @@ impl WorkerMsg {
             WorkerMsg::Heartbeat { .. } => "Heartbeat",
             WorkerMsg::Goodbye => "Goodbye",
             WorkerMsg::TileResultWithAovs(..) => "TileResultWithAovs",
+            WorkerMsg::LoadProgress(_) => "LoadProgress",
         }
     }
 }

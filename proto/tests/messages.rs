@@ -75,6 +75,8 @@ fn worker_msgs() -> Vec<WorkerMsg> {
         ),
         WorkerMsg::Heartbeat { seq: 99, jobs_in_flight: 3 },
         WorkerMsg::Goodbye,
+        WorkerMsg::LoadProgress(LoadProgress { scene_id: 1, stage: LoadStage::Building, permille: Some(400) }),
+        WorkerMsg::LoadProgress(LoadProgress { scene_id: 1, stage: LoadStage::Receiving, permille: None }),
     ]
 }
 
@@ -157,7 +159,7 @@ fn every_worker_variant_round_trips() {
     let mut kinds: Vec<_> = msgs.iter().map(WorkerMsg::kind).collect();
     kinds.sort();
     kinds.dedup();
-    assert_eq!(kinds.len(), 10);
+    assert_eq!(kinds.len(), WorkerMsg::KINDS.len());
     for msg in msgs {
         let payload = encode_payload(&msg).expect("encodes");
         let back: WorkerMsg = decode_payload(&payload).expect("decodes");
@@ -185,6 +187,14 @@ fn every_master_variant_round_trips() {
         let index = u32::from_le_bytes(payload[..4].try_into().unwrap()) as usize;
         assert_eq!(MasterMsg::KINDS[index], msg.kind());
     }
+}
+
+#[test]
+fn load_progress_is_valid_only_up_to_the_whole_step() {
+    let p = |permille| LoadProgress { scene_id: 1, stage: LoadStage::Building, permille };
+    assert!(p(None).is_valid() && p(Some(0)).is_valid() && p(Some(LoadProgress::PERMILLE_MAX)).is_valid());
+    assert!(!p(Some(LoadProgress::PERMILLE_MAX + 1)).is_valid() && !p(Some(u16::MAX)).is_valid());
+    assert!(LoadStage::Reading < LoadStage::Receiving && LoadStage::Receiving < LoadStage::Building);
 }
 
 #[tokio::test]

@@ -62,7 +62,7 @@ fn aovs(rng: &mut Rng, pixels: usize) -> TileAovs {
 
 /// A worker message of any variant, with values from small to absurd.
 pub(super) fn worker_msg(rng: &mut Rng) -> WorkerMsg {
-    match rng.below(10) {
+    match rng.below(11) {
         0 => WorkerMsg::Hello(
             WorkerHello {
                 version: if rng.one_in(4) { rng.u64() as u32 } else { PROTOCOL_VERSION },
@@ -83,6 +83,11 @@ pub(super) fn worker_msg(rng: &mut Rng) -> WorkerMsg {
         5 | 6 => WorkerMsg::TileResult(tile_result(rng)),
         7 => WorkerMsg::JobError { frame_id: rng.u64(), job_id: 2, message: small_string(rng) },
         8 => WorkerMsg::Heartbeat { seq: rng.u64(), jobs_in_flight: rng.u64() as u32 },
+        9 => WorkerMsg::LoadProgress(LoadProgress {
+            scene_id: if rng.one_in(4) { rng.u64() as u32 } else { 1 },
+            stage: *rng.pick(&[LoadStage::Reading, LoadStage::Receiving, LoadStage::Building]),
+            permille: if rng.one_in(3) { None } else { Some(rng.u64() as u16 % 1200) },
+        }),
         _ => {
             let t = tile_result(rng);
             let px = usize::try_from(t.rect.pixels()).unwrap_or(0);
@@ -276,6 +281,9 @@ fn receive_worker_msg(m: &WorkerMsg) -> Result<()> {
         WorkerMsg::TileResultWithAovs(r, a) => {
             check(r, true)?;
             a.decode(usize::try_from(r.rect.pixels()).unwrap_or(usize::MAX)).map(drop)
+        }
+        WorkerMsg::LoadProgress(p) if !p.is_valid() => {
+            Err(ProtoError::Unexpected { expected: "load progress in range", got: format!("{p:?}") })
         }
         _ => Ok(()),
     }

@@ -30,8 +30,9 @@ use std::time::{Duration, Instant};
 use futures::{SinkExt, StreamExt};
 use rtrt_core::{Camera, CameraDesc, RenderSettings, TraceMode, TriangleTestKind};
 use rtrt_proto::{
-    client_handshake_with, ChannelMode, ContentHash, FrameCodec, FrameStart, MasterMsg, ProtoError, SceneFileAssembler,
-    SceneRef, WorkerHello, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT, MAX_SCENE_BYTES, PROTECTED_MODES, PROTOCOL_VERSION,
+    client_handshake_with, ChannelMode, ContentHash, FrameCodec, FrameStart, LoadProgress, LoadStage, MasterMsg,
+    ProtoError, SceneFileAssembler, SceneRef, WorkerHello, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT, MAX_SCENE_BYTES,
+    PROTECTED_MODES, PROTOCOL_VERSION,
 };
 use tokio::net::TcpStream;
 use tokio::sync::mpsc;
@@ -39,7 +40,7 @@ use tokio_util::codec::Framed;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
 
-use scene_store::{BuiltScene, LocalLoad};
+use scene_store::{BuiltScene, LoadWatch, LocalLoad};
 use tiles::{FrameCtx, SessionOut};
 
 /// Command-line options of the network node (`rtrt-worker --master HOST:PORT`).
@@ -115,6 +116,9 @@ pub struct NodeConfig {
     pub retry_for: Duration,
     /// Interval of the node's heartbeats.
     pub heartbeat: Duration,
+    /// How often a loading node looks at its progress and tells the master
+    /// when it changed.
+    pub progress_every: Duration,
     /// Silence from the master after which the connection counts as lost.
     pub master_timeout: Duration,
     /// Rewritten at each heartbeat while in touch with a master ([`health`]).
@@ -136,6 +140,7 @@ impl NodeConfig {
             name: default_name(),
             retry_for: Duration::from_secs(30),
             heartbeat: Duration::from_secs(1),
+            progress_every: PROGRESS_EVERY,
             master_timeout: Duration::from_secs(15),
             health_file: None,
             allow_plain_channel: false,
@@ -358,6 +363,10 @@ pub async fn run(config: NodeConfig, shutdown: CancellationToken) -> Result<(), 
 /// How often a worker that cannot reach its master says so.
 const RETRY_REPORT_EVERY: Duration = Duration::from_secs(10);
 
+/// The default of [`NodeConfig::progress_every`]: a few messages a second
+/// at most, enough for a display.
+const PROGRESS_EVERY: Duration = Duration::from_millis(250);
+
 /// Why a connection was lost.
 #[derive(Debug)]
 struct Lost {
@@ -389,6 +398,22 @@ struct SessionScene {
     transfer: Option<SceneFileAssembler>,
     /// Built and ready, once it is.
     ready: Option<BuiltScene>,
+    /// How far the load has got, while it runs.
+    watch: Option<Arc<LoadWatch>>,
+    /// The progress last told to the master.
+    said: Option<(LoadStage, Option<u16>)>,
+}
+
+impl SessionScene {
+    /// The load's progress, if it runs and has moved since it was last told.
+    fn progress_news(&mut self) -> Option<LoadProgress> {
+        let p = self.watch.as_ref()?.progress();
+        if self.said == Some(p) {
+            return None;
+        }
+        self.said = Some(p);
+        Some(LoadProgress { scene_id: self.scene_id, stage: p.0, permille: p.1 })
+    }
 }
 
 /// One connection, from handshake to end.
@@ -449,6 +474,8 @@ async fn session(
     let mut frames: BTreeMap<u64, Result<Arc<FrameCtx>, String>> = BTreeMap::new();
     let mut cancelled_upto: Option<u64> = None;
     let mut heartbeat = tokio::time::interval(config.heartbeat);
+    let mut progress_tick = tokio::time::interval(config.progress_every.max(Duration::from_millis(1)));
+    progress_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut last_seq = 0u64;
     let mut last_heard = Instant::now();
 
@@ -468,10 +495,17 @@ async fn session(
                     health::touch(path);
                 }
             }
+            _ = progress_tick.tick() => {
+                if let Some(p) = scene.as_mut().and_then(SessionScene::progress_news) {
+                    debug!(stage = p.stage.verb(), permille = ?p.permille, "loading");
+                    let _ = tx.send(WorkerMsg::LoadProgress(p));
+                }
+            }
             Some(outcome) = scene_rx.recv() => {
                 let Some(s) = scene.as_mut() else { continue };
                 match outcome {
                     SceneOutcome::Built(id, b) if id == s.scene_id => {
+                        s.watch = None;
                         info!(triangles_kept = b.stats.triangles, build_ms = b.stats.build_ms, "scene ready");
                         let _ = tx.send(WorkerMsg::SceneReady { scene_id: id, stats: b.stats });
                         *built = Some(b.clone());
@@ -480,10 +514,14 @@ async fn session(
                     SceneOutcome::NeedFiles(id) if id == s.scene_id => {
                         info!("scene not available locally; asking the master for its files");
                         s.transfer = Some(SceneFileAssembler::new(id, MAX_SCENE_BYTES));
+                        let watch = LoadWatch::new();
+                        watch.set_stage(LoadStage::Receiving);
+                        s.watch = Some(Arc::new(watch));
                         let _ = tx.send(WorkerMsg::NeedSceneFiles { scene_id: id });
                     }
                     SceneOutcome::Failed(id, message) if id == s.scene_id => {
                         warn!("scene failed: {message}");
+                        s.watch = None;
                         let _ = tx.send(WorkerMsg::SceneError { scene_id: id, message });
                     }
                     _ => {}
@@ -508,14 +546,24 @@ async fn session(
                     }
                     MasterMsg::LoadScene { scene_id, spec, bundle, hash } => {
                         frames.clear();
-                        let mut s = SessionScene { scene_id, spec: spec.clone(), hash, transfer: None, ready: None };
+                        let mut s = SessionScene {
+                            scene_id,
+                            spec: spec.clone(),
+                            hash,
+                            transfer: None,
+                            ready: None,
+                            watch: None,
+                            said: None,
+                        };
                         if let Some(b) = built.as_ref().filter(|b| b.hash == hash) {
                             let _ = tx.send(WorkerMsg::SceneReady { scene_id, stats: b.stats });
                             s.ready = Some(b.clone());
                         } else {
                             let (cache, dir, stx) = (config.cache_dir.clone(), config.scenes_dir.clone(), scene_tx.clone());
+                            let watch = Arc::new(LoadWatch::new());
+                            s.watch = Some(watch.clone());
                             tokio::task::spawn_blocking(move || {
-                                let r = scene_store::load_local(&cache, dir.as_deref(), &spec, bundle.as_deref(), hash);
+                                let r = scene_store::load_local(&cache, dir.as_deref(), &spec, bundle.as_deref(), hash, &watch);
                                 let _ = stx.send(match r {
                                     Ok(LocalLoad::Built(b)) => SceneOutcome::Built(scene_id, b),
                                     Ok(LocalLoad::Missing) => SceneOutcome::NeedFiles(scene_id),
@@ -538,8 +586,9 @@ async fn session(
                                 s.transfer = None;
                                 let (cache, spec, hash, id, stx) =
                                     (config.cache_dir.clone(), s.spec.clone(), s.hash, s.scene_id, scene_tx.clone());
+                                let watch = s.watch.clone().unwrap_or_default();
                                 tokio::task::spawn_blocking(move || {
-                                    let r = scene_store::receive_into_cache(&cache, &spec, hash, files);
+                                    let r = scene_store::receive_into_cache(&cache, &spec, hash, files, &watch);
                                     let _ = stx.send(match r {
                                         Ok(b) => SceneOutcome::Built(id, b),
                                         Err(e) => SceneOutcome::Failed(id, e),
@@ -550,6 +599,7 @@ async fn session(
                                 let message = format!("scene transfer failed: {e}");
                                 let _ = tx.send(WorkerMsg::SceneError { scene_id: s.scene_id, message });
                                 s.transfer = None;
+                                s.watch = None;
                             }
                         }
                     }

@@ -12,12 +12,14 @@
 //! `spawn_blocking`, never on the reactor.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use rtrt_core::PreparedScene;
+use rtrt_core::{BuildOptions, BuildProgress, PreparedScene};
 use rtrt_proto::{
-    content_hash_files, content_hash_scene_files, validate_rel_path, BuildStatsMsg, ContentHash, SceneFile, SceneRef,
+    content_hash_files, content_hash_scene_files, validate_rel_path, BuildStatsMsg, ContentHash, LoadStage, SceneFile,
+    SceneRef,
 };
 use rtrt_scenes::{read_regular_file, relative_path, MAX_FILE_BYTES};
 
@@ -33,6 +35,39 @@ pub struct BuiltScene {
     pub scene: Arc<PreparedScene>,
     /// What to report in `SceneReady`.
     pub stats: BuildStatsMsg,
+}
+
+/// How far one load has got: written by the blocking load (its step, and
+/// the kd-tree build's own counter), read by the connection's loop, which
+/// tells the master ([`rtrt_proto::WorkerMsg::LoadProgress`]). Atomics only,
+/// so the build never waits for a reader.
+#[derive(Debug, Default)]
+pub struct LoadWatch {
+    stage: AtomicU8,
+    build: BuildProgress,
+}
+
+impl LoadWatch {
+    /// A load at its first step ([`LoadStage::Reading`]).
+    pub fn new() -> LoadWatch {
+        LoadWatch::default()
+    }
+
+    /// The load is now at `stage`.
+    pub fn set_stage(&self, stage: LoadStage) {
+        self.stage.store(stage as u8, Ordering::Relaxed);
+    }
+
+    /// The step, and thousandths of it done where known (the build's).
+    pub fn progress(&self) -> (LoadStage, Option<u16>) {
+        match self.stage.load(Ordering::Relaxed) {
+            s if s == LoadStage::Building as u8 => {
+                (LoadStage::Building, Some((self.build.fraction() * 1000.0).floor().min(1000.0) as u16))
+            }
+            s if s == LoadStage::Receiving as u8 => (LoadStage::Receiving, None),
+            _ => (LoadStage::Reading, None),
+        }
+    }
 }
 
 /// What came of trying to load a scene from local copies.
@@ -103,13 +138,16 @@ fn local_hash(root: &Path, spec: &SceneRef) -> Option<ContentHash> {
     Some(content_hash_files(&pairs))
 }
 
-/// Loads and builds `spec` under `root`.
-fn load_and_build(root: &Path, spec: &SceneRef, hash: ContentHash) -> Result<BuiltScene, String> {
+/// Loads and builds `spec` under `root`, saying how far it is in `watch`.
+fn load_and_build(root: &Path, spec: &SceneRef, hash: ContentHash, watch: &LoadWatch) -> Result<BuiltScene, String> {
     let t0 = Instant::now();
+    watch.set_stage(LoadStage::Reading);
     let loaded = rtrt_scenes::load_scene_in(&spec_under(root, spec)?, root).map_err(|e| e.to_string())?;
     let load_ms = t0.elapsed().as_secs_f64() * 1e3;
     let t1 = Instant::now();
-    let scene = PreparedScene::build(loaded.desc).map_err(|e| e.to_string())?;
+    watch.set_stage(LoadStage::Building);
+    let scene = PreparedScene::build_with_progress(loaded.desc, &BuildOptions::default(), Some(&watch.build))
+        .map_err(|e| e.to_string())?;
     let build_ms = t1.elapsed().as_secs_f64() * 1e3;
     let s = scene.stats();
     let stats = BuildStatsMsg {
@@ -125,16 +163,17 @@ fn load_and_build(root: &Path, spec: &SceneRef, hash: ContentHash) -> Result<Bui
 }
 
 /// Tries the cache, then the scenes directory; builds the first copy whose
-/// hash matches. Builtins are always local.
+/// hash matches. Builtins are always local. Progress goes to `watch`.
 pub fn load_local(
     cache_dir: &Path,
     scenes_dir: Option<&Path>,
     spec: &SceneRef,
     bundle: Option<&str>,
     hash: ContentHash,
+    watch: &LoadWatch,
 ) -> Result<LocalLoad, String> {
     if let SceneRef::Builtin(_) = spec {
-        return load_and_build(Path::new("."), spec, hash).map(LocalLoad::Built);
+        return load_and_build(Path::new("."), spec, hash, watch).map(LocalLoad::Built);
     }
     let mut roots = vec![cache_dir.join(hash.to_hex())];
     if let Some(dir) = scenes_dir {
@@ -150,7 +189,7 @@ pub fn load_local(
             continue;
         }
         match local_hash(&root, spec) {
-            Some(h) if h == hash => return load_and_build(&root, spec, hash).map(LocalLoad::Built),
+            Some(h) if h == hash => return load_and_build(&root, spec, hash, watch).map(LocalLoad::Built),
             Some(_) => tracing::info!(root = %root.display(), "local copy of the scene differs from the master's"),
             None => tracing::info!(root = %root.display(), "local copy of the scene is incomplete"),
         }
@@ -160,12 +199,13 @@ pub fn load_local(
 
 /// Verifies received files against `hash`, stores them as the cache entry
 /// for `hash` (atomically: a temporary folder renamed into place) and builds
-/// the scene from there.
+/// the scene from there, saying how far it is in `watch`.
 pub fn receive_into_cache(
     cache_dir: &Path,
     spec: &SceneRef,
     hash: ContentHash,
     files: Vec<SceneFile>,
+    watch: &LoadWatch,
 ) -> Result<BuiltScene, String> {
     let got = content_hash_scene_files(&files);
     if got != hash {
@@ -205,7 +245,7 @@ pub fn receive_into_cache(
             return Err(format!("cannot write the scene cache at {}: {e}", entry.display()));
         }
     }
-    load_and_build(&entry, spec, hash)
+    load_and_build(&entry, spec, hash, watch)
 }
 
 /// A temporary-folder suffix no other node writing the same cache uses at
@@ -237,26 +277,34 @@ mod tests {
         let cache = std::env::temp_dir().join(format!("rtrt-store-test-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&cache);
         let hash = content_hash_scene_files(&files());
-        assert!(matches!(load_local(&cache, None, &obj_ref(), None, hash), Ok(LocalLoad::Missing)));
+        assert!(matches!(load_local(&cache, None, &obj_ref(), None, hash, &LoadWatch::new()), Ok(LocalLoad::Missing)));
         let wrong = rtrt_proto::content_hash_builtin("not these files");
-        let err = receive_into_cache(&cache, &obj_ref(), wrong, files()).unwrap_err();
+        let err = receive_into_cache(&cache, &obj_ref(), wrong, files(), &LoadWatch::new()).unwrap_err();
         assert!(err.contains("hash"), "{err}");
         assert!(cached_hashes(&cache).is_empty(), "nothing is cached from a bad transfer");
-        let built = receive_into_cache(&cache, &obj_ref(), hash, files()).unwrap();
+        let watch = LoadWatch::new();
+        assert_eq!(watch.progress(), (LoadStage::Reading, None));
+        watch.set_stage(LoadStage::Receiving);
+        assert_eq!(watch.progress(), (LoadStage::Receiving, None));
+        let built = receive_into_cache(&cache, &obj_ref(), hash, files(), &watch).unwrap();
         assert_eq!(built.stats.triangles, 1);
+        assert_eq!(watch.progress(), (LoadStage::Building, Some(1000)), "a finished build is at 100 %");
         assert_eq!(cached_hashes(&cache), vec![hash]);
         // A second node sharing the cache receives the same files: the entry
         // stays, and no temporary folder is left behind.
-        receive_into_cache(&cache, &obj_ref(), hash, files()).unwrap();
+        receive_into_cache(&cache, &obj_ref(), hash, files(), &LoadWatch::new()).unwrap();
         let names: Vec<_> = std::fs::read_dir(&cache).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names, vec![std::ffi::OsString::from(hash.to_hex())]);
-        assert!(matches!(load_local(&cache, None, &obj_ref(), None, hash), Ok(LocalLoad::Built(_))));
+        assert!(matches!(load_local(&cache, None, &obj_ref(), None, hash, &LoadWatch::new()), Ok(LocalLoad::Built(_))));
         // A scenes folder with different content is not used.
         let other = cache.join("elsewhere");
         std::fs::create_dir_all(other.join("m")).unwrap();
         std::fs::write(other.join("m/tri.obj"), "v 0 0 0\nv 2 0 0\nv 0 2 0\nf 1 2 3\n").unwrap();
         let empty = cache.join("empty-cache");
-        assert!(matches!(load_local(&empty, Some(&other), &obj_ref(), None, hash), Ok(LocalLoad::Missing)));
+        assert!(matches!(
+            load_local(&empty, Some(&other), &obj_ref(), None, hash, &LoadWatch::new()),
+            Ok(LocalLoad::Missing)
+        ));
         let _ = std::fs::remove_dir_all(&cache);
     }
 
@@ -266,7 +314,7 @@ mod tests {
         let bad = vec![SceneFile { rel_path: "../escape.obj".into(), bytes: OBJ.as_bytes().to_vec() }];
         let hash = content_hash_scene_files(&bad);
         let spec = SceneRef::Obj { rel: "../escape.obj".into() };
-        assert!(receive_into_cache(&cache, &spec, hash, bad).is_err());
+        assert!(receive_into_cache(&cache, &spec, hash, bad, &LoadWatch::new()).is_err());
         assert!(!cache.parent().unwrap().join("escape.obj").exists());
         let _ = std::fs::remove_dir_all(&cache);
     }
@@ -286,7 +334,8 @@ mod tests {
         // A manifest whose entry names a model outside the cache entry.
         let files = vec![file("scenes.toml", format!("[[scene]]\nname = \"s\"\nfile = \"{}\"\n", far_obj.display()))];
         let spec = SceneRef::Manifest { manifest_rel: "scenes.toml".into(), name: "s".into() };
-        let err = receive_into_cache(&cache, &spec, content_hash_scene_files(&files), files).unwrap_err();
+        let err =
+            receive_into_cache(&cache, &spec, content_hash_scene_files(&files), files, &LoadWatch::new()).unwrap_err();
         assert!(err.contains("far.obj") && err.contains("outside"), "{err}");
 
         // A material naming a texture outside: the scene loads without it.
@@ -295,16 +344,22 @@ mod tests {
             file("m.mtl", format!("newmtl a\nmap_Kd {}\n", far_png.display())),
         ];
         let spec = SceneRef::Obj { rel: "m.obj".into() };
-        let built = receive_into_cache(&cache, &spec, content_hash_scene_files(&files), files).unwrap();
+        let built =
+            receive_into_cache(&cache, &spec, content_hash_scene_files(&files), files, &LoadWatch::new()).unwrap();
         assert!(built.scene.textures.is_empty(), "the outside texture was read");
 
         // A scene reference that is itself a path out of the cache.
         for rel in [far_obj.display().to_string(), "../outside/far.obj".into()] {
             let spec = SceneRef::Obj { rel };
             let files = vec![file("x.obj", OBJ.into())];
-            assert!(receive_into_cache(&cache, &spec, content_hash_scene_files(&files), files).is_err());
+            assert!(
+                receive_into_cache(&cache, &spec, content_hash_scene_files(&files), files, &LoadWatch::new()).is_err()
+            );
             let hash = content_hash_scene_files(&[]);
-            assert!(!matches!(load_local(&cache, Some(&outside), &spec, None, hash), Ok(LocalLoad::Built(_))));
+            assert!(!matches!(
+                load_local(&cache, Some(&outside), &spec, None, hash, &LoadWatch::new()),
+                Ok(LocalLoad::Built(_))
+            ));
         }
         let _ = std::fs::remove_dir_all(&base);
     }
