@@ -132,10 +132,15 @@ pub struct Args {
     pub orbit_deg: f32,
     /// Write the last frame to this file at exit; the extension picks the
     /// format: PNG (.png), JPEG (.jpg, .jpeg), PPM (.ppm), BMP (.bmp) or
-    /// OpenEXR (.exr: linear float, with the AOVs as channels Z, N.X, N.Y,
-    /// N.Z when --aov-dir is given too). Checked before anything starts.
+    /// OpenEXR (.exr: linear 32-bit float, or 16-bit half float with
+    /// --exr-half, with the AOVs as 32-bit channels Z, N.X, N.Y, N.Z when
+    /// --aov-dir is given too). Checked before anything starts.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// Write an OpenEXR --out's colour as 16-bit half floats (half the
+    /// size; the AOVs stay 32-bit).
+    #[arg(long)]
+    pub exr_half: bool,
     /// Write the last frame's AOVs at exit: DIR/depth.pfm (primary-hit
     /// distance, +inf on a miss) and DIR/normal.pfm (shading normal), as
     /// `rtrt-worker render --aov-dir` writes them. Workers then send the AOVs
@@ -312,6 +317,8 @@ pub struct Config {
     pub health_file: Option<PathBuf>,
     /// Where to write the last frame at exit.
     pub out: Option<PathBuf>,
+    /// Whether an OpenEXR `out` holds half floats.
+    pub exr_half: bool,
     /// Where to write the last frame's AOVs at exit; frames then ask workers for them.
     pub aov_dir: Option<PathBuf>,
     /// Receives every frame as it is shown (the display, tests).
@@ -352,6 +359,7 @@ impl Config {
             stats_json: None,
             health_file: None,
             out: None,
+            exr_half: false,
             aov_dir: None,
             frame_sink: None,
             rates_sink: None,
@@ -374,8 +382,12 @@ impl Config {
         {
             return Err("--tile-size is too large for --aov-dir".into());
         }
-        if let Some(out) = &args.out {
-            rtrt_worker::image_out::OutputFormat::for_path(out)?;
+        match &args.out {
+            Some(out) => {
+                rtrt_worker::image_out::OutputFormat::for_path(out)?.half_float(args.exr_half)?;
+            }
+            None if args.exr_half => return Err("--exr-half needs --out FILE.exr".into()),
+            None => {}
         }
         if let Some(dir) = args.stats_json.as_deref().and_then(|p| p.parent()).filter(|d| !d.as_os_str().is_empty()) {
             if !dir.is_dir() {
@@ -425,6 +437,7 @@ impl Config {
         c.stats_json = args.stats_json.clone();
         c.health_file = args.health_file.clone();
         c.out = args.out.clone();
+        c.exr_half = args.exr_half;
         c.aov_dir = args.aov_dir.clone();
         Ok(c)
     }

@@ -59,7 +59,9 @@ pub struct RunSummary {
 /// workers, writes `--stats-json`/`--out`/`--aov-dir` if configured, and returns.
 pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationToken) -> anyhow::Result<RunSummary> {
     // A name that cannot be written is an error before any work, not after it.
-    let out_format = config.out.as_deref().map(OutputFormat::for_path).transpose().map_err(anyhow::Error::msg)?;
+    let out_format = (config.out.as_deref().map(OutputFormat::for_path).transpose())
+        .and_then(|f| f.map(|f| f.half_float(config.exr_half)).transpose())
+        .map_err(anyhow::Error::msg)?;
     let spec = config.scene.clone();
     let scene = tokio::task::spawn_blocking(move || scene::prepare(&spec))
         .await?

@@ -146,6 +146,11 @@ fn bad_output_names_fail_before_any_work() {
     let o = small_run(dir.path()).args(["--frames", "2", "--stats-json"]).arg(dir.path().join("no/s.json")).output();
     let o = o.unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("does not exist"));
+    for extra in [&["--exr-half", "--out", "x.png"][..], &["--exr-half"]] {
+        let o = small_run(dir.path()).args(["--frames", "2"]).args(extra).output().unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && stderr.contains("--exr-half needs"), "{extra:?}: {stderr}");
+    }
     let worker = master_bin().with_file_name(format!("rtrt-worker{}", std::env::consts::EXE_SUFFIX));
     if worker.is_file() {
         let o = Command::new(&worker).args(["render", "--out"]).arg(dir.path().join("f.tif")).output().unwrap();
@@ -211,7 +216,7 @@ fn worker_that_cannot_reach_its_master_exits_non_zero_and_says_why() {
 fn help_lists_formats_and_modes_without_code_references() {
     let o = Command::new(master_bin()).arg("--help").output().unwrap();
     let help = String::from_utf8_lossy(&o.stdout);
-    for want in ["OpenEXR (.exr", "JPEG (.jpg", "PPM (.ppm)", "packet16, large or auto"] {
+    for want in ["OpenEXR (.exr", "--exr-half", "JPEG (.jpg", "PPM (.ppm)", "packet16, large or auto"] {
         assert!(help.contains(want), "{want} missing from --help");
     }
     assert!(!help.contains("[`"), "no code references in --help");

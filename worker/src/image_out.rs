@@ -3,14 +3,18 @@
 //! [`OutputFormat::for_path`] is called before any work starts, so a name
 //! whose extension is not written, or whose folder does not exist, is an
 //! error at once instead of after the render. [`write`] then writes the
-//! sRGB8 pixels (PNG, JPEG, PPM, BMP) or, for OpenEXR, linear `f32` RGB
-//! decoded from them, with the depth and normal AOVs as extra channels
-//! (`Z`, `N.X`, `N.Y`, `N.Z`) when they are given.
+//! sRGB8 pixels (PNG, JPEG, PPM, BMP) or, for OpenEXR, linear RGB decoded
+//! from them, as 32-bit floats or, asked for ([`OutputFormat::half_float`]),
+//! 16-bit half floats, with the depth and normal AOVs as extra channels
+//! (`Z`, `N.X`, `N.Y`, `N.Z`) when they are given. The AOVs stay 32-bit in a
+//! half-float file: a half's 11-bit significand and 65504 range would cut
+//! the depth of any large scene to a few steps.
 
 use std::path::Path;
 
 /// The formats `--out` writes, with their extensions, for `--help` texts and errors.
-pub const FORMATS_HELP: &str = "PNG (.png), JPEG (.jpg, .jpeg), PPM (.ppm), BMP (.bmp) or OpenEXR (.exr, linear float)";
+pub const FORMATS_HELP: &str =
+    "PNG (.png), JPEG (.jpg, .jpeg), PPM (.ppm), BMP (.bmp) or OpenEXR (.exr, linear float, half float with --exr-half)";
 
 /// An image file format [`write`] can produce.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -25,6 +29,9 @@ pub enum OutputFormat {
     Bmp,
     /// OpenEXR, linear 32-bit float, AOVs as extra channels.
     Exr,
+    /// OpenEXR, linear RGB as 16-bit half floats (half the bytes of
+    /// [`OutputFormat::Exr`]), AOVs as extra 32-bit channels.
+    ExrHalf,
 }
 
 impl OutputFormat {
@@ -48,6 +55,16 @@ impl OutputFormat {
             }
         }
         Ok(format)
+    }
+
+    /// This format with its colour in half floats if `half` (`--exr-half`):
+    /// only OpenEXR has them, so any other format is then an error.
+    pub fn half_float(self, half: bool) -> Result<OutputFormat, String> {
+        match (self, half) {
+            (_, false) => Ok(self),
+            (OutputFormat::Exr | OutputFormat::ExrHalf, true) => Ok(OutputFormat::ExrHalf),
+            (_, true) => Err("--exr-half needs an OpenEXR output (a file name ending in .exr)".into()),
+        }
     }
 }
 
@@ -76,7 +93,8 @@ pub fn write(path: &Path, format: OutputFormat, planes: &Planes<'_>) -> Result<(
         OutputFormat::Jpeg => image::ImageFormat::Jpeg,
         OutputFormat::Ppm => return write_ppm(path, flat, w, h).map_err(|e| fail(&e)),
         OutputFormat::Bmp => image::ImageFormat::Bmp,
-        OutputFormat::Exr => return write_exr(path, planes).map_err(|e| fail(&e)),
+        OutputFormat::Exr => return write_exr(path, planes, false).map_err(|e| fail(&e)),
+        OutputFormat::ExrHalf => return write_exr(path, planes, true).map_err(|e| fail(&e)),
     };
     image::save_buffer_with_format(path, flat, w, h, image::ExtendedColorType::Rgb8, image_format).map_err(|e| fail(&e))
 }
@@ -96,17 +114,22 @@ fn write_ppm(path: &Path, rgb: &[u8], w: u32, h: u32) -> image::ImageResult<()> 
 }
 
 /// OpenEXR through the `exr` crate (the `image` crate's EXR writer has no
-/// extra channels): linear RGB plus the AOVs that are present.
-fn write_exr(path: &Path, p: &Planes<'_>) -> exr::error::UnitResult {
+/// extra channels): linear RGB (in half floats if `half`) plus the AOVs
+/// that are present.
+fn write_exr(path: &Path, p: &Planes<'_>, half: bool) -> exr::error::UnitResult {
     use exr::prelude::*;
-    let linear = |c: usize| -> Vec<f32> {
-        p.rgb.iter().map(|px| rtrt_core::shading::srgb::decode(px[c] as f32 / 255.0)).collect()
+    // Each code's linear value once, not per pixel.
+    let table: [f32; 256] = std::array::from_fn(|c| rtrt_core::shading::srgb::decode(c as f32 / 255.0));
+    let linear = |c: usize| -> FlatSamples {
+        if half {
+            let table = table.map(f16::from_f32);
+            FlatSamples::F16(p.rgb.iter().map(|px| table[px[c] as usize]).collect())
+        } else {
+            FlatSamples::F32(p.rgb.iter().map(|px| table[px[c] as usize]).collect())
+        }
     };
-    let mut list: Vec<AnyChannel<FlatSamples>> = vec![
-        AnyChannel::new("R", FlatSamples::F32(linear(0))),
-        AnyChannel::new("G", FlatSamples::F32(linear(1))),
-        AnyChannel::new("B", FlatSamples::F32(linear(2))),
-    ];
+    let mut list: Vec<AnyChannel<FlatSamples>> =
+        vec![AnyChannel::new("R", linear(0)), AnyChannel::new("G", linear(1)), AnyChannel::new("B", linear(2))];
     if let Some(d) = p.depth {
         list.push(AnyChannel::new("Z", FlatSamples::F32(d.to_vec())));
     }
@@ -179,5 +202,38 @@ mod tests {
         assert!((b - 0.5).abs() < 0.01, "sRGB 188 decodes to about 0.5 linear, not {b}");
         assert_eq!(get("Z"), [1.5, f32::INFINITY]);
         assert_eq!(get("N.Y"), [1.0, 0.0]);
+    }
+
+    #[test]
+    fn half_float_exr_holds_half_rgb_and_full_float_aovs() {
+        use exr::prelude::{f16, FlatSamples};
+        let dir = tempfile::tempdir().unwrap();
+        let (full, half) = (dir.path().join("f.exr"), dir.path().join("h.exr"));
+        // Every code once, so each code's half value is checked.
+        let rgb: Vec<[u8; 3]> = (0..=255u8).map(|c| [c, 255 - c, c / 2]).collect();
+        let depth: Vec<f32> = (0..256).map(|i| 1000.0 + i as f32 * 0.001).collect();
+        let planes = Planes { width: 16, height: 16, rgb: &rgb, depth: Some(&depth), normal: None };
+        let format = OutputFormat::for_path(&half).unwrap().half_float(true).unwrap();
+        assert_eq!(format, OutputFormat::ExrHalf);
+        write(&half, format, &planes).unwrap();
+        write(&full, OutputFormat::Exr, &planes).unwrap();
+        let read = |p: &Path| exr::prelude::read_all_flat_layers_from_file(p).unwrap().layer_data.remove(0);
+        let (h, f) = (read(&half), read(&full));
+        let channel = |l: &exr::prelude::Layer<exr::prelude::AnyChannels<FlatSamples>>, name: &str| -> FlatSamples {
+            let list = &l.channel_data.list;
+            list.iter().find(|c| c.name.to_string() == name).unwrap_or_else(|| panic!("{name}")).sample_data.clone()
+        };
+        for name in ["R", "G", "B"] {
+            let (FlatSamples::F16(hs), FlatSamples::F32(fs)) = (channel(&h, name), channel(&f, name)) else {
+                panic!("{name}: half in the half file, full float in the other");
+            };
+            let want: Vec<f16> = fs.iter().map(|&v| f16::from_f32(v)).collect();
+            assert_eq!(hs, want, "{name}: the nearest half of the linear value");
+        }
+        let FlatSamples::F32(z) = channel(&h, "Z") else { panic!("depth stays full float") };
+        assert_eq!(z, depth, "depth bit for bit");
+        assert!(std::fs::metadata(&half).unwrap().len() < std::fs::metadata(&full).unwrap().len());
+        assert!(OutputFormat::Png.half_float(true).unwrap_err().contains("--exr-half"));
+        assert_eq!(OutputFormat::Png.half_float(false), Ok(OutputFormat::Png));
     }
 }

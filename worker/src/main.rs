@@ -51,10 +51,13 @@ struct RenderArgs {
     #[arg(long, default_value_t = 0)]
     threads: usize,
     /// Output image; the extension picks the format: PNG (.png), JPEG (.jpg, .jpeg), PPM (.ppm),
-    /// BMP (.bmp) or OpenEXR (.exr: linear float, with the AOVs as channels Z, N.X, N.Y, N.Z when
-    /// --aov-dir is given too).
+    /// BMP (.bmp) or OpenEXR (.exr: linear 32-bit float, or 16-bit half float with --exr-half, with
+    /// the AOVs as 32-bit channels Z, N.X, N.Y, N.Z when --aov-dir is given too).
     #[arg(long, default_value = "frame.png")]
     out: PathBuf,
+    /// Write an OpenEXR --out's colour as 16-bit half floats (half the size; the AOVs stay 32-bit).
+    #[arg(long)]
+    exr_half: bool,
     /// Also write depth.pfm (distance to the primary hit, +inf on a miss) and
     /// normal.pfm (shading normal) into this directory.
     #[arg(long)]
@@ -89,6 +92,7 @@ fn run(cli: Cli) -> Result<()> {
                 height: a.scene.height,
                 threads: a.threads,
                 out: a.out,
+                exr_half: a.exr_half,
                 aov_dir: a.aov_dir,
                 mode: a.mode,
                 triangle_test: a.triangle_test,

@@ -20,6 +20,8 @@ pub struct RenderOptions {
     pub threads: usize,
     /// Output image; its extension chooses the format ([`OutputFormat`]).
     pub out: PathBuf,
+    /// OpenEXR colour in half floats ([`OutputFormat::half_float`]).
+    pub exr_half: bool,
     /// Directory for depth.pfm and normal.pfm, if wanted.
     pub aov_dir: Option<PathBuf>,
     /// Trace mode.
@@ -43,7 +45,7 @@ pub fn run(o: &RenderOptions) -> Result<()> {
     if o.spp == 0 {
         bail!("--spp must be at least 1");
     }
-    let format = OutputFormat::for_path(&o.out).map_err(anyhow::Error::msg)?;
+    let format = OutputFormat::for_path(&o.out).and_then(|f| f.half_float(o.exr_half)).map_err(anyhow::Error::msg)?;
     let setup = scene_setup::load_and_prepare(&o.scene)?;
     print!("{}", scene_setup::report(&setup));
     let scene = &setup.scene;
