@@ -29,7 +29,14 @@
 //!   the expected turnaround (the shorter of its holder's and the median over
 //!   recent results) is copied to an idle worker that is faster than every
 //!   holder, at any point of the frame (ahead of pending jobs of newer
-//!   frames), with at most [`QueuePolicy::max_speculative`] copies in flight.
+//!   frames), with at most [`QueuePolicy::max_speculative`] copies in flight;
+//! * stalls found by asking: a worker that holds jobs and has returned
+//!   nothing for [`QueuePolicy::probe_after`] times its usual gap between
+//!   results is sent a liveness probe ([`TileQueue::probe_due`]); while it
+//!   leaves the probe unanswered ([`TileQueue::set_unresponsive`]) every job
+//!   it holds alone is late and it counts as slower than anyone, so a stopped
+//!   process or a dead link is copied around within tens of milliseconds,
+//!   not after a lease or a few turnarounds.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::time::{Duration, Instant};
@@ -127,6 +134,10 @@ pub struct QueuePolicy {
     pub faster_by: f64,
     /// Jobs a worker may hold before it has returned anything.
     pub initial_window: usize,
+    /// A worker holding jobs is probed once it has returned nothing for this
+    /// many times its expected gap between results (the shorter of its own
+    /// moving average and the median over recent results of all workers).
+    pub probe_after: f64,
 }
 
 impl Default for QueuePolicy {
@@ -138,6 +149,7 @@ impl Default for QueuePolicy {
             duplicate_after: 3.0,
             faster_by: 1.5,
             initial_window: 2,
+            probe_after: 2.0,
         }
     }
 }
@@ -193,6 +205,9 @@ pub struct PaceReport {
     pub copies_won: u64,
     /// Its copies finished first by another worker.
     pub copies_lost: u64,
+    /// Liveness probes it left unanswered while holding jobs (stopped,
+    /// swapped out, or its link went dead).
+    pub stalls: u64,
 }
 
 /// One worker's hold on a job.
@@ -233,6 +248,8 @@ struct Pace {
     last_result: Option<Instant>,
     /// Jobs it has earned the right to hold.
     earned: usize,
+    /// Whether it has left a liveness probe unanswered (and said nothing since).
+    unresponsive: bool,
     /// Counters and the last window, for statistics.
     report: PaceReport,
 }
@@ -246,6 +263,7 @@ impl Pace {
             turnaround_s: None,
             last_result: None,
             earned: initial_window.max(1),
+            unresponsive: false,
             report: PaceReport::default(),
         }
     }
@@ -276,8 +294,40 @@ impl Pace {
     }
 }
 
-/// Recent turnarounds kept for the median.
-const TURNAROUND_SAMPLES: usize = 31;
+/// Recent samples kept for a [`RecentMedian`].
+const RECENT_SAMPLES: usize = 31;
+
+/// The median of the last [`RECENT_SAMPLES`] values recorded.
+#[derive(Debug, Default)]
+struct RecentMedian {
+    samples: std::collections::VecDeque<f64>,
+    median: Option<f64>,
+}
+
+impl RecentMedian {
+    fn record(&mut self, v: f64) {
+        if self.samples.len() == RECENT_SAMPLES {
+            self.samples.pop_front();
+        }
+        self.samples.push_back(v);
+        let mut sorted = [0.0; RECENT_SAMPLES];
+        let n = self.samples.len();
+        for (d, s) in sorted.iter_mut().zip(&self.samples) {
+            *d = *s;
+        }
+        sorted[..n].sort_by(f64::total_cmp);
+        self.median = Some(sorted[n / 2]);
+    }
+
+    /// `None` until the first value.
+    fn get(&self) -> Option<f64> {
+        self.median
+    }
+}
+
+/// No probe is sent before a worker has been silent this long, whatever its
+/// pace: below it, a busy host's scheduler alone makes silences.
+const MIN_PROBE_SILENCE_S: f64 = 0.002;
 
 /// The queue of tile jobs over all frames in flight; see the module docs.
 #[derive(Debug)]
@@ -297,9 +347,10 @@ pub struct TileQueue {
     /// Next job id to assign.
     next_job: JobId,
     /// Seconds from lease to accepted result of the last few jobs.
-    turnarounds: std::collections::VecDeque<f64>,
-    /// Their median (`None` until the first result).
-    median_turnaround_s: Option<f64>,
+    turnaround: RecentMedian,
+    /// Seconds between a worker's results (time it held no work left out)
+    /// over the last few results of all workers.
+    gap: RecentMedian,
 }
 
 impl TileQueue {
@@ -313,8 +364,8 @@ impl TileQueue {
             paces: HashMap::new(),
             remaining: BTreeMap::new(),
             next_job: 0,
-            turnarounds: std::collections::VecDeque::with_capacity(TURNAROUND_SAMPLES),
-            median_turnaround_s: None,
+            turnaround: RecentMedian::default(),
+            gap: RecentMedian::default(),
         }
     }
 
@@ -446,11 +497,14 @@ impl TileQueue {
         let before = self.pending.first().map(|id| self.jobs[id].frame_id);
         let mine = self.speed(worker, now);
         let held = self.paces.get(&worker).map(|p| &p.out);
-        let faster = |h: &Hold| match (mine, self.speed(h.worker, now)) {
-            // A holder that never returned anything is slower than anyone.
-            (_, None) => true,
-            (None, Some(_)) => false,
-            (Some(a), Some(b)) => a >= p.faster_by * b,
+        let faster = |h: &Hold| {
+            self.unresponsive(h.worker)
+                || match (mine, self.speed(h.worker, now)) {
+                    // A holder that never returned anything is slower than anyone.
+                    (_, None) => true,
+                    (None, Some(_)) => false,
+                    (Some(a), Some(b)) => a >= p.faster_by * b,
+                }
         };
         self.jobs
             .iter()
@@ -471,11 +525,14 @@ impl TileQueue {
         if j.holders.is_empty() {
             return false;
         }
+        if j.holders.iter().all(|h| self.unresponsive(h.worker)) {
+            return true;
+        }
         let expected = j
             .holders
             .iter()
             .filter_map(|h| self.paces.get(&h.worker).and_then(|p| p.turnaround_s))
-            .chain(self.median_turnaround_s)
+            .chain(self.turnaround.get())
             .min_by(f64::total_cmp);
         now.saturating_duration_since(since).as_secs_f64() >= expected.map_or(0.0, |e| self.policy.duplicate_after * e)
     }
@@ -495,7 +552,10 @@ impl TileQueue {
     /// is accepted (whoever sent it, even a worker whose lease was taken back);
     /// every later one is dropped. Either way it measures `worker`'s pace.
     pub fn complete(&mut self, worker: WorkerId, job_id: JobId, now: Instant) -> Completion {
+        let mut gap_seen = None;
         let sent = self.paces.get_mut(&worker).map(|pace| {
+            // A result is an answer: whatever it left unanswered, it runs.
+            pace.unresponsive = false;
             let full = pace.out.len() >= pace.earned;
             let sent = pace.out.remove(&job_id);
             if let Some((since, _)) = sent {
@@ -503,6 +563,7 @@ impl TileQueue {
                 // this job's lease: time it had nothing to do is not slowness.
                 let start = pace.last_result.map_or(since, |r| r.max(since));
                 let gap = now.saturating_duration_since(start).as_secs_f64();
+                gap_seen = Some(gap);
                 let turnaround = now.saturating_duration_since(since).as_secs_f64();
                 // A plain mean over the first results (so a slow first job,
                 // a cold start, fades fast), then a short memory (1/8 per
@@ -518,6 +579,9 @@ impl TileQueue {
             }
             sent
         });
+        if let Some(g) = gap_seen {
+            self.gap.record(g);
+        }
         let copy = sent.flatten().is_some_and(|(_, copy)| copy);
         let Some(job) = self.jobs.remove(&job_id) else {
             if let Some(set) = self.leases.get_mut(&worker) {
@@ -527,7 +591,7 @@ impl TileQueue {
         };
         self.pending.remove(&job_id);
         if let Some((since, _)) = sent.flatten() {
-            self.record_turnaround(now.saturating_duration_since(since).as_secs_f64());
+            self.turnaround.record(now.saturating_duration_since(since).as_secs_f64());
         }
         if let Some(pace) = self.paces.get_mut(&worker) {
             pace.report.copies_won += copy as u64;
@@ -558,24 +622,47 @@ impl TileQueue {
         Completion::Accepted { frame_id: job.frame_id, tile: job.tile, frame_done }
     }
 
-    /// Adds one accepted job's turnaround to the median's samples.
-    fn record_turnaround(&mut self, s: f64) {
-        if self.turnarounds.len() == TURNAROUND_SAMPLES {
-            self.turnarounds.pop_front();
-        }
-        self.turnarounds.push_back(s);
-        let mut sorted: [f64; TURNAROUND_SAMPLES] = [0.0; TURNAROUND_SAMPLES];
-        let n = self.turnarounds.len();
-        for (d, s) in sorted.iter_mut().zip(&self.turnarounds) {
-            *d = *s;
-        }
-        sorted[..n].sort_by(f64::total_cmp);
-        self.median_turnaround_s = Some(sorted[n / 2]);
-    }
-
     /// The median turnaround of recent accepted jobs, seconds.
     pub fn median_turnaround(&self) -> Option<f64> {
-        self.median_turnaround_s
+        self.turnaround.get()
+    }
+
+    /// Whether `worker` should be asked whether it is alive: it holds jobs,
+    /// is not already known to be silent, and has returned nothing for
+    /// [`QueuePolicy::probe_after`] times its expected gap between results.
+    /// A worker not yet measured goes by the median alone; before any
+    /// result of any worker, nobody is probed.
+    pub fn probe_due(&self, worker: WorkerId, now: Instant) -> bool {
+        let Some(p) = self.paces.get(&worker) else { return false };
+        if p.unresponsive || self.policy.probe_after <= 0.0 {
+            return false;
+        }
+        let Some(oldest) = p.out.values().map(|&(t, _)| t).min() else { return false };
+        let Some(expected) = p.interval_s.into_iter().chain(self.gap.get()).min_by(f64::total_cmp) else {
+            return false;
+        };
+        let since = p.last_result.map_or(oldest, |r| r.max(oldest));
+        let silent = now.saturating_duration_since(since).as_secs_f64();
+        silent >= (self.policy.probe_after * expected).max(MIN_PROBE_SILENCE_S)
+    }
+
+    /// Records that `worker` left a liveness probe unanswered (`true`) or
+    /// said something again (`false`). While it is silent, the jobs only it
+    /// holds are late and it is slower than every other worker, so they are
+    /// copied to the next worker with room. Returns whether this changed
+    /// anything.
+    pub fn set_unresponsive(&mut self, worker: WorkerId, unresponsive: bool) -> bool {
+        let Some(p) = self.paces.get_mut(&worker) else { return false };
+        if p.unresponsive == unresponsive {
+            return false;
+        }
+        p.unresponsive = unresponsive;
+        p.report.stalls += unresponsive as u64;
+        true
+    }
+
+    fn unresponsive(&self, worker: WorkerId) -> bool {
+        self.paces.get(&worker).is_some_and(|p| p.unresponsive)
     }
 
     /// The worker holding the oldest job of the oldest frame in flight, and
@@ -588,7 +675,7 @@ impl TileQueue {
             return None;
         }
         let age = now.saturating_duration_since(job.out_since?);
-        let late = self.median_turnaround_s.map_or(f64::INFINITY, |m| self.policy.duplicate_after.max(1.0) * m);
+        let late = self.turnaround.get().map_or(f64::INFINITY, |m| self.policy.duplicate_after.max(1.0) * m);
         let holder = job.holders.first()?.worker;
         (age.as_secs_f64() > late).then_some((holder, age))
     }
@@ -932,6 +1019,54 @@ mod tests {
         assert_eq!(q.complete(2, last.job_id, late + ms(900)), Completion::Dropped);
         assert_eq!(q.pace_report(1, late).unwrap().copies_won, 1);
         assert_eq!(q.pace_report(2, late).unwrap().outrun, 1);
+    }
+
+    #[test]
+    fn a_silent_worker_is_probed_and_its_job_copied_before_it_is_late() {
+        let ms = Duration::from_millis;
+        let now = t0();
+        let mut q = TileQueue::new(QueuePolicy::default());
+        q.push_frame(0, &tiles_for(64, 64, 32, TileOrder::RowMajor));
+        q.push_frame(1, &tiles_for(64, 64, 32, TileOrder::RowMajor));
+        // Both workers measured at 10 ms a tile.
+        let a = q.next_job(1, now, false).unwrap();
+        let b = q.next_job(2, now, false).unwrap();
+        q.complete(1, a.job_id, now + ms(10));
+        q.complete(2, b.job_id, now + ms(10));
+        let t = now + ms(10);
+        // Worker 1 takes frame 0's third tile and stops; worker 2 finishes the last.
+        let held = q.next_job(1, t, false).unwrap();
+        let other = q.next_job(2, t, false).unwrap();
+        q.complete(2, other.job_id, t + ms(10));
+        assert_eq!((held.frame_id, other.frame_id), (0, 0));
+        assert!(!q.probe_due(1, t + ms(15)), "silent for one and a half gaps: not yet");
+        assert!(q.probe_due(1, t + ms(25)));
+        assert!(!q.probe_due(2, t + ms(25)), "worker 2 holds nothing");
+        // Not late by turnaround yet (3 x 10 ms): worker 2 gets new work, no copy.
+        let next = q.next_job(2, t + ms(25), true).unwrap();
+        assert!(!next.duplicate && next.frame_id == 1);
+        // The probe goes unanswered: the held job is late at once.
+        assert!(q.set_unresponsive(1, true));
+        assert!(!q.set_unresponsive(1, true), "counted once");
+        assert!(!q.probe_due(1, t + ms(30)), "already known silent");
+        assert!(q.copy_due(t + ms(26)));
+        let copy = q.next_job(2, t + ms(26), true).unwrap();
+        assert!(copy.duplicate && copy.job_id == held.job_id);
+        assert!(matches!(q.complete(2, copy.job_id, t + ms(36)), Completion::Accepted { frame_done: true, .. }));
+        // It wakes: its result is dropped and it counts as running again.
+        assert_eq!(q.complete(1, held.job_id, t + ms(200)), Completion::Dropped);
+        assert!(!q.unresponsive(1));
+        assert_eq!(q.pace_report(1, t + ms(200)).unwrap().stalls, 1);
+        // A worker not yet measured goes by the others' gaps.
+        let fresh = q.next_job(3, t + ms(200), false).unwrap();
+        assert_eq!(fresh.frame_id, 1);
+        assert!(!q.probe_due(3, t + ms(210)));
+        assert!(q.probe_due(3, t + ms(230)));
+        // Before any result, nobody is probed.
+        let mut q = TileQueue::new(QueuePolicy::default());
+        q.push_frame(0, &tiles_for(64, 64, 32, TileOrder::RowMajor));
+        q.next_job(1, now, false).unwrap();
+        assert!(!q.probe_due(1, now + ms(5000)));
     }
 
     #[test]

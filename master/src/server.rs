@@ -58,6 +58,13 @@ const GOODBYE_GRACE_STOP: std::time::Duration = std::time::Duration::from_secs(2
 const GOODBYE_GRACE_DROP: std::time::Duration = std::time::Duration::from_millis(500);
 /// Frame records kept after display, for verification jobs of recent frames.
 const KEEP_SHOWN_FRAMES: u64 = 8;
+/// How often a connection holding jobs checks whether its worker is due a
+/// liveness probe, or has left one unanswered.
+const PROBE_TICK: std::time::Duration = std::time::Duration::from_millis(4);
+/// A probe unanswered for this long (or four round trips, if longer) marks
+/// the worker silent: more than a busy host's scheduler delays a running
+/// process's network thread, far less than any lease.
+const PROBE_ANSWER: std::time::Duration = std::time::Duration::from_millis(12);
 /// Verification jobs waiting at most; older ones are dropped.
 const MAX_VERIFY_QUEUE: usize = 64;
 
@@ -778,6 +785,12 @@ async fn connection_loop(
     let mut last_heard = Instant::now();
     // The heartbeat awaiting its echo: sequence number and when it was sent.
     let mut ping: Option<(u64, Instant)> = None;
+    // A liveness probe sent and not answered (any message answers it), and
+    // whether its time ran out (the queue then copies the worker's jobs).
+    let mut probe: Option<Instant> = None;
+    let mut silent = false;
+    let mut probe_tick = tokio::time::interval(PROBE_TICK);
+    probe_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     loop {
         if ready {
             let room = tx.capacity().saturating_sub(SEND_RESERVE);
@@ -802,6 +815,32 @@ async fn connection_loop(
                 ping = Some((seq, Instant::now()));
                 continue;
             }
+            _ = probe_tick.tick(), if ready && !silent && !conn.sent.is_empty() => {
+                let now = Instant::now();
+                match probe {
+                    None => {
+                        if shared.lock().queue.probe_due(id, now) {
+                            seq += 1;
+                            if let Err(end) = queue_msg(tx, MasterMsg::Heartbeat { seq }) {
+                                return end;
+                            }
+                            probe = Some(now);
+                            ping = Some((seq, now));
+                        }
+                    }
+                    Some(sent) => {
+                        let answer = conn.window.round_trip().map_or(PROBE_ANSWER, |r| (4 * r).max(PROBE_ANSWER));
+                        if now - sent > answer {
+                            silent = true;
+                            if shared.lock().queue.set_unresponsive(id, true) {
+                                debug!(worker = id, name, "no answer to a liveness probe in {:?}: its jobs go to others", now - sent);
+                                shared.bump();
+                            }
+                        }
+                    }
+                }
+                continue;
+            }
             r = work.changed() => {
                 if r.is_err() {
                     return ConnEnd::Stopped;
@@ -816,6 +855,9 @@ async fn connection_loop(
             Some(Ok(m)) => m,
         };
         last_heard = Instant::now();
+        if probe.take().is_some() && std::mem::take(&mut silent) {
+            shared.lock().queue.set_unresponsive(id, false);
+        }
         // What the link carried for a result, for the statistics (cheap: no encoding).
         let message_bytes = match &msg {
             WorkerMsg::TileResult(_) | WorkerMsg::TileResultWithAovs(..) => frame_len(&msg).unwrap_or(0),

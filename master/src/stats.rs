@@ -446,6 +446,7 @@ impl Stats {
                     "copies_sent": w.pace.copies_sent,
                     "copies_won": w.pace.copies_won,
                     "copies_lost": w.pace.copies_lost,
+                    "stalls": w.pace.stalls,
                 })
             })
             .collect();
@@ -479,6 +480,7 @@ impl Stats {
             "copies_lost": self.copies_won_lost().1,
             "jobs_taken_back": self.workers.values().map(|w| w.pace.taken_back).sum::<u64>(),
             "jobs_outrun": self.workers.values().map(|w| w.pace.outrun).sum::<u64>(),
+            "stalls": self.workers.values().map(|w| w.pace.stalls).sum::<u64>(),
             "results_dropped": self.results_dropped,
             "verify_checked": self.verify_checked,
             "verify_mismatches": self.verify_mismatches,

@@ -191,6 +191,8 @@ async fn stopped_worker_costs_only_its_share() {
     // The stopped worker's jobs were finished by the fast one's copies...
     assert!(fast["copies_won"].as_u64().unwrap() >= 1, "{s}");
     assert!(slow_stats["jobs_outrun"].as_u64().unwrap() >= 1, "{s}");
+    // ...because its stops were found by liveness probes it left unanswered...
+    assert!(slow_stats["stalls"].as_u64().unwrap() >= 1, "{s}");
     // No lease expired. (`lost_jobs` also counts the jobs a worker still holds
     // when its connection fails, which a stopped worker's can at shutdown.)
     assert_eq!(slow_stats["jobs_taken_back"], 0, "{s}");

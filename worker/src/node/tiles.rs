@@ -1,6 +1,12 @@
 //! Rendering tile jobs on the node's own threads, off the async reactor.
 //!
-//! Each job is spawned onto a rayon pool whose threads each keep a
+//! Jobs wait in one heap per connection and the pool's threads take the
+//! oldest (lowest job id) first, not the first to arrive: job ids grow with
+//! frame and tile order, so a copy of a late job of an older frame, which the
+//! master sends when another worker stalls, is rendered before the newer
+//! frames' jobs already waiting here instead of behind them.
+//!
+//! Each job runs on a rayon pool whose threads each keep a
 //! [`TileScratch`] and the tile's pixel and AOV buffers across jobs. The
 //! finished pixels are encoded (unchanged / lz4 / raw), the AOV planes too
 //! when the frame asks for them (lz4 / raw, never "unchanged"), and the
@@ -17,7 +23,7 @@
 
 use std::cell::RefCell;
 use std::collections::hash_map::Entry;
-use std::collections::HashMap;
+use std::collections::{BinaryHeap, HashMap};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -42,6 +48,11 @@ fn render_tile(
     let rect = rtrt_core::TileRect { x: rect.x, y: rect.y, w: rect.w, h: rect.h };
     let aov = aovs.map(|a| Aov { depth: &mut a.depth, normal: &mut a.normal });
     rtrt_core::render_tile_aov(scene, &frame.camera, &frame.settings, rect, scratch, out, aov);
+}
+
+/// `m`'s contents, even if a panicking render thread poisoned it.
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// What each render thread keeps across tiles and frames, so a job's
@@ -85,16 +96,57 @@ pub struct SessionOut {
     pub previous: Mutex<HashMap<TileRect, Vec<u8>>>,
     /// Jobs received and not yet answered, reported in heartbeats.
     pub in_flight: AtomicU32,
+    /// Jobs received and not yet started, oldest on top.
+    waiting: Mutex<BinaryHeap<WaitingJob>>,
 }
 
 impl SessionOut {
     /// A fresh session sink writing to `tx`.
     pub fn new(tx: UnboundedSender<WorkerMsg>) -> Arc<Self> {
-        Arc::new(SessionOut { tx, previous: Mutex::new(HashMap::new()), in_flight: AtomicU32::new(0) })
+        Arc::new(SessionOut {
+            tx,
+            previous: Mutex::new(HashMap::new()),
+            in_flight: AtomicU32::new(0),
+            waiting: Mutex::new(BinaryHeap::new()),
+        })
     }
 }
 
-/// Renders `rect` of `frame_id` on `pool` and queues the result on `out`.
+/// A job received and not yet started.
+struct WaitingJob {
+    job_id: u64,
+    frame_id: u64,
+    rect: TileRect,
+    scene: Arc<PreparedScene>,
+    frame: Arc<FrameCtx>,
+}
+
+impl std::fmt::Debug for WaitingJob {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "job {} of frame {}", self.job_id, self.frame_id)
+    }
+}
+
+// Ordered so that the lowest job id is the heap's top.
+impl Ord for WaitingJob {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        other.job_id.cmp(&self.job_id)
+    }
+}
+impl PartialOrd for WaitingJob {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl PartialEq for WaitingJob {
+    fn eq(&self, other: &Self) -> bool {
+        self.job_id == other.job_id
+    }
+}
+impl Eq for WaitingJob {}
+
+/// Queues `rect` of `frame_id` for `pool`, which renders the connection's
+/// waiting jobs oldest first, and sends each result on `out`.
 pub fn spawn_job(
     pool: &rayon::ThreadPool,
     scene: Arc<PreparedScene>,
@@ -105,7 +157,12 @@ pub fn spawn_job(
     rect: TileRect,
 ) {
     out.in_flight.fetch_add(1, Ordering::Relaxed);
+    lock(&out.waiting).push(WaitingJob { job_id, frame_id, rect, scene, frame });
+    // One pool task per job; each takes whichever waiting job is oldest then.
     pool.spawn_fifo(move || {
+        let Some(WaitingJob { job_id, frame_id, rect, scene, frame }) = lock(&out.waiting).pop() else {
+            return;
+        };
         if out.tx.is_closed() {
             // The connection is gone; nobody wants these pixels.
             out.in_flight.fetch_sub(1, Ordering::Relaxed);
@@ -149,12 +206,12 @@ fn send_result(
 ) {
     let rgb = px.as_flattened();
     let hash = pixels_hash(rgb);
-    let lock = || out.previous.lock().unwrap_or_else(|e| e.into_inner());
+    let cache = || lock(&out.previous);
     // Compress outside the lock unless the tile is probably unchanged.
-    let probably_unchanged = frame.allow_unchanged && lock().get(&rect).is_some_and(|p| p.as_slice() == rgb);
+    let probably_unchanged = frame.allow_unchanged && cache().get(&rect).is_some_and(|p| p.as_slice() == rgb);
     let packed = (!probably_unchanged).then(|| encode_pixels(rgb, None, false, frame.compression));
     let encode = || packed.unwrap_or_else(|| encode_pixels(rgb, None, false, frame.compression));
-    let mut previous = lock();
+    let mut previous = cache();
     let encoding = match previous.entry(rect) {
         Entry::Occupied(e) if frame.allow_unchanged && e.get().as_slice() == rgb => PixelEncoding::Unchanged,
         Entry::Occupied(mut e) => {
