@@ -150,7 +150,7 @@ async fn out_of_file_descriptors_the_master_pauses_and_recovers() {
         }
     });
     let mut log = Vec::new();
-    let mut next_line = |within: Duration, log: &mut Vec<String>| -> Option<String> {
+    let next_line = |within: Duration, log: &mut Vec<String>| -> Option<String> {
         let line = rx.recv_timeout(within).ok()?;
         log.push(line.clone());
         Some(line)
