@@ -3,7 +3,9 @@
 //! loads the scene once, then prepares it (triangle records and kd-tree)
 //! `passes` times on a pool of `threads` threads (default 1 and 5) and
 //! prints each pass's times, the fastest, and the tree's shape.
-use rtrt_core::{thread_pool, PreparedScene};
+//! `RTRT_KD_BINNED_MIN=N` sets the node size from which the build bins
+//! (`max`: the exact sweep everywhere).
+use rtrt_core::{thread_pool, BuildOptions, PreparedScene};
 use std::time::Instant;
 
 fn main() {
@@ -12,13 +14,17 @@ fn main() {
     let threads: usize = args.get(2).map(|s| s.parse().expect("a thread count")).unwrap_or(1);
     let passes: usize = args.get(3).map(|s| s.parse().expect("a pass count")).unwrap_or(5);
     let desc = rtrt_scenes::load_scene(spec).expect("scene loads").desc;
+    let mut opts = BuildOptions::default();
+    if let Ok(v) = std::env::var("RTRT_KD_BINNED_MIN") {
+        opts.binned_min_tris = if v == "max" { usize::MAX } else { v.parse().expect("RTRT_KD_BINNED_MIN=N|max") };
+    }
     let pool = thread_pool(threads);
     let (mut best_total, mut best_tree) = (f64::INFINITY, f64::INFINITY);
     let mut last = None;
     for pass in 0..passes.max(1) {
         let d = desc.clone();
         let t = Instant::now();
-        let scene = pool.install(|| PreparedScene::build(d)).expect("scene builds");
+        let scene = pool.install(|| PreparedScene::build_with(d, &opts)).expect("scene builds");
         let total = t.elapsed().as_secs_f64() * 1e3;
         let tree = scene.stats().tree.build_ms;
         println!("pass {pass}: {total:.1} ms (tree {tree:.1} ms)");

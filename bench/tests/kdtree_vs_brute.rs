@@ -59,6 +59,38 @@ fn serial_and_parallel_builds_trace_alike() {
     assert_eq!(par.tree.items, ser.tree.items);
 }
 
+/// Every worker of a cluster must build the same tree, whatever its number of
+/// threads: large enough that the binned upper levels bin and partition in
+/// parallel chunks, and that subtrees are stolen by the second thread.
+#[test]
+fn the_tree_does_not_depend_on_the_thread_count() {
+    let desc = common::soup(70_000, 12);
+    let build = |threads: usize| {
+        let d = desc.clone();
+        rtrt_core::thread_pool(threads).install(|| PreparedScene::build(d).unwrap())
+    };
+    let (one, two) = (build(1), build(2));
+    assert_eq!(one.tree.nodes, two.tree.nodes, "the build is deterministic");
+    assert_eq!(one.tree.items, two.tree.items);
+    assert_eq!(one.shading.source_index, two.shading.source_index);
+}
+
+/// The binned upper levels (above `binned_min_tris` references) against
+/// brute force, and against the exact sweep's tree: the binned planes may
+/// cost a little more by the SAH, not much.
+#[test]
+fn binned_upper_levels_match_brute_force_and_the_exact_sweep() {
+    let desc = common::soup(20_000, 13);
+    let binned =
+        PreparedScene::build_with(desc.clone(), &BuildOptions { binned_min_tris: 512, ..Default::default() }).unwrap();
+    let exact =
+        PreparedScene::build_with(desc, &BuildOptions { binned_min_tris: usize::MAX, ..Default::default() }).unwrap();
+    check_scene(&binned, 2000, 14, 200);
+    let (b, e) = (binned.stats().tree.sah_cost, exact.stats().tree.sah_cost);
+    assert!(b < e * 1.05, "binned SAH cost {b}, exact {e}");
+    assert_ne!(binned.tree.nodes, exact.tree.nodes, "the binned levels choose other planes");
+}
+
 #[test]
 fn tree_statistics_are_consistent() {
     let scene = PreparedScene::build(common::soup(3000, 5)).unwrap();

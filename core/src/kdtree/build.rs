@@ -3,7 +3,8 @@
 //! O(N log N)" (2006).
 //!
 //! Each node keeps, per axis, the list of split candidates ("events": where a
-//! triangle's box starts, ends, or lies flat) sorted once at the root. A sweep
+//! triangle's box starts, ends, or lies flat), sorted once where the sweep
+//! begins (see below for the binned levels above it). A sweep
 //! over a sorted list finds the best plane of that axis in one pass; after a
 //! split the lists are partitioned without re-sorting, and only triangles that
 //! straddle the plane are clipped to each child voxel ("perfect splits") and
@@ -12,7 +13,19 @@
 //! intersecting all of its triangles; a depth limit only guards against
 //! pathological input. Subtrees are built in parallel with `rayon::join`.
 //!
-//! Build-time types (`Event`, `BuildNode`) never leave this module: the
+//! Above [`BuildOptions::binned_min_tris`] triangle references a node
+//! instead picks its plane from binned counts (after Shevtsov, Soupikov and
+//! Kapustin, "Highly parallel fast kd-tree construction", 2007): each
+//! reference is a triangle's box clipped to the node, counted into bins over the node's content per
+//! axis; the candidates are the bin boundaries and the two planes that cut
+//! off the empty space around the content, exactly. One pass per node, no
+//! sort; straddlers are clipped as in the sweep. A node below the threshold
+//! sorts its references' events once and is swept exactly from there, so
+//! every leaf is decided by the exact cost. Everything is a function of the
+//! node's input alone (parallel counts are integer sums, parallel chunks are
+//! joined in order): the tree does not depend on the number of threads.
+//!
+//! Build-time types (`Event`, `Ref`, `BuildNode`) never leave this module: the
 //! result is plain arrays ([`KdNode`]s and `u32` item lists).
 
 use super::aabb::Aabb;
@@ -32,6 +45,11 @@ pub struct BuildOptions {
     pub empty_bonus: f32,
     /// Depth limit; `None` = `8 + 1.3 log2 N` (a guard, not the rule).
     pub max_depth: Option<u32>,
+    /// Nodes with at least this many triangle references choose their plane
+    /// among binned candidates (the bin boundaries and the planes that cut
+    /// off empty space); smaller ones by the exact event sweep, which also
+    /// decides every leaf. `usize::MAX`: the exact sweep everywhere.
+    pub binned_min_tris: usize,
     /// Build subtrees on all rayon threads.
     pub parallel: bool,
     /// Number the triangles in the order the leaves reference them
@@ -58,6 +76,7 @@ impl Default for BuildOptions {
             intersect_cost: 20.0,
             empty_bonus: 0.8,
             max_depth: None,
+            binned_min_tris: 4096,
             parallel: true,
             leaf_order: true,
         }
@@ -110,6 +129,10 @@ const TRI_MASK: u32 = (1 << 30) - 1;
 const PARALLEL_MIN_TRIS: usize = 2048;
 /// Nodes with at least this many triangles also sweep and partition their three axes in parallel.
 const PARALLEL_AXES_MIN_TRIS: usize = 32 * 1024;
+/// Bins per axis of a binned node, spread over the extent of its content.
+const BINS: usize = 128;
+/// Binned nodes with at least this many references bin and partition them in parallel chunks.
+const PARALLEL_CHUNK: usize = 32 * 1024;
 
 /// A split candidate on one axis: where a (clipped) triangle box starts, ends
 /// or lies flat. One `u64` whose natural order is the sweep order: the
@@ -143,6 +166,21 @@ impl Event {
     fn with_tri(self, tri: u32) -> Event {
         Event((self.0 & !(TRI_MASK as u64)) | tri as u64)
     }
+}
+
+/// A triangle reference of a binned node: its box clipped to the node's voxel.
+#[derive(Clone, Copy, Debug)]
+struct Ref {
+    bounds: Aabb,
+    tri: u32,
+}
+
+/// The references of one binned node, with the union of their boxes.
+struct BinnedInput {
+    refs: Vec<Ref>,
+    content: Aabb,
+    voxel: Aabb,
+    depth: u32,
 }
 
 enum BuildNode {
@@ -220,9 +258,8 @@ pub fn build_with_progress(
         Share::WHOLE.finish(progress);
         BuildNode::Leaf(Vec::new())
     } else {
-        let events = root_events(tris, opts.parallel);
-        let root = NodeInput { tris: (0..n as u32).collect(), events, voxel: bounds, depth: 0 };
-        build_node(&ctx, root, Share::WHOLE)
+        let refs = root_refs(tris, opts.parallel);
+        build_binned(&ctx, BinnedInput { refs, content: bounds, voxel: bounds, depth: 0 }, Share::WHOLE)
     };
     let mut tree = flatten(root, bounds, opts)?;
     tree.stats.build_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -250,13 +287,28 @@ fn sort_events(list: &mut [Event], parallel: bool) {
     }
 }
 
-fn root_events(tris: &[[Vec3; 3]], parallel: bool) -> [Vec<Event>; 3] {
-    let mut events: [Vec<Event>; 3] = std::array::from_fn(|_| Vec::with_capacity(tris.len() * 2));
-    for (i, t) in tris.iter().enumerate() {
-        push_box_events(&mut events, &Aabb::of_points(t), i as u32);
+fn root_refs(tris: &[[Vec3; 3]], parallel: bool) -> Vec<Ref> {
+    let make = |(i, t): (usize, &[Vec3; 3])| Ref { bounds: Aabb::of_points(t), tri: i as u32 };
+    if parallel && tris.len() >= PARALLEL_CHUNK {
+        use rayon::prelude::*;
+        tris.par_iter().enumerate().map(make).collect()
+    } else {
+        tris.iter().enumerate().map(make).collect()
     }
+}
+
+/// The sweep's input for a node of references: per-axis sorted events over local indices.
+fn sweep_input(input: BinnedInput, parallel: bool) -> NodeInput {
+    let n = input.refs.len();
+    let mut events: [Vec<Event>; 3] = std::array::from_fn(|_| Vec::with_capacity(n * 2));
+    let mut tris = Vec::with_capacity(n);
+    for (i, r) in input.refs.iter().enumerate() {
+        push_box_events(&mut events, &r.bounds, i as u32);
+        tris.push(r.tri);
+    }
+    drop(input.refs);
     let [mut a, mut b, mut c] = events;
-    if parallel {
+    if parallel && n >= PARALLEL_AXES_MIN_TRIS {
         rayon::join(
             || sort_events(&mut a, true),
             || rayon::join(|| sort_events(&mut b, true), || sort_events(&mut c, true)),
@@ -266,7 +318,213 @@ fn root_events(tris: &[[Vec3; 3]], parallel: bool) -> [Vec<Event>; 3] {
         sort_events(&mut b, false);
         sort_events(&mut c, false);
     }
-    [a, b, c]
+    NodeInput { tris, events: [a, b, c], voxel: input.voxel, depth: input.depth }
+}
+
+/// Where a binned node's content starts and ends in each bin, per axis.
+#[derive(Clone)]
+struct Bins {
+    starts: [[u32; BINS]; 3],
+    ends: [[u32; BINS]; 3],
+}
+
+impl Bins {
+    fn new() -> Bins {
+        Bins { starts: [[0; BINS]; 3], ends: [[0; BINS]; 3] }
+    }
+
+    fn add(&mut self, o: &Bins) {
+        for k in 0..3 {
+            for i in 0..BINS {
+                self.starts[k][i] += o.starts[k][i];
+                self.ends[k][i] += o.ends[k][i];
+            }
+        }
+    }
+}
+
+/// Maps a position to its bin over the content's extent on each axis.
+#[derive(Clone, Copy)]
+struct Binning {
+    min: Vec3,
+    scale: Vec3,
+}
+
+impl Binning {
+    fn new(content: &Aabb) -> Binning {
+        let d = content.max - content.min;
+        let scale = Vec3::select(d.cmpgt(Vec3::ZERO), Vec3::splat(BINS as f32) / d, Vec3::ZERO);
+        Binning { min: content.min, scale }
+    }
+
+    fn fill(&self, refs: &[Ref], bins: &mut Bins) {
+        let top = (BINS - 1) as f32;
+        for r in refs {
+            // `as usize` saturates (NaN to 0); the clamp keeps the upper end in the last bin.
+            let lo = ((r.bounds.min - self.min) * self.scale).min(Vec3::splat(top));
+            let hi = ((r.bounds.max - self.min) * self.scale).min(Vec3::splat(top));
+            for k in 0..3 {
+                bins.starts[k][lo[k] as usize] += 1;
+                bins.ends[k][hi[k] as usize] += 1;
+            }
+        }
+    }
+}
+
+/// Builds a node from binned counts, down to nodes small enough for the exact sweep.
+fn build_binned(ctx: &Ctx, input: BinnedInput, share: Share) -> BuildNode {
+    let n = input.refs.len();
+    if n == 0 || input.depth >= ctx.max_depth {
+        share.finish(ctx.progress);
+        return BuildNode::Leaf(input.refs.iter().map(|r| r.tri).collect());
+    }
+    if n < ctx.opts.binned_min_tris.max(2) {
+        return build_node(ctx, sweep_input(input, ctx.opts.parallel), share);
+    }
+    let leaf_cost = ctx.opts.intersect_cost as f64 * n as f64;
+    let split = match binned_split(ctx, &input) {
+        Some(s) if s.cost < leaf_cost => s,
+        // Whether a node is a leaf is the exact sweep's decision.
+        _ => return build_node(ctx, sweep_input(input, ctx.opts.parallel), share),
+    };
+    let (left, right) = partition_refs(ctx, input, split);
+    let (ls, rs, own) = share.split(n, left.refs.len(), right.refs.len());
+    let (l, r) = if ctx.opts.parallel {
+        rayon::join(|| build_binned(ctx, left, ls), || build_binned(ctx, right, rs))
+    } else {
+        (build_binned(ctx, left, ls), build_binned(ctx, right, rs))
+    };
+    own.finish(ctx.progress);
+    BuildNode::Interior { axis: split.axis as u32, split: split.pos, children: Box::new([l, r]) }
+}
+
+/// The cheapest plane of a binned node: the bin boundaries over its
+/// content, and the planes that cut off the empty space around it.
+fn binned_split(ctx: &Ctx, input: &BinnedInput) -> Option<Split> {
+    let n = input.refs.len();
+    let binning = Binning::new(&input.content);
+    let bins = if ctx.opts.parallel && n >= 2 * PARALLEL_CHUNK {
+        use rayon::prelude::*;
+        // Integer counts: the sum is the same in any order.
+        input
+            .refs
+            .par_chunks(PARALLEL_CHUNK)
+            .fold(Bins::new, |mut b, c| {
+                binning.fill(c, &mut b);
+                b
+            })
+            .reduce(Bins::new, |mut a, b| {
+                a.add(&b);
+                a
+            })
+    } else {
+        let mut b = Bins::new();
+        binning.fill(&input.refs, &mut b);
+        b
+    };
+    let v = &input.voxel;
+    let sa = v.surface_area();
+    if sa <= 0.0 {
+        return None;
+    }
+    let (kt, ki, bonus) = (ctx.opts.traversal_cost as f64, ctx.opts.intersect_cost as f64, ctx.opts.empty_bonus as f64);
+    let mut best: Option<Split> = None;
+    for k in 0..3 {
+        let (lo, hi) = (v.min[k], v.max[k]);
+        if !(lo < hi) {
+            continue;
+        }
+        let d = (v.max - v.min).as_dvec3();
+        let (a, b) = (d[(k + 1) % 3], d[(k + 2) % 3]);
+        let (cap, perim) = (a * b, a + b);
+        let mut consider = |p: f32, nl: usize, nr: usize, planar_left: bool| {
+            if !(p > lo && p < hi) {
+                return;
+            }
+            let pl = 2.0 * (cap + (p as f64 - lo as f64) * perim) / sa;
+            let pr = 2.0 * (cap + (hi as f64 - p as f64) * perim) / sa;
+            let lambda = if nl == 0 || nr == 0 { bonus } else { 1.0 };
+            let c = lambda * (kt + ki * (pl * nl as f64 + pr * nr as f64));
+            if best.is_none_or(|b| c < b.cost) {
+                best = Some(Split { axis: k, pos: p, planar_left, cost: c });
+            }
+        };
+        let (cmin, cmax) = (input.content.min[k], input.content.max[k]);
+        // Empty space on either side of the content: exact counts.
+        consider(cmin, 0, n, false);
+        consider(cmax, n, 0, true);
+        if !(cmin < cmax) {
+            continue;
+        }
+        let (mut nl, mut ended) = (0usize, 0usize);
+        let step = (cmax - cmin) / BINS as f32;
+        for i in 1..BINS {
+            nl += bins.starts[k][i - 1] as usize;
+            ended += bins.ends[k][i - 1] as usize;
+            consider(cmin + step * i as f32, nl, n - ended, true);
+        }
+    }
+    best
+}
+
+/// Splits a binned node's references between its children, clipping those that straddle the plane.
+fn partition_refs(ctx: &Ctx, input: BinnedInput, s: Split) -> (BinnedInput, BinnedInput) {
+    let k = s.axis;
+    let mut lvox = input.voxel;
+    lvox.max[k] = s.pos;
+    let mut rvox = input.voxel;
+    rvox.min[k] = s.pos;
+    let part = |refs: &[Ref]| {
+        let (mut l, mut r) = (Vec::new(), Vec::new());
+        let (mut lc, mut rc) = (Aabb::EMPTY, Aabb::EMPTY);
+        for &rf in refs {
+            let (lo, hi) = (rf.bounds.min[k], rf.bounds.max[k]);
+            // The sweep's rules: an end on the plane is left, a start on it
+            // right, a flat box goes where the split says.
+            let (to_left, to_right) = if lo == hi {
+                let left = lo < s.pos || (lo == s.pos && s.planar_left);
+                (left, !left)
+            } else {
+                (lo < s.pos, hi > s.pos)
+            };
+            if to_left && to_right {
+                let tri = &ctx.tris[rf.tri as usize];
+                let (bl, br) = (clipped_bounds(tri, &lvox), clipped_bounds(tri, &rvox));
+                lc = lc.union(bl);
+                rc = rc.union(br);
+                l.push(Ref { bounds: bl, tri: rf.tri });
+                r.push(Ref { bounds: br, tri: rf.tri });
+            } else if to_left {
+                lc = lc.union(rf.bounds);
+                l.push(rf);
+            } else {
+                rc = rc.union(rf.bounds);
+                r.push(rf);
+            }
+        }
+        (l, r, lc, rc)
+    };
+    let n = input.refs.len();
+    let (l, r, lc, rc) = if ctx.opts.parallel && n >= 2 * PARALLEL_CHUNK {
+        use rayon::prelude::*;
+        // Chunks in order, concatenated in order: the same lists on any number of threads.
+        let parts: Vec<_> = input.refs.par_chunks(PARALLEL_CHUNK).map(part).collect();
+        let (nl, nr) = parts.iter().fold((0, 0), |(a, b), p| (a + p.0.len(), b + p.1.len()));
+        let (mut l, mut r) = (Vec::with_capacity(nl), Vec::with_capacity(nr));
+        let (mut lc, mut rc) = (Aabb::EMPTY, Aabb::EMPTY);
+        for p in parts {
+            l.extend_from_slice(&p.0);
+            r.extend_from_slice(&p.1);
+            lc = lc.union(p.2);
+            rc = rc.union(p.3);
+        }
+        (l, r, lc, rc)
+    } else {
+        part(&input.refs)
+    };
+    drop(input.refs);
+    let depth = input.depth + 1;
+    (BinnedInput { refs: l, content: lc, voxel: lvox, depth }, BinnedInput { refs: r, content: rc, voxel: rvox, depth })
 }
 
 fn build_node(ctx: &Ctx, input: NodeInput, share: Share) -> BuildNode {
@@ -320,40 +578,44 @@ fn best_split_on_axis(ctx: &Ctx, input: &NodeInput, k: usize) -> Option<Split> {
     let cap = a * b; // area of the cut face
     let perim = a + b;
     let (kt, ki, bonus) = (ctx.opts.traversal_cost as f64, ctx.opts.intersect_cost as f64, ctx.opts.empty_bonus as f64);
-    let cost = |pl: f64, pr: f64, nl: usize, nr: usize| -> f64 {
-        let lambda = if nl == 0 || nr == 0 { bonus } else { 1.0 };
-        lambda * (kt + ki * (pl * nl as f64 + pr * nr as f64))
-    };
+    // pl = 2 (cap + wl perim) / sa, and likewise pr: the factors once per axis, not per plane.
+    let (c0, c1) = (2.0 * cap / sa, 2.0 * perim / sa);
     let ev = &input.events[k];
     let n = input.tris.len();
     let (mut nl, mut nr) = (0usize, n);
     let mut best: Option<Split> = None;
     let mut i = 0;
     while i < ev.len() {
+        // Events of one position are adjacent (its bits are the key's top half), ends first.
+        let key = ev[i].0 >> 32;
         let p = ev[i].pos();
-        let (mut pe, mut pp, mut ps) = (0, 0, 0);
-        while i < ev.len() && ev[i].pos() == p && ev[i].kind() == END {
-            pe += 1;
+        let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
+        while i < ev.len() && ev[i].0 >> 32 == key {
+            let kind = ev[i].kind();
+            pe += (kind == END) as usize;
+            pp += (kind == PLANAR) as usize;
+            ps += (kind == START) as usize;
             i += 1;
         }
-        while i < ev.len() && ev[i].pos() == p && ev[i].kind() == PLANAR {
-            pp += 1;
-            i += 1;
-        }
-        while i < ev.len() && ev[i].pos() == p && ev[i].kind() == START {
-            ps += 1;
-            i += 1;
-        }
-        let np = pp;
         nr -= pp + pe;
         if p > lo && p < hi {
-            let wl = (p as f64 - lo as f64).max(0.0);
-            let wr = (hi as f64 - p as f64).max(0.0);
-            let pl = 2.0 * (cap + wl * perim) / sa;
-            let pr = 2.0 * (cap + wr * perim) / sa;
-            let c_left = cost(pl, pr, nl + np, nr);
-            let c_right = cost(pl, pr, nl, nr + np);
-            let (c, planar_left) = if c_left <= c_right { (c_left, true) } else { (c_right, false) };
+            let pl = c0 + (p as f64 - lo as f64).max(0.0) * c1;
+            let pr = c0 + (hi as f64 - p as f64).max(0.0) * c1;
+            let cost = |nl: usize, nr: usize| -> f64 {
+                let lambda = if nl == 0 || nr == 0 { bonus } else { 1.0 };
+                lambda * (kt + ki * (pl * nl as f64 + pr * nr as f64))
+            };
+            let c_left = cost(nl + pp, nr);
+            let (c, planar_left) = if pp == 0 {
+                (c_left, true)
+            } else {
+                let c_right = cost(nl, nr + pp);
+                if c_left <= c_right {
+                    (c_left, true)
+                } else {
+                    (c_right, false)
+                }
+            };
             if best.is_none_or(|b| c < b.cost) {
                 best = Some(Split { axis: k, pos: p, planar_left, cost: c });
             }
@@ -419,17 +681,38 @@ fn partition(ctx: &Ctx, input: NodeInput, s: Split) -> (NodeInput, NodeInput) {
         lnew[k].sort_unstable();
         rnew[k].sort_unstable();
     }
+    // One pass per axis: the one-sided events, renumbered, merged with the
+    // children's fresh (sorted) events as they go.
     let split_axis = |k: usize| {
-        let (mut lk, mut rk) = (Vec::with_capacity(2 * left_only), Vec::with_capacity(2 * right_only));
+        let (ln, rn) = (&lnew[k], &rnew[k]);
+        let mut lk = Vec::with_capacity(2 * left_only + ln.len());
+        let mut rk = Vec::with_capacity(2 * right_only + rn.len());
+        let (mut i, mut j) = (0, 0);
         for &e in &input.events[k] {
             let t = e.tri();
             match side[t] {
-                LEFT => lk.push(e.with_tri(left_idx[t])),
-                RIGHT => rk.push(e.with_tri(right_idx[t])),
+                LEFT => {
+                    let e = e.with_tri(left_idx[t]);
+                    while i < ln.len() && ln[i] < e {
+                        lk.push(ln[i]);
+                        i += 1;
+                    }
+                    lk.push(e);
+                }
+                RIGHT => {
+                    let e = e.with_tri(right_idx[t]);
+                    while j < rn.len() && rn[j] < e {
+                        rk.push(rn[j]);
+                        j += 1;
+                    }
+                    rk.push(e);
+                }
                 _ => {}
             }
         }
-        (merge(lk, &lnew[k]), merge(rk, &rnew[k]))
+        lk.extend_from_slice(&ln[i..]);
+        rk.extend_from_slice(&rn[j..]);
+        (lk, rk)
     };
     let [(l0, r0), (l1, r1), (l2, r2)]: [(Vec<Event>, Vec<Event>); 3] =
         if ctx.opts.parallel && n >= PARALLEL_AXES_MIN_TRIS {
@@ -445,26 +728,6 @@ fn partition(ctx: &Ctx, input: NodeInput, s: Split) -> (NodeInput, NodeInput) {
         NodeInput { tris: ltris, events: levents, voxel: lvox, depth },
         NodeInput { tris: rtris, events: revents, voxel: rvox, depth },
     )
-}
-
-fn merge(a: Vec<Event>, b: &[Event]) -> Vec<Event> {
-    if b.is_empty() {
-        return a;
-    }
-    let mut out = Vec::with_capacity(a.len() + b.len());
-    let (mut i, mut j) = (0, 0);
-    while i < a.len() && j < b.len() {
-        if a[i] <= b[j] {
-            out.push(a[i]);
-            i += 1;
-        } else {
-            out.push(b[j]);
-            j += 1;
-        }
-    }
-    out.extend_from_slice(&a[i..]);
-    out.extend_from_slice(&b[j..]);
-    out
 }
 
 /// Bounds of the part of the triangle inside `voxel` (Sutherland-Hodgman in
@@ -484,6 +747,11 @@ fn clipped_bounds(tri: &[Vec3; 3], voxel: &Aabb) -> Aabb {
                 break;
             }
             let inside = |p: &DVec3| if keep_below { p[k] <= bound } else { p[k] >= bound };
+            // A plane the polygon lies wholly inside would copy it unchanged; most
+            // straddlers cross only the split plane.
+            if poly[..n].iter().all(inside) {
+                continue;
+            }
             let mut out = [DVec3::ZERO; 10];
             let mut m = 0;
             for i in 0..n {
