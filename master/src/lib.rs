@@ -1,9 +1,9 @@
 //! `rtrt-master`: the display host of the render cluster.
 //!
-//! What it is: a TCP server ([`server`]) that hands tile jobs from a
-//! [`queue::TileQueue`] to workers that pull them, assembles their results
-//! into whole frames ([`assembler::FrameAssembler`]), shows them
-//! ([`display`]) and counts everything ([`stats`]). The binary adds the
+//! What it is: a TCP server ([`server`], its shared state in [`hub`]) that
+//! hands tile jobs from a [`queue::TileQueue`] to workers that pull them,
+//! assembles their results into whole frames ([`assembler::FrameAssembler`]),
+//! shows them ([`display`]) and counts everything ([`stats`]). The binary adds the
 //! command line ([`config`]) and local worker processes ([`local_workers`]).
 //!
 //! What it is not: it renders nothing itself and never touches the wire
@@ -22,6 +22,7 @@ pub mod camera_path;
 pub mod config;
 pub mod display;
 pub mod gate;
+pub mod hub;
 pub mod hud;
 pub mod local_workers;
 pub mod queue;
@@ -84,7 +85,7 @@ pub async fn run(config: Config, listener: TcpListener, shutdown: CancellationTo
     let finished = CancellationToken::new();
     let stop = CancellationToken::new();
     let (token, channel) = (config.token.clone(), config.channel);
-    let hub = server::Hub::new(config, &scene, finished.clone());
+    let hub = hub::Hub::new(config, &scene, finished.clone());
     let shared = server::Shared::new(hub, scene, token, channel, stop.clone());
     let tracker = TaskTracker::new();
     tracker.spawn(server::accept_loop(listener, shared.clone(), tracker.clone()));
