@@ -107,7 +107,7 @@ impl Direction {
     }
 }
 
-/// The session keys and sequence numbers of one connection.
+/// The keys and sequence numbers of one connection.
 #[derive(Clone)]
 pub struct Channel {
     mode: ChannelMode,

@@ -16,13 +16,13 @@
 //! refuses it (wrong token, wrong version), so a misconfigured node exits
 //! non-zero.
 
+mod config;
 pub mod health;
 pub mod scene_store;
 pub mod tiles;
 pub mod token_file;
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -40,185 +40,9 @@ use tokio_util::codec::Framed;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
 
+pub use config::{NodeArgs, NodeConfig, NodeError};
 use scene_store::{BuiltScene, LoadWatch, LocalLoad};
-use tiles::{FrameCtx, SessionOut};
-
-/// Command-line options of the network node (`rtrt-worker --master HOST:PORT`).
-#[derive(Clone, Debug, clap::Args)]
-pub struct NodeArgs {
-    /// Master to serve, as HOST:PORT (e.g. 127.0.0.1:7878).
-    #[arg(long, value_name = "HOST:PORT")]
-    pub master: Option<String>,
-    /// Render threads [default: all cores].
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Folder holding a copy of the master's scene files; a scene is used from
-    /// here only when its content hash matches the master's.
-    #[arg(long, value_name = "DIR")]
-    pub scenes_dir: Option<PathBuf>,
-    /// Where scene files received from the master are kept, one folder per
-    /// content hash, so a restarted node uploads nothing
-    /// [default: $XDG_CACHE_HOME/rtrt/scenes or ~/.cache/rtrt/scenes].
-    #[arg(long, value_name = "DIR")]
-    pub cache_dir: Option<PathBuf>,
-    /// Shared secret proving this node may serve the master (prefer
-    /// --token-file, or the RTRT_TOKEN environment variable: arguments are
-    /// visible to other users).
-    #[arg(long, env = "RTRT_TOKEN", hide_env_values = true)]
-    pub token: Option<String>,
-    /// File holding the shared secret (one line; a trailing newline is
-    /// ignored), e.g. a Docker secret at /run/secrets/NAME: the token then
-    /// appears in no command line and no environment listing.
-    #[arg(long, value_name = "PATH")]
-    pub token_file: Option<PathBuf>,
-    /// Trace mode to use regardless of what the master asks (single, auto, ...).
-    #[arg(long)]
-    pub mode: Option<TraceMode>,
-    /// Name shown in the master's statistics [default: HOST-PID].
-    #[arg(long)]
-    pub name: Option<String>,
-    /// Seconds to keep trying to reach the master before giving up.
-    #[arg(long, default_value_t = 30.0)]
-    pub retry_for: f64,
-    /// Seconds without any word from the master (heartbeats included) after
-    /// which the connection counts as lost and the node reconnects.
-    #[arg(long, default_value_t = 15.0)]
-    pub master_timeout: f64,
-    /// File rewritten every second while the node is in touch with a master,
-    /// for container health checks (`rtrt-worker health PATH`).
-    #[arg(long, value_name = "PATH")]
-    pub health_file: Option<PathBuf>,
-    /// Also accept a master that asks for an unprotected channel (`rtrt-master
-    /// --channel plain`, for measuring on a trusted link); by default only an
-    /// encrypted or authenticated one is accepted.
-    #[arg(long)]
-    pub allow_plain_channel: bool,
-}
-
-/// Everything [`run`] needs; built from [`NodeArgs`] or by tests.
-#[derive(Clone, Debug)]
-pub struct NodeConfig {
-    /// Master address, HOST:PORT.
-    pub master: String,
-    /// Render threads (at least 1).
-    pub threads: usize,
-    /// Optional local copy of the master's scene root.
-    pub scenes_dir: Option<PathBuf>,
-    /// Scene file cache, one folder per content hash.
-    pub cache_dir: PathBuf,
-    /// Shared secret for the handshake.
-    pub token: String,
-    /// Trace mode forced by the node's operator, overriding the master's.
-    pub mode: Option<TraceMode>,
-    /// Name announced to the master.
-    pub name: String,
-    /// How long to keep trying to (re)connect before concluding the master is gone.
-    pub retry_for: Duration,
-    /// Interval of the node's heartbeats.
-    pub heartbeat: Duration,
-    /// How often a loading node looks at its progress and tells the master
-    /// when it changed.
-    pub progress_every: Duration,
-    /// Silence from the master after which the connection counts as lost.
-    pub master_timeout: Duration,
-    /// Rewritten at each heartbeat while in touch with a master ([`health`]).
-    pub health_file: Option<PathBuf>,
-    /// Whether a master asking for a plain channel is accepted.
-    pub allow_plain_channel: bool,
-}
-
-impl NodeConfig {
-    /// A configuration with defaults for everything but address and token.
-    pub fn new(master: impl Into<String>, token: impl Into<String>) -> Self {
-        NodeConfig {
-            master: master.into(),
-            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
-            scenes_dir: None,
-            cache_dir: scene_store::default_cache_dir(),
-            token: token.into(),
-            mode: None,
-            name: default_name(),
-            retry_for: Duration::from_secs(30),
-            heartbeat: Duration::from_secs(1),
-            progress_every: PROGRESS_EVERY,
-            master_timeout: Duration::from_secs(15),
-            health_file: None,
-            allow_plain_channel: false,
-        }
-    }
-
-    /// Checks and completes `args`.
-    pub fn from_args(args: NodeArgs) -> Result<Self, String> {
-        let master = args.master.ok_or("--master HOST:PORT is required")?;
-        let token = token_file::resolve_token(args.token, args.token_file.as_deref())?
-            .ok_or("no token: pass --token-file PATH, set RTRT_TOKEN or pass --token")?;
-        let mut c = NodeConfig::new(master, token);
-        if let Some(t) = args.threads {
-            c.threads = t.max(1);
-        }
-        c.scenes_dir = args.scenes_dir;
-        if let Some(d) = args.cache_dir {
-            c.cache_dir = d;
-        }
-        c.mode = args.mode;
-        c.allow_plain_channel = args.allow_plain_channel;
-        if let Some(n) = args.name {
-            c.name = n;
-        }
-        if !(args.retry_for.is_finite() && args.retry_for >= 0.0) {
-            return Err("--retry-for must be a non-negative number of seconds".into());
-        }
-        c.retry_for = Duration::from_secs_f64(args.retry_for);
-        if !(args.master_timeout.is_finite() && args.master_timeout > 0.0) {
-            return Err("--master-timeout must be a positive number of seconds".into());
-        }
-        c.master_timeout = Duration::from_secs_f64(args.master_timeout);
-        c.health_file = args.health_file;
-        Ok(c)
-    }
-}
-
-/// `HOST-PID`, unique per process on a machine and stable across reconnects.
-fn default_name() -> String {
-    let host = std::fs::read_to_string("/etc/hostname")
-        .ok()
-        .map(|s| s.trim().to_string())
-        .filter(|s| !s.is_empty())
-        .or_else(|| std::env::var("HOSTNAME").ok())
-        .unwrap_or_else(|| "worker".into());
-    format!("{host}-{}", std::process::id())
-}
-
-/// Why [`run`] failed.
-#[derive(Debug, thiserror::Error)]
-pub enum NodeError {
-    /// The master refused this node; retrying would not help.
-    #[error("rejected by master: {0}")]
-    Rejected(String),
-    /// The master could not be reached or joined within the retry time.
-    #[error("cannot reach or join the master at {master} (tried for {secs:.0} s): {last}")]
-    Unreachable {
-        /// The address tried.
-        master: String,
-        /// Seconds spent trying.
-        secs: f64,
-        /// The last failure.
-        last: String,
-    },
-    /// This node refused the master: it could not prove the token (a wrong
-    /// token here, or not the real master), or asked for a channel this
-    /// node does not accept. Retrying would not help.
-    #[error("refused the master at {master}: {reason}")]
-    RefusedMaster {
-        /// The address connected to.
-        master: String,
-        /// Why.
-        reason: String,
-    },
-    /// Local setup failed (e.g. the render pool could not start).
-    #[error("{0}")]
-    Setup(String),
-}
+use tiles::{ConnOut, FrameCtx};
 
 /// The `rtrt-worker --master HOST:PORT` command: runs the node on its own
 /// runtime until dismissed or Ctrl-C. Errors (a refusal included) carry the
@@ -258,9 +82,9 @@ async fn stop_signal() {
     let _ = tokio::signal::ctrl_c().await;
 }
 
-/// How a session (one connection) ended.
+/// How one connection ended.
 #[derive(Debug)]
-enum SessionEnd {
+enum ConnEnd {
     /// The master said `Shutdown`.
     Dismissed(String),
     /// Our caller asked us to stop.
@@ -269,10 +93,10 @@ enum SessionEnd {
     Lost(Lost),
 }
 
-impl SessionEnd {
+impl ConnEnd {
     /// A connection lost after the handshake.
     fn lost(reason: impl Into<String>) -> Self {
-        SessionEnd::Lost(Lost { reason: reason.into(), served: true })
+        ConnEnd::Lost(Lost { reason: reason.into(), served: true })
     }
 }
 
@@ -306,14 +130,14 @@ pub async fn run(config: NodeConfig, shutdown: CancellationToken) -> Result<(), 
             Err(e) => format!("connect failed ({e})"),
             Ok(stream) => {
                 let _ = stream.set_nodelay(true);
-                match session(&config, &pool, &mut built, stream, &shutdown).await? {
-                    SessionEnd::Dismissed(reason) => {
+                match connection(&config, &pool, &mut built, stream, &shutdown).await? {
+                    ConnEnd::Dismissed(reason) => {
                         info!("master dismissed us: {reason}");
                         return Ok(());
                     }
-                    SessionEnd::Stopped => return Ok(()),
-                    SessionEnd::Lost(why) => {
-                        // A session that got past the handshake restarts the clock and
+                    ConnEnd::Stopped => return Ok(()),
+                    ConnEnd::Lost(why) => {
+                        // A connection that got past the handshake restarts the clock and
                         // the backoff; one that did not counts as a failed attempt.
                         if why.served {
                             served_once = true;
@@ -363,10 +187,6 @@ pub async fn run(config: NodeConfig, shutdown: CancellationToken) -> Result<(), 
 /// How often a worker that cannot reach its master says so.
 const RETRY_REPORT_EVERY: Duration = Duration::from_secs(10);
 
-/// The default of [`NodeConfig::progress_every`]: a few messages a second
-/// at most, enough for a display.
-const PROGRESS_EVERY: Duration = Duration::from_millis(250);
-
 /// Why a connection was lost.
 #[derive(Debug)]
 struct Lost {
@@ -376,7 +196,7 @@ struct Lost {
     served: bool,
 }
 
-/// What a blocking scene task reports back to the session loop.
+/// What a blocking scene task reports back to the connection loop.
 enum SceneOutcome {
     /// Built (from a local copy or received files).
     Built(u32, BuiltScene),
@@ -386,8 +206,8 @@ enum SceneOutcome {
     Failed(u32, String),
 }
 
-/// The scene a session is working with.
-struct SessionScene {
+/// The scene a connection is working with.
+struct ConnScene {
     /// The master's handle for it.
     scene_id: u32,
     /// What to load.
@@ -404,7 +224,7 @@ struct SessionScene {
     said: Option<(LoadStage, Option<u16>)>,
 }
 
-impl SessionScene {
+impl ConnScene {
     /// The load's progress, if it runs and has moved since it was last told.
     fn progress_news(&mut self) -> Option<LoadProgress> {
         let p = self.watch.as_ref()?.progress();
@@ -417,13 +237,13 @@ impl SessionScene {
 }
 
 /// One connection, from handshake to end.
-async fn session(
+async fn connection(
     config: &NodeConfig,
     pool: &Arc<rayon::ThreadPool>,
     built: &mut Option<BuiltScene>,
     mut stream: TcpStream,
     shutdown: &CancellationToken,
-) -> Result<SessionEnd, NodeError> {
+) -> Result<ConnEnd, NodeError> {
     let hello = WorkerHello {
         version: PROTOCOL_VERSION,
         name: config.name.clone(),
@@ -446,7 +266,7 @@ async fn session(
         Err(ProtoError::MasterNotAuthentic(reason)) => {
             return Err(NodeError::RefusedMaster { master: config.master.clone(), reason })
         }
-        Err(e) => return Ok(SessionEnd::Lost(Lost { reason: format!("handshake failed: {e}"), served: false })),
+        Err(e) => return Ok(ConnEnd::Lost(Lost { reason: format!("handshake failed: {e}"), served: false })),
     };
     info!(worker_id, master = %config.master, channel = %channel.mode(), "connected");
     let (mut sink, mut source) = Framed::new(stream, FrameCodec::<MasterMsg, WorkerMsg>::with_channel(channel)).split();
@@ -468,9 +288,9 @@ async fn session(
         }
         Ok::<_, ProtoError>(())
     });
-    let out = SessionOut::new(tx.clone());
+    let out = ConnOut::new(tx.clone());
     let (scene_tx, mut scene_rx) = mpsc::unbounded_channel::<SceneOutcome>();
-    let mut scene: Option<SessionScene> = None;
+    let mut scene: Option<ConnScene> = None;
     let mut frames: BTreeMap<u64, Result<Arc<FrameCtx>, String>> = BTreeMap::new();
     let mut cancelled_upto: Option<u64> = None;
     let mut heartbeat = tokio::time::interval(config.heartbeat);
@@ -483,11 +303,11 @@ async fn session(
         tokio::select! {
             _ = shutdown.cancelled() => {
                 let _ = tx.send(WorkerMsg::Goodbye);
-                break SessionEnd::Stopped;
+                break ConnEnd::Stopped;
             }
             _ = heartbeat.tick() => {
                 if last_heard.elapsed() > config.master_timeout {
-                    break SessionEnd::lost(format!("no word from the master for {:?}", config.master_timeout));
+                    break ConnEnd::lost(format!("no word from the master for {:?}", config.master_timeout));
                 }
                 let jobs_in_flight = out.in_flight.load(Ordering::Relaxed);
                 let _ = tx.send(WorkerMsg::Heartbeat { seq: last_seq, jobs_in_flight });
@@ -496,7 +316,7 @@ async fn session(
                 }
             }
             _ = progress_tick.tick() => {
-                if let Some(p) = scene.as_mut().and_then(SessionScene::progress_news) {
+                if let Some(p) = scene.as_mut().and_then(ConnScene::progress_news) {
                     debug!(stage = p.stage.verb(), permille = ?p.permille, "loading");
                     let _ = tx.send(WorkerMsg::LoadProgress(p));
                 }
@@ -529,8 +349,8 @@ async fn session(
             }
             msg = source.next() => {
                 let msg = match msg {
-                    None => break SessionEnd::lost("the master closed the connection"),
-                    Some(Err(e)) => break SessionEnd::lost(e.to_string()),
+                    None => break ConnEnd::lost("the master closed the connection"),
+                    Some(Err(e)) => break ConnEnd::lost(e.to_string()),
                     Some(Ok(m)) => m,
                 };
                 last_heard = Instant::now();
@@ -542,11 +362,11 @@ async fn session(
                     }
                     MasterMsg::Shutdown { reason } => {
                         let _ = tx.send(WorkerMsg::Goodbye);
-                        break SessionEnd::Dismissed(reason);
+                        break ConnEnd::Dismissed(reason);
                     }
                     MasterMsg::LoadScene { scene_id, spec, bundle, hash } => {
                         frames.clear();
-                        let mut s = SessionScene {
+                        let mut s = ConnScene {
                             scene_id,
                             spec: spec.clone(),
                             hash,
@@ -575,10 +395,10 @@ async fn session(
                     }
                     MasterMsg::SceneFileChunk(chunk) => {
                         let Some(s) = scene.as_mut() else {
-                            break SessionEnd::lost("scene file chunk without a scene");
+                            break ConnEnd::lost("scene file chunk without a scene");
                         };
                         let Some(transfer) = s.transfer.as_mut() else {
-                            break SessionEnd::lost("scene file chunk that was not asked for");
+                            break ConnEnd::lost("scene file chunk that was not asked for");
                         };
                         match transfer.push(chunk) {
                             Ok(None) => {}
@@ -640,18 +460,18 @@ async fn session(
                         cancelled_upto = Some(cancelled_upto.map_or(frame_id, |c| c.max(frame_id)));
                     }
                     other @ (MasterMsg::Challenge { .. } | MasterMsg::Accept { .. } | MasterMsg::Reject { .. }) => {
-                        break SessionEnd::lost(format!("unexpected {} after the handshake", other.kind()));
+                        break ConnEnd::lost(format!("unexpected {} after the handshake", other.kind()));
                     }
                 }
             }
         }
     };
-    debug!("session ended: {end:?}");
+    debug!("connection ended: {end:?}");
     drop(tx);
     drop(out);
     // Let the writer flush a final Goodbye, but never hang on a dead peer.
     match end {
-        SessionEnd::Lost(_) => writer.abort(),
+        ConnEnd::Lost(_) => writer.abort(),
         _ => {
             let _ = tokio::time::timeout(Duration::from_secs(2), writer).await;
         }

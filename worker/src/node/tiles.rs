@@ -89,7 +89,7 @@ pub struct FrameCtx {
 
 /// State of one master connection shared with its render jobs.
 #[derive(Debug)]
-pub struct SessionOut {
+pub struct ConnOut {
     /// Messages to the connection's writer.
     pub tx: UnboundedSender<WorkerMsg>,
     /// Last pixels sent per rect on this connection (the "unchanged" reference).
@@ -100,10 +100,10 @@ pub struct SessionOut {
     waiting: Mutex<BinaryHeap<WaitingJob>>,
 }
 
-impl SessionOut {
-    /// A fresh session sink writing to `tx`.
+impl ConnOut {
+    /// A fresh sink of one connection writing to `tx`.
     pub fn new(tx: UnboundedSender<WorkerMsg>) -> Arc<Self> {
-        Arc::new(SessionOut {
+        Arc::new(ConnOut {
             tx,
             previous: Mutex::new(HashMap::new()),
             in_flight: AtomicU32::new(0),
@@ -151,7 +151,7 @@ pub fn spawn_job(
     pool: &rayon::ThreadPool,
     scene: Arc<PreparedScene>,
     frame: Arc<FrameCtx>,
-    out: Arc<SessionOut>,
+    out: Arc<ConnOut>,
     frame_id: u64,
     job_id: u64,
     rect: TileRect,
@@ -198,7 +198,7 @@ fn send_result(
     px: &[[u8; 3]],
     aovs: Option<TileAovs>,
     frame: &FrameCtx,
-    out: &SessionOut,
+    out: &ConnOut,
     frame_id: u64,
     job_id: u64,
     rect: TileRect,
