@@ -6,7 +6,7 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 /// The path of a workspace binary built in the same profile as this test,
-/// building the workspace's test targets first (a no-op within `cargo test --workspace`).
+/// building the workspace's executables and test targets first.
 pub fn bin(name: &str) -> PathBuf {
     static BUILT: OnceLock<()> = OnceLock::new();
     let exe = std::env::current_exe().expect("the test knows its own path");
@@ -15,12 +15,14 @@ pub fn bin(name: &str) -> PathBuf {
     let path = dir.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
     BUILT.get_or_init(|| {
         let release = dir.file_name().is_some_and(|n| n == "release");
-        // `cargo test --workspace --no-run`, not `cargo build -p ...`: the same
-        // packages and dev-dependencies as the usual test run, so the same
-        // feature set. A narrower build resolves other features and compiles a
-        // second copy of the dependency tree (and its disk) for nothing.
+        // Every package with its test targets, as the usual test run builds
+        // them, so the same feature set: a narrower build (`-p`, or no
+        // tests) resolves other features and compiles a second copy of the
+        // dependency tree for nothing. `--bins` because `cargo test` builds a
+        // package's executables only for that package's own integration
+        // tests, and the worker has none.
         let mut c = Command::new(env!("CARGO"));
-        c.args(["test", "--workspace", "--no-run", "--quiet"]);
+        c.args(["build", "--workspace", "--bins", "--tests", "--quiet"]);
         if release {
             c.arg("--release");
         }
