@@ -12,7 +12,9 @@ use std::time::Instant;
 
 use rtrt_proto::AovPlanes;
 
-use crate::queue::{FrameId, Tile};
+use rtrt_core::TileRect;
+
+use crate::queue::FrameId;
 
 /// A finished frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -38,9 +40,9 @@ pub enum AssembleError {
     UnknownFrame(FrameId),
     /// The tile does not lie inside the image, or the pixel count is wrong,
     /// or its AOVs are missing, unwanted or of the wrong size.
-    BadTile(Tile),
+    BadTile(TileRect),
     /// The tile was already filled for this frame.
-    AlreadyFilled(Tile),
+    AlreadyFilled(TileRect),
 }
 
 impl std::fmt::Display for AssembleError {
@@ -67,7 +69,7 @@ struct Partial {
     /// Tiles still missing.
     missing: usize,
     /// Tiles already filled (guards against double fills).
-    filled: HashSet<Tile>,
+    filled: HashSet<TileRect>,
     /// When the frame was begun, for latency statistics.
     started: Instant,
 }
@@ -113,7 +115,7 @@ impl FrameAssembler {
     pub fn insert(
         &mut self,
         id: FrameId,
-        tile: Tile,
+        tile: TileRect,
         rgb: &[u8],
         aovs: Option<&AovPlanes>,
     ) -> Result<(), AssembleError> {
@@ -172,7 +174,7 @@ mod tests {
     use super::*;
     use crate::queue::{tiles_for, TileOrder};
 
-    fn tile_pixels(t: Tile, v: u8) -> Vec<u8> {
+    fn tile_pixels(t: TileRect, v: u8) -> Vec<u8> {
         (0..t.pixels()).flat_map(|i| [v, (t.x + (i as u32 % t.w)) as u8, (t.y + i as u32 / t.w) as u8]).collect()
     }
 
@@ -209,9 +211,9 @@ mod tests {
     fn refuses_bad_late_and_double_tiles() {
         let now = Instant::now();
         let mut a = FrameAssembler::new(32, 32, 0);
-        let t = Tile { x: 0, y: 0, w: 32, h: 32 };
+        let t = TileRect { x: 0, y: 0, w: 32, h: 32 };
         a.begin(0, 1, false, now);
-        let bad = Tile { x: 16, y: 0, w: 32, h: 32 };
+        let bad = TileRect { x: 16, y: 0, w: 32, h: 32 };
         assert_eq!(a.insert(0, bad, &tile_pixels(bad, 0), None), Err(AssembleError::BadTile(bad)));
         assert_eq!(a.insert(0, t, &[0; 9], None), Err(AssembleError::BadTile(t)));
         assert_eq!(a.insert(7, t, &tile_pixels(t, 0), None), Err(AssembleError::UnknownFrame(7)));
@@ -231,7 +233,7 @@ mod tests {
         let mut a = FrameAssembler::new(40, 20, 0);
         a.begin(0, tiles.len(), true, now);
         let t = tiles[0];
-        let planes = |t: Tile| AovPlanes {
+        let planes = |t: TileRect| AovPlanes {
             depth: (0..t.pixels()).map(|i| (t.x + (i as u32 % t.w)) as f32 + 0.5).collect(),
             normal: (0..t.pixels()).map(|i| [0.0, (t.y + i as u32 / t.w) as f32, -1.0]).collect(),
         };

@@ -6,15 +6,16 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
 use std::time::Instant;
 
-use rtrt_core::{Accumulator, CameraDesc};
-use rtrt_proto::{AovPlanes, CameraMsg, FrameStart, MasterMsg, RenderSettingsMsg, TileRect};
+use rtrt_core::{Accumulator, CameraDesc, RenderSettings, TileRect};
+use rtrt_proto::{AovPlanes, FrameStart, MasterMsg};
+use rtrt_worker::wire;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, warn};
 
 use crate::assembler::FrameAssembler;
 use crate::camera_path::CameraPath;
 use crate::config::{CameraChoice, Config, ShownFrame};
-use crate::queue::{tiles_for, Completion, FrameId, JobId, Tile, TileQueue, WorkerId};
+use crate::queue::{tiles_for, Completion, FrameId, JobId, TileQueue, WorkerId};
 use crate::scene::ServedScene;
 use crate::stats::{HoldingBack, Stats};
 use crate::window::JobWindow;
@@ -28,18 +29,13 @@ const KEEP_SHOWN_FRAMES: u64 = 8;
 /// Verification jobs waiting at most; older ones are dropped.
 const MAX_VERIFY_QUEUE: usize = 64;
 
-/// Converts the master's tile to the wire's rect.
-pub(crate) fn to_rect(t: Tile) -> TileRect {
-    TileRect { x: t.x, y: t.y, w: t.w, h: t.h }
-}
-
 /// A tile to re-render on another worker and compare.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct VerifyJob {
     /// Frame of the tile.
     frame_id: FrameId,
     /// The tile.
-    tile: Tile,
+    tile: TileRect,
     /// Hash of the accepted pixels.
     hash: u64,
     /// Worker whose result was accepted (the check must come from another).
@@ -71,7 +67,7 @@ pub(crate) struct Hub {
     /// Where frame cameras come from.
     path: CameraPath,
     /// The tiles of every frame, in queue order.
-    tiles: Vec<Tile>,
+    tiles: Vec<TileRect>,
     /// Jobs and leases.
     pub(crate) queue: TileQueue,
     /// Frames being filled.
@@ -198,20 +194,16 @@ impl Hub {
             let start = FrameStart {
                 frame_id: id,
                 scene_id: SCENE_ID,
-                camera: CameraMsg {
-                    eye: camera.eye.into(),
-                    look_at: camera.look_at.into(),
-                    up: camera.up.into(),
-                    fov_y_deg: camera.fov_y_deg,
-                },
-                settings: RenderSettingsMsg {
+                camera: wire::camera_to_wire(&camera),
+                settings: wire::settings_to_wire(&RenderSettings {
                     width: self.cfg.width,
                     height: self.cfg.height,
                     max_depth: self.cfg.max_depth,
                     tile_size: self.cfg.tile_size,
-                    mode: self.cfg.mode.to_string(),
-                    triangle_test: self.cfg.triangle_test.name().to_string(),
-                },
+                    mode: self.cfg.mode,
+                    triangle_test: self.cfg.triangle_test,
+                    ..RenderSettings::default()
+                }),
                 compression: self.cfg.compression,
                 allow_unchanged: self.cfg.allow_unchanged,
                 aovs: self.wants_aovs(),
@@ -258,7 +250,7 @@ impl Hub {
                 out.push(MasterMsg::FrameStart(record.start.clone()));
             }
             conn.sent.insert(job_id, (frame_id, tile, kind));
-            out.push(MasterMsg::TileJob { frame_id, job_id, rect: to_rect(tile) });
+            out.push(MasterMsg::TileJob { frame_id, job_id, rect: wire::rect_to_wire(tile) });
         }
         out
     }
@@ -430,5 +422,5 @@ pub(crate) struct ConnJobs {
     /// Frames it has been told about.
     pub(crate) announced: BTreeSet<FrameId>,
     /// Jobs sent and not answered: frame, tile, and what the result is for.
-    pub(crate) sent: HashMap<JobId, (FrameId, Tile, SentKind)>,
+    pub(crate) sent: HashMap<JobId, (FrameId, TileRect, SentKind)>,
 }

@@ -32,7 +32,7 @@ use tokio_util::task::TaskTracker;
 use tracing::{debug, info, warn};
 
 use crate::gate::{accept_error_pause, Gate, Pass};
-use crate::hub::{to_rect, ConnJobs, Hub, SentKind, SCENE_ID};
+use crate::hub::{ConnJobs, Hub, SentKind, SCENE_ID};
 use crate::queue::WorkerId;
 use crate::scene::ServedScene;
 use crate::stats::{LoadNote, ResultBytes};
@@ -521,7 +521,7 @@ fn take_result(
     let Some((frame_id, tile, kind)) = conn.sent.remove(&r.job_id) else {
         return Err(ConnEnd::Failed(format!("result for job {} it was never sent", r.job_id)));
     };
-    if r.frame_id != frame_id || r.rect != to_rect(tile) {
+    if r.frame_id != frame_id || r.rect != rtrt_worker::wire::rect_to_wire(tile) {
         return Err(ConnEnd::Failed(format!("result for job {} names the wrong frame or rect", r.job_id)));
     }
     if aovs.is_some() != conn.aovs {

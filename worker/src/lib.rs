@@ -11,5 +11,6 @@ pub mod node;
 pub mod pfm;
 pub mod render_cmd;
 pub mod scene_setup;
+pub mod wire;
 
 pub use rtrt_scenes::image_size;

@@ -28,7 +28,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use futures::{SinkExt, StreamExt};
-use rtrt_core::{Camera, CameraDesc, RenderSettings, TraceMode, TriangleTestKind};
+use rtrt_core::{Camera, TraceMode};
 use rtrt_proto::{
     client_handshake_with, ChannelMode, ContentHash, FrameCodec, FrameStart, LoadProgress, LoadStage, MasterMsg,
     ProtoError, SceneFileAssembler, SceneRef, WorkerHello, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT, MAX_SCENE_BYTES,
@@ -481,34 +481,11 @@ async fn connection(
 
 /// Turns a `FrameStart` into what render jobs need, applying the node's mode override.
 fn frame_ctx(fs: &FrameStart, forced: Option<TraceMode>) -> Result<Arc<FrameCtx>, String> {
-    let s = &fs.settings;
-    let mode = match forced {
-        Some(m) => m,
-        None => s.mode.parse::<TraceMode>().unwrap_or_else(|e| {
-            warn!("{e}; using auto");
-            TraceMode::Auto
-        }),
-    };
-    // Unlike the mode, the test changes pixels: a test this node does not
-    // know fails the frame's jobs rather than render something else.
-    let triangle_test = if s.triangle_test.is_empty() {
-        TriangleTestKind::default()
-    } else {
-        s.triangle_test.parse::<TriangleTestKind>()?
-    };
-    let settings = RenderSettings {
-        width: s.width,
-        height: s.height,
-        max_depth: s.max_depth,
-        tile_size: s.tile_size,
-        mode,
-        triangle_test,
-        // Everything else (e.g. forced work for benchmarks) stays at its default.
-        ..RenderSettings::default()
-    };
-    let c = &fs.camera;
-    let desc = CameraDesc { eye: c.eye.into(), look_at: c.look_at.into(), up: c.up.into(), fov_y_deg: c.fov_y_deg };
-    let camera = Camera::new(&desc, s.width, s.height)
+    // A test this node does not know fails the frame's jobs rather than
+    // render something else; an unknown mode becomes auto.
+    let settings = crate::wire::settings_from_wire(&fs.settings, forced)?;
+    let desc = crate::wire::camera_from_wire(&fs.camera);
+    let camera = Camera::new(&desc, settings.width, settings.height)
         .map_err(|e| format!("bad camera for frame {}: {e}", fs.frame_id))?
         .with_sample(fs.sample);
     Ok(Arc::new(FrameCtx {

@@ -45,7 +45,7 @@ fn render_tile(
     out: &mut [[u8; 3]],
     aovs: Option<&mut AovPlanes>,
 ) {
-    let rect = rtrt_core::TileRect { x: rect.x, y: rect.y, w: rect.w, h: rect.h };
+    let rect = crate::wire::rect_from_wire(rect);
     let aov = aovs.map(|a| Aov { depth: &mut a.depth, normal: &mut a.normal });
     rtrt_core::render_tile_aov(scene, &frame.camera, &frame.settings, rect, scratch, out, aov);
 }
