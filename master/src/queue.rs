@@ -161,32 +161,6 @@ pub enum Completion {
     Dropped,
 }
 
-/// What the queue knows of one worker's pace and faults, for statistics.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct PaceReport {
-    /// Measured tiles per second through its link (`None` before its first result).
-    pub tiles_per_s: Option<f64>,
-    /// The window it was last given while jobs were pending (jobs it may hold at once).
-    pub window: usize,
-    /// Jobs it holds now (answered or not by others).
-    pub holding: usize,
-    /// Results it returned (accepted or dropped).
-    pub results: u64,
-    /// Its leases that expired (the job went back to the queue).
-    pub taken_back: u64,
-    /// Jobs it held that another worker's result finished first.
-    pub outrun: u64,
-    /// Speculative copies it was given.
-    pub copies_sent: u64,
-    /// Its copies whose result came first.
-    pub copies_won: u64,
-    /// Its copies finished first by another worker.
-    pub copies_lost: u64,
-    /// Liveness probes it left unanswered while holding jobs (stopped,
-    /// swapped out, or its link went dead).
-    pub stalls: u64,
-}
-
 /// One worker's hold on a job.
 #[derive(Clone, Copy, Debug)]
 struct Hold {
@@ -209,97 +183,6 @@ struct Job {
     holders: Vec<Hold>,
     /// When it left the pending set (while anyone holds it).
     out_since: Option<Instant>,
-}
-
-/// How fast one worker returns results; see the module docs.
-#[derive(Debug)]
-struct Pace {
-    /// Jobs it was sent and has not answered, with when and whether as a
-    /// copy (expired and outrun ones included: it may still answer them).
-    out: BTreeMap<JobId, (Instant, bool)>,
-    /// Moving average of the seconds between its results while it held work.
-    interval_s: Option<f64>,
-    /// Moving average of its jobs' seconds from lease to result.
-    turnaround_s: Option<f64>,
-    /// When its last result came.
-    last_result: Option<Instant>,
-    /// Jobs it has earned the right to hold.
-    earned: usize,
-    /// Whether it has left a liveness probe unanswered (and said nothing since).
-    unresponsive: bool,
-    /// Counters and the last window, for statistics.
-    report: PaceReport,
-}
-
-impl Pace {
-    /// A worker that has not returned anything yet.
-    fn new(initial_window: usize) -> Self {
-        Pace {
-            out: BTreeMap::new(),
-            interval_s: None,
-            turnaround_s: None,
-            last_result: None,
-            earned: initial_window.max(1),
-            unresponsive: false,
-            report: PaceReport::default(),
-        }
-    }
-
-    /// Measured tiles per second at `now`: the moving average of the
-    /// interval between results, or the time since it last made progress
-    /// while holding work if that is longer (a worker that just stopped is
-    /// slow now, not after its next result).
-    fn speed(&self, now: Instant) -> Option<f64> {
-        let ema = self.interval_s?;
-        let stalled = self.out.values().map(|&(t, _)| t).min().map_or(0.0, |oldest| {
-            let since = self.last_result.map_or(oldest, |r| r.max(oldest));
-            now.saturating_duration_since(since).as_secs_f64()
-        });
-        Some(1.0 / ema.max(stalled).max(1e-6))
-    }
-}
-
-impl Pace {
-    /// The speed its share is computed from: the measured one, or for a
-    /// worker without a measurement `typical`, at most one job per the
-    /// time it has held its oldest.
-    fn share_speed(&self, now: Instant, typical: f64) -> f64 {
-        self.speed(now).unwrap_or_else(|| match self.out.values().map(|&(t, _)| t).min() {
-            Some(oldest) => typical.min(1.0 / now.saturating_duration_since(oldest).as_secs_f64().max(1e-6)),
-            None => typical,
-        })
-    }
-}
-
-/// Recent samples kept for a [`RecentMedian`].
-const RECENT_SAMPLES: usize = 31;
-
-/// The median of the last [`RECENT_SAMPLES`] values recorded.
-#[derive(Debug, Default)]
-struct RecentMedian {
-    samples: std::collections::VecDeque<f64>,
-    median: Option<f64>,
-}
-
-impl RecentMedian {
-    fn record(&mut self, v: f64) {
-        if self.samples.len() == RECENT_SAMPLES {
-            self.samples.pop_front();
-        }
-        self.samples.push_back(v);
-        let mut sorted = [0.0; RECENT_SAMPLES];
-        let n = self.samples.len();
-        for (d, s) in sorted.iter_mut().zip(&self.samples) {
-            *d = *s;
-        }
-        sorted[..n].sort_by(f64::total_cmp);
-        self.median = Some(sorted[n / 2]);
-    }
-
-    /// `None` until the first value.
-    fn get(&self) -> Option<f64> {
-        self.median
-    }
 }
 
 /// No probe is sent before a worker has been silent this long, whatever its
@@ -727,5 +610,9 @@ impl TileQueue {
     }
 }
 
+mod pace;
 #[cfg(test)]
 mod tests;
+
+pub use pace::PaceReport;
+use pace::{Pace, RecentMedian};
