@@ -113,7 +113,7 @@ services:
               "--lease-ms=1500", "--worker-timeout-ms=3000",
               "--stats-json=/out/stats.json", "--out=/out/last.png", "--health-file=/tmp/healthy"]
     environment:
-      RUST_LOG: info,rtrt_master::server=debug
+      RUST_LOG: info,rtrt_master::hub=debug
   worker:
     command: ["--master=master:7878", "--token-file=/run/secrets/rtrt_token", "--threads=1",
               "--cache-dir=/cache", "--health-file=/tmp/healthy", "--master-timeout=3", "--retry-for=120"]
