@@ -345,11 +345,7 @@ impl TileQueue {
     /// older than any pending job's, with room for one more copy.
     fn late_job_for(&self, worker: WorkerId, now: Instant) -> Option<JobId> {
         let p = &self.policy;
-        if p.max_speculative == 0 || p.max_copies < 2 {
-            return None;
-        }
-        let copies: usize = self.jobs.values().map(|j| j.holders.len().saturating_sub(1)).sum();
-        if copies >= p.max_speculative {
+        if !self.room_for_a_copy() {
             return None;
         }
         // Pending jobs of the same frame go first: copying is for frames
@@ -400,12 +396,16 @@ impl TileQueue {
     /// Whether some job is late and another copy may go out: an idle worker
     /// faster than its holders should be offered work now.
     pub fn copy_due(&self, now: Instant) -> bool {
+        self.room_for_a_copy()
+            && self.jobs.values().any(|j| j.holders.len() < self.policy.max_copies && self.is_late(j, now))
+    }
+
+    /// Whether the policy allows copies and fewer than
+    /// [`QueuePolicy::max_speculative`] are out.
+    fn room_for_a_copy(&self) -> bool {
         let p = &self.policy;
-        if p.max_speculative == 0 || p.max_copies < 2 {
-            return false;
-        }
         let copies: usize = self.jobs.values().map(|j| j.holders.len().saturating_sub(1)).sum();
-        copies < p.max_speculative && self.jobs.values().any(|j| j.holders.len() < p.max_copies && self.is_late(j, now))
+        p.max_copies >= 2 && copies < p.max_speculative
     }
 
     /// Records a result from `worker` for `job_id`. The first result for a job
@@ -497,12 +497,10 @@ impl TileQueue {
         if p.unresponsive || self.policy.probe_after <= 0.0 {
             return false;
         }
-        let Some(oldest) = p.out.values().map(|&(t, _)| t).min() else { return false };
+        let Some(silent) = p.silent_for(now) else { return false };
         let Some(expected) = p.interval_s.into_iter().chain(self.gap.get()).min_by(f64::total_cmp) else {
             return false;
         };
-        let since = p.last_result.map_or(oldest, |r| r.max(oldest));
-        let silent = now.saturating_duration_since(since).as_secs_f64();
         silent >= (self.policy.probe_after * expected).max(MIN_PROBE_SILENCE_S)
     }
 

@@ -66,26 +66,34 @@ impl Pace {
         }
     }
 
+    /// When its oldest unanswered job was sent (`None`: it holds nothing).
+    fn oldest_out(&self) -> Option<Instant> {
+        self.out.values().map(|&(t, _)| t).min()
+    }
+
+    /// Seconds since it last made progress while holding work: since its
+    /// last result or its oldest job's lease, whichever is later (`None`:
+    /// it holds nothing, so silence says nothing).
+    pub(super) fn silent_for(&self, now: Instant) -> Option<f64> {
+        let oldest = self.oldest_out()?;
+        let since = self.last_result.map_or(oldest, |r| r.max(oldest));
+        Some(now.saturating_duration_since(since).as_secs_f64())
+    }
+
     /// Measured tiles per second at `now`: the moving average of the
-    /// interval between results, or the time since it last made progress
-    /// while holding work if that is longer (a worker that just stopped is
-    /// slow now, not after its next result).
+    /// interval between results, or its silence while holding work if that
+    /// is longer (a worker that just stopped is slow now, not after its
+    /// next result).
     pub(super) fn speed(&self, now: Instant) -> Option<f64> {
         let ema = self.interval_s?;
-        let stalled = self.out.values().map(|&(t, _)| t).min().map_or(0.0, |oldest| {
-            let since = self.last_result.map_or(oldest, |r| r.max(oldest));
-            now.saturating_duration_since(since).as_secs_f64()
-        });
-        Some(1.0 / ema.max(stalled).max(1e-6))
+        Some(1.0 / ema.max(self.silent_for(now).unwrap_or(0.0)).max(1e-6))
     }
-}
 
-impl Pace {
     /// The speed its share is computed from: the measured one, or for a
     /// worker without a measurement `typical`, at most one job per the
     /// time it has held its oldest.
     pub(super) fn share_speed(&self, now: Instant, typical: f64) -> f64 {
-        self.speed(now).unwrap_or_else(|| match self.out.values().map(|&(t, _)| t).min() {
+        self.speed(now).unwrap_or_else(|| match self.oldest_out() {
             Some(oldest) => typical.min(1.0 / now.saturating_duration_since(oldest).as_secs_f64().max(1e-6)),
             None => typical,
         })
