@@ -1,6 +1,6 @@
 //! The kd-tree: the acceleration layer, above geometry.
 //!
-//! What it is: 8-byte nodes (`node.rs`), the SAH build (`build.rs`, with the
+//! What it is: 8-byte nodes (`node.rs`), the SAH build (`build/`, with the
 //! leaf-order triangle numbering of `order.rs` and the progress counter of
 //! `progress.rs`), and the walks that find a
 //! ray's nearest hit or any blocker: single rays (`traverse.rs`), packets of

@@ -1,0 +1,144 @@
+//! Surface-area-heuristic kd-tree build in O(N log N), after Wald and Havran,
+//! "On building fast kd-trees for ray tracing, and on doing that in
+//! O(N log N)" (2006).
+//!
+//! Each node keeps, per axis, the list of split candidates ("events": where a
+//! triangle's box starts, ends, or lies flat), sorted once where the sweep
+//! begins (see below for the binned levels above it). A sweep
+//! over a sorted list finds the best plane of that axis in one pass; after a
+//! split the lists are partitioned without re-sorting, and only triangles that
+//! straddle the plane are clipped to each child voxel ("perfect splits") and
+//! get fresh events, which are sorted (few) and merged in. Termination is the
+//! cost model: a node becomes a leaf when no split is cheaper than
+//! intersecting all of its triangles; a depth limit only guards against
+//! pathological input. Subtrees are built in parallel with `rayon::join`.
+//!
+//! Above [`BuildOptions::binned_min_tris`] triangle references a node
+//! instead picks its plane from binned counts (after Shevtsov, Soupikov and
+//! Kapustin, "Highly parallel fast kd-tree construction", 2007): each
+//! reference is a triangle's box clipped to the node, counted into bins over the node's content per
+//! axis; the candidates are the bin boundaries and the two planes that cut
+//! off the empty space around the content, exactly. One pass per node, no
+//! sort; straddlers are clipped as in the sweep. A node below the threshold
+//! sorts its references' events once and is swept exactly from there, so
+//! every leaf is decided by the exact cost. Everything is a function of the
+//! node's input alone (parallel counts are integer sums, parallel chunks are
+//! joined in order): the tree does not depend on the number of threads.
+//!
+//! Build-time types (`Event`, `Ref`, `BuildNode`) never leave this module: the
+//! result is plain arrays ([`KdNode`](super::KdNode)s and `u32` item lists).
+//!
+//! The files, bottom to top, each using only those below it: `options.rs`
+//! (the cost model a caller chooses), `types.rs` (what the stages share:
+//! context, events, references, node inputs, splits, the build tree),
+//! `clip.rs` (a triangle clipped to a voxel), `sweep.rs` (the exact event
+//! sweep and its partition) and `binned.rs` (the binned choice and its
+//! partition), `tree.rs` (the built arrays and their statistics); this file
+//! is the driver, which decides per node which stage runs and recurses.
+
+mod binned;
+mod clip;
+mod options;
+mod sweep;
+mod tree;
+mod types;
+
+pub use options::BuildOptions;
+pub use tree::{BuildError, KdTree, TreeStats};
+
+use super::aabb::Aabb;
+use super::progress::{BuildProgress, Share};
+use glam::Vec3;
+use std::time::Instant;
+use tree::flatten;
+use types::{BinnedInput, BuildNode, Ctx, NodeInput, TRI_MASK};
+
+/// Nodes with fewer triangles are built on the current thread.
+const PARALLEL_MIN_TRIS: usize = 2048;
+
+/// Builds the tree over triangles given by their corners. Triangles must be
+/// non-degenerate and finite (see the prepared scene); their index in
+/// `tris` is the index stored in leaves.
+pub fn build(tris: &[[Vec3; 3]], opts: &BuildOptions) -> Result<KdTree, BuildError> {
+    build_with_progress(tris, opts, None)
+}
+
+/// As [`build`], adding the finished part of the build to `progress` as it
+/// goes (see [`BuildProgress`]); the tree is the same.
+pub fn build_with_progress(
+    tris: &[[Vec3; 3]],
+    opts: &BuildOptions,
+    progress: Option<&BuildProgress>,
+) -> Result<KdTree, BuildError> {
+    let start = Instant::now();
+    if tris.len() >= TRI_MASK as usize {
+        return Err(BuildError::TooManyTriangles(tris.len()));
+    }
+    let bounds = tris.iter().fold(Aabb::EMPTY, |b, t| b.union(Aabb::of_points(t)));
+    let n = tris.len();
+    let max_depth = opts.max_depth.unwrap_or_else(|| (8.0 + 1.3 * (n.max(1) as f64).log2()).round() as u32).min(60);
+    let ctx = Ctx { tris, opts: *opts, max_depth, progress };
+    let root = if n == 0 {
+        Share::WHOLE.finish(progress);
+        BuildNode::Leaf(Vec::new())
+    } else {
+        let refs = binned::root_refs(tris, opts.parallel);
+        build_binned(&ctx, BinnedInput { refs, content: bounds, voxel: bounds, depth: 0 }, Share::WHOLE)
+    };
+    let mut tree = flatten(root, bounds, opts)?;
+    tree.stats.build_ms = start.elapsed().as_secs_f64() * 1e3;
+    Ok(tree)
+}
+
+/// Builds a node from binned counts, down to nodes small enough for the exact sweep.
+fn build_binned(ctx: &Ctx, input: BinnedInput, share: Share) -> BuildNode {
+    let n = input.refs.len();
+    if n == 0 || input.depth >= ctx.max_depth {
+        share.finish(ctx.progress);
+        return BuildNode::Leaf(input.refs.iter().map(|r| r.tri).collect());
+    }
+    if n < ctx.opts.binned_min_tris.max(2) {
+        return build_node(ctx, sweep::input(input, ctx.opts.parallel), share);
+    }
+    let leaf_cost = ctx.opts.intersect_cost as f64 * n as f64;
+    let split = match binned::best_split(ctx, &input) {
+        Some(s) if s.cost < leaf_cost => s,
+        // Whether a node is a leaf is the exact sweep's decision.
+        _ => return build_node(ctx, sweep::input(input, ctx.opts.parallel), share),
+    };
+    let (left, right) = binned::partition(ctx, input, split);
+    let (ls, rs, own) = share.split(n, left.refs.len(), right.refs.len());
+    let (l, r) = if ctx.opts.parallel {
+        rayon::join(|| build_binned(ctx, left, ls), || build_binned(ctx, right, rs))
+    } else {
+        (build_binned(ctx, left, ls), build_binned(ctx, right, rs))
+    };
+    own.finish(ctx.progress);
+    BuildNode::Interior { axis: split.axis as u32, split: split.pos, children: Box::new([l, r]) }
+}
+
+/// Builds a node by the exact sweep, down to its leaves.
+fn build_node(ctx: &Ctx, input: NodeInput, share: Share) -> BuildNode {
+    let n = input.tris.len();
+    let leaf_cost = ctx.opts.intersect_cost as f64 * n as f64;
+    if n == 0 || input.depth >= ctx.max_depth {
+        share.finish(ctx.progress);
+        return BuildNode::Leaf(input.tris);
+    }
+    let split = match sweep::best_split(ctx, &input) {
+        Some(s) if s.cost < leaf_cost => s,
+        _ => {
+            share.finish(ctx.progress);
+            return BuildNode::Leaf(input.tris);
+        }
+    };
+    let (left, right) = sweep::partition(ctx, input, split);
+    let (ls, rs, own) = share.split(n, left.tris.len(), right.tris.len());
+    let (l, r) = if ctx.opts.parallel && n >= PARALLEL_MIN_TRIS {
+        rayon::join(|| build_node(ctx, left, ls), || build_node(ctx, right, rs))
+    } else {
+        (build_node(ctx, left, ls), build_node(ctx, right, rs))
+    };
+    own.finish(ctx.progress);
+    BuildNode::Interior { axis: split.axis as u32, split: split.pos, children: Box::new([l, r]) }
+}

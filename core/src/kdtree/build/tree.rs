@@ -1,0 +1,117 @@
+//! The built tree (nodes, item lists, statistics) and `flatten`, which lays
+//! the build tree out as those arrays, children pairs adjacent.
+
+use super::super::aabb::Aabb;
+use super::super::node::{KdNode, MAX_NODES};
+use super::options::BuildOptions;
+use super::types::{BuildNode, TRI_MASK};
+
+/// What a built tree looks like: the statistics a tree report prints.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TreeStats {
+    /// All nodes (interior and leaves).
+    pub nodes: usize,
+    /// Leaves.
+    pub leaves: usize,
+    /// Leaves without triangles.
+    pub empty_leaves: usize,
+    /// Deepest leaf (root = 0).
+    pub max_depth: u32,
+    /// Mean leaf depth.
+    pub avg_depth: f64,
+    /// Mean triangles per non-empty leaf.
+    pub avg_leaf_tris: f64,
+    /// Total item-list entries (triangle references).
+    pub item_refs: usize,
+    /// Expected cost of a random ray by the surface area heuristic.
+    pub sah_cost: f64,
+    /// Wall time of the build in milliseconds.
+    pub build_ms: f64,
+    /// Bytes of nodes plus item lists.
+    pub memory_bytes: usize,
+}
+
+/// The built tree: nodes, item lists, and the scene bounds.
+#[derive(Clone, Debug)]
+pub struct KdTree {
+    /// Nodes; the root is node 0, children of an interior node are adjacent.
+    pub nodes: Vec<KdNode>,
+    /// Leaf item lists: triangle indices, ascending within a leaf.
+    pub items: Vec<u32>,
+    /// Bounds of all triangles.
+    pub bounds: Aabb,
+    /// Statistics of the build.
+    pub stats: TreeStats,
+}
+
+/// Why a kd-tree cannot be built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BuildError {
+    /// More triangles than the 30-bit triangle numbers can hold.
+    TooManyTriangles(usize),
+    /// The tree would need more nodes than the 28-bit child indices address
+    /// ([`MAX_NODES`]).
+    TooManyNodes,
+}
+
+impl std::fmt::Display for BuildError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BuildError::TooManyTriangles(n) => write!(f, "{n} triangles: at most {} fit a kd-tree", TRI_MASK - 1),
+            BuildError::TooManyNodes => write!(f, "the kd-tree would need more than {} nodes", MAX_NODES),
+        }
+    }
+}
+
+impl std::error::Error for BuildError {}
+
+/// Lays the build tree out as arrays (children pairs adjacent) and gathers statistics.
+pub(super) fn flatten(root: BuildNode, bounds: Aabb, opts: &BuildOptions) -> Result<KdTree, BuildError> {
+    let mut nodes = vec![KdNode::leaf(0, 0)];
+    let mut items = Vec::new();
+    let mut stats = TreeStats::default();
+    let root_sa = bounds.surface_area().max(f64::MIN_POSITIVE);
+    let mut depth_sum = 0u64;
+    // (build node, slot in `nodes`, voxel, depth)
+    let mut stack = vec![(root, 0usize, bounds, 0u32)];
+    while let Some((node, slot, voxel, depth)) = stack.pop() {
+        let p = voxel.surface_area() / root_sa;
+        match node {
+            BuildNode::Leaf(tris) => {
+                stats.leaves += 1;
+                if tris.is_empty() {
+                    stats.empty_leaves += 1;
+                }
+                stats.max_depth = stats.max_depth.max(depth);
+                depth_sum += depth as u64;
+                stats.sah_cost += p * opts.intersect_cost as f64 * tris.len() as f64;
+                nodes[slot] = KdNode::leaf(items.len() as u32, tris.len() as u32);
+                items.extend_from_slice(&tris);
+            }
+            BuildNode::Interior { axis, split, children } => {
+                stats.sah_cost += p * opts.traversal_cost as f64;
+                let first = nodes.len();
+                if first + 2 > MAX_NODES {
+                    return Err(BuildError::TooManyNodes);
+                }
+                nodes.push(KdNode::leaf(0, 0));
+                nodes.push(KdNode::leaf(0, 0));
+                let [l, r] = *children;
+                let empty = |c: &BuildNode| matches!(c, BuildNode::Leaf(t) if t.is_empty());
+                nodes[slot] = KdNode::interior(axis, split, first as u32, [empty(&l), empty(&r)]);
+                let (mut lv, mut rv) = (voxel, voxel);
+                lv.max[axis as usize] = split;
+                rv.min[axis as usize] = split;
+                stack.push((r, first + 1, rv, depth + 1));
+                stack.push((l, first, lv, depth + 1));
+            }
+        }
+    }
+    stats.nodes = nodes.len();
+    stats.item_refs = items.len();
+    stats.avg_depth = depth_sum as f64 / stats.leaves.max(1) as f64;
+    let non_empty = stats.leaves - stats.empty_leaves;
+    stats.avg_leaf_tris = items.len() as f64 / non_empty.max(1) as f64;
+    stats.memory_bytes = nodes.len() * std::mem::size_of::<KdNode>() + items.len() * 4;
+    Ok(KdTree { nodes, items, bounds, stats })
+}
