@@ -250,18 +250,6 @@ impl From<SceneFeatures> for FeaturesReport {
     }
 }
 
-/// The packet shape of a mode in pixels.
-pub fn packet_shape(mode: TraceMode) -> &'static str {
-    match mode.resolve() {
-        TraceMode::Single => "1x1",
-        TraceMode::Packet4 => "2x2",
-        TraceMode::Packet8 => "4x2",
-        TraceMode::Packet16 => "4x4",
-        TraceMode::Large => "8x8",
-        _ => "?",
-    }
-}
-
 /// The concrete modes of `modes`, each once, in order.
 pub fn concrete_modes(modes: &[TraceMode]) -> Vec<TraceMode> {
     let mut out: Vec<TraceMode> = Vec::new();
@@ -374,7 +362,7 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
         for (i, &m) in modes.iter().enumerate() {
             results.push(ModeResult {
                 mode: m.name().to_string(),
-                packet: packet_shape(m).to_string(),
+                packet: m.shape().to_string(),
                 threads: nt,
                 primary_mrays_per_s: n_primary / primary[i].median_s / 1e6,
                 us_per_primary_ray_shaded: shaded[i].median_s * 1e6 / n_primary,

@@ -12,7 +12,7 @@
 
 use super::rays;
 use super::timing::{interleaved, Plan, Stats};
-use super::{concrete_modes, packet_shape};
+use super::concrete_modes;
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use rtrt_core::{
@@ -170,7 +170,7 @@ fn entry(kind: &str, m: TraceMode, threads: usize, rays: usize, hits: usize, st:
     ModeEntry {
         mode: format!("{kind}_{}", m.name()),
         kind: kind.to_string(),
-        packet: packet_shape(m).to_string(),
+        packet: m.shape().to_string(),
         threads,
         rays,
         hits,

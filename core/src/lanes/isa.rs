@@ -3,10 +3,11 @@
 //! [`LaneKernel`] at an instruction set's lane type inside a
 //! `#[target_feature]` function of that instruction set.
 //!
-//! Both come from the one table at the end of this file, so an instruction
-//! set (and with it a packet width) is added by one row there and its lane
-//! type; every kernel of the renderer, the batch tracer and the tests
-//! reaches SIMD code only through [`dispatch`].
+//! Both come from the one table of instruction sets in this file, which also
+//! names the packet trace mode of each width (`render/mode.rs` makes those
+//! modes from it), so an instruction set and its packet width are added by
+//! one row there and its lane type; every kernel of the renderer, the batch
+//! tracer and the tests reaches SIMD code only through [`dispatch`].
 
 use super::Real;
 
@@ -27,13 +28,37 @@ pub trait LaneKernel {
     fn run<F: Real, const S: usize>(self) -> Self::Output;
 }
 
-/// One row per instruction set, narrowest first: variant, target feature,
-/// name as reports print it, lane type, and the `#[target_feature]` entry
-/// point made for it.
+/// The table of instruction sets, one row each, narrowest first: the
+/// [`Isa`] variant, its target feature, its name as reports print it, its
+/// lane type and the `#[target_feature]` entry point made for it; then the
+/// packet trace mode of that width, the mode's name, its packet shape and
+/// the other names the mode is parsed from. Invoked with the name of a
+/// macro, it passes that macro the rows: `instruction_sets` here and the
+/// trace modes in `render/mode.rs` are made from them.
+macro_rules! instruction_set_table {
+    ($then:ident) => {
+        $then! {
+            /// SSE4.1: 4-lane (2x2) packets.
+            Sse41, "sse4.1", "sse4.1", $crate::lanes::x86::F32x4, run_sse41,
+                Packet4, "packet4", "2x2", ["sse"];
+            /// AVX2: 8-lane (4x2) packets.
+            Avx2, "avx2", "avx2", $crate::lanes::x86::F32x8, run_avx2,
+                Packet8, "packet8", "4x2", ["avx2"];
+            /// AVX-512F: 16-lane (4x4) packets.
+            Avx512, "avx512f", "avx512", $crate::lanes::x86::F32x16, run_avx512,
+                Packet16, "packet16", "4x4", ["avx512"];
+        }
+    };
+}
+pub(crate) use instruction_set_table;
+
+/// [`Isa`], its detection and [`dispatch`], from the rows of
+/// `instruction_set_table`.
 macro_rules! instruction_sets {
     ($(
         $(#[$doc:meta])*
-        $isa:ident, $feature:tt, $name:literal, $lanes:ty, $entry:ident;
+        $isa:ident, $feature:tt, $name:literal, $lanes:ty, $entry:ident,
+            $mode:ident, $mode_name:literal, $shape:literal, [$($alias:literal),*];
     )*) => {
         /// An instruction set the packet paths can use, narrowest first.
         #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -80,6 +105,10 @@ macro_rules! instruction_sets {
             unsafe fn $entry<K: LaneKernel>(kernel: K) -> K::Output {
                 kernel.run::<$lanes, { 64 / <$lanes as Real>::LANES }>()
             }
+
+            // The lane buffers of the packet paths are `MAX_LANES` long.
+            #[cfg(target_arch = "x86_64")]
+            const _: () = assert!(<$lanes as Real>::LANES <= super::MAX_LANES);
         )*
 
         /// Runs `kernel` with the lane type of `isa`, or of the widest
@@ -99,14 +128,7 @@ macro_rules! instruction_sets {
     };
 }
 
-instruction_sets! {
-    /// SSE4.1: 4-lane (2x2) packets.
-    Sse41, "sse4.1", "sse4.1", super::x86::F32x4, run_sse41;
-    /// AVX2: 8-lane (4x2) packets.
-    Avx2, "avx2", "avx2", super::x86::F32x8, run_avx2;
-    /// AVX-512F: 16-lane (4x4) packets.
-    Avx512, "avx512f", "avx512", super::x86::F32x16, run_avx512;
-}
+instruction_set_table!(instruction_sets);
 
 impl Isa {
     /// Whether this CPU can run code for `self`.

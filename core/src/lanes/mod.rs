@@ -29,6 +29,7 @@ mod scalar;
 #[cfg(target_arch = "x86_64")]
 pub mod x86;
 
+pub(crate) use isa::instruction_set_table;
 pub use isa::{dispatch, Isa, LaneKernel};
 
 /// Most lanes any [`Real`] has.

@@ -3,42 +3,95 @@
 
 use crate::lanes::Isa;
 
-/// How rays are traced. Every mode gives the same pixels, bit for bit.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
-pub enum TraceMode {
-    /// One ray at a time (the reference path; also the fallback for incoherent rays).
-    Single,
-    /// 2x2 packets of 4 lanes (SSE4.1).
-    Packet4,
-    /// 4x2 packets of 8 lanes (AVX2).
-    Packet8,
-    /// 4x4 packets of 16 lanes (AVX-512).
-    Packet16,
-    /// 8x8 packets: four 4x4 sub-packets (AVX-512) or eight 4x2 (AVX2)
-    /// traced together, with a whole-packet triangle test for primary rays;
-    /// secondary rays as packets of the sub-packets' width.
-    Large,
-    /// The fastest mode this machine supports.
-    #[default]
-    Auto,
+/// `TraceMode` with a packet mode per row of the instruction-set table
+/// (`lanes::instruction_set_table`), and what is written per mode: the
+/// instruction set, name, packet shape and parsing.
+macro_rules! trace_modes {
+    ($(
+        $(#[$doc:meta])*
+        $isa:ident, $feature:tt, $isa_name:literal, $lanes:ty, $entry:ident,
+            $mode:ident, $name:literal, $shape:literal, [$($alias:literal),*];
+    )*) => {
+        /// How rays are traced. Every mode gives the same pixels, bit for bit.
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+        pub enum TraceMode {
+            /// One ray at a time (the reference path; also the fallback for incoherent rays).
+            Single,
+            $($(#[$doc])* $mode,)*
+            /// 8x8 packets: four 4x4 sub-packets (AVX-512) or eight 4x2 (AVX2)
+            /// traced together, with a whole-packet triangle test for primary rays;
+            /// secondary rays as packets of the sub-packets' width.
+            Large,
+            /// The fastest mode this machine supports.
+            #[default]
+            Auto,
+        }
+
+        impl TraceMode {
+            /// Every concrete mode, for benches and tests: single rays, a
+            /// packet mode per instruction set, large packets.
+            pub const ALL: [TraceMode; Isa::ALL.len() + 1] =
+                [TraceMode::Single, $(TraceMode::$mode,)* TraceMode::Large];
+
+            /// The instruction set a mode needs.
+            pub fn isa(self) -> Isa {
+                match self {
+                    TraceMode::Single | TraceMode::Auto => Isa::Scalar,
+                    $(TraceMode::$mode => Isa::$isa,)*
+                    TraceMode::Large => Isa::Avx2,
+                }
+            }
+
+            /// The mode of the packets of `isa` (single rays for scalar).
+            fn of_isa(isa: Isa) -> TraceMode {
+                match isa {
+                    Isa::Scalar => TraceMode::Single,
+                    $(Isa::$isa => TraceMode::$mode,)*
+                }
+            }
+
+            /// The mode's name as the CLI and the wire spell it.
+            pub fn name(self) -> &'static str {
+                match self {
+                    TraceMode::Single => "single",
+                    $(TraceMode::$mode => $name,)*
+                    TraceMode::Large => "large",
+                    TraceMode::Auto => "auto",
+                }
+            }
+
+            /// The packet shape in pixels of the mode [`TraceMode::resolve`]
+            /// makes of this one here ("1x1" for single rays).
+            pub fn shape(self) -> &'static str {
+                match self.resolve() {
+                    $(TraceMode::$mode => $shape,)*
+                    TraceMode::Large => "8x8",
+                    _ => "1x1",
+                }
+            }
+        }
+
+        impl std::str::FromStr for TraceMode {
+            type Err = String;
+            fn from_str(s: &str) -> Result<Self, Self::Err> {
+                match s {
+                    "single" => Ok(TraceMode::Single),
+                    $($name | $shape $(| $alias)* => Ok(TraceMode::$mode),)*
+                    "large" | "8x8" => Ok(TraceMode::Large),
+                    "auto" | "" => Ok(TraceMode::Auto),
+                    other => Err(format!(
+                        concat!("unknown trace mode '{}' (expected single, ", $($name, ", ",)* "large or auto)"),
+                        other
+                    )),
+                }
+            }
+        }
+    };
 }
 
+crate::lanes::instruction_set_table!(trace_modes);
+
 impl TraceMode {
-    /// Every concrete mode, for benches and tests.
-    pub const ALL: [TraceMode; 5] =
-        [TraceMode::Single, TraceMode::Packet4, TraceMode::Packet8, TraceMode::Packet16, TraceMode::Large];
-
-    /// The instruction set a mode needs.
-    pub fn isa(self) -> Isa {
-        match self {
-            TraceMode::Single | TraceMode::Auto => Isa::Scalar,
-            TraceMode::Packet4 => Isa::Sse41,
-            TraceMode::Packet8 => Isa::Avx2,
-            TraceMode::Packet16 => Isa::Avx512,
-            TraceMode::Large => Isa::Avx2,
-        }
-    }
-
     /// The packet width, as its instruction set, at which a mode that
     /// [`TraceMode::resolve`] returned runs its kernels on this CPU: the
     /// mode's own, except that large packets are made of the widest
@@ -61,12 +114,7 @@ impl TraceMode {
     /// available one, and a mode the CPU lacks falls back to the next
     /// narrower one (the pixels do not change).
     pub fn resolve(self) -> TraceMode {
-        let best = match Isa::detect() {
-            Isa::Avx512 => TraceMode::Packet16,
-            Isa::Avx2 => TraceMode::Packet8,
-            Isa::Sse41 => TraceMode::Packet4,
-            Isa::Scalar => TraceMode::Single,
-        };
+        let best = TraceMode::of_isa(Isa::detect());
         match self {
             TraceMode::Auto => best,
             m if m.available() => m,
@@ -78,18 +126,6 @@ impl TraceMode {
     pub fn available_modes() -> Vec<TraceMode> {
         TraceMode::ALL.into_iter().filter(|m| m.available()).collect()
     }
-
-    /// The mode's name as the CLI and the wire spell it.
-    pub fn name(self) -> &'static str {
-        match self {
-            TraceMode::Single => "single",
-            TraceMode::Packet4 => "packet4",
-            TraceMode::Packet8 => "packet8",
-            TraceMode::Packet16 => "packet16",
-            TraceMode::Large => "large",
-            TraceMode::Auto => "auto",
-        }
-    }
 }
 
 impl std::fmt::Display for TraceMode {
@@ -98,26 +134,10 @@ impl std::fmt::Display for TraceMode {
     }
 }
 
-impl std::str::FromStr for TraceMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "single" => Ok(TraceMode::Single),
-            "packet4" | "2x2" | "sse" => Ok(TraceMode::Packet4),
-            "packet8" | "4x2" | "avx2" => Ok(TraceMode::Packet8),
-            "packet16" | "4x4" | "avx512" => Ok(TraceMode::Packet16),
-            "large" | "8x8" => Ok(TraceMode::Large),
-            "auto" | "" => Ok(TraceMode::Auto),
-            other => Err(format!(
-                "unknown trace mode '{other}' (expected single, packet4, packet8, packet16, large or auto)"
-            )),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lanes::{dispatch, LaneKernel, Real};
 
     #[test]
     fn every_resolved_mode_dispatches_to_an_instruction_set_this_cpu_has() {
@@ -131,6 +151,25 @@ mod tests {
                 assert!(r.lanes_isa() >= Isa::Avx2);
             } else {
                 assert_eq!(r.lanes_isa(), r.isa());
+            }
+        }
+    }
+
+    #[test]
+    fn each_mode_names_the_shape_its_lanes_are_laid_out_in() {
+        struct Shape;
+        impl LaneKernel for Shape {
+            type Output = (u32, u32);
+            #[inline(always)]
+            fn run<F: Real, const S: usize>(self) -> (u32, u32) {
+                super::super::packets::packet_shape(F::LANES)
+            }
+        }
+        for m in TraceMode::available_modes() {
+            let (w, h) = if m == TraceMode::Large { (8, 8) } else { dispatch(m.lanes_isa(), Shape) };
+            assert_eq!(m.shape(), format!("{w}x{h}"), "{m:?}");
+            if m != TraceMode::Single {
+                assert_eq!(m.shape().parse::<TraceMode>(), Ok(m), "{m:?}");
             }
         }
     }
