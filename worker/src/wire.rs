@@ -3,8 +3,8 @@
 //! and the master alike. The protocol knows nothing of ray tracing, so its
 //! messages are plain numbers and strings; nothing else converts them.
 
-use rtrt_core::{CameraDesc, RenderSettings, TileRect, TraceMode, TriangleTestKind};
-use rtrt_proto::{CameraMsg, RenderSettingsMsg};
+use rtrt_core::{BuildStats, CameraDesc, RenderSettings, TileRect, TraceMode, TriangleTestKind};
+use rtrt_proto::{BuildStatsMsg, CameraMsg, RenderSettingsMsg};
 
 /// A tile rectangle as a job or result carries it.
 pub fn rect_to_wire(r: TileRect) -> rtrt_proto::TileRect {
@@ -65,6 +65,20 @@ pub fn settings_from_wire(s: &RenderSettingsMsg, forced: Option<TraceMode>) -> R
         triangle_test,
         ..RenderSettings::default()
     })
+}
+
+/// What `SceneReady` reports of a built scene, with the times its load
+/// and build took.
+pub fn build_stats_to_wire(s: &BuildStats, load_ms: f64, build_ms: f64) -> BuildStatsMsg {
+    BuildStatsMsg {
+        triangles: s.triangles as u64,
+        nodes: s.tree.nodes as u64,
+        leaves: s.tree.leaves as u64,
+        max_depth: s.tree.max_depth,
+        load_ms,
+        build_ms,
+        memory_bytes: s.memory_bytes() as u64,
+    }
 }
 
 #[cfg(test)]

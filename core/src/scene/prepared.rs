@@ -93,12 +93,17 @@ pub struct BuildStats {
 }
 
 impl BuildStats {
-    /// Records + tree + shading data, per kept triangle, whichever triangle
+    /// Bytes the prepared scene holds: records, tree and shading data.
+    pub fn memory_bytes(&self) -> usize {
+        self.triaccel_bytes + self.tree.memory_bytes + self.shading_bytes
+    }
+
+    /// [`BuildStats::memory_bytes`] per kept triangle, whichever triangle
     /// test traces: the paper's 48-byte records are kept for every scene
     /// (the build's degeneracy filter makes them), and the watertight test
     /// reads the corners the shading keeps anyway.
     pub fn bytes_per_triangle(&self) -> f64 {
-        (self.triaccel_bytes + self.tree.memory_bytes + self.shading_bytes) as f64 / self.triangles.max(1) as f64
+        self.memory_bytes() as f64 / self.triangles.max(1) as f64
     }
 }
 

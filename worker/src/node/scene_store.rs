@@ -23,6 +23,8 @@ use rtrt_proto::{
 };
 use rtrt_scenes::{read_regular_file, relative_path, MAX_FILE_BYTES};
 
+use crate::wire::build_stats_to_wire;
+
 /// Marker file written last into a cache entry: the entry is complete.
 const COMPLETE_MARKER: &str = ".complete";
 
@@ -149,16 +151,7 @@ fn load_and_build(root: &Path, spec: &SceneRef, hash: ContentHash, watch: &LoadW
     let scene = PreparedScene::build_with_progress(loaded.desc, &BuildOptions::default(), Some(&watch.build))
         .map_err(|e| e.to_string())?;
     let build_ms = t1.elapsed().as_secs_f64() * 1e3;
-    let s = scene.stats();
-    let stats = BuildStatsMsg {
-        triangles: s.triangles as u64,
-        nodes: s.tree.nodes as u64,
-        leaves: s.tree.leaves as u64,
-        max_depth: s.tree.max_depth,
-        load_ms,
-        build_ms,
-        memory_bytes: (s.triaccel_bytes + s.tree.memory_bytes + s.shading_bytes) as u64,
-    };
+    let stats = build_stats_to_wire(scene.stats(), load_ms, build_ms);
     Ok(BuiltScene { hash, scene: Arc::new(scene), stats })
 }
 
