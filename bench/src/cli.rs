@@ -127,19 +127,20 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         measures::peer::run(&o)?;
         return Ok(());
     }
-    let mut o = measures::BenchOptions::new(&a.scene.scene);
-    o.width = a.scene.width;
-    o.height = a.scene.height;
-    o.threads = a.threads;
-    o.modes = modes;
-    o.runs = a.runs.max(1);
-    o.min_time_s = a.min_time;
-    o.max_lights = a.max_lights;
-    o.fps_1024 = !a.no_1024;
-    o.specialisations = !a.no_specialisations;
-    o.triangle_test = a.triangle_test;
-    o.spp = a.spp;
-    let r = measures::run(&o)?;
+    let r = measures::run(&measures::BenchOptions {
+        scene: a.scene.scene,
+        width: a.scene.width,
+        height: a.scene.height,
+        threads: a.threads,
+        modes,
+        runs: a.runs.max(1),
+        min_time_s: a.min_time,
+        max_lights: a.max_lights,
+        fps_1024: !a.no_1024,
+        specialisations: !a.no_specialisations,
+        triangle_test: a.triangle_test,
+        spp: a.spp,
+    })?;
     match a.json {
         Some(p) if p.as_os_str() == "-" => println!("{}", serde_json::to_string_pretty(&r)?),
         Some(p) => std::fs::write(&p, serde_json::to_string_pretty(&r)?)?,

@@ -57,26 +57,6 @@ pub struct BenchOptions {
     pub spp: Option<u32>,
 }
 
-impl BenchOptions {
-    /// The defaults of the command line for `scene`.
-    pub fn new(scene: &str) -> BenchOptions {
-        BenchOptions {
-            scene: scene.to_string(),
-            width: 512,
-            height: 512,
-            threads: vec![1, 2],
-            modes: TraceMode::available_modes(),
-            runs: 5,
-            min_time_s: 0.5,
-            max_lights: None,
-            fps_1024: true,
-            specialisations: true,
-            triangle_test: TriangleTestKind::default(),
-            spp: None,
-        }
-    }
-}
-
 /// One mode at one thread count.
 #[derive(Clone, Debug, Serialize)]
 pub struct ModeResult {
@@ -208,10 +188,9 @@ pub struct BenchReport {
     pub features: FeaturesReport,
     /// Per mode and thread count.
     pub modes: Vec<ModeResult>,
-    /// Peak resident memory of the whole process (VmHWM), bytes.
-    pub peak_rss_bytes: Option<u64>,
-    /// Triangle records (of the test measured) + tree + shading data per kept triangle.
-    pub bytes_per_triangle: f64,
+    /// Peak resident memory and bytes per triangle.
+    #[serde(flatten)]
+    pub memory: crate::rss::MemoryReport,
     /// What each specialisation saves (`None` when not measured).
     pub skipped: Option<SkippedReport>,
     /// Samples per pixel of the accumulated images (`--spp`).
@@ -402,8 +381,7 @@ pub fn run(o: &BenchOptions) -> Result<BenchReport> {
         incoherent_hits: inc_out.hit_count(),
         features: scene.features.into(),
         modes: results,
-        peak_rss_bytes: crate::rss::peak_rss_bytes(),
-        bytes_per_triangle: scene.stats().bytes_per_triangle(),
+        memory: crate::rss::MemoryReport::of(b),
         skipped,
         spp: o.spp,
         spp_pixels_hash: spp_hash.map(|h| format!("{h:016x}")),
@@ -504,8 +482,8 @@ pub fn table(r: &BenchReport) -> String {
         r.height,
         r.triangle_test,
         r.build_ms,
-        r.bytes_per_triangle,
-        r.peak_rss_bytes.map_or("-".into(), |b| format!("{:.1} MB", b as f64 / 1e6)),
+        r.memory.bytes_per_triangle,
+        r.memory.peak_rss_bytes.map_or("-".into(), |b| format!("{:.1} MB", b as f64 / 1e6)),
     );
     s += &format!(
         "shadow rays: {} ({} occluded, {}); incoherent rays: {} ({} hit)\n",

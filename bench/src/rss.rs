@@ -1,4 +1,22 @@
-//! Peak resident memory of this process (Linux `VmHWM`).
+//! Peak resident memory of this process (Linux `VmHWM`), and the memory
+//! figures every report carries.
+
+/// What a report says of memory: the process's peak and the prepared
+/// scene's bytes per kept triangle.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct MemoryReport {
+    /// Peak resident memory of the whole process (VmHWM), bytes.
+    pub peak_rss_bytes: Option<u64>,
+    /// Triangle records + tree + shading data per kept triangle.
+    pub bytes_per_triangle: f64,
+}
+
+impl MemoryReport {
+    /// The peak so far, and the bytes per triangle of the scene `stats` describe.
+    pub fn of(stats: &rtrt_core::BuildStats) -> MemoryReport {
+        MemoryReport { peak_rss_bytes: peak_rss_bytes(), bytes_per_triangle: stats.bytes_per_triangle() }
+    }
+}
 
 /// The process's peak resident set size in bytes (`VmHWM` in
 /// `/proc/self/status`), or `None` where that file is not available.

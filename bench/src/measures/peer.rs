@@ -10,9 +10,9 @@
 //! JSON is named after the `--json` file's stem (the harness's peer name),
 //! and so is the hits file: `OUT_DIR/<name>_hits.bin`.
 
+use super::concrete_modes;
 use super::rays;
 use super::timing::{interleaved, Plan, Stats};
-use super::concrete_modes;
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use rtrt_core::{
@@ -106,14 +106,9 @@ pub struct ModeEntry {
     pub rays: usize,
     /// Hits (occluded rays for shadow rays).
     pub hits: usize,
-    /// Median seconds per pass.
-    pub median_s: f64,
-    /// Fastest pass.
-    pub min_s: f64,
-    /// Slowest pass.
-    pub max_s: f64,
-    /// Passes timed.
-    pub n: usize,
+    /// Seconds per pass: median, fastest, slowest, passes timed.
+    #[serde(flatten)]
+    pub timing: Stats,
     /// Millions of rays per second (`rays / median_s`).
     pub mrays_s: f64,
     /// Microseconds per ray (per primary ray, shading included, for `shaded`).
@@ -140,10 +135,9 @@ pub struct PeerReport {
     pub builds: Vec<BuildEntry>,
     /// Per mode and thread count.
     pub modes: Vec<ModeEntry>,
-    /// Peak resident memory (VmHWM), bytes.
-    pub peak_rss_bytes: Option<u64>,
-    /// Triangle records + tree + shading data per kept triangle.
-    pub bytes_per_triangle: f64,
+    /// Peak resident memory and bytes per triangle.
+    #[serde(flatten)]
+    pub memory: crate::rss::MemoryReport,
     /// What is timed.
     pub notes: String,
 }
@@ -174,12 +168,9 @@ fn entry(kind: &str, m: TraceMode, threads: usize, rays: usize, hits: usize, st:
         threads,
         rays,
         hits,
-        median_s: st.median_s,
-        min_s: st.min_s,
-        max_s: st.max_s,
-        n: st.n,
         mrays_s: rays as f64 / st.median_s / 1e6,
         us_per_ray: st.median_s * 1e6 / rays.max(1) as f64,
+        timing: st,
         prim_mismatch_vs_ref: None,
     }
 }
@@ -308,8 +299,7 @@ pub fn run(o: &PeerOptions) -> Result<PeerReport> {
         load_ms: loaded.stats.load_ms,
         builds,
         modes: entries,
-        peak_rss_bytes: crate::rss::peak_rss_bytes(),
-        bytes_per_triangle: b.bytes_per_triangle(),
+        memory: crate::rss::MemoryReport::of(b),
         notes: "primary: rays made inside the timed loop (packet by packet, as the renderer does), hits stored \
                 row-major; shadow (toward the light, t_max = its distance) and incoherent (one cosine bounce) \
                 rays made before timing from the single-ray primary hits, in 4x4-pixel-block order, chunks of \
