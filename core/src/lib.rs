@@ -6,7 +6,9 @@
 //! with point-light shadows, reflections and textures, rendered tile by tile.
 //!
 //! It deliberately does no I/O and knows nothing of files, sockets, async or
-//! serialisation: scenes arrive as a [`SceneDesc`] and pixels leave as bytes.
+//! serialisation formats: scenes arrive as a [`SceneDesc`] and pixels leave
+//! as bytes (a prepared scene can also go to bytes and come back,
+//! [`PreparedScene::write_snapshot`], for a cache that lives elsewhere).
 //! Start reading at [`PreparedScene::build`], then [`render_tile`] and the
 //! generic [`shading::shade::shade`]; the hot loops are in [`kdtree`] and
 //! [`geometry`].
@@ -29,5 +31,5 @@ pub use render::{
 };
 pub use scene::{
     BuildStats, Camera, CameraDesc, CameraError, Material, PointLight, PreparedScene, SceneDesc, SceneError,
-    SceneFeatures, Texture, TriangleDesc, NO_INDEX,
+    SceneFeatures, SnapshotError, Texture, TriangleDesc, NO_INDEX, SNAPSHOT_VERSION,
 };

@@ -321,6 +321,8 @@ async fn file_scene_is_uploaded_once_then_cached() {
         let m = start_master(&spec, Some(2), CameraChoice::Static).await;
         let mut wc = worker_config(&m.addr, TOKEN, 2, cache_dir);
         wc.scenes_dir = scenes_dir.map(|p| p.to_path_buf());
+        // The scene files' cache is under test: no built scene may stand in for them.
+        wc.tree_cache = rtrt_worker::node::TreeCacheDir::Off;
         let (w, _) = start_worker(wc);
         let (summary, frames) = finish(m).await;
         assert_frames_exact(&spec, &frames);
@@ -333,7 +335,9 @@ async fn file_scene_is_uploaded_once_then_cached() {
         }
     }
     let m = start_master(&spec, Some(2), CameraChoice::Static).await;
-    let (w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+    let mut wc = worker_config(&m.addr, TOKEN, 2, cache.path());
+    wc.tree_cache = rtrt_worker::node::TreeCacheDir::Off;
+    let (w, _) = start_worker(wc);
     let (summary, frames) = finish(m).await;
     assert_frames_exact(&spec, &frames);
     assert_eq!(summary.stats["scene_uploads"], 1, "a corrupted cache entry is replaced");

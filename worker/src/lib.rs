@@ -11,6 +11,7 @@ pub mod node;
 pub mod pfm;
 pub mod render_cmd;
 pub mod scene_setup;
+pub mod tree_cache;
 pub mod wire;
 
 pub use rtrt_scenes::image_size;

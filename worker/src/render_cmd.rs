@@ -35,6 +35,8 @@ pub struct RenderOptions {
     /// Samples per pixel: the image is the mean of samples 0..spp, as a
     /// master shows a camera that has rested for `spp` frames.
     pub spp: u32,
+    /// The tree cache folder (`None`: build afresh, save nothing).
+    pub tree_cache: Option<PathBuf>,
 }
 
 /// Renders and writes the image; prints the statistics to stdout.
@@ -46,7 +48,7 @@ pub fn run(o: &RenderOptions) -> Result<()> {
         bail!("--spp must be at least 1");
     }
     let format = OutputFormat::for_path(&o.out).and_then(|f| f.half_float(o.exr_half)).map_err(anyhow::Error::msg)?;
-    let setup = scene_setup::load_and_prepare(&o.scene)?;
+    let setup = scene_setup::load_and_prepare(&o.scene, o.tree_cache.as_deref())?;
     print!("{}", scene_setup::report(&setup));
     let scene = &setup.scene;
     let camera = Camera::new(&scene.camera_desc(), o.width, o.height).context("the scene's camera")?;

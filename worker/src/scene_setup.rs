@@ -1,24 +1,108 @@
 //! Loading and preparing a scene, with the report both commands print.
 
+use crate::tree_cache::{self, TreeKey};
 use anyhow::{Context, Result};
-use rtrt_core::PreparedScene;
-use rtrt_scenes::{load_scene, LoadStats};
+use rtrt_core::{BuildOptions, PreparedScene};
+use rtrt_proto::{content_hash_builtin, content_hash_files, ContentHash, SceneRef};
+use rtrt_scenes::{
+    default_root, load_scene, read_regular_file, relative_path, Builtin, LoadStats, Spec, MAX_FILE_BYTES,
+};
 use std::fmt::Write;
+use std::path::Path;
 
 /// A prepared scene with what loading it reported.
 pub struct SetUp {
     /// The trace-ready scene.
     pub scene: PreparedScene,
-    /// What the loader counted.
+    /// What the loader counted (nothing when the scene came from the tree cache).
     pub load: LoadStats,
+    /// What the tree cache did: read the scene, saved it, or why it did neither.
+    pub tree_cache: Option<String>,
+    /// Wall time from the start until the scene was ready to trace (hashing
+    /// its files for the cache, loading and building, or reading the
+    /// cache; not saving), in ms.
+    pub ready_ms: f64,
 }
 
-/// Loads `spec` and builds its kd-tree.
-pub fn load_and_prepare(spec: &str) -> Result<SetUp> {
+/// Loads `spec` and builds its kd-tree; with a tree cache folder `trees`,
+/// reads the scene from there when it was built before (the same files,
+/// scene and options, this program), and saves it there when it was not.
+pub fn load_and_prepare(spec: &str, trees: Option<&Path>) -> Result<SetUp> {
+    let t0 = std::time::Instant::now();
+    let key = match trees {
+        Some(_) => Some(tree_key(spec).with_context(|| format!("hashing the files of scene '{spec}'"))?),
+        None => None,
+    };
+    let mut note = None;
+    if let (Some(dir), Some(key)) = (trees, &key) {
+        match tree_cache::load(dir, key) {
+            Ok(Some(c)) => {
+                let note = format!("read {} ({:.1} MB) in {:.1} ms", c.path.display(), c.bytes as f64 / 1e6, c.read_ms);
+                let ready_ms = t0.elapsed().as_secs_f64() * 1e3;
+                return Ok(SetUp { scene: c.scene, load: LoadStats::default(), tree_cache: Some(note), ready_ms });
+            }
+            Ok(None) => {}
+            Err(e) => note = Some(format!("not used ({e}); rebuilt")),
+        }
+    }
     let loaded = load_scene(spec).with_context(|| format!("loading scene '{spec}'"))?;
     let load = loaded.stats.clone();
     let scene = PreparedScene::build(loaded.desc).with_context(|| format!("preparing scene '{spec}'"))?;
-    Ok(SetUp { scene, load })
+    let ready_ms = t0.elapsed().as_secs_f64() * 1e3;
+    if let (Some(dir), Some(key)) = (trees, &key) {
+        let t0 = std::time::Instant::now();
+        let saved = match tree_cache::save(dir, key, &scene) {
+            Ok((path, bytes)) => format!(
+                "saved {} ({:.1} MB) in {:.1} ms",
+                path.display(),
+                bytes as f64 / 1e6,
+                t0.elapsed().as_secs_f64() * 1e3
+            ),
+            Err(e) => e,
+        };
+        note = Some(note.map_or(saved.clone(), |n| format!("{n}, {saved}")));
+    }
+    Ok(SetUp { scene, load, tree_cache: note, ready_ms })
+}
+
+/// The scene `spec` names as a master names it to its workers, with the
+/// content hash of its files: the identity a tree cache keys it by, shared
+/// by `render` and the node.
+pub fn scene_identity(spec: &str) -> Result<(SceneRef, ContentHash)> {
+    let parsed = Spec::parse(spec)?;
+    let main = match &parsed {
+        Spec::Builtin(b) => {
+            let name = match b {
+                Builtin::Default => "default".to_string(),
+                Builtin::Cornell => "cornell".to_string(),
+                Builtin::Terrain(n) => format!("terrain:{n}"),
+            };
+            let hash = content_hash_builtin(&name);
+            return Ok((SceneRef::Builtin(name), hash));
+        }
+        Spec::Manifest { path, .. } | Spec::Obj(path) => path.clone(),
+    };
+    let root = default_root(&parsed).unwrap_or_default();
+    let rel =
+        |p: &Path| relative_path(&root, p).with_context(|| format!("{} is not under {}", p.display(), root.display()));
+    let mut files: Vec<(String, Vec<u8>)> = Vec::new();
+    for f in rtrt_scenes::scene_files(spec)? {
+        let r = rel(&f)?;
+        if !files.iter().any(|(x, _)| *x == r) {
+            let bytes = read_regular_file(&f, MAX_FILE_BYTES).with_context(|| format!("reading {}", f.display()))?;
+            files.push((r, bytes));
+        }
+    }
+    let scene = match parsed {
+        Spec::Manifest { name, .. } => SceneRef::Manifest { manifest_rel: rel(&main)?, name },
+        _ => SceneRef::Obj { rel: rel(&main)? },
+    };
+    Ok((scene, content_hash_files(&files)))
+}
+
+fn tree_key(spec: &str) -> Result<TreeKey> {
+    let (scene, hash) = scene_identity(spec)?;
+    Ok(TreeKey::new(&hash, &scene, &BuildOptions::default()))
 }
 
 /// A human-readable report of the load and the build.
@@ -27,9 +111,11 @@ pub fn report(s: &SetUp) -> String {
     let t = &b.tree;
     let mut o = String::new();
     let _ = writeln!(o, "scene        {}", s.scene.name);
-    let _ = writeln!(
-        o,
-        "load         {:.1} ms: {} vertices, {} triangles ({} polygons split), {} materials, {} textures ({} missing)",
+    // A scene from the tree cache was not loaded: no load line.
+    if s.load != LoadStats::default() {
+        let _ = writeln!(
+            o,
+            "load         {:.1} ms: {} vertices, {} triangles ({} polygons split), {} materials, {} textures ({} missing)",
         s.load.load_ms,
         s.load.vertices,
         s.load.triangles,
@@ -37,7 +123,8 @@ pub fn report(s: &SetUp) -> String {
         s.load.materials,
         s.load.textures,
         s.load.missing_textures
-    );
+        );
+    }
     let _ = writeln!(o, "triangles    {} kept, {} degenerate dropped", b.triangles, b.degenerate_dropped);
     let _ = writeln!(
         o,
@@ -53,5 +140,9 @@ pub fn report(s: &SetUp) -> String {
         t.memory_bytes as f64 / 1e6
     );
     let _ = writeln!(o, "memory       {:.1} bytes/triangle (records + tree + shading data)", b.bytes_per_triangle());
+    if let Some(note) = &s.tree_cache {
+        let _ = writeln!(o, "tree cache   {note}");
+    }
+    let _ = writeln!(o, "ready        {:.1} ms after the start", s.ready_ms);
     o
 }

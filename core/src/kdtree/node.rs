@@ -90,6 +90,17 @@ impl KdNode {
     pub fn items_count(self) -> usize {
         self.value as usize
     }
+
+    /// The node's two words, `[value, word]`, as a saved tree stores them.
+    pub fn to_raw(self) -> [u32; 2] {
+        [self.value, self.word]
+    }
+
+    /// A node from [`KdNode::to_raw`]'s words. Any words make a node; whether
+    /// a tree of them is sound is for its reader to check.
+    pub fn from_raw([value, word]: [u32; 2]) -> KdNode {
+        KdNode { value, word }
+    }
 }
 
 #[cfg(test)]

@@ -136,7 +136,7 @@ pub struct PreparedScene {
     /// ([`crate::geometry::offset_origin_scaled`]): the scene's extent rounded
     /// up to a power of two, at most 1 (see [`offset_scale`]).
     pub offset_scale: f32,
-    stats: BuildStats,
+    pub(crate) stats: BuildStats,
 }
 
 impl PreparedScene {
@@ -266,7 +266,7 @@ impl PreparedScene {
     }
 }
 
-fn shading_bytes(sh: &ShadingData, textures: &[PackedTexture]) -> usize {
+pub(crate) fn shading_bytes(sh: &ShadingData, textures: &[PackedTexture]) -> usize {
     use std::mem::size_of_val;
     size_of_val(sh.corners.as_slice())
         + size_of_val(sh.normals.as_slice())

@@ -31,6 +31,14 @@ pub struct NodeArgs {
     /// [default: $XDG_CACHE_HOME/rtrt/scenes or ~/.cache/rtrt/scenes].
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
+    /// Where built scenes (kd-tree, triangle records, shading data) are kept,
+    /// one file per scene and build options, so that a restart reads them
+    /// instead of building [default: trees/ in the scene cache].
+    #[arg(long, value_name = "DIR", conflicts_with = "no_tree_cache")]
+    pub tree_cache: Option<PathBuf>,
+    /// Build every scene afresh; keep no built scene on disk.
+    #[arg(long)]
+    pub no_tree_cache: bool,
     /// Shared secret proving this node may serve the master (prefer
     /// --token-file, or the RTRT_TOKEN environment variable: arguments are
     /// visible to other users).
@@ -76,6 +84,8 @@ pub struct NodeConfig {
     pub scenes_dir: Option<PathBuf>,
     /// Scene file cache, one folder per content hash.
     pub cache_dir: PathBuf,
+    /// Where built scenes are kept ([`crate::tree_cache`]).
+    pub tree_cache: TreeCacheDir,
     /// Shared secret for the handshake.
     pub token: String,
     /// Trace mode forced by the node's operator, overriding the master's.
@@ -105,6 +115,7 @@ impl NodeConfig {
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
             scenes_dir: None,
             cache_dir: scene_store::default_cache_dir(),
+            tree_cache: TreeCacheDir::InSceneCache,
             token: token.into(),
             mode: None,
             name: default_name(),
@@ -130,6 +141,11 @@ impl NodeConfig {
         if let Some(d) = args.cache_dir {
             c.cache_dir = d;
         }
+        c.tree_cache = match (args.tree_cache, args.no_tree_cache) {
+            (_, true) => TreeCacheDir::Off,
+            (Some(d), false) => TreeCacheDir::At(d),
+            (None, false) => TreeCacheDir::InSceneCache,
+        };
         c.mode = args.mode;
         c.allow_plain_channel = args.allow_plain_channel;
         if let Some(n) = args.name {
@@ -145,6 +161,28 @@ impl NodeConfig {
         c.master_timeout = Duration::from_secs_f64(args.master_timeout);
         c.health_file = args.health_file;
         Ok(c)
+    }
+}
+
+/// Where a node keeps built scenes.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum TreeCacheDir {
+    /// `trees/` in [`NodeConfig::cache_dir`] (the default).
+    InSceneCache,
+    /// This folder.
+    At(PathBuf),
+    /// Nowhere: every scene is built.
+    Off,
+}
+
+impl NodeConfig {
+    /// The tree cache folder, if there is one.
+    pub fn tree_dir(&self) -> Option<PathBuf> {
+        match &self.tree_cache {
+            TreeCacheDir::InSceneCache => Some(crate::tree_cache::beside(&self.cache_dir)),
+            TreeCacheDir::At(d) => Some(d.clone()),
+            TreeCacheDir::Off => None,
+        }
     }
 }
 

@@ -40,7 +40,7 @@ use tokio_util::codec::Framed;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
 
-pub use config::{NodeArgs, NodeConfig, NodeError};
+pub use config::{NodeArgs, NodeConfig, NodeError, TreeCacheDir};
 use scene_store::{BuiltScene, LoadWatch, LocalLoad};
 use tiles::{ConnOut, FrameCtx};
 
@@ -380,15 +380,34 @@ async fn connection(
                             s.ready = Some(b.clone());
                         } else {
                             let (cache, dir, stx) = (config.cache_dir.clone(), config.scenes_dir.clone(), scene_tx.clone());
+                            let trees = config.tree_dir();
                             let watch = Arc::new(LoadWatch::new());
                             s.watch = Some(watch.clone());
                             tokio::task::spawn_blocking(move || {
-                                let r = scene_store::load_local(&cache, dir.as_deref(), &spec, bundle.as_deref(), hash, &watch);
-                                let _ = stx.send(match r {
-                                    Ok(LocalLoad::Built(b)) => SceneOutcome::Built(scene_id, b),
-                                    Ok(LocalLoad::Missing) => SceneOutcome::NeedFiles(scene_id),
-                                    Err(e) => SceneOutcome::Failed(scene_id, e),
-                                });
+                                let r = scene_store::load_local(
+                                    &cache,
+                                    trees.as_deref(),
+                                    dir.as_deref(),
+                                    &spec,
+                                    bundle.as_deref(),
+                                    hash,
+                                    &watch,
+                                );
+                                match r {
+                                    Ok(LocalLoad::Built(b)) => {
+                                        // Ready first; the tree is saved while the node renders.
+                                        let _ = stx.send(SceneOutcome::Built(scene_id, b.clone()));
+                                        if let Some(t) = trees {
+                                            scene_store::save_tree(&t, &b);
+                                        }
+                                    }
+                                    Ok(LocalLoad::Missing) => {
+                                        let _ = stx.send(SceneOutcome::NeedFiles(scene_id));
+                                    }
+                                    Err(e) => {
+                                        let _ = stx.send(SceneOutcome::Failed(scene_id, e));
+                                    }
+                                }
                             });
                         }
                         scene = Some(s);
@@ -407,12 +426,19 @@ async fn connection(
                                 let (cache, spec, hash, id, stx) =
                                     (config.cache_dir.clone(), s.spec.clone(), s.hash, s.scene_id, scene_tx.clone());
                                 let watch = s.watch.clone().unwrap_or_default();
+                                let trees = config.tree_dir();
                                 tokio::task::spawn_blocking(move || {
-                                    let r = scene_store::receive_into_cache(&cache, &spec, hash, files, &watch);
-                                    let _ = stx.send(match r {
-                                        Ok(b) => SceneOutcome::Built(id, b),
-                                        Err(e) => SceneOutcome::Failed(id, e),
-                                    });
+                                    match scene_store::receive_into_cache(&cache, &spec, hash, files, &watch) {
+                                        Ok(b) => {
+                                            let _ = stx.send(SceneOutcome::Built(id, b.clone()));
+                                            if let Some(t) = trees {
+                                                scene_store::save_tree(&t, &b);
+                                            }
+                                        }
+                                        Err(e) => {
+                                            let _ = stx.send(SceneOutcome::Failed(id, e));
+                                        }
+                                    }
                                 });
                             }
                             Err(e) => {

@@ -8,6 +8,12 @@
 //! ([`receive_into_cache`]); a restarted node finds them in the cache and
 //! uploads nothing.
 //!
+//! Before either, the node looks in its tree cache ([`crate::tree_cache`],
+//! `--tree-cache`): a scene built before under the same content hash,
+//! scene and build options is read from there instead of being loaded and
+//! built; a scene built afresh is saved there ([`save_tree`]) once it is
+//! ready.
+//!
 //! Everything here blocks (file I/O, parsing, kd-tree builds): call it from
 //! `spawn_blocking`, never on the reactor.
 
@@ -23,6 +29,7 @@ use rtrt_proto::{
 };
 use rtrt_scenes::{read_regular_file, relative_path, MAX_FILE_BYTES};
 
+use crate::tree_cache::{self, TreeKey};
 use crate::wire::build_stats_to_wire;
 
 /// Marker file written last into a cache entry: the entry is complete.
@@ -37,6 +44,10 @@ pub struct BuiltScene {
     pub scene: Arc<PreparedScene>,
     /// What to report in `SceneReady`.
     pub stats: BuildStatsMsg,
+    /// Its key in the tree cache.
+    pub key: TreeKey,
+    /// Whether it was read from the tree cache rather than built.
+    pub from_tree_cache: bool,
 }
 
 /// How far one load has got: written by the blocking load (its step, and
@@ -152,19 +163,61 @@ fn load_and_build(root: &Path, spec: &SceneRef, hash: ContentHash, watch: &LoadW
         .map_err(|e| e.to_string())?;
     let build_ms = t1.elapsed().as_secs_f64() * 1e3;
     let stats = build_stats_to_wire(scene.stats(), load_ms, build_ms);
-    Ok(BuiltScene { hash, scene: Arc::new(scene), stats })
+    let key = TreeKey::new(&hash, spec, &BuildOptions::default());
+    Ok(BuiltScene { hash, scene: Arc::new(scene), stats, key, from_tree_cache: false })
 }
 
-/// Tries the cache, then the scenes directory; builds the first copy whose
-/// hash matches. Builtins are always local. Progress goes to `watch`.
+/// The scene kept in the tree cache `trees` for `spec` and `hash`, if a
+/// sound one is there; a file that cannot be used is logged and left for
+/// [`save_tree`] to replace.
+fn from_tree_cache(trees: &Path, spec: &SceneRef, hash: ContentHash, watch: &LoadWatch) -> Option<BuiltScene> {
+    watch.set_stage(LoadStage::Reading);
+    let key = TreeKey::new(&hash, spec, &BuildOptions::default());
+    match tree_cache::load(trees, &key) {
+        Ok(Some(c)) => {
+            tracing::info!(file = %c.path.display(), read_ms = c.read_ms, bytes = c.bytes, "scene read from the tree cache");
+            let stats = build_stats_to_wire(c.scene.stats(), c.read_ms, 0.0);
+            Some(BuiltScene { hash, scene: Arc::new(c.scene), stats, key, from_tree_cache: true })
+        }
+        Ok(None) => None,
+        Err(e) => {
+            tracing::warn!("tree cache entry not used, building the scene: {e}");
+            None
+        }
+    }
+}
+
+/// Saves a freshly built scene into the tree cache `trees` (nothing for
+/// one read from there); a cache that cannot be written is a log line.
+pub fn save_tree(trees: &Path, built: &BuiltScene) {
+    if built.from_tree_cache {
+        return;
+    }
+    let t0 = Instant::now();
+    match tree_cache::save(trees, &built.key, &built.scene) {
+        Ok((file, bytes)) => {
+            let write_ms = t0.elapsed().as_secs_f64() * 1e3;
+            tracing::info!(file = %file.display(), bytes, write_ms, "built scene saved to the tree cache");
+        }
+        Err(e) => tracing::warn!("{e}"),
+    }
+}
+
+/// Tries the tree cache `trees` (if any), then the scene cache, then the
+/// scenes directory; builds the first copy whose hash matches. Builtins are
+/// always local. Progress goes to `watch`.
 pub fn load_local(
     cache_dir: &Path,
+    trees: Option<&Path>,
     scenes_dir: Option<&Path>,
     spec: &SceneRef,
     bundle: Option<&str>,
     hash: ContentHash,
     watch: &LoadWatch,
 ) -> Result<LocalLoad, String> {
+    if let Some(b) = trees.and_then(|t| from_tree_cache(t, spec, hash, watch)) {
+        return Ok(LocalLoad::Built(b));
+    }
     if let SceneRef::Builtin(_) = spec {
         return load_and_build(Path::new("."), spec, hash, watch).map(LocalLoad::Built);
     }
@@ -270,7 +323,10 @@ mod tests {
         let cache = std::env::temp_dir().join(format!("rtrt-store-test-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&cache);
         let hash = content_hash_scene_files(&files());
-        assert!(matches!(load_local(&cache, None, &obj_ref(), None, hash, &LoadWatch::new()), Ok(LocalLoad::Missing)));
+        assert!(matches!(
+            load_local(&cache, None, None, &obj_ref(), None, hash, &LoadWatch::new()),
+            Ok(LocalLoad::Missing)
+        ));
         let wrong = rtrt_proto::content_hash_builtin("not these files");
         let err = receive_into_cache(&cache, &obj_ref(), wrong, files(), &LoadWatch::new()).unwrap_err();
         assert!(err.contains("hash"), "{err}");
@@ -288,17 +344,61 @@ mod tests {
         receive_into_cache(&cache, &obj_ref(), hash, files(), &LoadWatch::new()).unwrap();
         let names: Vec<_> = std::fs::read_dir(&cache).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names, vec![std::ffi::OsString::from(hash.to_hex())]);
-        assert!(matches!(load_local(&cache, None, &obj_ref(), None, hash, &LoadWatch::new()), Ok(LocalLoad::Built(_))));
+        assert!(matches!(
+            load_local(&cache, None, None, &obj_ref(), None, hash, &LoadWatch::new()),
+            Ok(LocalLoad::Built(_))
+        ));
         // A scenes folder with different content is not used.
         let other = cache.join("elsewhere");
         std::fs::create_dir_all(other.join("m")).unwrap();
         std::fs::write(other.join("m/tri.obj"), "v 0 0 0\nv 2 0 0\nv 0 2 0\nf 1 2 3\n").unwrap();
         let empty = cache.join("empty-cache");
         assert!(matches!(
-            load_local(&empty, Some(&other), &obj_ref(), None, hash, &LoadWatch::new()),
+            load_local(&empty, None, Some(&other), &obj_ref(), None, hash, &LoadWatch::new()),
             Ok(LocalLoad::Missing)
         ));
         let _ = std::fs::remove_dir_all(&cache);
+    }
+
+    #[test]
+    fn a_restarted_node_reads_its_tree_cache_and_rebuilds_a_bad_entry() {
+        let base = tempfile::tempdir().unwrap();
+        let (cache, trees) = (base.path().join("scenes"), base.path().join("scenes/trees"));
+        let hash = content_hash_scene_files(&files());
+        let fresh = receive_into_cache(&cache, &obj_ref(), hash, files(), &LoadWatch::new()).unwrap();
+        assert!(!fresh.from_tree_cache);
+        save_tree(&trees, &fresh);
+        let load = || match load_local(&cache, Some(&trees), None, &obj_ref(), None, hash, &LoadWatch::new()) {
+            Ok(LocalLoad::Built(b)) => b,
+            other => panic!("{other:?}"),
+        };
+        let again = load();
+        assert!(again.from_tree_cache, "the second start reads the tree cache");
+        assert_eq!(again.stats.build_ms, 0.0);
+        assert_eq!((&again.scene.tris, &again.scene.tree.nodes), (&fresh.scene.tris, &fresh.scene.tree.nodes));
+        // Another hash (other files) is not this entry.
+        let other = rtrt_proto::content_hash_builtin("other");
+        assert!(matches!(
+            load_local(&cache, Some(&trees), None, &obj_ref(), None, other, &LoadWatch::new()),
+            Ok(LocalLoad::Missing)
+        ));
+        // A truncated entry is rebuilt from the scene files, then saved again.
+        let file = fresh.key.path_in(&trees);
+        let len = std::fs::metadata(&file).unwrap().len();
+        std::fs::OpenOptions::new().write(true).open(&file).unwrap().set_len(len - 3).unwrap();
+        let rebuilt = load();
+        assert!(!rebuilt.from_tree_cache);
+        assert_eq!(rebuilt.scene.tris, fresh.scene.tris);
+        save_tree(&trees, &rebuilt);
+        assert!(load().from_tree_cache);
+        // A tree cache that cannot be written: the scene is still built.
+        let blocked = base.path().join("blocked");
+        std::fs::write(&blocked, b"x").unwrap();
+        save_tree(&blocked, &rebuilt);
+        assert!(matches!(
+            load_local(&cache, Some(&blocked), None, &obj_ref(), None, hash, &LoadWatch::new()),
+            Ok(LocalLoad::Built(b)) if !b.from_tree_cache
+        ));
     }
 
     #[test]
@@ -350,7 +450,7 @@ mod tests {
             );
             let hash = content_hash_scene_files(&[]);
             assert!(!matches!(
-                load_local(&cache, Some(&outside), &spec, None, hash, &LoadWatch::new()),
+                load_local(&cache, None, Some(&outside), &spec, None, hash, &LoadWatch::new()),
                 Ok(LocalLoad::Built(_))
             ));
         }
