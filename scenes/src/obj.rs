@@ -112,6 +112,11 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
         return Err(e);
     }
     let (models, _) = result.map_err(|e| LoadError::malformed(path, None, e.to_string()))?;
+    // The text is parsed: free it (and the file's bytes) before the scene's
+    // arrays are made, so the file and both forms of the geometry never
+    // exist at once.
+    drop(text);
+    drop(bytes);
     files.extend(mtl_files.into_inner());
     let parsed = parsed.into_inner();
 
@@ -126,8 +131,9 @@ pub(crate) fn load(path: &Path, src: &dyn FileSource) -> Result<ObjScene, LoadEr
     let mut default_material: Option<u32> = None;
     let n_tris: usize = models.iter().map(|m| m.mesh.indices.len() / 3).sum();
     desc.triangles.reserve(n_tris);
-    for model in &models {
-        let mesh = &model.mesh;
+    // Each model by value, its mesh freed once converted.
+    for model in models {
+        let mesh = model.mesh;
         let (bp, bn, bt) = (desc.positions.len() as u32, desc.normals.len() as u32, desc.texcoords.len() as u32);
         desc.positions.extend(mesh.positions.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])));
         desc.normals.extend(mesh.normals.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])));

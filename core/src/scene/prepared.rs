@@ -205,6 +205,12 @@ impl PreparedScene {
             specular: mats_used().any(|m| m.specular != Vec3::ZERO) && !desc.lights.is_empty(),
         };
         let textures: Vec<PackedTexture> = desc.textures.iter().map(PackedTexture::new).collect();
+        // The loaded geometry is in the records and shading data now: free
+        // it before the tree build, whose scratch is the peak of the whole
+        // preparation, rather than after.
+        let input_triangles = desc.triangles.len();
+        (desc.positions, desc.normals, desc.texcoords) = (Vec::new(), Vec::new(), Vec::new());
+        (desc.triangles, desc.textures) = (Vec::new(), Vec::new());
         let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
         let mut tree = kdtree::build_with_progress(&corners, opts, progress).map_err(SceneError::TooLarge)?;
         // The tree's input becomes the shading corners, not a second copy
@@ -218,9 +224,9 @@ impl PreparedScene {
         let camera = desc.camera.unwrap_or_else(|| auto_camera(&tree));
         let offset_scale = offset_scale(&tree);
         let stats = BuildStats {
-            input_triangles: desc.triangles.len(),
+            input_triangles,
             triangles: tris.len(),
-            degenerate_dropped: desc.triangles.len() - tris.len(),
+            degenerate_dropped: input_triangles - tris.len(),
             tree: tree.stats.clone(),
             prepare_ms,
             triaccel_bytes: tris.len() * std::mem::size_of::<TriAccel>(),
