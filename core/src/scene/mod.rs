@@ -6,7 +6,8 @@
 //! texel store with its mip chains (`texels.rs`), and [`PreparedScene`]
 //! (`prepared.rs`): the triangle records, the tree and the shading data
 //! apart, built once and only read afterwards; a prepared scene as bytes
-//! and back, checked (`snapshot.rs`, for a tree cache). What it is not: how a hit is
+//! and back, checked (`snapshot/`, for a tree cache: the scene's layout and
+//! checks over a byte layer, `codec.rs`). What it is not: how a hit is
 //! shaded or a tile traced; and no I/O (the loaders are `rtrt-scenes`).
 
 pub mod camera;
