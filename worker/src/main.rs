@@ -81,14 +81,8 @@ struct RenderArgs {
     /// frame a master shows after its camera has rested for N frames.
     #[arg(long, default_value_t = 1, value_name = "N")]
     spp: u32,
-    /// Where built scenes are kept, so that the next render of the same scene
-    /// reads its kd-tree instead of building it [default: the node's, trees/ in
-    /// $XDG_CACHE_HOME/rtrt/scenes or ~/.cache/rtrt/scenes].
-    #[arg(long, value_name = "DIR", conflicts_with = "no_tree_cache")]
-    tree_cache: Option<PathBuf>,
-    /// Build the scene afresh and save nothing.
-    #[arg(long)]
-    no_tree_cache: bool,
+    #[command(flatten)]
+    tree_cache: node::TreeCacheArgs,
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -107,11 +101,7 @@ fn run(cli: Cli) -> Result<()> {
                 max_depth: a.max_depth,
                 tile_size: a.tile_size,
                 spp: a.spp,
-                tree_cache: match (a.no_tree_cache, a.tree_cache) {
-                    (true, _) => None,
-                    (false, Some(d)) => Some(d),
-                    (false, None) => Some(rtrt_worker::tree_cache::beside(&node::scene_store::default_cache_dir())),
-                },
+                tree_cache: a.tree_cache.choice().resolve(&node::scene_store::default_cache_dir()),
             })
         }),
         Some(Command::Bench(a)) => rtrt_bench::cli::bench(a),

@@ -2,7 +2,7 @@
 //! needs ([`NodeConfig`], checked from the arguments), and why it stops
 //! with an error ([`NodeError`]).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use rtrt_core::TraceMode;
@@ -31,14 +31,9 @@ pub struct NodeArgs {
     /// [default: $XDG_CACHE_HOME/rtrt/scenes or ~/.cache/rtrt/scenes].
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
-    /// Where built scenes (kd-tree, triangle records, shading data) are kept,
-    /// one file per scene and build options, so that a restart reads them
-    /// instead of building [default: trees/ in the scene cache].
-    #[arg(long, value_name = "DIR", conflicts_with = "no_tree_cache")]
-    pub tree_cache: Option<PathBuf>,
-    /// Build every scene afresh; keep no built scene on disk.
-    #[arg(long)]
-    pub no_tree_cache: bool,
+    /// Where built scenes are kept.
+    #[command(flatten)]
+    pub tree_cache: TreeCacheArgs,
     /// Shared secret proving this node may serve the master (prefer
     /// --token-file, or the RTRT_TOKEN environment variable: arguments are
     /// visible to other users).
@@ -141,11 +136,7 @@ impl NodeConfig {
         if let Some(d) = args.cache_dir {
             c.cache_dir = d;
         }
-        c.tree_cache = match (args.tree_cache, args.no_tree_cache) {
-            (_, true) => TreeCacheDir::Off,
-            (Some(d), false) => TreeCacheDir::At(d),
-            (None, false) => TreeCacheDir::InSceneCache,
-        };
+        c.tree_cache = args.tree_cache.choice();
         c.mode = args.mode;
         c.allow_plain_channel = args.allow_plain_channel;
         if let Some(n) = args.name {
@@ -164,7 +155,32 @@ impl NodeConfig {
     }
 }
 
-/// Where a node keeps built scenes.
+/// The tree-cache options of the node and of `render`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct TreeCacheArgs {
+    /// Where built scenes (kd-tree, triangle records, shading data) are kept,
+    /// one file per scene and build options, so that the next start reads
+    /// them instead of building [default: trees/ in the scene cache,
+    /// $XDG_CACHE_HOME/rtrt/scenes or ~/.cache/rtrt/scenes].
+    #[arg(long, value_name = "DIR", conflicts_with = "no_tree_cache")]
+    pub tree_cache: Option<PathBuf>,
+    /// Build every scene afresh; keep no built scene on disk.
+    #[arg(long)]
+    pub no_tree_cache: bool,
+}
+
+impl TreeCacheArgs {
+    /// What the options ask for.
+    pub fn choice(&self) -> TreeCacheDir {
+        match (&self.tree_cache, self.no_tree_cache) {
+            (_, true) => TreeCacheDir::Off,
+            (Some(d), false) => TreeCacheDir::At(d.clone()),
+            (None, false) => TreeCacheDir::InSceneCache,
+        }
+    }
+}
+
+/// Where built scenes are kept.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum TreeCacheDir {
     /// `trees/` in [`NodeConfig::cache_dir`] (the default).
@@ -175,14 +191,21 @@ pub enum TreeCacheDir {
     Off,
 }
 
-impl NodeConfig {
-    /// The tree cache folder, if there is one.
-    pub fn tree_dir(&self) -> Option<PathBuf> {
-        match &self.tree_cache {
-            TreeCacheDir::InSceneCache => Some(crate::tree_cache::beside(&self.cache_dir)),
+impl TreeCacheDir {
+    /// The folder, if there is one, for the scene cache `scene_cache`.
+    pub fn resolve(&self, scene_cache: &Path) -> Option<PathBuf> {
+        match self {
+            TreeCacheDir::InSceneCache => Some(crate::tree_cache::beside(scene_cache)),
             TreeCacheDir::At(d) => Some(d.clone()),
             TreeCacheDir::Off => None,
         }
+    }
+}
+
+impl NodeConfig {
+    /// The tree cache folder, if there is one.
+    pub fn tree_dir(&self) -> Option<PathBuf> {
+        self.tree_cache.resolve(&self.cache_dir)
     }
 }
 

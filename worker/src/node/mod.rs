@@ -40,7 +40,7 @@ use tokio_util::codec::Framed;
 use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
 
-pub use config::{NodeArgs, NodeConfig, NodeError, TreeCacheDir};
+pub use config::{NodeArgs, NodeConfig, NodeError, TreeCacheArgs, TreeCacheDir};
 use scene_store::{BuiltScene, LoadWatch, LocalLoad};
 use tiles::{ConnOut, FrameCtx};
 
