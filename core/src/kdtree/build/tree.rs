@@ -44,6 +44,14 @@ pub struct KdTree {
     pub stats: TreeStats,
 }
 
+impl KdTree {
+    /// Bytes the nodes and item lists of a tree take: its
+    /// [`TreeStats::memory_bytes`].
+    pub fn arrays_bytes(nodes: &[KdNode], items: &[u32]) -> usize {
+        std::mem::size_of_val(nodes) + std::mem::size_of_val(items)
+    }
+}
+
 /// Why a kd-tree cannot be built.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BuildError {
@@ -112,6 +120,6 @@ pub(super) fn flatten(root: BuildNode, bounds: Aabb, opts: &BuildOptions) -> Res
     stats.avg_depth = depth_sum as f64 / stats.leaves.max(1) as f64;
     let non_empty = stats.leaves - stats.empty_leaves;
     stats.avg_leaf_tris = items.len() as f64 / non_empty.max(1) as f64;
-    stats.memory_bytes = nodes.len() * std::mem::size_of::<KdNode>() + items.len() * 4;
+    stats.memory_bytes = KdTree::arrays_bytes(&nodes, &items);
     Ok(KdTree { nodes, items, bounds, stats })
 }

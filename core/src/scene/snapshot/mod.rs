@@ -209,7 +209,7 @@ impl PreparedScene {
         let nodes: Vec<KdNode> = r.array()?;
         let items: Vec<u32> = r.array()?;
         let bounds = Aabb { min: r.vec3()?, max: r.vec3()? };
-        let mut t = TreeStats {
+        let t = TreeStats {
             nodes: r.usize()?,
             leaves: r.usize()?,
             empty_leaves: r.usize()?,
@@ -219,9 +219,8 @@ impl PreparedScene {
             avg_leaf_tris: r.f64()?,
             sah_cost: r.f64()?,
             build_ms: r.f64()?,
-            memory_bytes: 0,
+            memory_bytes: KdTree::arrays_bytes(&nodes, &items),
         };
-        t.memory_bytes = std::mem::size_of_val(nodes.as_slice()) + std::mem::size_of_val(items.as_slice());
         let mut stats = BuildStats {
             input_triangles: r.usize()?,
             triangles: r.usize()?,
