@@ -1,4 +1,4 @@
-//! A short run of every fuzz target (the long runs are in BENCHMARKS.md):
+//! A short run of every fuzz target (the long runs are in SECURITY.md):
 //! no panic, no broken promise, no input allocating past its limit.
 
 use rtrt_bench::fuzz::{run, CountingAlloc, Target};
