@@ -43,6 +43,7 @@ pub mod manifest;
 mod mtl;
 mod obj;
 mod objscan;
+mod placement;
 mod procedural;
 pub use procedural::closed;
 mod progress;
@@ -57,8 +58,9 @@ use rtrt_core::SceneDesc;
 
 pub use error::LoadError;
 pub use framing::{auto_camera, auto_light, AUTO_FOV_Y_DEG};
-pub use manifest::{Manifest, ManifestEntry};
+pub use manifest::{Manifest, ManifestEntry, MAX_MESHES};
 pub use mtl::reflectivity_from_mtl;
+pub use placement::{MaterialOverride, PlacedMesh, Placement, MAX_PLACED_TRIANGLES};
 pub use spec::{Builtin, Spec};
 pub use texture::srgb_to_linear;
 
@@ -238,9 +240,21 @@ fn scene_files_confined(spec: &str, root: Option<&Path>) -> Result<Vec<PathBuf>,
         (Spec::Manifest { path, name }, Some(disk)) => {
             let m = load_manifest(&path, &disk)?;
             let entry = m.get(&name)?;
-            check_format(&entry.file)?;
             let mut files = vec![path];
-            files.extend(obj_files(&entry.file, &disk)?);
+            let mut seen: Vec<&Path> = Vec::new();
+            // Each distinct mesh file's files in first-use order, as a load reads them.
+            for mesh in &entry.meshes {
+                check_format(&mesh.file)?;
+                if seen.contains(&mesh.file.as_path()) {
+                    continue;
+                }
+                seen.push(&mesh.file);
+                for f in obj_files(&mesh.file, &disk)? {
+                    if !files.contains(&f) {
+                        files.push(f);
+                    }
+                }
+            }
             Ok(files)
         }
         (_, None) => unreachable!("file specs always have a root"),
@@ -278,7 +292,7 @@ fn obj_files(path: &Path, disk: &Disk) -> Result<Vec<PathBuf>, LoadError> {
     Ok(files)
 }
 
-fn check_format(file: &Path) -> Result<(), LoadError> {
+pub(crate) fn check_format(file: &Path) -> Result<(), LoadError> {
     match file.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()) {
         Some(e) if e == "obj" => Ok(()),
         e => Err(LoadError::Unsupported { path: file.to_path_buf(), format: e.unwrap_or_default() }),
@@ -286,8 +300,7 @@ fn check_format(file: &Path) -> Result<(), LoadError> {
 }
 
 fn load_entry(entry: &ManifestEntry, src: &dyn FileSource) -> Result<LoadedScene, LoadError> {
-    check_format(&entry.file)?;
-    let o = obj::load(&entry.file, src)?;
+    let o = placement::load(&entry.meshes, src)?;
     let mut l = LoadedScene { desc: o.desc, files: o.files, root: None, stats: o.stats };
     l.desc.name = entry.name.clone();
     frame(&mut l.desc, entry.camera, &entry.lights);

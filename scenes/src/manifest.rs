@@ -1,7 +1,23 @@
 //! The `scenes.toml` manifest: a list of `[[scene]]` tables naming a model
 //! file (relative to the manifest), a camera and point lights.
 //!
-//! Only `name` and `file` are required. Measured facts (`triangles`,
+//! Only `name` and `file` are required. Instead of `file`, an entry may place
+//! several meshes, each a separate copy of the geometry with its own
+//! transform and, optionally, its own material values:
+//!
+//! ```toml
+//! [[scene]]
+//! name = "two dragons"
+//! meshes = [
+//!   { file = "dragon/dragon.obj" },
+//!   { file = "dragon/dragon.obj", translate = [0.3, 0.0, 0.0], rotate = [0.0, 90.0, 0.0], scale = 0.5,
+//!     material = { diffuse = [0.8, 0.2, 0.1], reflectivity = 0.3 } },
+//! ]
+//! ```
+//!
+//! A mesh is scaled (one number or one per axis), then rotated (degrees
+//! about x, then y, then z), then translated; `material` sets the given
+//! fields on every material of that copy. Measured facts (`triangles`,
 //! `bounds_min`, ...) and prose (`source`, `license`, `notes`) are kept when
 //! present; any other field is ignored, so manifests can grow without
 //! breaking older readers.
@@ -13,6 +29,7 @@ use rtrt_core::{CameraDesc, PointLight};
 use serde::Deserialize;
 
 use crate::error::LoadError;
+use crate::placement::{MaterialOverride, PlacedMesh, Placement};
 
 /// A `scenes.toml`: its entries and the folder their files are relative to.
 #[derive(Clone, Debug)]
@@ -33,8 +50,9 @@ pub struct Manifest {
 pub struct ManifestEntry {
     /// Scene name, unique within the manifest (the `:NAME` of a spec).
     pub name: String,
-    /// The model file, joined onto the manifest's folder.
-    pub file: PathBuf,
+    /// The meshes that make the scene, files joined onto the manifest's
+    /// folder: one, untransformed, for an entry with `file`.
+    pub meshes: Vec<PlacedMesh>,
     /// The camera the manifest gives, if any.
     pub camera: Option<CameraDesc>,
     /// Point lights as the manifest lists them (possibly none: the loader
@@ -66,7 +84,8 @@ struct RawManifest {
 #[derive(Deserialize)]
 struct RawEntry {
     name: String,
-    file: String,
+    file: Option<String>,
+    meshes: Option<Vec<RawMesh>>,
     camera: Option<RawCamera>,
     #[serde(default)]
     lights: Vec<RawLight>,
@@ -80,6 +99,79 @@ struct RawEntry {
     source: Option<String>,
     license: Option<String>,
     notes: Option<String>,
+}
+
+#[derive(Deserialize)]
+struct RawMesh {
+    file: String,
+    translate: Option<[f32; 3]>,
+    rotate: Option<[f32; 3]>,
+    scale: Option<RawScale>,
+    material: Option<RawMaterial>,
+}
+
+/// One factor for all axes, or one per axis.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum RawScale {
+    Uniform(f32),
+    PerAxis([f32; 3]),
+}
+
+#[derive(Deserialize)]
+struct RawMaterial {
+    ambient: Option<[f32; 3]>,
+    diffuse: Option<[f32; 3]>,
+    specular: Option<[f32; 3]>,
+    shininess: Option<f32>,
+    reflectivity: Option<f32>,
+}
+
+/// Most meshes one entry may place: enough for any composed scene, and a
+/// bound on what a hostile manifest can make a worker hold.
+pub const MAX_MESHES: usize = 1024;
+
+/// An entry's meshes, or why they cannot be used.
+fn placed_meshes(r: &RawEntry, base: &Path) -> Result<Vec<PlacedMesh>, String> {
+    let raw = match (&r.file, &r.meshes) {
+        (Some(file), None) => {
+            return Ok(vec![PlacedMesh { file: crate::source::resolve(base, file), placement: Placement::default() }])
+        }
+        (None, Some(m)) => m,
+        (Some(_), Some(_)) => return Err("gives both `file` and `meshes`; use one".into()),
+        (None, None) => return Err("gives neither `file` nor `meshes`".into()),
+    };
+    if raw.is_empty() {
+        return Err("`meshes` is empty".into());
+    }
+    if raw.len() > MAX_MESHES {
+        return Err(format!("places {} meshes, more than the limit of {MAX_MESHES}", raw.len()));
+    }
+    raw.iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let scale = match m.scale {
+                None => Vec3::ONE,
+                Some(RawScale::Uniform(s)) => Vec3::splat(s),
+                Some(RawScale::PerAxis(s)) => Vec3::from(s),
+            };
+            let material = m.material.as_ref().map_or_else(MaterialOverride::default, |o| MaterialOverride {
+                ambient: o.ambient.map(Vec3::from),
+                diffuse: o.diffuse.map(Vec3::from),
+                specular: o.specular.map(Vec3::from),
+                shininess: o.shininess,
+                reflectivity: o.reflectivity,
+            });
+            let placement = Placement {
+                translate: m.translate.map_or(Vec3::ZERO, Vec3::from),
+                rotate_deg: m.rotate.map_or(Vec3::ZERO, Vec3::from),
+                scale,
+                material,
+            };
+            placement.check().map_err(|why| format!("mesh {} ({}): {why}", i + 1, m.file))?;
+            Ok(PlacedMesh { file: crate::source::resolve(base, &m.file), placement })
+        })
+        .collect()
 }
 
 #[derive(Deserialize)]
@@ -211,17 +303,23 @@ impl Manifest {
         let mut unusable = Vec::new();
         let mut usable = Vec::with_capacity(raw.scene.len());
         for r in raw.scene {
-            let why = (r.camera.as_ref().and_then(|c| check_camera(c).err()).map(|w| format!("camera {w}")))
-                .or_else(|| check_lights(&r.lights).err());
-            match why {
-                Some(w) => unusable.push((r.name, w)),
-                None => usable.push(r),
+            let checked = placed_meshes(&r, base).and_then(|meshes| {
+                match (r.camera.as_ref().and_then(|c| check_camera(c).err()).map(|w| format!("camera {w}")))
+                    .or_else(|| check_lights(&r.lights).err())
+                {
+                    Some(why) => Err(why),
+                    None => Ok(meshes),
+                }
+            });
+            match checked {
+                Err(why) => unusable.push((r.name, why)),
+                Ok(meshes) => usable.push((r, meshes)),
             }
         }
         let entries = usable
             .into_iter()
-            .map(|r| ManifestEntry {
-                file: crate::source::resolve(base, &r.file),
+            .map(|(r, meshes)| ManifestEntry {
+                meshes,
                 camera: r.camera.map(|c| CameraDesc {
                     eye: Vec3::from(c.eye),
                     look_at: Vec3::from(c.look_at),

@@ -29,11 +29,11 @@ fn shared_manifest_parses_and_lists_every_scene() {
         assert!(names.iter().any(|n| n == want), "{want} missing from {names:?}");
     }
     let c = m.find("cornell").unwrap();
-    assert!(c.file.ends_with("cornell/cornell_box.obj"));
+    assert!(c.meshes[0].file.ends_with("cornell/cornell_box.obj"));
     assert_eq!(c.triangles, Some(36));
     assert!(c.camera.is_some() && !c.lights.is_empty());
     for e in m.entries() {
-        assert!(e.file.is_file(), "{} missing", e.file.display());
+        assert!(e.meshes[0].file.is_file(), "{} missing", e.meshes[0].file.display());
     }
 }
 
@@ -119,7 +119,7 @@ fn manifest_parsing_keeps_known_fields_and_ignores_unknown_ones() {
     let m = Manifest::parse(SMALL, "/base").unwrap();
     assert_eq!(m.names(), vec!["a", "b"]);
     let a = m.find("a").unwrap();
-    assert_eq!(a.file, PathBuf::from("/base/sub/a.obj"));
+    assert_eq!(a.meshes[0].file, PathBuf::from("/base/sub/a.obj"));
     assert_eq!(a.triangles, Some(2));
     assert_eq!(a.resolution, Some((640, 480)));
     assert_eq!(a.camera.unwrap().fov_y_deg, 30.0);
@@ -137,7 +137,8 @@ fn manifest_errors_name_the_file_and_line_or_the_choices() {
     let msg = e.to_string();
     assert!(matches!(e, LoadError::ManifestParse { .. }));
     assert!(msg.contains("scenes.toml") && msg.contains("line 3"), "{msg}");
-    let e = Manifest::parse("[[scene]]\nname = \"a\"\n", "d").err().unwrap();
+    // An entry without a model is an error for that entry, when it is asked for.
+    let e = Manifest::parse("[[scene]]\nname = \"a\"\n", "d").unwrap().get("a").err().unwrap();
     assert!(e.to_string().contains("file"), "{e}");
 
     for (camera, why) in [
