@@ -37,6 +37,10 @@
 //!   it holds alone is late and it counts as slower than anyone, so a stopped
 //!   process or a dead link is copied around within tens of milliseconds,
 //!   not after a lease or a few turnarounds.
+//!
+//! Beside this file: `tiles.rs` (a frame's tiles and their order), `pace.rs`
+//! (a worker's pace and the running medians), `copies.rs` (which late job
+//! gets a speculative copy) and `tests.rs`.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::time::{Duration, Instant};
@@ -49,43 +53,6 @@ pub type WorkerId = u64;
 pub type FrameId = u64;
 /// Identifies one tile of one frame; grows with frame and tile order.
 pub type JobId = u64;
-
-/// How tiles of a frame are ordered in the queue.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum TileOrder {
-    /// Row by row, left to right.
-    RowMajor,
-    /// Z-order over the tile grid: neighbouring jobs touch neighbouring parts
-    /// of the image (and of the kd-tree), which keeps a worker's caches warm.
-    #[default]
-    Morton,
-}
-
-/// Splits a `width x height` image into tiles of at most `tile_size` pixels a
-/// side, in the given order. Edge tiles are smaller.
-pub fn tiles_for(width: u32, height: u32, tile_size: u32, order: TileOrder) -> Vec<TileRect> {
-    let ts = tile_size.max(1);
-    let mut tiles = TileRect::grid(width, height, ts);
-    if order == TileOrder::Morton {
-        // Stable, and no two tiles share a code: row-major ties cannot arise.
-        tiles.sort_by_key(|t| morton(t.x / ts, t.y / ts));
-    }
-    tiles
-}
-
-/// Interleaves the bits of `x` and `y` (x in the even bits).
-fn morton(x: u32, y: u32) -> u64 {
-    fn spread(v: u32) -> u64 {
-        let mut v = v as u64;
-        v = (v | (v << 16)) & 0x0000_ffff_0000_ffff;
-        v = (v | (v << 8)) & 0x00ff_00ff_00ff_00ff;
-        v = (v | (v << 4)) & 0x0f0f_0f0f_0f0f_0f0f;
-        v = (v | (v << 2)) & 0x3333_3333_3333_3333;
-        v = (v | (v << 1)) & 0x5555_5555_5555_5555;
-        v
-    }
-    spread(x) | (spread(y) << 1)
-}
 
 /// Tuning of the queue's fault handling and shares.
 #[derive(Clone, Copy, Debug)]
@@ -340,74 +307,6 @@ impl TileQueue {
         Some(Lease { frame_id: job.frame_id, job_id: id, tile: job.tile, duplicate })
     }
 
-    /// The oldest late job `worker` may take a copy of: out long enough,
-    /// not already held by it, held by workers all slower than it, of a frame
-    /// older than any pending job's, with room for one more copy.
-    fn late_job_for(&self, worker: WorkerId, now: Instant) -> Option<JobId> {
-        let p = &self.policy;
-        if !self.room_for_a_copy() {
-            return None;
-        }
-        // Pending jobs of the same frame go first: copying is for frames
-        // that are otherwise done.
-        let before = self.pending.first().map(|id| self.jobs[id].frame_id);
-        let mine = self.speed(worker, now);
-        let held = self.paces.get(&worker).map(|p| &p.out);
-        let faster = |h: &Hold| {
-            self.unresponsive(h.worker)
-                || match (mine, self.speed(h.worker, now)) {
-                    // A holder that never returned anything is slower than anyone.
-                    (_, None) => true,
-                    (None, Some(_)) => false,
-                    (Some(a), Some(b)) => a >= p.faster_by * b,
-                }
-        };
-        self.jobs
-            .iter()
-            .take_while(|(_, j)| before.is_none_or(|f| j.frame_id < f))
-            .find(|(id, j)| {
-                j.holders.len() < p.max_copies
-                    && !held.is_some_and(|o| o.contains_key(id))
-                    && j.holders.iter().all(|h| h.worker != worker && faster(h))
-                    && self.is_late(j, now)
-            })
-            .map(|(&id, _)| id)
-    }
-
-    /// Whether `j` is out and has been for `duplicate_after` times its
-    /// expected turnaround (see [`QueuePolicy::duplicate_after`]).
-    fn is_late(&self, j: &Job, now: Instant) -> bool {
-        let Some(since) = j.out_since else { return false };
-        if j.holders.is_empty() {
-            return false;
-        }
-        if j.holders.iter().all(|h| self.unresponsive(h.worker)) {
-            return true;
-        }
-        let expected = j
-            .holders
-            .iter()
-            .filter_map(|h| self.paces.get(&h.worker).and_then(|p| p.turnaround_s))
-            .chain(self.turnaround.get())
-            .min_by(f64::total_cmp);
-        now.saturating_duration_since(since).as_secs_f64() >= expected.map_or(0.0, |e| self.policy.duplicate_after * e)
-    }
-
-    /// Whether some job is late and another copy may go out: an idle worker
-    /// faster than its holders should be offered work now.
-    pub fn copy_due(&self, now: Instant) -> bool {
-        self.room_for_a_copy()
-            && self.jobs.values().any(|j| j.holders.len() < self.policy.max_copies && self.is_late(j, now))
-    }
-
-    /// Whether the policy allows copies and fewer than
-    /// [`QueuePolicy::max_speculative`] are out.
-    fn room_for_a_copy(&self) -> bool {
-        let p = &self.policy;
-        let copies: usize = self.jobs.values().map(|j| j.holders.len().saturating_sub(1)).sum();
-        p.max_copies >= 2 && copies < p.max_speculative
-    }
-
     /// Records a result from `worker` for `job_id`. The first result for a job
     /// is accepted (whoever sent it, even a worker whose lease was taken back);
     /// every later one is dropped. Either way it measures `worker`'s pace.
@@ -523,21 +422,6 @@ impl TileQueue {
         self.paces.get(&worker).is_some_and(|p| p.unresponsive)
     }
 
-    /// The worker holding the oldest job of the oldest frame in flight, and
-    /// for how long it has held it, if that is longer than `duplicate_after`
-    /// median turnarounds: the worker holding frames back.
-    pub fn holding_back(&self, now: Instant) -> Option<(WorkerId, Duration)> {
-        let (_, job) = self.jobs.iter().find(|(_, j)| !j.holders.is_empty())?;
-        let oldest = self.jobs.values().next()?.frame_id;
-        if job.frame_id != oldest {
-            return None;
-        }
-        let age = now.saturating_duration_since(job.out_since?);
-        let late = self.turnaround.get().map_or(f64::INFINITY, |m| self.policy.duplicate_after.max(1.0) * m);
-        let holder = job.holders.first()?.worker;
-        (age.as_secs_f64() > late).then_some((holder, age))
-    }
-
     /// Takes back every lease whose deadline has passed, and sets each such
     /// worker's window back to one job. Returns the leases taken back
     /// (worker, job); jobs nobody else holds are pending again.
@@ -608,9 +492,12 @@ impl TileQueue {
     }
 }
 
+mod copies;
 mod pace;
 #[cfg(test)]
 mod tests;
+mod tiles;
 
 pub use pace::PaceReport;
 use pace::{Pace, RecentMedian};
+pub use tiles::{tiles_for, TileOrder};
