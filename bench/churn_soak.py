@@ -12,7 +12,6 @@ the wrong frame or a torn one shows as a mismatch. Run from the repository root 
 
   bench/churn_soak.py --scene ../shared/scenes/scenes.toml:bunny --frames 10000 --workers 4
 """
-import argparse
 import json
 import os
 import random
@@ -25,7 +24,7 @@ import threading
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from slow_workers import ANSI, TOKEN, free_port, worker  # noqa: E402
+from slow_workers import ANSI, TOKEN, free_port, parser, worker  # noqa: E402
 
 
 def rss_kb(pid):
@@ -41,10 +40,7 @@ def rss_kb(pid):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    target = os.environ.get("CARGO_TARGET_DIR", "target")
-    ap.add_argument("--master-bin", default=f"{target}/release/rtrt-master")
-    ap.add_argument("--worker-bin", default=f"{target}/release/rtrt-worker")
+    ap = parser(__doc__)
     ap.add_argument("--scene", default="builtin:default")
     ap.add_argument("--size", type=int, default=256)
     ap.add_argument("--frames", type=int, default=10000)

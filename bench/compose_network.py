@@ -22,15 +22,18 @@ Run on the Docker host as root (tc and nsenter), after docker/build-images.sh:
   python3 bench/compose_network.py --table target/network.json     # Markdown table only
 """
 import argparse
+import functools
 import json
 import os
-import re
-import statistics
 import subprocess
 import sys
 import tempfile
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from cluster_runs import (  # noqa: E402
+    PATH_FPS, ROOT, keep_rows, manifest_cameras, pan_path, parse_args, result_options, run_dir, steady_wire_mb_s,
+)
+
 PROJECT = "rtrtnet"
 LINK_BITS = {"100mbit": 100e6, "1gbit": 1e9, "10mbit": 10e6, "off": None}
 ENCODINGS = {
@@ -47,67 +50,6 @@ def sh(args, check=True, **kw):
 def compose(env, override, *args, check=True):
     cmd = ["docker-compose", "-p", PROJECT, "-f", "docker-compose.yml", "-f", override, *args]
     return sh(cmd, check=check, env=env)
-
-
-PATH_FPS = 30.0
-
-
-def pan_path(camera, frames, out_dir):
-    """Writes a camera path (the master's keyframe format) that swings the view +-8 degrees
-    about the up axis through the scene's eye; returns its path inside the container."""
-    import math
-
-    eye, look, up = camera["eye"], camera["look_at"], camera.get("up", [0.0, 1.0, 0.0])
-    d = [look[i] - eye[i] for i in range(3)]
-    n = math.sqrt(sum(u * u for u in up))
-    k = [u / n for u in up]
-    lines = ["# time ex ey ez lx ly lz ux uy uz fov_deg: a pan about the eye"]
-    for t in range(int(frames / PATH_FPS) + 2):
-        a = math.radians(8.0) * math.sin(t)
-        c, s_ = math.cos(a), math.sin(a)
-        kd = sum(k[i] * d[i] for i in range(3))
-        kxd = [k[1] * d[2] - k[2] * d[1], k[2] * d[0] - k[0] * d[2], k[0] * d[1] - k[1] * d[0]]
-        r = [d[i] * c + kxd[i] * s_ + k[i] * kd * (1 - c) for i in range(3)]  # Rodrigues
-        lines.append(" ".join(str(v) for v in [t, *eye, *[eye[i] + r[i] for i in range(3)], *up, camera["fov_y_deg"]]))
-    with open(os.path.join(out_dir, "pan.path"), "w") as f:
-        f.write("\n".join(lines) + "\n")
-    return "/out/pan.path"
-
-
-def run_dir(prefix):
-    """A fresh folder under target/ for one run, holding a strong token in a file only its owner
-    reads; returns (folder, token file)."""
-    out_dir = tempfile.mkdtemp(prefix=prefix, dir=os.path.join(ROOT, "target"))
-    token = os.path.join(out_dir, "token")
-    with open(os.open(token, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600), "w") as f:
-        f.write(os.urandom(32).hex() + "\n")
-    return out_dir, token
-
-
-def manifest_cameras(scenes_dir):
-    """Each entry of SCENES_DIR/scenes.toml with a camera: name -> camera ({} without a manifest)."""
-    import tomllib
-
-    manifest = os.path.join(scenes_dir, "scenes.toml")
-    if not os.path.exists(manifest):
-        return {}
-    with open(manifest, "rb") as f:
-        return {e["name"]: e["camera"] for e in tomllib.load(f).get("scene", []) if "camera" in e}
-
-
-def read_rows(path):
-    """The result rows of a JSON lines file."""
-    with open(path) as f:
-        return [json.loads(line) for line in f if line.strip()]
-
-
-def keep_row(row, rows, json_path):
-    """Prints a run's row, keeps it, and appends it to the JSON lines file when one is named."""
-    print(json.dumps(row), flush=True)
-    rows.append(row)
-    if json_path:
-        with open(json_path, "a") as f:
-            f.write(json.dumps(row) + "\n")
 
 
 def override_file(scene, width, height, frames, enc, threads, camera_flags, master_addr):
@@ -134,19 +76,6 @@ def override_file(scene, width, height, frames, enc, threads, camera_flags, mast
     f.write(text)
     f.close()
     return f.name
-
-
-# The master's once-a-second line: "fps=12.3 wire_mb_s=4.56 raw_mb_s=... (more fields)".
-STATS_LINE = re.compile(r"\bfps=([\d.]+) wire_mb_s=([\d.]+)")
-
-
-def steady_wire_mb_s(log):
-    """Median of the master's once-a-second wire MB/s while frames flowed (fps > 0: not while the
-    workers were still loading the scene), without the first and last such second (partial)."""
-    samples = [float(m.group(2)) for m in STATS_LINE.finditer(log) if float(m.group(1)) > 0]
-    if len(samples) > 2:
-        samples = samples[1:-1]
-    return statistics.median(samples) if samples else None
 
 
 def run_one(a, scene, size, workers, link, enc, delay_ms=0.0):
@@ -257,13 +186,8 @@ def main():
     p.add_argument("--threads", type=int, default=1, help="render threads per worker container")
     p.add_argument("--seconds", type=float, default=6.0, help="rough length of each run")
     p.add_argument("--timeout", type=int, default=300)
-    p.add_argument("--json", help="append result rows to this file (JSON lines)")
-    p.add_argument("--table", help="print the Markdown table of a results file and exit")
-    a = p.parse_args()
-    if a.table:
-        print(table(read_rows(a.table)))
-        return
-    a.scenes_dir = os.path.abspath(a.scenes_dir)
+    result_options(p)
+    a = parse_args(p, table)
 
     def frames_for(size, link, enc):
         # Enough frames for about `seconds` of steady state: the raw link bound at a capped
@@ -278,19 +202,18 @@ def main():
     a.frames_for = frames_for
     # Scene cameras, for the panning path (builtins without one orbit instead).
     a.cameras = {f"/scenes/scenes.toml:{name}": c for name, c in manifest_cameras(a.scenes_dir).items()}
-    rows = []
-    for scene in a.scenes.split(","):
-        spec = scene if ":" in scene else f"/scenes/scenes.toml:{scene}"
-        for size in a.sizes.split(","):
-            for workers in map(int, a.workers.split(",")):
-                for link in a.links.split(","):
-                    for enc, delay in [(e, float(d)) for d in a.delays.split(",") for e in a.encodings.split(",")]:
-                        try:
-                            row = run_one(a, spec, size, workers, link, enc, delay)
-                        except subprocess.CalledProcessError as e:
-                            print(f"run failed: {e.cmd}: {e.stderr}", file=sys.stderr)
-                            continue
-                        keep_row(row, rows, a.json)
+
+    def runs():
+        for scene in a.scenes.split(","):
+            spec = scene if ":" in scene else f"/scenes/scenes.toml:{scene}"
+            for size in a.sizes.split(","):
+                for workers in map(int, a.workers.split(",")):
+                    for link in a.links.split(","):
+                        for enc, delay in [(e, float(d)) for d in a.delays.split(",") for e in a.encodings.split(",")]:
+                            label = f"{spec} {size} {workers} {link} {enc} {delay:g} ms"
+                            yield label, functools.partial(run_one, a, spec, size, workers, link, enc, delay)
+
+    rows = keep_rows(runs(), a.json)
     print(table(rows))
 
 

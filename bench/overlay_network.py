@@ -31,6 +31,7 @@ burst 64kb latency 50ms` on both nodes) and pass --link 100mbit for the table.
   python3 bench/overlay_network.py --table target/overlay.json
 """
 import argparse
+import functools
 import json
 import os
 import statistics
@@ -38,9 +39,10 @@ import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from compose_network import keep_row, manifest_cameras, pan_path, read_rows, run_dir, steady_wire_mb_s  # noqa: E402
+from cluster_runs import (  # noqa: E402
+    ROOT, keep_rows, manifest_cameras, pan_path, parse_args, result_options, run_dir, steady_wire_mb_s,
+)
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PREFIX = "rtrtov"
 
 
@@ -216,29 +218,23 @@ def main():
     p.add_argument("--link", default="uncapped", help="label of the link between the nodes, for the table")
     p.add_argument("--image", default=os.environ.get("RTRT_IMAGE", "rtrt:local"))
     p.add_argument("--timeout", type=int, default=300)
-    p.add_argument("--json", help="append result rows to this file (JSON lines)")
-    p.add_argument("--table", help="print the Markdown table of a results file and exit")
-    a = p.parse_args()
-    if a.table:
-        print(table(read_rows(a.table)))
-        return
-    a.scenes_dir = os.path.abspath(a.scenes_dir)
+    result_options(p)
+    a = parse_args(p, table)
     kinds = a.networks.split(",")
     if "host" in kinds and not (a.master_node_addr and a.worker_engine):
         sys.exit("--networks host needs --worker-engine and --master-node-addr")
     camera = None if ":" in a.scene else manifest_cameras(a.scenes_dir).get(a.scene)
     ensure_image(a)
-    rows = []
-    for _ in range(a.pairs):
-        for kind in kinds:
-            try:
-                row = run_one(a, kind, camera)
-            except (subprocess.CalledProcessError, RuntimeError) as e:
-                print(f"run on {kind} failed: {e}", file=sys.stderr)
-                continue
-            keep_row(row, rows, a.json)
-            if "error" in row:
-                kinds = [k for k in kinds if k != kind]
+    refused = set()
+
+    def on(kind):
+        row = run_one(a, kind, camera)
+        if "error" in row:
+            refused.add(kind)  # not tried again
+        return row
+
+    runs = ((f"on {kind}", functools.partial(on, kind)) for _ in range(a.pairs) for kind in kinds if kind not in refused)
+    rows = keep_rows(runs, a.json)
     print(table(rows))
 
 

@@ -18,18 +18,16 @@ Run as root on the Docker host after docker/build-images.sh:
   python3 bench/slow_link.py --table target/slow-link.json
 """
 import argparse
+import functools
 import json
 import os
 import re
 import statistics
-import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from compose_network import keep_row, manifest_cameras, pan_path, read_rows, run_dir  # noqa: E402
+from cluster_runs import ROOT, keep_rows, manifest_cameras, pan_path, parse_args, result_options, run_dir  # noqa: E402
 from overlay_network import PREFIX, cleanup, container, make_network, sh  # noqa: E402
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def shape(name, rate):
@@ -135,25 +133,13 @@ def main():
     p.add_argument("--pairs", type=int, default=3)
     p.add_argument("--image", default=os.environ.get("RTRT_IMAGE", "rtrt:local"))
     p.add_argument("--timeout", type=int, default=600)
-    p.add_argument("--json")
-    p.add_argument("--table")
-    a = p.parse_args()
-    if a.table:
-        print(table(read_rows(a.table)))
-        return
+    result_options(p)
+    a = parse_args(p, table)
     a.worker_engine = None  # for overlay_network.cleanup: one engine here
-    a.scenes_dir = os.path.abspath(a.scenes_dir)
     cameras = manifest_cameras(a.scenes_dir)
-    rows = []
-    for scene in a.scenes.split(","):
-        for _ in range(a.pairs):
-            for with_slow in (False, True):
-                try:
-                    row = run_one(a, scene, cameras.get(scene), with_slow)
-                except (subprocess.CalledProcessError, RuntimeError) as e:
-                    print(f"run failed: {e}", file=sys.stderr)
-                    continue
-                keep_row(row, rows, a.json)
+    runs = ((scene, functools.partial(run_one, a, scene, cameras.get(scene), with_slow))
+            for scene in a.scenes.split(",") for _ in range(a.pairs) for with_slow in (False, True))
+    rows = keep_rows(runs, a.json)
     print(table(rows))
 
 

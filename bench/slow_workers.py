@@ -142,11 +142,17 @@ def longest_low(fps, limit):
     return best
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def parser(doc):
+    """The command line of a loopback cluster script: its doc, and the two binaries it starts."""
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     target = os.environ.get("CARGO_TARGET_DIR", "target")
     ap.add_argument("--master-bin", default=f"{target}/release/rtrt-master")
     ap.add_argument("--worker-bin", default=f"{target}/release/rtrt-worker")
+    return ap
+
+
+def main():
+    ap = parser(__doc__)
     ap.add_argument("--manifest", default="../shared/scenes/scenes.toml")
     ap.add_argument("--scenes", default="bunny,conference")
     ap.add_argument("--n", default="1,2")
