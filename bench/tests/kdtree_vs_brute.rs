@@ -1,25 +1,14 @@
 //! The kd-tree finds what testing every triangle finds.
 
 mod common;
+mod stress_common;
 
 use glam::Vec3;
-use rtrt_core::geometry::{intersect, TriAccel};
 use rtrt_core::kdtree::traverse::TravRay;
 use rtrt_core::kdtree::Mailbox;
 use rtrt_core::lanes::V3;
 use rtrt_core::{BuildOptions, PreparedScene};
-
-/// Nearest hit by brute force, lower index on equal t.
-fn brute(tris: &[TriAccel], o: Vec3, d: Vec3) -> Option<(f32, u32)> {
-    let mut best: Option<(f32, u32)> = None;
-    for (i, t) in tris.iter().enumerate() {
-        let h = intersect::<f32>(t, &V3::splat(o), &V3::splat(d), 0.0, f32::INFINITY);
-        if h.mask && best.is_none_or(|(bt, _)| h.t < bt) {
-            best = Some((h.t, i as u32));
-        }
-    }
-    best
-}
+use stress_common::bary_brute;
 
 fn check_scene(scene: &PreparedScene, rays: usize, seed: u64, min_hits: usize) {
     let mut r = common::rng(seed);
@@ -29,7 +18,7 @@ fn check_scene(scene: &PreparedScene, rays: usize, seed: u64, min_hits: usize) {
         let (o, d) = common::random_ray(&mut r);
         let ray = TravRay::new(V3::splat(o), V3::splat(d));
         let k = scene.tree.intersect(&scene.tris, &ray, 0.0, f32::INFINITY, &mut mb).map(|h| (h.t, h.prim));
-        let b = brute(&scene.tris, o, d);
+        let b = bary_brute(&scene.tris, o, d);
         // Same triangle and bit-identical t: both run the same test on the same record.
         assert_eq!(k, b, "ray {o} {d}");
         let occ = scene.tree.occluded(&scene.tris, &ray, 0.0, f32::INFINITY, &mut mb);
@@ -155,7 +144,7 @@ fn the_bundled_scene_matches_brute_force() {
         let o = lo + (hi - lo) * ((o01 + Vec3::splat(0.5)) * 0.5);
         let ray = TravRay::new(V3::splat(o), V3::splat(d));
         let k = scene.tree.intersect(&scene.tris, &ray, 0.0, f32::INFINITY, &mut mb).map(|h| (h.t, h.prim));
-        let b = brute(&scene.tris, o, d);
+        let b = bary_brute(&scene.tris, o, d);
         assert_eq!(k, b, "ray {o} {d}");
         hits += b.is_some() as usize;
     }

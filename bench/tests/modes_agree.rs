@@ -186,31 +186,28 @@ fn jittered_samples_render_identically_in_every_mode() {
         assert!(a != b, "{spec}: sample 1 is not the centre sample");
     }
     // Culling on a far view, where most tiles are empty, with jittered rays.
-    let mut d = rich_scene(50, 77);
-    d.camera = Some(rtrt_core::CameraDesc {
-        eye: Vec3::new(0.5, 0.5, 20.0),
-        look_at: Vec3::splat(0.5),
-        up: Vec3::Y,
-        fov_y_deg: 60.0,
-    });
-    let scene = PreparedScene::build(d).unwrap();
+    let scene = far_view();
     for sample in [1, 5] {
         check_modes_agree_with(&scene, 128, 96, 8, TriangleTestKind::Watertight, sample);
     }
 }
 
-#[test]
-fn tiles_that_miss_the_scene_are_culled_and_only_those() {
-    use rtrt_core::{tile_misses_scene, TileRect};
+/// A rich scene seen from far away, so most tiles see only background.
+fn far_view() -> PreparedScene {
     let mut d = rich_scene(50, 77);
-    // Look from far away so most tiles see only background.
     d.camera = Some(rtrt_core::CameraDesc {
         eye: Vec3::new(0.5, 0.5, 20.0),
         look_at: Vec3::splat(0.5),
         up: Vec3::Y,
         fov_y_deg: 60.0,
     });
-    let scene = PreparedScene::build(d).unwrap();
+    PreparedScene::build(d).unwrap()
+}
+
+#[test]
+fn tiles_that_miss_the_scene_are_culled_and_only_those() {
+    use rtrt_core::{tile_misses_scene, TileRect};
+    let scene = far_view();
     let (w, h) = (128, 96);
     let camera = Camera::new(&scene.camera_desc(), w, h).unwrap();
     let pool = thread_pool(1);
