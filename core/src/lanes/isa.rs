@@ -5,8 +5,8 @@
 //!
 //! Both come from the one table of instruction sets in this file, which also
 //! names the packet trace mode of each width (`render/mode.rs` makes those
-//! modes from it), so an instruction set and its packet width are added by
-//! one row there and its lane type; every kernel of the renderer, the batch
+//! modes from it) and gives [`MAX_LANES`], so an instruction set and its
+//! packet width are added by one row there and its lane type; every kernel of the renderer, the batch
 //! tracer and the tests reaches SIMD code only through [`dispatch`].
 
 use super::Real;
@@ -105,11 +105,22 @@ macro_rules! instruction_sets {
             unsafe fn $entry<K: LaneKernel>(kernel: K) -> K::Output {
                 kernel.run::<$lanes, { 64 / <$lanes as Real>::LANES }>()
             }
-
-            // The lane buffers of the packet paths are `MAX_LANES` long.
-            #[cfg(target_arch = "x86_64")]
-            const _: () = assert!(<$lanes as Real>::LANES <= super::MAX_LANES);
         )*
+
+        /// Most lanes any [`Real`] has: the widest lane type of the table
+        /// (1 where only `f32` is built). The lane buffers of the packet
+        /// paths are this long.
+        pub const MAX_LANES: usize = {
+            #[allow(unused_mut)]
+            let mut most = <f32 as Real>::LANES;
+            $(
+                #[cfg(target_arch = "x86_64")]
+                if <$lanes as Real>::LANES > most {
+                    most = <$lanes as Real>::LANES;
+                }
+            )*
+            most
+        };
 
         /// Runs `kernel` with the lane type of `isa`, or of the widest
         /// instruction set this CPU has below it, compiled for that

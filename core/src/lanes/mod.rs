@@ -30,10 +30,7 @@ mod scalar;
 pub mod x86;
 
 pub(crate) use isa::instruction_set_table;
-pub use isa::{dispatch, Isa, LaneKernel};
-
-/// Most lanes any [`Real`] has.
-pub const MAX_LANES: usize = 16;
+pub use isa::{dispatch, Isa, LaneKernel, MAX_LANES};
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
