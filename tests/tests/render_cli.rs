@@ -201,3 +201,38 @@ fn a_shared_manifest_scene_renders() {
     let img = load_rgb(&png);
     assert!(img.pixels().filter(|p| p.0 != [0, 0, 0]).count() > 1000, "the Cornell box fills the view");
 }
+
+/// A big scene's build shows a bar on a terminal (run under `script`, which
+/// gives the command a pseudo-terminal) and nothing when stderr is a pipe.
+#[test]
+fn the_build_shows_a_bar_on_a_terminal_only() {
+    let have_script = Command::new("script").arg("--version").output().is_ok_and(|o| o.status.success());
+    if !have_script {
+        eprintln!("SKIPPED: no `script` command to give render a terminal");
+        return;
+    }
+    let dir = temp_dir("build_bar");
+    let (png, typescript) = (dir.join("t.png"), dir.join("typescript"));
+    let cmd = format!(
+        "{} render --scene builtin:terrain:400000 --no-tree-cache --width 16 --height 16 --out {}",
+        bin("rtrt-worker").display(),
+        png.display()
+    );
+    let out = Command::new("script").args(["-q", "-e", "-c", &cmd]).arg(&typescript).output().expect("script runs");
+    assert!(out.status.success(), "render under a terminal failed: {}", String::from_utf8_lossy(&out.stderr));
+    let shown = String::from_utf8_lossy(&std::fs::read(&typescript).unwrap()).into_owned();
+    assert!(shown.contains("building the kd-tree"), "no bar on the terminal: {shown}");
+
+    let piped = render(&[
+        "--scene",
+        "builtin:terrain:400000",
+        "--width",
+        "16",
+        "--height",
+        "16",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&piped.stderr);
+    assert!(!stderr.contains("building the kd-tree"), "a bar in a pipe: {stderr}");
+}

@@ -6,6 +6,7 @@
 //! and `accuracy` subcommands are fronts to `rtrt-bench`, which holds the
 //! measurement tools.
 
+mod build_bar;
 pub mod image_out;
 pub mod node;
 pub mod pfm;

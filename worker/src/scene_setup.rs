@@ -47,7 +47,8 @@ pub fn load_and_prepare(spec: &str, trees: Option<&Path>) -> Result<SetUp> {
     }
     let loaded = load_scene(spec).with_context(|| format!("loading scene '{spec}'"))?;
     let load = loaded.stats.clone();
-    let scene = PreparedScene::build(loaded.desc).with_context(|| format!("preparing scene '{spec}'"))?;
+    let scene = crate::build_bar::build(loaded.desc, &BuildOptions::default())
+        .with_context(|| format!("preparing scene '{spec}'"))?;
     let ready_ms = t0.elapsed().as_secs_f64() * 1e3;
     if let (Some(dir), Some(key)) = (trees, &key) {
         let t0 = std::time::Instant::now();
