@@ -24,6 +24,7 @@ pub mod display;
 pub mod gate;
 pub mod hub;
 pub mod hud;
+pub mod liveness;
 pub mod local_workers;
 pub mod queue;
 pub mod scene;

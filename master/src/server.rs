@@ -33,6 +33,7 @@ use tracing::{debug, info, warn};
 
 use crate::gate::{accept_error_pause, Gate, Pass};
 use crate::hub::{ConnJobs, Hub, SentKind, SCENE_ID};
+use crate::liveness::AnswerClock;
 use crate::queue::WorkerId;
 use crate::scene::ServedScene;
 use crate::stats::{LoadNote, ResultBytes};
@@ -49,12 +50,9 @@ const GOODBYE_GRACE_STOP: std::time::Duration = std::time::Duration::from_secs(2
 /// How long a goodbye may take to leave a dropped worker.
 const GOODBYE_GRACE_DROP: std::time::Duration = std::time::Duration::from_millis(500);
 /// How often a connection holding jobs checks whether its worker is due a
-/// liveness probe, or has left one unanswered.
+/// liveness probe, or has left one unanswered (in the answer time its
+/// [`AnswerClock`] gives).
 const PROBE_TICK: std::time::Duration = std::time::Duration::from_millis(4);
-/// A probe unanswered for this long (or four round trips, if longer) marks
-/// the worker silent: more than a busy host's scheduler delays a running
-/// process's network thread, far less than any lease.
-const PROBE_ANSWER: std::time::Duration = std::time::Duration::from_millis(12);
 
 /// Everything the connection tasks share.
 pub(crate) struct Shared {
@@ -368,10 +366,12 @@ async fn connection_loop(
     let mut last_heard = Instant::now();
     // The heartbeat awaiting its echo: sequence number and when it was sent.
     let mut ping: Option<(u64, Instant)> = None;
-    // A liveness probe sent and not answered (any message answers it), and
-    // whether its time ran out (the queue then copies the worker's jobs).
-    let mut probe: Option<Instant> = None;
+    // A liveness probe sent and not answered (any message answers it): when,
+    // and how long it may wait; and whether its time ran out (the queue then
+    // copies the worker's jobs).
+    let mut probe: Option<(Instant, std::time::Duration)> = None;
     let mut silent = false;
+    let mut answers = AnswerClock::default();
     let mut probe_tick = tokio::time::interval(PROBE_TICK);
     probe_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     loop {
@@ -385,8 +385,12 @@ async fn connection_loop(
             }
         }
         let msg = tokio::select! {
+            // In this order: a message that is already in when a probe's time
+            // runs out (the master's own thread was late) answers the probe.
+            biased;
             _ = shared.stop.cancelled() => return ConnEnd::Stopped,
             _ = writer_gone.cancelled() => return ConnEnd::WriteFailed,
+            m = source.next() => m,
             _ = tick.tick() => {
                 if last_heard.elapsed() > timeout {
                     return ConnEnd::Failed(format!("silent for {timeout:?}"));
@@ -402,17 +406,20 @@ async fn connection_loop(
                 let now = Instant::now();
                 match probe {
                     None => {
-                        if shared.lock().queue.probe_due(id, now) {
+                        let mut hub = shared.lock();
+                        if hub.queue.probe_due(id, now) {
+                            let answer = answers.answer_time(conn.window.round_trip());
+                            hub.stats.probe_sent(id, answer);
+                            drop(hub);
                             seq += 1;
                             if let Err(end) = queue_msg(tx, MasterMsg::Heartbeat { seq }) {
                                 return end;
                             }
-                            probe = Some(now);
+                            probe = Some((now, answer));
                             ping = Some((seq, now));
                         }
                     }
-                    Some(sent) => {
-                        let answer = conn.window.round_trip().map_or(PROBE_ANSWER, |r| (4 * r).max(PROBE_ANSWER));
+                    Some((sent, answer)) => {
                         if now - sent > answer {
                             silent = true;
                             if shared.lock().queue.set_unresponsive(id, true) {
@@ -430,7 +437,6 @@ async fn connection_loop(
                 }
                 continue;
             }
-            m = source.next() => m,
         };
         let msg = match msg {
             None => return ConnEnd::Gone("connection closed".into()),
@@ -438,8 +444,11 @@ async fn connection_loop(
             Some(Ok(m)) => m,
         };
         last_heard = Instant::now();
-        if probe.take().is_some() && std::mem::take(&mut silent) {
-            shared.lock().queue.set_unresponsive(id, false);
+        if let Some((sent, _)) = probe.take() {
+            answers.on_answer(last_heard - sent);
+            if std::mem::take(&mut silent) {
+                shared.lock().queue.set_unresponsive(id, false);
+            }
         }
         // What the link carried for a result, for the statistics (cheap: no encoding).
         let message_bytes = match &msg {

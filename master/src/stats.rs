@@ -44,6 +44,10 @@ pub struct WorkerStats {
     pub ready: bool,
     /// What it last said about its load, while it loads.
     pub load: Option<LoadNote>,
+    /// Liveness probes it was sent (`pace.stalls` of them went unanswered).
+    pub probes: u64,
+    /// The answer time its last probe was given, milliseconds.
+    pub answer_ms: f64,
     /// `tiles` at the previous [`Stats::tick`].
     tiles_at_tick: u64,
 }
@@ -279,6 +283,8 @@ impl Stats {
             pace: PaceReport::default(),
             ready: false,
             load: None,
+            probes: 0,
+            answer_ms: 0.0,
             tiles_at_tick: 0,
         };
         self.workers.insert(id, ws);
@@ -303,6 +309,14 @@ impl Stats {
     pub fn worker_left(&mut self, id: WorkerId, now: Instant) {
         if let Some(w) = self.workers.get_mut(&id) {
             w.left.get_or_insert(now);
+        }
+    }
+
+    /// `id` was sent a liveness probe that may go unanswered for `answer`.
+    pub fn probe_sent(&mut self, id: WorkerId, answer: std::time::Duration) {
+        if let Some(w) = self.workers.get_mut(&id) {
+            w.probes += 1;
+            w.answer_ms = answer.as_secs_f64() * 1e3;
         }
     }
 
@@ -446,7 +460,9 @@ impl Stats {
                     "copies_sent": w.pace.copies_sent,
                     "copies_won": w.pace.copies_won,
                     "copies_lost": w.pace.copies_lost,
+                    "probes": w.probes,
                     "stalls": w.pace.stalls,
+                    "probe_answer_ms": w.answer_ms,
                 })
             })
             .collect();
@@ -480,6 +496,7 @@ impl Stats {
             "copies_lost": self.copies_won_lost().1,
             "jobs_taken_back": self.workers.values().map(|w| w.pace.taken_back).sum::<u64>(),
             "jobs_outrun": self.workers.values().map(|w| w.pace.outrun).sum::<u64>(),
+            "probes": self.workers.values().map(|w| w.probes).sum::<u64>(),
             "stalls": self.workers.values().map(|w| w.pace.stalls).sum::<u64>(),
             "results_dropped": self.results_dropped,
             "verify_checked": self.verify_checked,
