@@ -224,11 +224,12 @@ impl Hub {
         conn.announced.retain(|&f| f >= oldest);
         // The window follows what the worker delivers (the queue's measured
         // share), capped by what its link needs; copies go only to a worker
-        // with less than half its window in hand.
+        // that holds nothing (one with jobs in hand would render a copy
+        // only after them, and every copy is one more render of a tile).
         let window = self.queue.window(conn.id, conn.window.size(), now);
         // A job may need its frame's start too.
         while conn.sent.len() < window && out.len() + 2 <= room {
-            let idle = conn.sent.len() < window.div_ceil(2);
+            let idle = conn.sent.is_empty();
             let (frame_id, job_id, tile, kind) = if let Some(v) = self.take_verify(conn.id) {
                 let id = VERIFY_BIT | self.next_verify;
                 self.next_verify += 1;
