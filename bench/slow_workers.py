@@ -10,6 +10,9 @@ Cases, for each scene and each N:
          stays connected, returns a result now and then and sits on its
          jobs. Target: the per-second frame rate never stays below half of
          the alone rate for more than one second.
+  alone  only the N normal workers (e.g. to count false stalls: the
+         stderr line of each run gives its unanswered liveness probes and
+         the share of tiles copied).
 
 Every run starts a headless master on loopback (static camera, 512x512 by
 default) and real rtrt-worker processes with --threads 1; the frame rate is
@@ -27,11 +30,13 @@ import argparse
 import json
 import os
 import re
+import shutil
 import signal
 import socket
 import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 
@@ -48,11 +53,12 @@ def free_port():
 class Master:
     """A headless master; its log is read on a thread."""
 
-    def __init__(self, bin_, scene, size, port):
+    def __init__(self, bin_, scene, size, port, stats_json):
         env = dict(os.environ, RTRT_TOKEN=TOKEN, RUST_LOG="info", NO_COLOR="1")
         self.p = subprocess.Popen(
             [bin_, "--headless", "--listen", f"127.0.0.1:{port}", "--scene", scene,
-             "--width", str(size), "--height", str(size), "--static-camera", "--frames", "10000000"],
+             "--width", str(size), "--height", str(size), "--static-camera", "--frames", "10000000",
+             "--stats-json", stats_json],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
         self.ready = 0
         self.fps = []  # (time, fps) of each once-a-second line
@@ -100,7 +106,8 @@ def cycle(p, stop_s, run_s, done):
 def run(args, scene, n, case):
     """One run: n normal workers, plus one slowed worker unless case is 'alone'."""
     port = free_port()
-    m = Master(args.master_bin, scene, args.size, port)
+    stats_json = os.path.join(tempfile.mkdtemp(prefix="rtrt-slow-"), "stats.json")
+    m = Master(args.master_bin, scene, args.size, port, stats_json)
     time.sleep(0.3)
     procs = [worker(args.worker_bin, port, f"normal{i}") for i in range(n)]
     slow = None
@@ -129,8 +136,18 @@ def run(args, scene, n, case):
     holding = [h for (t, _), h in zip(m.fps, m.holding) if t > t0 + 1.0]
     if not fps:
         raise SystemExit(f"no frame-rate lines:\n{''.join(m.lines[-20:])}")
+    faults = {}
+    try:
+        with open(stats_json) as f:
+            st = json.load(f)
+        # Unanswered liveness probes and the speculative copies they cause, over the whole run.
+        faults = {k: st.get(k) for k in ("tiles", "stalls", "duplicates_sent", "copies_won", "copies_lost")}
+        faults["stalls_per_worker"] = {w["name"]: w.get("stalls") for w in st.get("workers", [])}
+    except (OSError, ValueError):
+        pass
+    shutil.rmtree(os.path.dirname(stats_json), ignore_errors=True)
     return {"scene": scene, "n": n, "case": case, "fps_per_s": fps, "fps": statistics.mean(fps),
-            "holding_back": holding}
+            "holding_back": holding, "seconds": time.monotonic() - t0, **faults}
 
 
 def longest_low(fps, limit):
@@ -170,14 +187,21 @@ def main():
             for case in args.cases.split(","):
                 alone, slowed = [], []
                 for i in range(args.pairs):
-                    # Alternate which of the pair goes first.
+                    # Alternate which of the pair goes first ("alone": the N workers only).
                     order = ["alone", case] if i % 2 == 0 else [case, "alone"]
+                    if case == "alone":
+                        order = ["alone"]
                     for c in order:
                         r = run(args, scene, n, c)
                         runs.append(r)
                         (alone if c == "alone" else slowed).append(r)
-                        print(f"[slow_workers] {scene_name} n={n} {c}: {r['fps']:.1f} fps", file=sys.stderr)
+                        copied = (r.get("duplicates_sent") or 0) / max(r.get("tiles") or 1, 1)
+                        print(f"[slow_workers] {scene_name} n={n} {c}: {r['fps']:.1f} fps, {r.get('stalls')} stalls "
+                              f"{r.get('stalls_per_worker')}, {copied:.1%} of tiles copied "
+                              f"(won {r.get('copies_won')}, lost {r.get('copies_lost')})", file=sys.stderr)
                 a = statistics.mean(r["fps"] for r in alone)
+                if not slowed:
+                    continue
                 s = statistics.mean(r["fps"] for r in slowed)
                 low = max(longest_low(r["fps_per_s"], a / 2) for r in slowed)
                 rows.append((scene_name, n, case, a, s, s / a, low))
