@@ -232,15 +232,66 @@ pub fn scene_files_in(spec: &str, root: &Path) -> Result<Vec<PathBuf>, LoadError
 }
 
 fn scene_files_confined(spec: &str, root: Option<&Path>) -> Result<Vec<PathBuf>, LoadError> {
+    Ok(read_files(spec, root, false)?.files.into_iter().map(|(p, _)| p).collect())
+}
+
+/// A scene's files as they were read once, with their bytes: what hashing
+/// them for the scene's identity needs, and what a load that follows
+/// ([`SceneFiles::load`]) takes instead of reading the files again.
+#[derive(Debug)]
+pub struct SceneFiles {
+    spec: String,
+    root: Option<PathBuf>,
+    files: Vec<(PathBuf, Vec<u8>)>,
+}
+
+impl SceneFiles {
+    /// The files in [`scene_files`]'s order, with the bytes they held when read.
+    pub fn files(&self) -> &[(PathBuf, Vec<u8>)] {
+        &self.files
+    }
+
+    /// The folder the files are confined to (none for builtins).
+    pub fn root(&self) -> Option<&Path> {
+        self.root.as_deref()
+    }
+
+    /// Loads the scene as [`load_scene`] does, from these bytes: a file
+    /// among them is not read again, any other is read from the disk,
+    /// confined to the same root. Each file's bytes are freed once the
+    /// loader is done with them.
+    pub fn load(self) -> Result<LoadedScene, LoadError> {
+        let start = Instant::now();
+        let parsed = Spec::parse(&self.spec)?;
+        let disk = disk_for(&parsed, self.root.as_deref())?;
+        let mut loaded = match &disk {
+            Some(d) => load_parsed(parsed, Some(&source::Kept::new(d, self.files)))?,
+            None => load_parsed(parsed, None)?,
+        };
+        loaded.root = disk.map(|d| d.root().to_path_buf());
+        finish(loaded, &self.spec, start)
+    }
+}
+
+/// Reads the files of `spec` once, as [`scene_files`] lists them, and keeps
+/// their bytes: for hashing, then loading without a second read.
+pub fn read_scene_files(spec: &str) -> Result<SceneFiles, LoadError> {
+    read_files(spec, None, true)
+}
+
+/// The files of `spec` under `root` (or its own), with their bytes when `keep`.
+fn read_files(spec: &str, root: Option<&Path>, keep: bool) -> Result<SceneFiles, LoadError> {
     let parsed = Spec::parse(spec)?;
     let disk = disk_for(&parsed, root)?;
-    match (parsed, disk) {
-        (Spec::Builtin(_), _) => Ok(Vec::new()),
-        (Spec::Obj(path), Some(disk)) => obj_files(&path, &disk),
+    let root = disk.as_ref().map(|d| d.root().to_path_buf());
+    let files = match (parsed, &disk) {
+        (Spec::Builtin(_), _) => Vec::new(),
+        (Spec::Obj(path), Some(disk)) => obj_files(&path, disk, keep)?,
         (Spec::Manifest { path, name }, Some(disk)) => {
-            let m = load_manifest(&path, &disk)?;
+            let bytes = disk.read(&path).map_err(|e| LoadError::read(&path, e))?;
+            let m = Manifest::from_bytes(&bytes, &path)?;
             let entry = m.get(&name)?;
-            let mut files = vec![path];
+            let mut files = vec![(path, if keep { bytes.into_owned() } else { Vec::new() })];
             let mut seen: Vec<&Path> = Vec::new();
             // Each distinct mesh file's files in first-use order, as a load reads them.
             for mesh in &entry.meshes {
@@ -249,30 +300,48 @@ fn scene_files_confined(spec: &str, root: Option<&Path>) -> Result<Vec<PathBuf>,
                     continue;
                 }
                 seen.push(&mesh.file);
-                for f in obj_files(&mesh.file, &disk)? {
-                    if !files.contains(&f) {
+                for f in obj_files(&mesh.file, disk, keep)? {
+                    if !files.iter().any(|(p, _)| *p == f.0) {
                         files.push(f);
                     }
                 }
             }
-            Ok(files)
+            files
         }
         (_, None) => unreachable!("file specs always have a root"),
-    }
+    };
+    Ok(SceneFiles { spec: spec.to_string(), root, files })
 }
 
-fn obj_files(path: &Path, disk: &Disk) -> Result<Vec<PathBuf>, LoadError> {
+/// The `mtllib` arguments of an OBJ, as `str::lines` and `str::trim` find
+/// them in its text (made UTF-8 lossily): only the lines holding the word,
+/// found by a substring search, are looked at.
+fn mtllibs(bytes: &[u8]) -> Vec<String> {
+    let text = String::from_utf8_lossy(bytes);
+    let mut libs = Vec::new();
+    let mut next_line = 0;
+    for (at, _) in text.match_indices("mtllib") {
+        if at < next_line {
+            continue;
+        }
+        let start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+        let end = text[at..].find('\n').map_or(text.len(), |i| at + i);
+        next_line = end;
+        if let Some(("mtllib", rest)) = text[start..end].trim().split_once(char::is_whitespace) {
+            libs.push(rest.trim().to_string());
+        }
+    }
+    libs
+}
+
+fn obj_files(path: &Path, disk: &Disk, keep: bool) -> Result<Vec<(PathBuf, Vec<u8>)>, LoadError> {
     let bytes = disk.read(path).map_err(|e| LoadError::read(path, e))?;
-    let text = String::from_utf8_lossy(&bytes);
+    let libs = mtllibs(&bytes);
     let dir = path.parent().unwrap_or(Path::new(""));
-    let mut files = vec![path.to_path_buf()];
-    let libs = text.lines().filter_map(|l| match l.trim().split_once(char::is_whitespace) {
-        Some(("mtllib", rest)) => Some(rest.trim()),
-        _ => None,
-    });
+    let mut files = vec![(path.to_path_buf(), if keep { bytes.into_owned() } else { Vec::new() })];
     // Same order as a load: every MTL while parsing, then the textures.
     let mut textures = Vec::new();
-    for lib in libs {
+    for lib in &libs {
         for mtl_path in source::mtl_paths(dir, lib, disk) {
             let mtl_bytes = match disk.read(&mtl_path) {
                 Ok(b) => b,
@@ -280,7 +349,7 @@ fn obj_files(path: &Path, disk: &Disk) -> Result<Vec<PathBuf>, LoadError> {
                 Err(_) => continue,
             };
             let mats = mtl::parse(&mtl_path, &String::from_utf8_lossy(&mtl_bytes))?;
-            files.push(mtl_path);
+            files.push((mtl_path, if keep { mtl_bytes.into_owned() } else { Vec::new() }));
             textures.extend(mats.into_iter().filter_map(|m| m.map_kd.map(|t| source::texture_path(&m.dir, &t, disk))));
         }
     }
@@ -288,7 +357,10 @@ fn obj_files(path: &Path, disk: &Disk) -> Result<Vec<PathBuf>, LoadError> {
     for t in textures {
         cache.get(&t, disk, false);
     }
-    files.extend(cache.files);
+    for t in cache.files {
+        let bytes = if keep { disk.read(&t).map_err(|e| LoadError::read(&t, e))?.into_owned() } else { Vec::new() };
+        files.push((t, bytes));
+    }
     Ok(files)
 }
 

@@ -238,3 +238,32 @@ pub(crate) fn texture_path(dir: &Path, written: &str, src: &dyn FileSource) -> s
         _ => as_written,
     }
 }
+
+/// The disk, with some files already read: a kept file is handed over (and
+/// forgotten) at its first read, any other is read from the disk.
+pub(crate) struct Kept<'a> {
+    disk: &'a Disk,
+    files: std::cell::RefCell<Vec<(PathBuf, Vec<u8>)>>,
+}
+
+impl<'a> Kept<'a> {
+    pub fn new(disk: &'a Disk, files: Vec<(PathBuf, Vec<u8>)>) -> Kept<'a> {
+        Kept { disk, files: std::cell::RefCell::new(files) }
+    }
+}
+
+impl FileSource for Kept<'_> {
+    fn read(&self, path: &Path) -> Result<Cow<'static, [u8]>, ReadError> {
+        let mut files = self.files.borrow_mut();
+        match files.iter().position(|(p, _)| p == path) {
+            Some(i) => Ok(Cow::Owned(files.swap_remove(i).1)),
+            None => self.disk.read(path),
+        }
+    }
+    fn recorded(&self, path: &Path) -> Option<PathBuf> {
+        self.disk.recorded(path)
+    }
+    fn exists(&self, path: &Path) -> bool {
+        self.files.borrow().iter().any(|(p, _)| p == path) || self.disk.exists(path)
+    }
+}

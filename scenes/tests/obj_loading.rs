@@ -179,6 +179,28 @@ fn textures_load_linear_cached_and_missing_ones_fall_back() {
     assert_eq!(listed, vec![obj.clone(), dir.path().join("m.mtl"), dir.path().join("tex/a.png")]);
 }
 
+#[test]
+fn files_read_once_for_hashing_load_without_being_read_again() {
+    let dir = tempfile::tempdir().unwrap();
+    png(&dir.path().join("a.png"), [255, 128, 0]);
+    write(dir.path(), "m.mtl", "newmtl a\nKd 1 1 1\nmap_Kd a.png\n");
+    let obj = write(dir.path(), "m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nusemtl a\nf 1/1 2/1 3/1\n");
+    let fresh = load(&obj).unwrap();
+    let read = rtrt_scenes::read_scene_files(obj.to_str().unwrap()).unwrap();
+    let listed: Vec<PathBuf> = read.files().iter().map(|(p, _)| p.clone()).collect();
+    assert_eq!(listed, scene_files(obj.to_str().unwrap()).unwrap());
+    assert_eq!(read.files()[0].1, std::fs::read(&obj).unwrap());
+    // The files change on disk: the load uses the bytes read before.
+    for p in &listed {
+        std::fs::write(p, "garbage").unwrap();
+    }
+    let kept = read.load().unwrap();
+    assert_eq!(kept.files, fresh.files);
+    assert_eq!(kept.desc.positions, fresh.desc.positions);
+    assert_eq!(kept.desc.materials, fresh.desc.materials);
+    assert_eq!(kept.desc.textures[0].texels, fresh.desc.textures[0].texels);
+}
+
 fn err_of(text: &str) -> (String, LoadError) {
     let dir = tempfile::tempdir().unwrap();
     let obj = write(dir.path(), "bad.obj", text);

@@ -4,9 +4,7 @@ use crate::tree_cache::{self, TreeKey};
 use anyhow::{Context, Result};
 use rtrt_core::{BuildOptions, PreparedScene};
 use rtrt_proto::{content_hash_builtin, content_hash_files, ContentHash, SceneRef};
-use rtrt_scenes::{
-    default_root, load_scene, read_regular_file, relative_path, Builtin, LoadStats, Spec, MAX_FILE_BYTES,
-};
+use rtrt_scenes::{load_scene, read_scene_files, relative_path, Builtin, LoadStats, SceneFiles, Spec};
 use std::fmt::Write;
 use std::path::Path;
 
@@ -29,12 +27,23 @@ pub struct SetUp {
 /// scene and options, this program), and saves it there when it was not.
 pub fn load_and_prepare(spec: &str, trees: Option<&Path>) -> Result<SetUp> {
     let t0 = std::time::Instant::now();
-    let key = match trees {
-        Some(_) => Some(tree_key(spec).with_context(|| format!("hashing the files of scene '{spec}'"))?),
-        None => None,
+    // The files are read once: hashed for the key, then loaded from the
+    // same bytes if the cache does not have the scene.
+    let (key, mut files) = match trees {
+        Some(_) => {
+            let (scene, hash, files) =
+                scene_identity(spec).with_context(|| format!("hashing the files of scene '{spec}'"))?;
+            (Some(TreeKey::new(&hash, &scene, &BuildOptions::default())), files)
+        }
+        None => (None, None),
     };
     let mut note = None;
     if let (Some(dir), Some(key)) = (trees, &key) {
+        // With a file for the key, the kept bytes are let go before the
+        // read (its peak): they are read again only if the file is bad.
+        if key.path_in(dir).is_file() {
+            files = None;
+        }
         match tree_cache::load(dir, key) {
             Ok(Some(c)) => {
                 let note = format!("read {} ({:.1} MB) in {:.1} ms", c.path.display(), c.bytes as f64 / 1e6, c.read_ms);
@@ -45,7 +54,11 @@ pub fn load_and_prepare(spec: &str, trees: Option<&Path>) -> Result<SetUp> {
             Err(e) => note = Some(format!("not used ({e}); rebuilt")),
         }
     }
-    let loaded = load_scene(spec).with_context(|| format!("loading scene '{spec}'"))?;
+    let loaded = match files {
+        Some(files) => files.load(),
+        None => load_scene(spec),
+    }
+    .with_context(|| format!("loading scene '{spec}'"))?;
     let load = loaded.stats.clone();
     let scene = crate::build_bar::build(loaded.desc, &BuildOptions::default())
         .with_context(|| format!("preparing scene '{spec}'"))?;
@@ -68,8 +81,9 @@ pub fn load_and_prepare(spec: &str, trees: Option<&Path>) -> Result<SetUp> {
 
 /// The scene `spec` names as a master names it to its workers, with the
 /// content hash of its files: the identity a tree cache keys it by, shared
-/// by `render` and the node.
-pub fn scene_identity(spec: &str) -> Result<(SceneRef, ContentHash)> {
+/// by `render` and the node. The files, read once for the hash, come back
+/// too (none for builtins), for a load that may follow.
+pub fn scene_identity(spec: &str) -> Result<(SceneRef, ContentHash, Option<SceneFiles>)> {
     let parsed = Spec::parse(spec)?;
     let main = match &parsed {
         Spec::Builtin(b) => {
@@ -79,31 +93,27 @@ pub fn scene_identity(spec: &str) -> Result<(SceneRef, ContentHash)> {
                 Builtin::Terrain(n) => format!("terrain:{n}"),
             };
             let hash = content_hash_builtin(&name);
-            return Ok((SceneRef::Builtin(name), hash));
+            return Ok((SceneRef::Builtin(name), hash, None));
         }
         Spec::Manifest { path, .. } | Spec::Obj(path) => path.clone(),
     };
-    let root = default_root(&parsed).unwrap_or_default();
+    let read = read_scene_files(spec)?;
+    let root = read.root().map(Path::to_path_buf).unwrap_or_default();
     let rel =
         |p: &Path| relative_path(&root, p).with_context(|| format!("{} is not under {}", p.display(), root.display()));
-    let mut files: Vec<(String, Vec<u8>)> = Vec::new();
-    for f in rtrt_scenes::scene_files(spec)? {
-        let r = rel(&f)?;
+    let mut files: Vec<(String, &[u8])> = Vec::new();
+    for (f, bytes) in read.files() {
+        let r = rel(f)?;
         if !files.iter().any(|(x, _)| *x == r) {
-            let bytes = read_regular_file(&f, MAX_FILE_BYTES).with_context(|| format!("reading {}", f.display()))?;
             files.push((r, bytes));
         }
     }
+    let hash = content_hash_files(&files);
     let scene = match parsed {
         Spec::Manifest { name, .. } => SceneRef::Manifest { manifest_rel: rel(&main)?, name },
         _ => SceneRef::Obj { rel: rel(&main)? },
     };
-    Ok((scene, content_hash_files(&files)))
-}
-
-fn tree_key(spec: &str) -> Result<TreeKey> {
-    let (scene, hash) = scene_identity(spec)?;
-    Ok(TreeKey::new(&hash, &scene, &BuildOptions::default()))
+    Ok((scene, hash, Some(read)))
 }
 
 /// A human-readable report of the load and the build.

@@ -8,8 +8,10 @@
 //! [`rtrt_core::SNAPSHOT_VERSION`]) and which program wrote it (its
 //! executable's size and time: another build of the program may build
 //! another tree, and every worker of a cluster must trace the same one);
-//! then the snapshot ([`PreparedScene::write_snapshot`]) and the SHA-256 of
-//! it. A file whose header differs, that is shorter or longer than its
+//! then the snapshot ([`PreparedScene::write_snapshot`]) and its CRC-32
+//! (corruption is what it must catch: the key is in the header, and the
+//! snapshot's checks keep even a crafted file from making an unsound
+//! scene). A file whose header differs, that is shorter or longer than its
 //! header says, whose checksum does not match, or whose scene does not pass
 //! the snapshot's checks is never used: [`load`] says why and the caller
 //! builds the scene again (and overwrites the file).
@@ -19,7 +21,7 @@
 //! folder may write the same entry at once. A folder that cannot be
 //! written costs the caller a log line, never the scene.
 
-use std::io::{Read, Seek, SeekFrom, Write};
+use std::io::{BufRead, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::Instant;
@@ -29,12 +31,13 @@ use rtrt_proto::{ContentHash, SceneRef};
 use sha2::{Digest, Sha256};
 
 /// The layout of the file around the snapshot; bump it when that changes.
-pub const FILE_VERSION: u32 = 1;
+pub const FILE_VERSION: u32 = 2;
 
 const MAGIC: &[u8; 16] = b"rtrt tree cache\0";
 /// Magic, two versions, key, program, body length.
 const HEADER: usize = 16 + 4 + 4 + 32 + 32 + 8;
-const TRAILER: usize = 32;
+/// The CRC-32 of the snapshot.
+const TRAILER: usize = 4;
 
 /// What names one cached scene: a digest of the content hash, the scene
 /// among those files and the build options.
@@ -150,7 +153,7 @@ pub fn load(dir: &Path, key: &TreeKey) -> Result<Option<Cached>, String> {
     if !meta.is_file() {
         return Err(fail("not a regular file"));
     }
-    let mut r = std::io::BufReader::with_capacity(1 << 20, file);
+    let mut r = std::io::BufReader::with_capacity(64 << 10, file);
     let mut head = [0u8; HEADER];
     r.read_exact(&mut head).map_err(|_| fail("shorter than its header"))?;
     let body_len = u64::from_le_bytes(head[88..96].try_into().expect("eight bytes"));
@@ -160,30 +163,25 @@ pub fn load(dir: &Path, key: &TreeKey) -> Result<Option<Cached>, String> {
     if body_len.checked_add((HEADER + TRAILER) as u64) != Some(meta.len()) {
         return Err(fail("truncated or of the wrong length"));
     }
-    // The checksum runs on a thread of its own, beside the decoding: a
-    // piece is hashed while the next is read and decoded.
-    let (scene, digest) = std::thread::scope(|scope| {
-        let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<u8>>(8);
-        let hashing = scope.spawn(move || {
-            let mut hasher = Sha256::new();
-            for piece in rx {
-                hasher.update(&piece);
-            }
-            hasher.finalize()
-        });
-        let mut source = |buf: &mut [u8]| -> Result<(), String> {
-            r.read_exact(buf).map_err(|e| e.to_string())?;
-            tx.send(buf.to_vec()).map_err(|_| "the checksum thread stopped".to_string())
-        };
-        let scene = PreparedScene::read_snapshot(&mut source, body_len);
-        drop(tx);
-        (scene, hashing.join())
-    });
+    // The arrays are read straight into place; the checksum of a piece
+    // runs on a second thread while the next piece is read.
+    let mut crc = crc32fast::Hasher::new();
+    // Small fields come from the buffer; an array's piece is read from the
+    // file into place (after what the buffer still holds), copied once.
+    let mut source = |buf: &mut [u8]| -> Result<(), String> {
+        let held = r.buffer().len();
+        if buf.len() <= held || buf.len() < r.capacity() {
+            return r.read_exact(buf).map_err(|e| e.to_string());
+        }
+        buf[..held].copy_from_slice(r.buffer());
+        r.consume(held);
+        r.get_mut().read_exact(&mut buf[held..]).map_err(|e| e.to_string())
+    };
+    let scene = PreparedScene::read_snapshot(&mut source, &mut |b: &[u8]| crc.update(b), body_len);
     let scene = scene.map_err(|e| fail(&e.to_string()))?;
-    let digest = digest.map_err(|_| fail("the checksum failed"))?;
     let mut sum = [0u8; TRAILER];
     r.read_exact(&mut sum).map_err(|_| fail("truncated"))?;
-    if sum[..] != digest[..] {
+    if sum != crc.finalize().to_le_bytes() {
         return Err(fail("checksum mismatch"));
     }
     Ok(Some(Cached { scene, path, read_ms: t0.elapsed().as_secs_f64() * 1e3, bytes: meta.len() }))
@@ -198,14 +196,14 @@ pub fn save(dir: &Path, key: &TreeKey, scene: &PreparedScene) -> Result<(PathBuf
         std::fs::create_dir_all(dir)?;
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(&header(key, 0))?;
-        let mut hasher = Sha256::new();
+        let mut crc = crc32fast::Hasher::new();
         let mut len = 0u64;
         scene.write_snapshot(&mut |piece: &[u8]| {
-            hasher.update(piece);
+            crc.update(piece);
             len += piece.len() as u64;
             f.write_all(piece)
         })?;
-        f.write_all(&hasher.finalize())?;
+        f.write_all(&crc.finalize().to_le_bytes())?;
         f.seek(SeekFrom::Start(0))?;
         f.write_all(&header(key, len))?;
         drop(f);

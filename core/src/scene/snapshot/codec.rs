@@ -27,151 +27,112 @@ pub(super) fn bad<T>(what: impl Into<String>) -> Result<T, SnapshotError> {
     Err(SnapshotError(what.into()))
 }
 
-/// A fixed-size element of an array, written as little-endian words.
-pub(super) trait Plain: Sized {
+/// A fixed-size element of an array, stored as its own memory: little-endian
+/// 32-bit words (or bytes), so an array is read and written in bulk.
+///
+/// # Safety
+///
+/// An implementing type is `BYTES` bytes with no padding, made only of
+/// `u32`, `f32` and `u8` fields (words are 4-byte aligned), and every bit
+/// pattern is a valid value of it: a read fills it with whatever the bytes are.
+pub(super) unsafe trait Plain: Copy {
     const BYTES: usize;
-    fn put(&self, out: &mut Vec<u8>);
-    fn get(b: &[u8]) -> Self;
+    /// Whether it is made of 4-byte words (swapped on a big-endian machine)
+    /// rather than of bytes.
+    const WORDS: bool = true;
 }
 
-#[inline(always)]
-pub(super) fn word(b: &[u8], i: usize) -> u32 {
-    u32::from_le_bytes([b[4 * i], b[4 * i + 1], b[4 * i + 2], b[4 * i + 3]])
-}
-
-#[inline(always)]
-pub(super) fn real(b: &[u8], i: usize) -> f32 {
-    f32::from_bits(word(b, i))
-}
-
-pub(super) fn put_words(out: &mut Vec<u8>, words: &[u32]) {
-    for w in words {
-        out.extend_from_slice(&w.to_le_bytes());
-    }
-}
-
-impl Plain for u32 {
+// SAFETY (all): sizes are asserted below; each type is `repr(C)` words or bytes.
+unsafe impl Plain for u32 {
     const BYTES: usize = 4;
-    fn put(&self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
-    }
-    fn get(b: &[u8]) -> Self {
-        word(b, 0)
-    }
 }
-
-impl Plain for [u8; 4] {
+unsafe impl Plain for [u8; 4] {
     const BYTES: usize = 4;
-    fn put(&self, out: &mut Vec<u8>) {
-        out.extend_from_slice(self);
-    }
-    fn get(b: &[u8]) -> Self {
-        [b[0], b[1], b[2], b[3]]
-    }
+    const WORDS: bool = false;
 }
-
-impl Plain for [u32; 3] {
+unsafe impl Plain for [u32; 3] {
     const BYTES: usize = 12;
-    fn put(&self, out: &mut Vec<u8>) {
-        put_words(out, self);
-    }
-    fn get(b: &[u8]) -> Self {
-        [word(b, 0), word(b, 1), word(b, 2)]
-    }
 }
-
-impl Plain for [f32; 3] {
+unsafe impl Plain for [f32; 3] {
     const BYTES: usize = 12;
-    fn put(&self, out: &mut Vec<u8>) {
-        put_words(out, &self.map(f32::to_bits));
-    }
-    fn get(b: &[u8]) -> Self {
-        [real(b, 0), real(b, 1), real(b, 2)]
-    }
 }
-
-impl Plain for Vec3 {
+unsafe impl Plain for Vec3 {
     const BYTES: usize = 12;
-    fn put(&self, out: &mut Vec<u8>) {
-        self.to_array().put(out);
-    }
-    fn get(b: &[u8]) -> Self {
-        Vec3::from(<[f32; 3]>::get(b))
-    }
 }
-
-impl Plain for [Vec2; 3] {
+unsafe impl Plain for [Vec2; 3] {
     const BYTES: usize = 24;
-    fn put(&self, out: &mut Vec<u8>) {
-        for v in self {
-            put_words(out, &[v.x.to_bits(), v.y.to_bits()]);
-        }
-    }
-    fn get(b: &[u8]) -> Self {
-        std::array::from_fn(|k| Vec2::new(real(b, 2 * k), real(b, 2 * k + 1)))
-    }
 }
-
-impl Plain for WatertightTri {
+unsafe impl Plain for WatertightTri {
     const BYTES: usize = 36;
-    fn put(&self, out: &mut Vec<u8>) {
-        for v in [self.a, self.b, self.c] {
-            v.put(out);
-        }
-    }
-    fn get(b: &[u8]) -> Self {
-        WatertightTri { a: Vec3::get(b), b: Vec3::get(&b[12..]), c: Vec3::get(&b[24..]) }
-    }
 }
-
-impl Plain for TriAccel {
+unsafe impl Plain for TriAccel {
     const BYTES: usize = 48;
-    fn put(&self, out: &mut Vec<u8>) {
-        let t = self;
-        let f = f32::to_bits;
-        put_words(
-            out,
-            &[
-                f(t.n_u),
-                f(t.n_v),
-                f(t.n_d),
-                t.k,
-                f(t.b_nu),
-                f(t.b_nv),
-                f(t.b_d),
-                t.pad0,
-                f(t.c_nu),
-                f(t.c_nv),
-                f(t.c_d),
-                t.pad1,
-            ],
-        );
+}
+unsafe impl Plain for KdNode {
+    const BYTES: usize = 8;
+}
+
+const fn exact<T: Plain>() -> bool {
+    std::mem::size_of::<T>() == T::BYTES && std::mem::align_of::<T>() >= if T::WORDS { 4 } else { 1 }
+}
+const _: () = assert!(
+    exact::<u32>()
+        && exact::<[u8; 4]>()
+        && exact::<[u32; 3]>()
+        && exact::<[f32; 3]>()
+        && exact::<Vec3>()
+        && exact::<[Vec2; 3]>()
+        && exact::<WatertightTri>()
+        && exact::<TriAccel>()
+        && exact::<KdNode>()
+);
+
+fn as_bytes<T: Plain>(v: &[T]) -> &[u8] {
+    // SAFETY: `T` has no padding (`Plain`), so every byte of the slice is initialised.
+    unsafe { std::slice::from_raw_parts(v.as_ptr().cast(), std::mem::size_of_val(v)) }
+}
+
+fn as_bytes_mut<T: Plain>(v: &mut [T]) -> &mut [u8] {
+    // SAFETY: as `as_bytes`, and any bytes written make a valid `T` (`Plain`).
+    unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr().cast(), std::mem::size_of_val(v)) }
+}
+
+/// `n` zeroed elements, from zeroed memory (fresh pages, not written twice).
+fn zeroed<T: Plain>(n: usize) -> Vec<T> {
+    let layout = std::alloc::Layout::array::<T>(n).expect("the count was checked against the budget");
+    if layout.size() == 0 {
+        return Vec::new();
     }
-    fn get(b: &[u8]) -> Self {
-        TriAccel {
-            n_u: real(b, 0),
-            n_v: real(b, 1),
-            n_d: real(b, 2),
-            k: word(b, 3),
-            b_nu: real(b, 4),
-            b_nv: real(b, 5),
-            b_d: real(b, 6),
-            pad0: word(b, 7),
-            c_nu: real(b, 8),
-            c_nv: real(b, 9),
-            c_d: real(b, 10),
-            pad1: word(b, 11),
+    // SAFETY: the layout is `n` elements of `T` and not empty; all-zero
+    // bytes are a valid `T` (`Plain`); the vector owns the allocation,
+    // made by the global allocator with `T`'s layout.
+    unsafe {
+        let p = std::alloc::alloc_zeroed(layout).cast::<T>();
+        if p.is_null() {
+            std::alloc::handle_alloc_error(layout);
         }
+        Vec::from_raw_parts(p, n, n)
     }
 }
 
-impl Plain for KdNode {
-    const BYTES: usize = 8;
-    fn put(&self, out: &mut Vec<u8>) {
-        put_words(out, &self.to_raw());
+/// Writes a byte of every page of `b`, so that the page faults of new
+/// memory are taken here rather than by whoever fills it.
+fn touch_pages(b: &mut [u8]) {
+    for i in (0..b.len()).step_by(4096) {
+        // SAFETY: `i` is inside `b`; a volatile write of the zero already
+        // there is not elided.
+        unsafe { std::ptr::write_volatile(b.as_mut_ptr().add(i), 0) };
     }
-    fn get(b: &[u8]) -> Self {
-        KdNode::from_raw([word(b, 0), word(b, 1)])
+}
+
+/// Turns little-endian words into this machine's order and back (nothing
+/// to do on a little-endian machine).
+fn swap_words<T: Plain>(_b: &mut [u8]) {
+    #[cfg(target_endian = "big")]
+    if T::WORDS {
+        for w in _b.chunks_exact_mut(4) {
+            w.reverse();
+        }
     }
 }
 
@@ -233,36 +194,52 @@ impl<E> Writer<'_, E> {
 
     pub(super) fn array<T: Plain>(&mut self, v: &[T]) -> Result<(), E> {
         self.u64(v.len() as u64)?;
-        for x in v {
-            x.put(&mut self.buf);
-            self.flush_if_full()?;
+        self.flush()?;
+        for piece in as_bytes(v).chunks(PIECE) {
+            if cfg!(target_endian = "big") {
+                self.buf.extend_from_slice(piece);
+                swap_words::<T>(&mut self.buf);
+                self.flush()?;
+            } else {
+                (self.sink)(piece)?;
+            }
         }
         Ok(())
     }
 }
 
-/// Pulls pieces from the source and keeps count of the budget.
+/// Pulls pieces from the source within the budget, and shows every byte
+/// to the digest, in order.
 pub(super) struct Reader<'a> {
     pub(super) buf: Vec<u8>,
     pub(super) budget: u64,
     pub(super) source: &'a mut dyn FnMut(&mut [u8]) -> Result<(), String>,
+    pub(super) digest: &'a mut (dyn FnMut(&[u8]) + Send),
 }
 
 impl Reader<'_> {
-    /// The next `n` bytes (at most [`PIECE`]), in `self.buf`.
-    pub(super) fn take(&mut self, n: usize) -> Result<&[u8], SnapshotError> {
-        debug_assert!(n <= PIECE);
+    /// Takes `n` bytes of the budget.
+    fn spend(&mut self, n: usize) -> Result<(), SnapshotError> {
         if n as u64 > self.budget {
             return bad("the snapshot ends early");
         }
         self.budget -= n as u64;
+        Ok(())
+    }
+
+    /// The next `n` bytes (at most [`PIECE`]), in `self.buf`.
+    pub(super) fn take(&mut self, n: usize) -> Result<&[u8], SnapshotError> {
+        debug_assert!(n <= PIECE);
+        self.spend(n)?;
         self.buf.resize(n, 0);
         (self.source)(&mut self.buf).map_err(SnapshotError)?;
+        (self.digest)(&self.buf);
         Ok(&self.buf)
     }
 
     pub(super) fn u32(&mut self) -> Result<u32, SnapshotError> {
-        self.take(4).map(|b| word(b, 0))
+        let b = self.take(4)?;
+        Ok(u32::from_le_bytes(b[..4].try_into().expect("four bytes")))
     }
 
     pub(super) fn u64(&mut self) -> Result<u64, SnapshotError> {
@@ -306,15 +283,49 @@ impl Reader<'_> {
         String::from_utf8(s).or_else(|_| bad("a name is not UTF-8"))
     }
 
+    /// An array read straight into its memory, piece by piece; a piece
+    /// is shown to the digest on a second thread while the next is read.
     pub(super) fn array<T: Plain>(&mut self) -> Result<Vec<T>, SnapshotError> {
         let n = self.count(T::BYTES)?;
-        let mut v = Vec::with_capacity(n);
-        let per_piece = PIECE / T::BYTES;
-        while v.len() < n {
-            let k = (n - v.len()).min(per_piece);
-            let b = self.take(k * T::BYTES)?;
-            v.extend(b.chunks_exact(T::BYTES).map(T::get));
+        self.spend(n * T::BYTES)?;
+        let mut v = zeroed::<T>(n);
+        let bytes = as_bytes_mut(&mut v);
+        let (source, digest) = (&mut *self.source, &mut *self.digest);
+        if bytes.len() <= PIECE {
+            source(bytes).map_err(SnapshotError)?;
+            digest(bytes);
+            swap_words::<T>(bytes);
+            return Ok(v);
         }
+        // Three stages, a piece at a time: the pages of the next piece are
+        // made (the page faults of new memory, on a second thread), the
+        // piece is read into them, and the piece read before is digested.
+        std::thread::scope(|s| {
+            let (to_read, pieces) = std::sync::mpsc::sync_channel::<&mut [u8]>(2);
+            let (to_sum, read_pieces) = std::sync::mpsc::sync_channel::<&[u8]>(4);
+            s.spawn(move || {
+                for piece in bytes.chunks_mut(PIECE) {
+                    touch_pages(piece);
+                    if to_read.send(piece).is_err() {
+                        break;
+                    }
+                }
+            });
+            let summing = s.spawn(move || read_pieces.into_iter().for_each(digest));
+            let mut read = Ok(());
+            for piece in pieces.iter() {
+                read = source(piece).map_err(SnapshotError);
+                // The digest sees the bytes as stored; only then are they swapped.
+                if read.is_err() || to_sum.send(&*piece).is_err() {
+                    break;
+                }
+            }
+            drop((pieces, to_sum));
+            let summed = summing.join();
+            read?;
+            summed.or_else(|_| bad("the digest failed"))
+        })?;
+        swap_words::<T>(as_bytes_mut(&mut v));
         Ok(v)
     }
 }

@@ -7,7 +7,8 @@
 //! pieces of at most [`PIECE`] bytes, and [`PreparedScene::read_snapshot`],
 //! which reads them back from a source in the same pieces and checks them.
 //! All numbers are little-endian; each array is its length (`u64`), then
-//! its elements. What it is not: files, checksums or keys (the caller's,
+//! its elements as they lie in memory (32-bit words), so arrays are read and
+//! written in bulk. What it is not: files, checksums or keys (the caller's,
 //! who knows where the bytes live and whether they are whole).
 //!
 //! Reading never trusts the bytes: no array is allocated past the byte
@@ -127,15 +128,19 @@ impl PreparedScene {
 
     /// The scene [`PreparedScene::write_snapshot`] wrote, read from
     /// `source`, which fills each slice it is given with the next bytes (at
-    /// most [`PIECE`] at a time) or says why it cannot. `budget` is the
-    /// number of bytes the source holds: no array is allocated past it,
-    /// and a snapshot that does not end exactly there is refused. The scene
-    /// is checked (see the module's text) before it is returned.
+    /// most [`PIECE`] at a time) or says why it cannot. Arrays are read
+    /// straight into their memory. `digest` is shown every byte read, once
+    /// and in order (a checksum's place): for a long array on a thread of
+    /// its own, a piece while the next is read. `budget` is the number of
+    /// bytes the source holds: no array is allocated past it, and a
+    /// snapshot that does not end exactly there is refused. The scene is
+    /// checked (see the module's text) before it is returned.
     pub fn read_snapshot(
         source: &mut dyn FnMut(&mut [u8]) -> Result<(), String>,
+        digest: &mut (dyn FnMut(&[u8]) + Send),
         budget: u64,
     ) -> Result<PreparedScene, SnapshotError> {
-        let mut r = Reader { buf: Vec::with_capacity(PIECE), budget, source };
+        let mut r = Reader { buf: Vec::with_capacity(PIECE), budget, source, digest };
         if r.take(8)? != MAGIC.as_slice() {
             return bad("not a scene snapshot");
         }
@@ -280,16 +285,10 @@ fn check(
     if f.lights == lights.is_empty() {
         return bad("the features do not match the lights");
     }
-    if tris.iter().any(|t| t.k > 2) {
-        return bad("a triangle record has no projection axis");
-    }
-    if sh.tri_material.iter().any(|&m| m as usize >= materials.len()) {
-        return bad("a triangle's material is out of range");
-    }
-    let normal_ok = |t: &[u32; 3]| *t == [NO_INDEX; 3] || t.iter().all(|&k| (k as usize) < sh.normals.len());
-    if !sh.tri_normals.iter().all(normal_ok) {
-        return bad("a triangle's normal is out of range");
-    }
+    // The per-triangle checks run beside the tree's.
+    let (per_triangle, tree_ok) = rayon::join(|| check_triangles(tris, sh, materials.len()), || check_tree(tree, n));
+    per_triangle?;
+    tree_ok?;
     if materials.iter().any(|m| m.diffuse_texture.is_some_and(|t| t as usize >= textures.len())) {
         return bad("a material's texture is out of range");
     }
@@ -302,6 +301,27 @@ fn check(
             return bad("a texture level does not hold its texels");
         }
     }
+    Ok(())
+}
+
+/// Whether every triangle's projection axis, material and normals are in range.
+fn check_triangles(tris: &[TriAccel], sh: &ShadingData, materials: usize) -> Result<(), SnapshotError> {
+    use rayon::prelude::*;
+    if tris.par_iter().any(|t| t.k > 2) {
+        return bad("a triangle record has no projection axis");
+    }
+    if sh.tri_material.par_iter().any(|&m| m as usize >= materials) {
+        return bad("a triangle's material is out of range");
+    }
+    let normal_ok = |t: &[u32; 3]| *t == [NO_INDEX; 3] || t.iter().all(|&k| (k as usize) < sh.normals.len());
+    if !sh.tri_normals.par_iter().all(normal_ok) {
+        return bad("a triangle's normal is out of range");
+    }
+    Ok(())
+}
+
+/// Whether the tree over `n` triangles can be walked without a panic.
+fn check_tree(tree: &KdTree, n: usize) -> Result<(), SnapshotError> {
     let (nodes, items) = (&tree.nodes, &tree.items);
     if nodes.is_empty() || nodes.len() > MAX_NODES || items.iter().any(|&i| i as usize >= n) {
         return bad("the tree's nodes or items are out of range");

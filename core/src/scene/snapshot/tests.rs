@@ -50,6 +50,7 @@ fn read(b: &[u8]) -> Result<PreparedScene, SnapshotError> {
             at += out.len();
             Ok(())
         },
+        &mut |_: &[u8]| {},
         b.len() as u64,
     )
 }
@@ -107,4 +108,64 @@ fn truncated_or_altered_snapshots_are_refused_without_a_panic() {
     let at = 8 + 4; // the name's length
     huge[at..at + 8].copy_from_slice(&u64::MAX.to_le_bytes());
     assert!(read(&huge).is_err());
+}
+
+/// A soup of `n` small triangles: arrays of several pieces.
+fn soup(n: u32) -> PreparedScene {
+    let mut d = SceneDesc { name: "soup".into(), ..Default::default() };
+    let mut seed = 11u32;
+    let mut rnd = || {
+        seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+        (seed >> 8) as f32 / (1 << 24) as f32
+    };
+    for i in 0..n {
+        let c = Vec3::new(rnd(), rnd(), rnd()) * 100.0;
+        for _ in 0..3 {
+            d.positions.push(c + Vec3::new(rnd(), rnd(), rnd()));
+        }
+        let k = [3 * i, 3 * i + 1, 3 * i + 2];
+        d.triangles.push(TriangleDesc { positions: k, normals: [NO_INDEX; 3], texcoords: [NO_INDEX; 3], material: 0 });
+    }
+    d.materials = vec![Material::default()];
+    d.lights = vec![PointLight { position: Vec3::splat(200.0), intensity: Vec3::ONE }];
+    d.camera = Some(CameraDesc { eye: Vec3::splat(-50.0), look_at: Vec3::ZERO, up: Vec3::Y, fov_y_deg: 50.0 });
+    PreparedScene::build(d).unwrap()
+}
+
+#[test]
+fn the_digest_sees_every_byte_once_in_order_and_long_arrays_read_whole() {
+    let s = soup(50_000);
+    assert!(std::mem::size_of_val(s.tris.as_slice()) > 2 * PIECE, "the records span several pieces");
+    let b = bytes(&s);
+    let mut seen = Vec::new();
+    let mut at = 0;
+    let r = PreparedScene::read_snapshot(
+        &mut |out: &mut [u8]| {
+            out.copy_from_slice(&b[at..at + out.len()]);
+            at += out.len();
+            Ok(())
+        },
+        &mut |piece: &[u8]| seen.extend_from_slice(piece),
+        b.len() as u64,
+    )
+    .unwrap();
+    assert!(seen == b, "the digest saw other bytes than the snapshot's");
+    assert_eq!((r.tris, r.tree.nodes, r.shading.corners), (s.tris, s.tree.nodes, s.shading.corners));
+    // Cut inside the long records, or failing there: refused.
+    let cut = b.len() / 3;
+    assert!(read(&b[..cut]).is_err());
+    let mut at = 0;
+    let failing = PreparedScene::read_snapshot(
+        &mut |out: &mut [u8]| {
+            if at > cut {
+                return Err("the disk failed".into());
+            }
+            out.copy_from_slice(&b[at..at + out.len()]);
+            at += out.len();
+            Ok(())
+        },
+        &mut |_: &[u8]| {},
+        b.len() as u64,
+    );
+    assert_eq!(failing.err().map(|e| e.0), Some("the disk failed".to_string()));
 }
