@@ -29,7 +29,7 @@ pub fn load_and_prepare(spec: &str, trees: Option<&Path>) -> Result<SetUp> {
     let t0 = std::time::Instant::now();
     // The files are read once: hashed for the key, then loaded from the
     // same bytes if the cache does not have the scene.
-    let (key, mut files) = match trees {
+    let (mut key, mut files) = match trees {
         Some(_) => {
             let (scene, hash, files) =
                 scene_identity(spec).with_context(|| format!("hashing the files of scene '{spec}'"))?;
@@ -53,6 +53,15 @@ pub fn load_and_prepare(spec: &str, trees: Option<&Path>) -> Result<SetUp> {
             Ok(None) => {}
             Err(e) => note = Some(format!("not used ({e}); rebuilt")),
         }
+    }
+    if files.is_none() && key.is_some() {
+        // The kept bytes were let go for a cache file that proved bad: read
+        // and hash the files again, so what is saved is keyed by what is
+        // loaded even if a file changed in between.
+        let (scene, hash, again) =
+            scene_identity(spec).with_context(|| format!("hashing the files of scene '{spec}'"))?;
+        key = Some(TreeKey::new(&hash, &scene, &BuildOptions::default()));
+        files = again;
     }
     let loaded = match files {
         Some(files) => files.load(),
