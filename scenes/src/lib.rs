@@ -292,15 +292,9 @@ fn read_files(spec: &str, root: Option<&Path>, keep: bool) -> Result<SceneFiles,
             let m = Manifest::from_bytes(&bytes, &path)?;
             let entry = m.get(&name)?;
             let mut files = vec![(path, if keep { bytes.into_owned() } else { Vec::new() })];
-            let mut seen: Vec<&Path> = Vec::new();
             // Each distinct mesh file's files in first-use order, as a load reads them.
-            for mesh in &entry.meshes {
-                check_format(&mesh.file)?;
-                if seen.contains(&mesh.file.as_path()) {
-                    continue;
-                }
-                seen.push(&mesh.file);
-                for f in obj_files(&mesh.file, disk, keep)? {
+            for mesh in placement::distinct_files(&entry.meshes)?.0 {
+                for f in obj_files(mesh, disk, keep)? {
                     if !files.iter().any(|(p, _)| *p == f.0) {
                         files.push(f);
                     }

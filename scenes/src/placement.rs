@@ -123,19 +123,14 @@ impl Placement {
 /// copy per mesh. A single untransformed mesh is the file's scene as loaded,
 /// bit for bit.
 pub(crate) fn load(meshes: &[PlacedMesh], src: &dyn FileSource) -> Result<ObjScene, LoadError> {
-    let mut loaded: Vec<(&Path, ObjScene)> = Vec::new();
-    for m in meshes {
-        crate::check_format(&m.file)?;
-        if !loaded.iter().any(|(p, _)| *p == m.file) {
-            loaded.push((&m.file, obj::load(&m.file, src)?));
-        }
-    }
+    let (paths, which) = distinct_files(meshes)?;
+    let mut loaded = paths.iter().map(|f| obj::load(f, src)).collect::<Result<Vec<_>, _>>()?;
     if let [m] = meshes {
         if m.placement.is_identity() && m.placement.material.is_empty() {
-            return Ok(loaded.pop().expect("one mesh loaded").1);
+            return Ok(loaded.pop().expect("one mesh loaded"));
         }
     }
-    let total: usize = meshes.iter().map(|m| scene_of(&loaded, &m.file).desc.triangles.len()).sum();
+    let total: usize = which.iter().map(|&k| loaded[k].desc.triangles.len()).sum();
     if total > MAX_PLACED_TRIANGLES {
         return Err(LoadError::malformed(
             &meshes[0].file,
@@ -144,14 +139,14 @@ pub(crate) fn load(meshes: &[PlacedMesh], src: &dyn FileSource) -> Result<ObjSce
         ));
     }
 
-    let first = &loaded[0].1.desc;
+    let first = &loaded[0].desc;
     let mut desc = SceneDesc { ambient: first.ambient, background: first.background, ..Default::default() };
     desc.triangles.reserve(total);
     let mut stats = LoadStats::default();
     // Textures are shared by every copy of the file that brought them.
     let mut texture_base = Vec::with_capacity(loaded.len());
     let mut files: Vec<PathBuf> = Vec::new();
-    for (_, o) in &mut loaded {
+    for o in &mut loaded {
         texture_base.push(desc.textures.len() as u32);
         desc.textures.append(&mut o.desc.textures);
         stats.missing_textures += o.stats.missing_textures;
@@ -161,9 +156,8 @@ pub(crate) fn load(meshes: &[PlacedMesh], src: &dyn FileSource) -> Result<ObjSce
             }
         }
     }
-    for m in meshes {
-        let k = loaded.iter().position(|(p, _)| *p == m.file).expect("every file loaded");
-        let o = &loaded[k].1;
+    for (m, &k) in meshes.iter().zip(&which) {
+        let o = &loaded[k];
         append(&mut desc, &o.desc, texture_base[k], &m.placement);
         stats.vertices += o.stats.vertices;
         stats.triangles += o.stats.triangles;
@@ -174,8 +168,20 @@ pub(crate) fn load(meshes: &[PlacedMesh], src: &dyn FileSource) -> Result<ObjSce
     Ok(ObjScene { desc, files, stats })
 }
 
-fn scene_of<'a>(loaded: &'a [(&Path, ObjScene)], file: &Path) -> &'a ObjScene {
-    &loaded.iter().find(|(p, _)| *p == file).expect("every file loaded").1
+/// The distinct OBJ files of `meshes` in first-use order, and for each mesh
+/// the index of its file among them; a file that is not OBJ is an error.
+pub(crate) fn distinct_files(meshes: &[PlacedMesh]) -> Result<(Vec<&Path>, Vec<usize>), LoadError> {
+    let mut files: Vec<&Path> = Vec::new();
+    let mut which = Vec::with_capacity(meshes.len());
+    for m in meshes {
+        crate::check_format(&m.file)?;
+        let k = files.iter().position(|f| *f == m.file).unwrap_or_else(|| {
+            files.push(&m.file);
+            files.len() - 1
+        });
+        which.push(k);
+    }
+    Ok((files, which))
 }
 
 /// Appends `src` to `dst`, positions through the placement's transform and

@@ -27,19 +27,19 @@ fn models(dir: &Path) {
 
 const CAMERA: &str = "camera = { eye = [0.5, 0.5, 5.0], look_at = [0.5, 0.5, 0.0] }";
 
-fn manifest(dir: &Path, entries: &str) -> String {
-    write(dir, "scenes.toml", entries);
-    dir.join("scenes.toml").display().to_string()
+/// A folder with the models and a manifest of `entries`; the manifest's path.
+fn with_manifest(entries: &str) -> (tempfile::TempDir, String) {
+    let dir = tempfile::tempdir().unwrap();
+    models(dir.path());
+    write(dir.path(), "scenes.toml", entries);
+    let path = dir.path().join("scenes.toml").display().to_string();
+    (dir, path)
 }
 
 #[test]
 fn each_placed_copy_is_transformed_and_keeps_its_own_materials() {
-    let dir = tempfile::tempdir().unwrap();
-    models(dir.path());
-    let m = manifest(
-        dir.path(),
-        &format!(
-            r#"
+    let (_dir, m) = with_manifest(&format!(
+        r#"
 [[scene]]
 name = "composed"
 {CAMERA}
@@ -49,8 +49,7 @@ meshes = [
   {{ file = "tri.obj", scale = [1.0, 3.0, 1.0] }},
 ]
 "#
-        ),
-    );
+    ));
     let s = load_scene(&format!("{m}:composed")).unwrap();
     let d = &s.desc;
     assert_eq!(d.triangles.len(), 2 + 2 + 1);
@@ -84,15 +83,10 @@ meshes = [
 
 #[test]
 fn one_untransformed_mesh_is_the_same_scene_as_file() {
-    let dir = tempfile::tempdir().unwrap();
-    models(dir.path());
-    let m = manifest(
-        dir.path(),
-        &format!(
-            "[[scene]]\nname = \"a\"\nfile = \"m/quad.obj\"\n{CAMERA}\n\n\
+    let (_dir, m) = with_manifest(&format!(
+        "[[scene]]\nname = \"a\"\nfile = \"m/quad.obj\"\n{CAMERA}\n\n\
              [[scene]]\nname = \"b\"\nmeshes = [ {{ file = \"m/quad.obj\" }} ]\n{CAMERA}\n"
-        ),
-    );
+    ));
     let (a, b) = (load_scene(&format!("{m}:a")).unwrap(), load_scene(&format!("{m}:b")).unwrap());
     assert_eq!(a.desc.positions, b.desc.positions);
     assert_eq!(a.desc.normals, b.desc.normals);
@@ -103,8 +97,6 @@ fn one_untransformed_mesh_is_the_same_scene_as_file() {
 
 #[test]
 fn a_bad_placement_is_an_error_for_its_entry_only() {
-    let dir = tempfile::tempdir().unwrap();
-    models(dir.path());
     let cases = [
         ("flat", "meshes = [ { file = \"tri.obj\", scale = [1.0, 0.0, 1.0] } ]", "zero"),
         ("both", "file = \"tri.obj\"\nmeshes = [ { file = \"tri.obj\" } ]", "both"),
@@ -120,7 +112,7 @@ fn a_bad_placement_is_an_error_for_its_entry_only() {
     for (name, body, _) in cases {
         text.push_str(&format!("\n[[scene]]\nname = \"{name}\"\n{body}\n{CAMERA}\n"));
     }
-    let m = manifest(dir.path(), &text);
+    let (_dir, m) = with_manifest(&text);
     assert_eq!(load_scene(&format!("{m}:good")).unwrap().desc.triangles.len(), 1);
     for (name, _, why) in cases {
         let e = load_scene(&format!("{m}:{name}")).err().unwrap_or_else(|| panic!("{name} loaded"));

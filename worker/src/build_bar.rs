@@ -36,12 +36,8 @@ fn show(progress: &BuildProgress, done: &AtomicBool) {
         bar.set_style(style);
     }
     while !done.load(Ordering::Relaxed) {
-        bar.set_position(permille(progress));
+        bar.set_position(u64::from(progress.permille()));
         std::thread::sleep(REFRESH);
     }
     bar.finish_and_clear();
-}
-
-fn permille(progress: &BuildProgress) -> u64 {
-    (progress.fraction() * 1000.0).floor().clamp(0.0, 1000.0) as u64
 }

@@ -43,6 +43,12 @@ impl BuildProgress {
         (self.done.load(Ordering::Relaxed).min(WHOLE) as f64) / WHOLE as f64
     }
 
+    /// [`BuildProgress::fraction`] in thousandths, rounded down: 1000 only
+    /// once the build is finished.
+    pub fn permille(&self) -> u16 {
+        (self.fraction() * 1000.0).floor() as u16
+    }
+
     fn add(&self, share: Share) {
         if share.0 != 0 {
             self.done.fetch_add(share.0, Ordering::Relaxed);

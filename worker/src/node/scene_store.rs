@@ -74,9 +74,7 @@ impl LoadWatch {
     /// The step, and thousandths of it done where known (the build's).
     pub fn progress(&self) -> (LoadStage, Option<u16>) {
         match self.stage.load(Ordering::Relaxed) {
-            s if s == LoadStage::Building as u8 => {
-                (LoadStage::Building, Some((self.build.fraction() * 1000.0).floor().min(1000.0) as u16))
-            }
+            s if s == LoadStage::Building as u8 => (LoadStage::Building, Some(self.build.permille())),
             s if s == LoadStage::Receiving as u8 => (LoadStage::Receiving, None),
             _ => (LoadStage::Reading, None),
         }

@@ -2,13 +2,18 @@ use super::*;
 use crate::scene::{SceneDesc, Texture, TriangleDesc};
 use glam::{Vec2, Vec3};
 
-fn scene() -> PreparedScene {
-    let mut d = SceneDesc { name: "t".into(), ..Default::default() };
-    let mut seed = 7u32;
-    let mut rnd = || {
+/// Numbers in [0, 1) from a small linear congruential generator: the same
+/// scene on every run.
+fn uniform(mut seed: u32) -> impl FnMut() -> f32 {
+    move || {
         seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
         (seed >> 8) as f32 / (1 << 24) as f32
-    };
+    }
+}
+
+fn scene() -> PreparedScene {
+    let mut d = SceneDesc { name: "t".into(), ..Default::default() };
+    let mut rnd = uniform(7);
     for i in 0..300u32 {
         let c = Vec3::new(rnd(), rnd(), rnd()) * 10.0;
         for _ in 0..3 {
@@ -113,11 +118,7 @@ fn truncated_or_altered_snapshots_are_refused_without_a_panic() {
 /// A soup of `n` small triangles: arrays of several pieces.
 fn soup(n: u32) -> PreparedScene {
     let mut d = SceneDesc { name: "soup".into(), ..Default::default() };
-    let mut seed = 11u32;
-    let mut rnd = || {
-        seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
-        (seed >> 8) as f32 / (1 << 24) as f32
-    };
+    let mut rnd = uniform(11);
     for i in 0..n {
         let c = Vec3::new(rnd(), rnd(), rnd()) * 100.0;
         for _ in 0..3 {
