@@ -18,7 +18,7 @@
 //! coefficients) is far wider than the rounding of either test, so it culls
 //! only triangles that no ray of the packet hits by the watertight test either.
 
-use super::traverse::{clip_to_box, TraversalStack, SPLIT_PAD};
+use super::traverse::{clip_to_box, Cut, TraversalStack, SPLIT_PAD};
 use super::KdTree;
 use crate::geometry::{TriAccel, TriangleTest, MOD3};
 use crate::lanes::{Mask, Real, V3};
@@ -134,11 +134,11 @@ impl KdTree {
                     if !alive[s].any() {
                         continue;
                     }
-                    let t_split = (split - ok) * inv[s].axis(k);
-                    near_hi[s] = (t_split + pad[s]).min(tf[s]);
-                    far_lo[s] = (t_split - pad[s]).max(tn[s]);
-                    go_near[s] = alive[s].and(tn[s].le(near_hi[s]));
-                    go_far[s] = alive[s].and(far_lo[s].le(tf[s]));
+                    let cut = Cut::at(split, ok, inv[s].axis(k), pad[s], tn[s], tf[s]);
+                    near_hi[s] = cut.near_hi;
+                    far_lo[s] = cut.far_lo;
+                    go_near[s] = alive[s].and(cut.near);
+                    go_far[s] = alive[s].and(cut.far);
                     any_near |= go_near[s].any();
                     any_far |= go_far[s].any();
                 }

@@ -11,7 +11,7 @@
 //! for bit the same. Mailboxing is per packet, remembering which lanes tested
 //! a triangle.
 
-use super::traverse::{clip_to_box, TraversalStack, SPLIT_PAD};
+use super::traverse::{clip_to_box, Cut, TraversalStack, SPLIT_PAD};
 use super::KdTree;
 use crate::geometry::{Barycentric, TriAccel, TriangleTest};
 use crate::lanes::{Mask, Real, V3};
@@ -130,11 +130,10 @@ impl KdTree {
             let n = self.nodes[node];
             if !n.is_leaf() {
                 let k = n.axis();
-                let t_split = (F::splat(n.split()) - org.axis(k)) * inv.axis(k);
-                let near_hi = (t_split + pad).min(tf);
-                let far_lo = (t_split - pad).max(tn);
-                let go_near = alive.and(tn.le(near_hi));
-                let go_far = alive.and(far_lo.le(tf));
+                let cut = Cut::at(F::splat(n.split()), org.axis(k), inv.axis(k), pad, tn, tf);
+                let (near_hi, far_lo) = (cut.near_hi, cut.far_lo);
+                let go_near = alive.and(cut.near);
+                let go_far = alive.and(cut.far);
                 let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
                 let go_far = if far_empty { F::M::from_bits(0) } else { go_far };
                 if go_near.any() {
@@ -266,11 +265,10 @@ impl KdTree {
             let n = self.nodes[node];
             if !n.is_leaf() {
                 let k = n.axis();
-                let t_split = (F::splat(n.split()) - org.axis(k)) * inv.axis(k);
-                let near_hi = (t_split + pad).min(tf);
-                let far_lo = (t_split - pad).max(tn);
-                let go_near = alive.and(tn.le(near_hi));
-                let go_far = alive.and(far_lo.le(tf));
+                let cut = Cut::at(F::splat(n.split()), org.axis(k), inv.axis(k), pad, tn, tf);
+                let (near_hi, far_lo) = (cut.near_hi, cut.far_lo);
+                let go_near = alive.and(cut.near);
+                let go_far = alive.and(cut.far);
                 let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
                 // An empty child is never entered: entering it would test
                 // nothing, and an occlusion pop has no clamp to apply.

@@ -1,7 +1,8 @@
 //! Single-ray traversal: iterative, front to back, with a small fixed stack.
 //!
 //! Per interior node the ray's segment `[t_min, t_max]` is cut at the split
-//! plane: the near child (by the sign of the direction) gets
+//! plane (`Cut`, the one step every walk shares, per ray or per lane): the
+//! near child (by the sign of the direction) gets
 //! `[t_min, min(t_split + pad, t_max)]`, the far child
 //! `[max(t_split - pad, t_min), t_max]` (`pad` = [`SPLIT_PAD`] times the far
 //! end of the ray's segment in the scene bounds, once per ray), and a child is
@@ -69,6 +70,39 @@ impl<T: Copy> TraversalStack<T> {
 /// the ray's segment in the scene bounds (finite: the ray was clipped to
 /// them), computed once per ray.
 pub const SPLIT_PAD: f32 = 1.0 / 1048576.0;
+
+/// A segment cut at an interior node's split plane: the step every walk
+/// (single ray, packet, large packet; nearest hit or occlusion) takes at an
+/// interior node before it decides, by its own rule, which child to enter.
+/// `F` is `f32` for one ray or a lane type for a packet's rays.
+#[derive(Clone, Copy)]
+pub(crate) struct Cut<F: Real> {
+    /// The end of the near child's segment: `min(t_split + pad, t_far)`.
+    pub(crate) near_hi: F,
+    /// The start of the far child's segment: `max(t_split - pad, t_near)`.
+    pub(crate) far_lo: F,
+    /// The rays whose near segment is not empty.
+    pub(crate) near: F::M,
+    /// The rays whose far segment is not empty.
+    pub(crate) far: F::M,
+}
+
+impl<F: Real> Cut<F> {
+    /// The segments `[t_near, t_far]` of rays with origin `org` and reciprocal
+    /// direction `inv` along the split axis, cut at the plane `split` with the
+    /// children overlapping by `pad` on either side of it.
+    #[inline(always)]
+    pub(crate) fn at(split: F, org: F, inv: F, pad: F, t_near: F, t_far: F) -> Cut<F> {
+        let t_split = (split - org) * inv;
+        // Padded so both children overlap a little: where the ray passes
+        // through a point shared by several split planes (a mesh vertex,
+        // with perfect splits), rounding must not make the one cell that
+        // holds the vertex's triangles look empty.
+        let near_hi = (t_split + pad).min(t_far);
+        let far_lo = (t_split - pad).max(t_near);
+        Cut { near_hi, far_lo, near: t_near.le(near_hi), far: far_lo.le(t_far) }
+    }
+}
 
 /// A per-thread mailbox (Wald 2001, section 2.3): a small hashed table of
 /// (triangle, ray) pairs, so that a triangle referenced by several leaves is
@@ -200,16 +234,10 @@ impl KdTree {
             let n = self.nodes[node];
             if !n.is_leaf() {
                 let k = n.axis();
-                let t_split = (n.split() - ray.org.axis(k)) * ray.inv.axis(k);
-                // Padded so both children overlap a little: where the ray passes
-                // through a point shared by several split planes (a mesh vertex,
-                // with perfect splits), rounding must not make the one cell that
-                // holds the vertex's triangles look empty.
-                let near_hi = Real::min(t_split + pad, tf);
-                let far_lo = Real::max(t_split - pad, tn);
+                let Cut { near_hi, far_lo, near: go_near, far: go_far } =
+                    Cut::at(n.split(), ray.org.axis(k), ray.inv.axis(k), pad, tn, tf);
                 let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
-                let go_near = tn <= near_hi;
-                let go_far = far_lo <= tf && !far_empty;
+                let go_far = go_far && !far_empty;
                 if go_near {
                     if near_empty {
                         // Stepping into the empty near leaf would test
@@ -297,18 +325,13 @@ impl KdTree {
             let n = self.nodes[node];
             if !n.is_leaf() {
                 let k = n.axis();
-                let t_split = (n.split() - ray.org.axis(k)) * ray.inv.axis(k);
-                // Padded so both children overlap a little: where the ray passes
-                // through a point shared by several split planes (a mesh vertex,
-                // with perfect splits), rounding must not make the one cell that
-                // holds the vertex's triangles look empty.
-                let near_hi = Real::min(t_split + pad, tf);
-                let far_lo = Real::max(t_split - pad, tn);
+                let Cut { near_hi, far_lo, near: go_near, far: go_far } =
+                    Cut::at(n.split(), ray.org.axis(k), ray.inv.axis(k), pad, tn, tf);
                 let [(near, near_empty), (far, far_empty)] = n.near_far(neg[k]);
                 // An empty child is never entered: entering it would test
                 // nothing, and an occlusion pop has no clamp to apply.
-                let go_near = tn <= near_hi && !near_empty;
-                let go_far = far_lo <= tf && !far_empty;
+                let go_near = go_near && !near_empty;
+                let go_far = go_far && !far_empty;
                 if go_near {
                     if go_far {
                         stack.push((far as u32, far_lo, tf));
