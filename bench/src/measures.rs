@@ -31,11 +31,11 @@ use timing::{interleaved, Plan};
 /// What to measure.
 #[derive(Clone, Debug)]
 pub struct BenchOptions {
-    /// Scene spec.
+    /// The scene spec as given (`PATH/scenes.toml:NAME`, an OBJ, `builtin:...`).
     pub scene: String,
     /// Image width (primary, shadow and incoherent rays, us per shaded ray).
     pub width: u32,
-    /// Image height.
+    /// Image height in pixels.
     pub height: u32,
     /// Thread counts to measure.
     pub threads: Vec<usize>,
@@ -64,7 +64,7 @@ pub struct ModeResult {
     pub mode: String,
     /// Packet shape in pixels (`1x1` for single rays).
     pub packet: String,
-    /// Threads.
+    /// Render threads of this measure (the rayon pool's size).
     pub threads: usize,
     /// Primary rays per second (millions), rays only.
     pub primary_mrays_per_s: f64,
@@ -138,28 +138,28 @@ pub struct Skipped {
 pub struct SkippedReport {
     /// Mode (the fastest this CPU runs).
     pub mode: String,
-    /// Threads.
+    /// Render threads the savings were timed on (the first of `--threads`).
     pub threads: usize,
-    /// Frame size.
+    /// Frame width in pixels.
     pub width: u32,
-    /// Frame size.
+    /// Frame height in pixels.
     pub height: u32,
-    /// Per flag.
+    /// One entry per `ForceWork` flag, in the order `ForceWork` lists them.
     pub flags: Vec<Skipped>,
 }
 
 /// The whole bench result (`--json` prints it).
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchReport {
-    /// Scene spec.
+    /// The scene spec as given.
     pub scene: String,
     /// Triangles kept.
     pub triangles: usize,
     /// Degenerate triangles dropped before the build.
     pub degenerate_dropped: usize,
-    /// Image width.
+    /// Image width in pixels.
     pub width: u32,
-    /// Image height.
+    /// Image height in pixels.
     pub height: u32,
     /// The ray/triangle test measured (`bary` or `watertight`).
     pub triangle_test: String,
@@ -167,7 +167,7 @@ pub struct BenchReport {
     pub build_ms: f64,
     /// Triangle records and shading data (ms, before the tree build).
     pub prepare_ms: f64,
-    /// Load time (ms).
+    /// Reading and parsing the scene files (ms, before preparing).
     pub load_ms: f64,
     /// Tree statistics.
     #[serde(serialize_with = "serialize_tree")]
@@ -205,15 +205,15 @@ pub struct BenchReport {
 /// [`SceneFeatures`] for the JSON.
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct FeaturesReport {
-    /// Lights.
+    /// Some light: shading traces shadow rays.
     pub lights: bool,
-    /// Textures.
+    /// Some material has a texture: texcoords are interpolated and texels fetched.
     pub textures: bool,
-    /// Reflections.
+    /// Some material reflects: shading traces mirror rays.
     pub reflections: bool,
-    /// Vertex normals.
+    /// Some triangle has vertex normals: they are interpolated (otherwise geometric normals).
     pub vertex_normals: bool,
-    /// Specular.
+    /// Some material has a specular colour: the Phong lobe is evaluated.
     pub specular: bool,
 }
 

@@ -77,9 +77,9 @@ struct Partial {
 /// Collects tiles into frames; see the module docs.
 #[derive(Debug)]
 pub struct FrameAssembler {
-    /// Image width.
+    /// Image width in pixels.
     width: u32,
-    /// Image height.
+    /// Image height in pixels.
     height: u32,
     /// Frames being filled, by id.
     frames: BTreeMap<FrameId, Partial>,

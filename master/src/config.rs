@@ -193,9 +193,9 @@ pub struct Args {
     pub worker_timeout_ms: u64,
 }
 
-/// Default tile edge of the cluster's jobs. Every result costs wakeups in
-/// three processes on two cores: two local workers drew 18-23 fps with 32,
-/// 26-30 with 64 and 1-23 % more with 128 (BENCHMARKS.md, "Tile size").
+/// Default tile edge of the cluster's jobs, in pixels. Every result costs
+/// wakeups in the master and the worker, so fewer, larger tiles give more
+/// frames a second (BENCHMARKS.md, "Tile size").
 pub const DEFAULT_TILE_SIZE: u32 = 128;
 /// Default samples per pixel a resting window camera gathers.
 pub const DEFAULT_WINDOW_SPP: u32 = 64;
@@ -204,7 +204,7 @@ pub const DEFAULT_WINDOW_SPP: u32 = 64;
 /// descheduled for a few milliseconds on a busy host.
 pub const DEFAULT_JOBS_PER_THREAD: usize = 8;
 
-/// Parses `--compression`.
+/// `--compression`: `lz4`, or `none` (also `raw`).
 fn parse_compression(s: &str) -> Result<Compression, String> {
     match s {
         "lz4" => Ok(Compression::Lz4),
@@ -254,7 +254,7 @@ pub type SharedSceneInfo = Arc<std::sync::OnceLock<SceneInfo>>;
 pub struct ShownFrame {
     /// The pixels.
     pub frame: Frame,
-    /// Its camera.
+    /// The camera its pixels were rendered with.
     pub camera: CameraDesc,
     /// Samples per pixel its pixels are the mean of (1 unless the camera rests).
     pub samples: u32,
@@ -265,13 +265,13 @@ pub struct ShownFrame {
 pub struct Config {
     /// The scene spec.
     pub scene: String,
-    /// Image width.
+    /// Image width in pixels.
     pub width: u32,
-    /// Image height.
+    /// Image height in pixels.
     pub height: u32,
-    /// Tile edge.
+    /// Tile edge in pixels (the last row and column of tiles may be smaller).
     pub tile_size: u32,
-    /// Reflection depth.
+    /// Mirror bounces traced per primary ray at most (0: none).
     pub max_depth: u32,
     /// Mode requested from workers.
     pub mode: TraceMode,

@@ -34,7 +34,7 @@ const MAX_VERIFY_QUEUE: usize = 64;
 pub(crate) struct VerifyJob {
     /// Frame of the tile.
     frame_id: FrameId,
-    /// The tile.
+    /// The rectangle to render again.
     tile: TileRect,
     /// Hash of the accepted pixels.
     hash: u64,

@@ -26,13 +26,13 @@ use tracing::{info, warn};
 /// How to start the local workers.
 #[derive(Clone, Debug)]
 pub struct LocalSpec {
-    /// How many.
+    /// Worker processes to start.
     pub count: usize,
-    /// Render threads each.
+    /// Render threads of each worker process.
     pub threads: usize,
     /// Mode per worker (index i applies to worker i; missing: the master's mode).
     pub modes: Vec<TraceMode>,
-    /// The master's address.
+    /// Where the workers connect (the master's listening address).
     pub master: SocketAddr,
     /// The shared secret.
     pub token: String,

@@ -69,9 +69,8 @@ pub struct QueuePolicy {
     /// times the expected turnaround (lease to result: the shorter of its
     /// holder's moving average and the median of recent results; before the
     /// first result, at once); 0: at once.
-    /// Measured: at 10 Mbit/s every result waits for the link, and copying
-    /// at once sent 1-2 copies per frame that came back for nothing, 7-13 %
-    /// of the link (BENCHMARKS.md).
+    /// Not at once: on a slow link every result waits for the link, and
+    /// copies sent at once would come back for nothing and take its bytes.
     pub duplicate_after: f64,
     /// A copy goes only to a worker whose measured speed is at least this
     /// many times that of every holder of the job.

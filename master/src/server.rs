@@ -56,7 +56,7 @@ const PROBE_TICK: std::time::Duration = std::time::Duration::from_millis(4);
 
 /// Everything the connection tasks share.
 pub(crate) struct Shared {
-    /// The hub.
+    /// The run's state (queue, assembler, statistics), behind the one lock.
     pub(crate) hub: Mutex<Hub>,
     /// Bumped whenever there may be new work.
     work: watch::Sender<u64>,
@@ -66,7 +66,7 @@ pub(crate) struct Shared {
     token: String,
     /// How frames are protected after the handshake.
     channel: ChannelMode,
-    /// Next worker id.
+    /// The id the next connection gets (ids are never reused in a run).
     next_id: AtomicU32,
     /// Tells connections to say goodbye.
     stop: CancellationToken,

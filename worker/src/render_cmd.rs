@@ -12,9 +12,9 @@ use std::time::Instant;
 pub struct RenderOptions {
     /// Scene spec (manifest entry, OBJ, builtin).
     pub scene: String,
-    /// Image width.
+    /// Image width in pixels.
     pub width: u32,
-    /// Image height.
+    /// Image height in pixels.
     pub height: u32,
     /// Render threads (0 = all cores).
     pub threads: usize,
@@ -24,13 +24,13 @@ pub struct RenderOptions {
     pub exr_half: bool,
     /// Directory for depth.pfm and normal.pfm, if wanted.
     pub aov_dir: Option<PathBuf>,
-    /// Trace mode.
+    /// Trace mode; the pixels are the same in every mode.
     pub mode: TraceMode,
-    /// Ray/triangle test.
+    /// Ray/triangle test (`watertight` by default).
     pub triangle_test: TriangleTestKind,
-    /// Reflection depth.
+    /// Mirror bounces traced per primary ray at most (3 by default, 0: none).
     pub max_depth: u32,
-    /// Tile size.
+    /// Tile edge in pixels (32 by default); the pixels do not depend on it.
     pub tile_size: u32,
     /// Samples per pixel: the image is the mean of samples 0..spp, as a
     /// master shows a camera that has rested for `spp` frames.

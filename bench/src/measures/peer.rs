@@ -37,9 +37,9 @@ pub struct PeerOptions {
     pub up: Vec3,
     /// Vertical field of view in degrees.
     pub fov_deg: f32,
-    /// Image width.
+    /// Image width in pixels.
     pub width: u32,
-    /// Image height.
+    /// Image height in pixels.
     pub height: u32,
     /// The one point light.
     pub light: Vec3,
@@ -77,13 +77,13 @@ pub fn parse_vec3(s: &str) -> Result<Vec3> {
 pub struct BuildEntry {
     /// What was timed.
     pub kind: String,
-    /// Threads.
+    /// Build threads (1 or 2).
     pub build_threads: usize,
-    /// Median ms.
+    /// Median wall time of the builds timed (ms).
     pub median_ms: f64,
-    /// Fastest.
+    /// Fastest build (ms).
     pub min_ms: f64,
-    /// Slowest.
+    /// Slowest build (ms).
     pub max_ms: f64,
     /// Builds timed.
     pub n: usize,
@@ -98,9 +98,9 @@ pub struct ModeEntry {
     pub mode: String,
     /// `primary`, `shadow`, `incoherent` or `shaded`.
     pub kind: String,
-    /// Packet shape.
+    /// Packet shape in pixels (`1x1` for single rays).
     pub packet: String,
-    /// Threads.
+    /// Render threads.
     pub threads: usize,
     /// Rays per pass (primary rays for `shaded`).
     pub rays: usize,
@@ -121,7 +121,7 @@ pub struct ModeEntry {
 /// The JSON document.
 #[derive(Clone, Debug, Serialize)]
 pub struct PeerReport {
-    /// Peer name.
+    /// Peer name in the harness's tables (`rtrt`).
     pub peer: String,
     /// Tracer description.
     pub tracer: String,

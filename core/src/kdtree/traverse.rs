@@ -34,7 +34,7 @@ const MAILBOX_SLOTS: usize = 256;
 /// Written by hand rather than as an initialised array: a 4x4 packet's
 /// entry holds two 16-lane vectors, and zeroing all 64 entries (about 12 KB)
 /// on every walk, one per packet and one more per light for its shadow rays,
-/// cost cornell's shaded frame 13 % (BENCHMARKS.md, "Where the time goes").
+/// is a large share of a small scene's shaded frame.
 pub(crate) struct TraversalStack<T: Copy> {
     entries: [std::mem::MaybeUninit<T>; MAX_STACK],
     len: usize,

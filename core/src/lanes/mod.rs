@@ -58,7 +58,7 @@ pub trait Real:
 {
     /// The matching mask type.
     type M: Mask;
-    /// Number of lanes.
+    /// Rays per vector: 1 (`f32`), 4, 8 or 16.
     const LANES: usize;
     /// All lanes `v`.
     fn splat(v: f32) -> Self;

@@ -22,7 +22,7 @@ pub struct TileRect {
 }
 
 impl TileRect {
-    /// Number of pixels.
+    /// `w * h`.
     pub fn pixels(&self) -> usize {
         self.w as usize * self.h as usize
     }

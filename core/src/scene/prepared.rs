@@ -116,11 +116,11 @@ pub struct PreparedScene {
     pub tree: KdTree,
     /// Shading-only data.
     pub shading: ShadingData,
-    /// Materials.
+    /// Materials, indexed by [`ShadingData::tri_material`].
     pub materials: Vec<Material>,
     /// Textures, in their trace-time form.
     pub textures: Vec<PackedTexture>,
-    /// Point lights.
+    /// Point lights; each lit hit traces one shadow ray per light.
     pub lights: Vec<PointLight>,
     /// Ambient light colour.
     pub ambient: Vec3,
@@ -130,7 +130,7 @@ pub struct PreparedScene {
     pub features: SceneFeatures,
     /// The scene's own camera (or one framing its bounds).
     pub camera: CameraDesc,
-    /// Scene name.
+    /// Scene name, for reports.
     pub name: String,
     /// The length scale of secondary-ray origin offsets
     /// ([`crate::geometry::offset_origin_scaled`]): the scene's extent rounded

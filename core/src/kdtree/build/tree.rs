@@ -11,7 +11,7 @@ use super::types::{BuildNode, TRI_MASK};
 pub struct TreeStats {
     /// All nodes (interior and leaves).
     pub nodes: usize,
-    /// Leaves.
+    /// Leaves, empty ones included.
     pub leaves: usize,
     /// Leaves without triangles.
     pub empty_leaves: usize,
