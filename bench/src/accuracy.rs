@@ -374,7 +374,7 @@ pub fn run(o: &AccuracyOptions) -> Result<AccuracyReport> {
         rays,
         width: o.width,
         height: o.height,
-        triangles: scene.tris.len(),
+        triangles: scene.stats().triangles,
         translate: o.translate,
         scale: o.scale,
         variants,
@@ -433,7 +433,7 @@ pub fn closed_mesh_escapes(
                 let secs = t0.elapsed().as_secs_f64();
                 out.push(ClosedMeshResult {
                     mesh: mesh.name.clone(),
-                    triangles: scene.tris.len(),
+                    triangles: scene.stats().triangles,
                     triangle_test: test.name().into(),
                     mode: mode.name().into(),
                     resolved_mode: mode.resolve().name().into(),

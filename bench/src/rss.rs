@@ -7,7 +7,8 @@
 pub struct MemoryReport {
     /// Peak resident memory of the whole process (VmHWM), bytes.
     pub peak_rss_bytes: Option<u64>,
-    /// Triangle records + tree + shading data per kept triangle.
+    /// Tree + corners + shading data per kept triangle (what the default
+    /// watertight test keeps; the paper's records add 48 where they are made).
     pub bytes_per_triangle: f64,
 }
 

@@ -17,15 +17,15 @@ fn check_scene(scene: &PreparedScene, rays: usize, seed: u64, min_hits: usize) {
     for _ in 0..rays {
         let (o, d) = common::random_ray(&mut r);
         let ray = TravRay::new(V3::splat(o), V3::splat(d));
-        let k = scene.tree.intersect(&scene.tris, &ray, 0.0, f32::INFINITY, &mut mb).map(|h| (h.t, h.prim));
-        let b = bary_brute(&scene.tris, o, d);
+        let k = scene.tree.intersect(scene.accel(), &ray, 0.0, f32::INFINITY, &mut mb).map(|h| (h.t, h.prim));
+        let b = bary_brute(scene.accel(), o, d);
         // Same triangle and bit-identical t: both run the same test on the same record.
         assert_eq!(k, b, "ray {o} {d}");
-        let occ = scene.tree.occluded(&scene.tris, &ray, 0.0, f32::INFINITY, &mut mb);
+        let occ = scene.tree.occluded(scene.accel(), &ray, 0.0, f32::INFINITY, &mut mb);
         assert_eq!(occ, b.is_some());
         if let Some((t, _)) = b {
             hits += 1;
-            assert!(!scene.tree.occluded(&scene.tris, &ray, 0.0, t * 0.999, &mut mb) || t * 0.999 > 0.0);
+            assert!(!scene.tree.occluded(scene.accel(), &ray, 0.0, t * 0.999, &mut mb) || t * 0.999 > 0.0);
         }
     }
     assert!(hits >= min_hits, "the test rays should hit something ({hits} of {rays})");
@@ -56,7 +56,8 @@ fn the_tree_does_not_depend_on_the_thread_count() {
     let desc = common::soup(70_000, 12);
     let build = |threads: usize| {
         let d = desc.clone();
-        rtrt_core::thread_pool(threads).install(|| PreparedScene::build(d).unwrap())
+        let opts = BuildOptions { source_index: true, ..Default::default() };
+        rtrt_core::thread_pool(threads).install(|| PreparedScene::build_with(d, &opts).unwrap())
     };
     let (one, two) = (build(1), build(2));
     assert_eq!(one.tree.nodes, two.tree.nodes, "the build is deterministic");
@@ -121,7 +122,7 @@ fn degenerate_triangles_are_dropped_and_counted() {
     d.positions.extend([Vec3::ZERO, Vec3::X, Vec3::X * 2.0]);
     d.triangles.push(rtrt_core::TriangleDesc::new([base, base + 1, base + 2], 0));
     d.triangles.push(rtrt_core::TriangleDesc::new([base, base, base + 1], 0));
-    let s = PreparedScene::build(d).unwrap();
+    let s = PreparedScene::build_with(d, &BuildOptions { source_index: true, ..Default::default() }).unwrap();
     assert_eq!(s.stats().degenerate_dropped, 2);
     assert_eq!(s.stats().triangles, 50);
     // The kept triangles, renumbered in leaf order, are source triangles 0..50.
@@ -143,8 +144,8 @@ fn the_bundled_scene_matches_brute_force() {
         // Origins spread over the scene's bounds (random_ray gives [-0.5, 1.5]^3).
         let o = lo + (hi - lo) * ((o01 + Vec3::splat(0.5)) * 0.5);
         let ray = TravRay::new(V3::splat(o), V3::splat(d));
-        let k = scene.tree.intersect(&scene.tris, &ray, 0.0, f32::INFINITY, &mut mb).map(|h| (h.t, h.prim));
-        let b = bary_brute(&scene.tris, o, d);
+        let k = scene.tree.intersect(scene.accel(), &ray, 0.0, f32::INFINITY, &mut mb).map(|h| (h.t, h.prim));
+        let b = bary_brute(scene.accel(), o, d);
         assert_eq!(k, b, "ray {o} {d}");
         hits += b.is_some() as usize;
     }
@@ -157,8 +158,10 @@ fn the_bundled_scene_matches_brute_force() {
 /// but where two triangles tie for the primary hit.
 #[test]
 fn leaf_order_numbering_changes_no_hit_and_no_pixel() {
-    let build =
-        |desc, leaf_order| PreparedScene::build_with(desc, &BuildOptions { leaf_order, ..Default::default() }).unwrap();
+    let build = |desc, leaf_order| {
+        let opts = BuildOptions { leaf_order, source_index: true, ..Default::default() };
+        PreparedScene::build_with(desc, &opts).unwrap()
+    };
     let (a, b) = (build(common::soup(2000, 8), true), build(common::soup(2000, 8), false));
     assert_ne!(a.shading.source_index, b.shading.source_index, "leaf order renumbers");
     let mut r = common::rng(77);
@@ -169,7 +172,7 @@ fn leaf_order_numbering_changes_no_hit_and_no_pixel() {
         let ray = TravRay::new(V3::splat(o), V3::splat(d));
         let hit = |s: &PreparedScene, mb: &mut Mailbox| {
             s.tree
-                .intersect(&s.tris, &ray, 0.0, f32::INFINITY, mb)
+                .intersect(s.accel(), &ray, 0.0, f32::INFINITY, mb)
                 .map(|h| (h.t, s.shading.source_index[h.prim as usize]))
         };
         let (ha, hb) = (hit(&a, &mut mb), hit(&b, &mut mb));

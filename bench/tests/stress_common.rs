@@ -133,13 +133,13 @@ impl Traced {
             })
         };
         let s = &self.scene;
-        let bary = pick(s.tree.intersect(&s.tris, &ray, 0.0, f32::INFINITY, mb));
+        let bary = pick(s.tree.intersect(s.accel(), &ray, 0.0, f32::INFINITY, mb));
         let wt = pick(s.tree.intersect_with::<Watertight>(s.watertight_tris(), &ray, 0.0, f32::INFINITY, mb));
         let wt_brute =
             geometry::brute_force_intersect(s.watertight_tris(), org, dir, 0.0, f32::INFINITY).map(|h| (h.0, h.1));
         let reference =
             self.reference.intersect(org.as_dvec3(), dir.as_dvec3(), 0.0, f64::INFINITY).map(|h| (h.t, h.prim));
-        Results { bary, bary_brute: bary_brute(&s.tris, org, dir), wt, wt_brute, reference }
+        Results { bary, bary_brute: bary_brute(s.accel(), org, dir), wt, wt_brute, reference }
     }
 
     /// Whether the kd-tree found what brute force found, per test (paper's,
@@ -148,7 +148,7 @@ impl Traced {
     pub fn tree_matches_brute(&self, org: Vec3, dir: Vec3, r: &Results) -> (bool, bool) {
         let t_of_bary = |p: u32| {
             let h =
-                intersect::<f32>(&self.scene.tris[p as usize], &V3::splat(org), &V3::splat(dir), 0.0, f32::INFINITY);
+                intersect::<f32>(&self.scene.accel()[p as usize], &V3::splat(org), &V3::splat(dir), 0.0, f32::INFINITY);
             h.mask.then_some(h.t)
         };
         let t_of_wt = |p: u32| {
@@ -193,7 +193,7 @@ impl Traced {
         let ray = TravRay::new(V3::splat(org), V3::splat(dir));
         let s = &self.scene;
         (
-            s.tree.occluded(&s.tris, &ray, 0.0, t_max, mb),
+            s.tree.occluded(s.accel(), &ray, 0.0, t_max, mb),
             s.tree.occluded_with::<Watertight>(s.watertight_tris(), &ray, 0.0, t_max, mb),
         )
     }

@@ -82,7 +82,7 @@ fn nasty_triangles_trace_like_brute_force_without_nan() {
         }
         eprintln!(
             "extent {extent:e}: {} of {} triangles kept, {hits} of 4000 rays hit; kd-tree vs brute force differ on {bary_diff} (paper's), {wt_diff} (watertight)",
-            t.scene.tris.len(),
+            t.scene.stats().triangles,
             t.scene.stats().input_triangles
         );
     }

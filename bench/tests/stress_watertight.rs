@@ -46,7 +46,7 @@ fn rays_from_inside_closed_meshes_never_escape_the_watertight_test() {
         let (bary, wt) = escapes(&t, centre, 0.5, 10_000, 7);
         eprintln!(
             "{name}: {} triangles, escapes of 10000 rays: paper's test {bary}, watertight {wt}",
-            t.scene.tris.len()
+            t.scene.stats().triangles
         );
         assert_eq!(wt, 0, "{name}: watertight test let rays escape");
     }

@@ -159,7 +159,7 @@ pub fn report(s: &SetUp) -> String {
         t.sah_cost,
         t.memory_bytes as f64 / 1e6
     );
-    let _ = writeln!(o, "memory       {:.1} bytes/triangle (records + tree + shading data)", b.bytes_per_triangle());
+    let _ = writeln!(o, "memory       {:.1} bytes/triangle (tree + corners + shading data)", b.bytes_per_triangle());
     if let Some(note) = &s.tree_cache {
         let _ = writeln!(o, "tree cache   {note}");
     }

@@ -78,13 +78,14 @@ impl TreeKey {
             binned_min_tris,
             parallel: _,
             leaf_order,
+            source_index,
         } = *opts;
         for f in [traversal_cost, intersect_cost, empty_bonus] {
             h.update(f.to_bits().to_le_bytes());
         }
         h.update(max_depth.map_or(u64::MAX, u64::from).to_le_bytes());
         h.update((binned_min_tris as u64).to_le_bytes());
-        h.update([leaf_order as u8]);
+        h.update([leaf_order as u8, source_index as u8]);
         TreeKey(h.finalize().into())
     }
 
@@ -253,8 +254,8 @@ mod tests {
         assert_eq!(std::fs::metadata(&path).unwrap().len(), n);
         let got = load(dir.path(), &k).unwrap().unwrap().scene;
         assert_eq!(
-            (got.tris, got.tree.nodes, got.tree.items),
-            (s.tris.clone(), s.tree.nodes.clone(), s.tree.items.clone())
+            (got.shading.corners, got.tree.nodes, got.tree.items),
+            (s.shading.corners.clone(), s.tree.nodes.clone(), s.tree.items.clone())
         );
         // Other options or another scene: another file.
         let mut opts = BuildOptions::default();

@@ -200,7 +200,9 @@ pub fn run(o: &PeerOptions) -> Result<PeerReport> {
         for r in 0..6 {
             let desc = loaded.desc.clone();
             let t = Instant::now();
-            let s = pool.install(|| PreparedScene::build(desc)).context("preparing the scene")?;
+            // The hits file names source triangles.
+            let opts = rtrt_core::BuildOptions { source_index: true, ..Default::default() };
+            let s = pool.install(|| PreparedScene::build_with(desc, &opts)).context("preparing the scene")?;
             let e = t.elapsed().as_secs_f64() * 1e3;
             if r > 0 {
                 ms.push(e);

@@ -51,7 +51,7 @@ pub fn surfaces(scene: &PreparedScene, camera: &Camera, hits: &[PrimaryHit]) -> 
         }
         let d = camera.direction(px % camera.width, px / camera.width);
         let p = camera.eye + d * h.t;
-        let mut n = scene.tris[h.prim as usize].normal().try_normalize().unwrap_or(-d);
+        let mut n = scene.shading.corners[h.prim as usize].normal().try_normalize().unwrap_or(-d);
         if n.dot(d) > 0.0 {
             n = -n;
         }

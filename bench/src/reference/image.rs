@@ -103,7 +103,7 @@ fn shade(rs: &ReferenceScene, scene: &PreparedScene, dir: DVec3, hit: Option<sup
             }
         }
     }
-    let mat = &scene.materials[sh.tri_material[prim] as usize];
+    let mat = &scene.materials[sh.tri_material.get(prim)];
     let mut albedo = v3(mat.diffuse);
     if f.textures {
         if let (Some(t), Some(tc)) = (mat.diffuse_texture, sh.uv(prim)) {

@@ -11,7 +11,8 @@
 //! line, nothing a shader needs (that lives in the prepared scene's shading data).
 
 use crate::lanes::{Mask, Real, V3};
-use glam::Vec3;
+use glam::{DVec3, Vec3};
+use std::sync::OnceLock;
 
 /// One triangle's intersection data (48 bytes, 16-byte aligned).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -55,17 +56,7 @@ impl TriAccel {
     pub fn new(a: Vec3, b: Vec3, c: Vec3) -> Option<TriAccel> {
         // Computed in f64 so that the record is as accurate as f32 can hold.
         let (a, b, c) = (a.as_dvec3(), b.as_dvec3(), c.as_dvec3());
-        let e1 = b - a;
-        let e2 = c - a;
-        let n = e1.cross(e2);
-        let an = n.abs();
-        let k = if an.x >= an.y && an.x >= an.z {
-            0
-        } else if an.y >= an.z {
-            1
-        } else {
-            2
-        };
+        let (e1, e2, n, k) = plane(a, b, c);
         if n[k] == 0.0 || !n[k].is_finite() {
             return None;
         }
@@ -74,9 +65,10 @@ impl TriAccel {
         if det == 0.0 {
             return None;
         }
+        let [n_u, n_v] = over_k(n, k);
         let r = TriAccel {
-            n_u: (n[u] / n[k]) as f32,
-            n_v: (n[v] / n[k]) as f32,
+            n_u,
+            n_v,
             n_d: (n.dot(a) / n[k]) as f32,
             k: k as u32,
             b_nu: (e2[v] / det) as f32,
@@ -106,6 +98,32 @@ impl TriAccel {
         n[MOD3[k + 2]] = self.n_v;
         Vec3::from(n)
     }
+}
+
+/// The edges `b - a`, `c - a` of triangle (a, b, c), its normal `e1 x e2`
+/// and the normal's dominant axis `k` (the projection axis), in f64: the
+/// one computation of the plane that [`TriAccel::new`] and
+/// [`WatertightTri::normal`] share, so both give the same normal bit for bit.
+#[inline(always)]
+fn plane(a: DVec3, b: DVec3, c: DVec3) -> (DVec3, DVec3, DVec3, usize) {
+    let e1 = b - a;
+    let e2 = c - a;
+    let n = e1.cross(e2);
+    let an = n.abs();
+    let k = if an.x >= an.y && an.x >= an.z {
+        0
+    } else if an.y >= an.z {
+        1
+    } else {
+        2
+    };
+    (e1, e2, n, k)
+}
+
+/// The normal's u and v components over its k component, rounded to f32.
+#[inline(always)]
+fn over_k(n: DVec3, k: usize) -> [f32; 2] {
+    [(n[MOD3[k + 1]] / n[k]) as f32, (n[MOD3[k + 2]] / n[k]) as f32]
 }
 
 /// The outcome of testing one triangle against every lane of a ray vector.
@@ -165,6 +183,30 @@ pub struct WatertightTri {
 
 const _: () = assert!(std::mem::size_of::<WatertightTri>() == 36);
 
+impl WatertightTri {
+    /// The geometric normal (unnormalised, not oriented), exactly
+    /// [`TriAccel::normal`] of the record [`TriAccel::new`] makes of these
+    /// corners: computed the same way, in f64, from the corners, so a
+    /// scene need not keep the paper's records to shade.
+    #[inline]
+    pub fn normal(&self) -> Vec3 {
+        let (_, _, n, k) = plane(self.a.as_dvec3(), self.b.as_dvec3(), self.c.as_dvec3());
+        let [n_u, n_v] = over_k(n, k);
+        let mut out = [0.0f32; 3];
+        out[k] = 1.0;
+        out[MOD3[k + 1]] = n_u;
+        out[MOD3[k + 2]] = n_v;
+        Vec3::from(out)
+    }
+
+    /// The paper's record of these corners ([`TriAccel::new`]), or, for
+    /// corners it refuses (which a prepared scene never keeps), a record
+    /// that no ray hits.
+    pub fn accel(&self) -> TriAccel {
+        TriAccel::new(self.a, self.b, self.c).unwrap_or(TriAccel { b_d: -1.0, ..TriAccel::default() })
+    }
+}
+
 impl From<[Vec3; 3]> for WatertightTri {
     fn from([a, b, c]: [Vec3; 3]) -> Self {
         WatertightTri { a, b, c }
@@ -173,13 +215,33 @@ impl From<[Vec3; 3]> for WatertightTri {
 
 /// The triangle records of a scene, one array per test, indexed alike by
 /// triangle number (in the kd-tree's leaf order): what a [`TriangleTest`]
-/// picks its records from.
+/// picks its records from. The corners are always there; the paper's
+/// records are made of them the first time something asks for them (the
+/// [`Barycentric`] test, or a large packet's whole-packet test), so a scene
+/// traced only by the watertight test never holds them.
 #[derive(Clone, Copy, Debug)]
 pub struct TriangleStore<'a> {
-    /// The paper's 48-byte records.
-    pub accel: &'a [TriAccel],
+    /// The paper's 48-byte records, once made.
+    accel: &'a OnceLock<Vec<TriAccel>>,
     /// The corners, as the watertight test reads them.
     pub corners: &'a [WatertightTri],
+}
+
+impl<'a> TriangleStore<'a> {
+    /// The store of `corners`, whose paper's records are (or will be) in `accel`.
+    pub fn new(accel: &'a OnceLock<Vec<TriAccel>>, corners: &'a [WatertightTri]) -> Self {
+        TriangleStore { accel, corners }
+    }
+
+    /// The paper's records, indexed like the corners: made of them
+    /// ([`WatertightTri::accel`]) on the first call, on the calling thread
+    /// (a rayon job of its own could be stolen by a thread that would then
+    /// wait on itself), about 30 ns per triangle.
+    #[inline]
+    pub fn accel(&self) -> &'a [TriAccel] {
+        let corners = self.corners;
+        self.accel.get_or_init(|| corners.iter().map(WatertightTri::accel).collect())
+    }
 }
 
 /// A ray/triangle test that traversal can be instantiated with.
@@ -235,7 +297,7 @@ impl TriangleTest for Barycentric {
     }
     #[inline(always)]
     fn records<'a>(store: &TriangleStore<'a>) -> &'a [TriAccel] {
-        store.accel
+        store.accel()
     }
 }
 
@@ -356,6 +418,8 @@ mod tests {
             assert!((t - 2.0).abs() < 1e-6);
             assert!((u - 1.0 / 3.0).abs() < 1e-5 && (v - 1.0 / 3.0).abs() < 1e-5);
             assert_eq!(tri.normal().abs().max_element(), 1.0);
+            let w = WatertightTri { a, b, c };
+            assert_eq!((w.normal(), w.accel()), (tri.normal(), tri));
         }
     }
 }

@@ -52,3 +52,53 @@ pub fn permute<T: Copy>(v: &[T], perm: &[u32]) -> Vec<T> {
     }
     perm.iter().map(|&old| v[old as usize]).collect()
 }
+
+/// [`permute`] in place: `v` becomes `permute(v, perm)` without a second
+/// copy of it (one bit per element of scratch), by following each cycle of
+/// the permutation. An empty `v` stays empty; otherwise `perm` must be a
+/// permutation of `0..v.len()`.
+pub fn permute_in_place<T: Copy>(v: &mut [T], perm: &[u32]) {
+    if v.is_empty() {
+        return;
+    }
+    assert_eq!(v.len(), perm.len(), "a permutation of the whole array");
+    let mut done = vec![0u64; v.len().div_ceil(64)];
+    for start in 0..v.len() {
+        if done[start / 64] >> (start % 64) & 1 != 0 {
+            continue;
+        }
+        let first = v[start];
+        let mut at = start;
+        loop {
+            done[at / 64] |= 1 << (at % 64);
+            let from = perm[at] as usize;
+            if from == start {
+                v[at] = first;
+                break;
+            }
+            v[at] = v[from];
+            at = from;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn permuting_in_place_gives_the_permuted_copy() {
+        let mut seed = 12345u32;
+        for n in [0usize, 1, 2, 3, 63, 64, 65, 1000] {
+            let mut perm: Vec<u32> = (0..n as u32).collect();
+            for i in (1..n).rev() {
+                seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+                perm.swap(i, (seed >> 8) as usize % (i + 1));
+            }
+            let v: Vec<u64> = (0..n as u64).map(|x| x * 7 + 3).collect();
+            let mut w = v.clone();
+            permute_in_place(&mut w, &perm);
+            assert_eq!(w, permute(&v, &perm), "{n}");
+        }
+    }
+}

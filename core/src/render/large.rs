@@ -93,7 +93,7 @@ pub(super) fn tile_large<
             let blk = large_block::<F, S>(camera, rect, bx, by);
             let hits = if blk.uniform {
                 let h = scene.tree.intersect_large::<F, S, T>(
-                    &scene.tris,
+                    scene.accel(),
                     T::records(&scene.triangles()),
                     &eye,
                     &blk.dirs,
@@ -147,7 +147,7 @@ pub(super) fn primary_large<F: Real, const S: usize, T: TriangleTest>(
             let mut hits = [miss; S];
             if blk.uniform {
                 let h = scene.tree.intersect_large::<F, S, T>(
-                    &scene.tris,
+                    scene.accel(),
                     T::records(&scene.triangles()),
                     &eye,
                     &blk.dirs,

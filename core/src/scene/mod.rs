@@ -19,6 +19,6 @@ pub mod texels;
 
 pub use camera::{Camera, CameraError};
 pub use desc::{CameraDesc, Material, PointLight, SceneDesc, SceneError, Texture, TriangleDesc, NO_INDEX};
-pub use prepared::{auto_camera, offset_scale, BuildStats, PreparedScene, SceneFeatures, ShadingData};
+pub use prepared::{auto_camera, offset_scale, BuildStats, MaterialIndex, PreparedScene, SceneFeatures, ShadingData};
 pub use snapshot::{SnapshotError, SNAPSHOT_VERSION};
 pub use texels::PackedTexture;

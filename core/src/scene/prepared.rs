@@ -1,17 +1,20 @@
 //! The trace-time scene: triangle records, kd-tree, and shading data apart.
 //!
-//! Hot data (the 48-byte [`TriAccel`] records and the tree) is kept in its own
-//! arrays; everything only a shader reads (vertex indices, normals, texture
-//! coordinates, materials) lives in [`ShadingData`], touched once per hit.
+//! Hot data (the tree, the triangles' corners that the watertight test
+//! reads, and the paper's 48-byte [`TriAccel`] records once a trace asks for
+//! them) is kept in its own arrays; everything only a shader reads (vertex
+//! indices, normals, texture coordinates, materials) lives in
+//! [`ShadingData`], touched once per hit.
 
 use super::desc::{CameraDesc, Material, PointLight, SceneDesc, SceneError, NO_INDEX};
 use super::texels::PackedTexture;
 use crate::geometry::{TriAccel, TriangleStore, WatertightTri};
 use crate::kdtree::{self, BuildOptions, BuildProgress, KdTree, TreeStats};
 use glam::{Vec2, Vec3};
+use std::sync::OnceLock;
 use std::time::Instant;
 
-/// Per-triangle data a shader needs, indexed like the [`TriAccel`] array.
+/// Per-triangle data a shader needs, indexed by triangle number (in leaf order).
 #[derive(Clone, Debug, Default)]
 pub struct ShadingData {
     /// Each triangle's corners, stored with the triangle rather than
@@ -33,9 +36,95 @@ pub struct ShadingData {
     /// loads were the top of a textured frame's shading profile.
     pub tri_uv: Vec<[Vec2; 3]>,
     /// Material per triangle.
-    pub tri_material: Vec<u32>,
-    /// The triangle's index in the source file (its primID for other tracers).
+    pub tri_material: MaterialIndex,
+    /// The triangle's index in the source file (its primID for other
+    /// tracers); empty unless the build was asked to keep it
+    /// ([`BuildOptions::source_index`]): nothing that renders reads it.
     pub source_index: Vec<u32>,
+}
+
+/// Each triangle's material number, in the narrowest unsigned integer that
+/// holds every material number of the scene: one byte per triangle for at
+/// most 256 materials.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum MaterialIndex {
+    /// At most 256 materials.
+    U8(Vec<u8>),
+    /// At most 65,536 materials.
+    U16(Vec<u16>),
+    /// More.
+    U32(Vec<u32>),
+}
+
+impl Default for MaterialIndex {
+    fn default() -> Self {
+        MaterialIndex::U8(Vec::new())
+    }
+}
+
+impl MaterialIndex {
+    /// `materials` in the narrowest form that holds numbers below `count`.
+    pub fn new(materials: Vec<u32>, count: usize) -> MaterialIndex {
+        if count <= 1 << 8 {
+            MaterialIndex::U8(materials.iter().map(|&m| m as u8).collect())
+        } else if count <= 1 << 16 {
+            MaterialIndex::U16(materials.iter().map(|&m| m as u16).collect())
+        } else {
+            MaterialIndex::U32(materials)
+        }
+    }
+
+    /// Triangle `prim`'s material number.
+    #[inline(always)]
+    pub fn get(&self, prim: usize) -> usize {
+        match self {
+            MaterialIndex::U8(v) => v[prim] as usize,
+            MaterialIndex::U16(v) => v[prim] as usize,
+            MaterialIndex::U32(v) => v[prim] as usize,
+        }
+    }
+
+    /// Number of triangles.
+    pub fn len(&self) -> usize {
+        match self {
+            MaterialIndex::U8(v) => v.len(),
+            MaterialIndex::U16(v) => v.len(),
+            MaterialIndex::U32(v) => v.len(),
+        }
+    }
+
+    /// Whether there are no triangles.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The largest material number, if any triangle has one.
+    pub fn max(&self) -> Option<usize> {
+        use rayon::prelude::*;
+        match self {
+            MaterialIndex::U8(v) => v.par_iter().max().map(|&m| m as usize),
+            MaterialIndex::U16(v) => v.par_iter().max().map(|&m| m as usize),
+            MaterialIndex::U32(v) => v.par_iter().max().map(|&m| m as usize),
+        }
+    }
+
+    /// Bytes of the array.
+    pub fn bytes(&self) -> usize {
+        use std::mem::size_of_val;
+        match self {
+            MaterialIndex::U8(v) => size_of_val(v.as_slice()),
+            MaterialIndex::U16(v) => size_of_val(v.as_slice()),
+            MaterialIndex::U32(v) => size_of_val(v.as_slice()),
+        }
+    }
+
+    fn permute_in_place(&mut self, perm: &[u32]) {
+        match self {
+            MaterialIndex::U8(v) => kdtree::permute_in_place(v, perm),
+            MaterialIndex::U16(v) => kdtree::permute_in_place(v, perm),
+            MaterialIndex::U32(v) => kdtree::permute_in_place(v, perm),
+        }
+    }
 }
 
 impl ShadingData {
@@ -47,13 +136,14 @@ impl ShadingData {
     }
 
     /// Reorders every per-triangle array by `perm` (`new[i] = old[perm[i]]`,
-    /// [`kdtree::permute`]); the vertex arrays stay as they are.
+    /// [`kdtree::permute`]), each in place: no array is there twice. The
+    /// vertex arrays stay as they are.
     fn renumber_triangles(&mut self, perm: &[u32]) {
-        self.corners = kdtree::permute(&self.corners, perm);
-        self.tri_normals = kdtree::permute(&self.tri_normals, perm);
-        self.tri_uv = kdtree::permute(&self.tri_uv, perm);
-        self.tri_material = kdtree::permute(&self.tri_material, perm);
-        self.source_index = kdtree::permute(&self.source_index, perm);
+        kdtree::permute_in_place(&mut self.corners, perm);
+        kdtree::permute_in_place(&mut self.tri_normals, perm);
+        kdtree::permute_in_place(&mut self.tri_uv, perm);
+        self.tri_material.permute_in_place(perm);
+        kdtree::permute_in_place(&mut self.source_index, perm);
     }
 }
 
@@ -85,23 +175,21 @@ pub struct BuildStats {
     pub tree: TreeStats,
     /// Wall time of making triangle records and shading data, in ms.
     pub prepare_ms: f64,
-    /// Bytes of triangle records.
-    pub triaccel_bytes: usize,
     /// Bytes of shading data (corners, vertex normals and their indices,
     /// texcoords, materials, textures).
     pub shading_bytes: usize,
 }
 
 impl BuildStats {
-    /// Bytes the prepared scene holds: records, tree and shading data.
+    /// Bytes the prepared scene holds to trace with the default
+    /// (watertight) test: tree and shading data, whose corners are that
+    /// test's records. The paper's 48-byte records come on top where the
+    /// `bary` test or large packets trace ([`PreparedScene::accel`]).
     pub fn memory_bytes(&self) -> usize {
-        self.triaccel_bytes + self.tree.memory_bytes + self.shading_bytes
+        self.tree.memory_bytes + self.shading_bytes
     }
 
-    /// [`BuildStats::memory_bytes`] per kept triangle, whichever triangle
-    /// test traces: the paper's 48-byte records are kept for every scene
-    /// (the build's degeneracy filter makes them), and the watertight test
-    /// reads the corners the shading keeps anyway.
+    /// [`BuildStats::memory_bytes`] per kept triangle.
     pub fn bytes_per_triangle(&self) -> f64 {
         self.memory_bytes() as f64 / self.triangles.max(1) as f64
     }
@@ -110,9 +198,10 @@ impl BuildStats {
 /// A scene ready to trace: build once, render any number of tiles.
 #[derive(Clone, Debug)]
 pub struct PreparedScene {
-    /// Intersection records, one per kept triangle.
-    pub tris: Vec<TriAccel>,
-    /// The acceleration structure over `tris`.
+    /// The paper's intersection records, one per kept triangle, once made
+    /// ([`PreparedScene::accel`]).
+    pub(crate) accel: OnceLock<Vec<TriAccel>>,
+    /// The acceleration structure over the triangles.
     pub tree: KdTree,
     /// Shading-only data.
     pub shading: ShadingData,
@@ -164,19 +253,24 @@ impl PreparedScene {
         if desc.materials.is_empty() {
             desc.materials.push(Material::default());
         }
-        let mut tris = Vec::with_capacity(desc.triangles.len());
         let mut corners = Vec::with_capacity(desc.triangles.len());
+        let mut tri_material = Vec::with_capacity(desc.triangles.len());
         let mut sh = ShadingData::default();
         let textured_mats: Vec<bool> = desc.materials.iter().map(|m| m.diffuse_texture.is_some()).collect();
         let any_normals = desc.triangles.iter().any(|t| t.has_normals());
         let any_textured = desc.triangles.iter().any(|t| t.has_texcoords() && textured_mats[t.material as usize]);
         for (i, t) in desc.triangles.iter().enumerate() {
             let p = t.positions.map(|k| desc.positions[k as usize]);
-            let Some(acc) = TriAccel::new(p[0], p[1], p[2]) else { continue };
-            tris.push(acc);
+            // The paper's record is the degeneracy filter; it is made
+            // again from the corners where a trace asks for it.
+            if TriAccel::new(p[0], p[1], p[2]).is_none() {
+                continue;
+            }
             corners.push(p);
-            sh.tri_material.push(t.material);
-            sh.source_index.push(i as u32);
+            tri_material.push(t.material);
+            if opts.source_index {
+                sh.source_index.push(i as u32);
+            }
             if any_normals {
                 sh.tri_normals.push(if t.has_normals() { t.normals } else { [NO_INDEX; 3] });
             }
@@ -185,17 +279,18 @@ impl PreparedScene {
                 sh.tri_uv.push(if use_tc { t.texcoords.map(|k| desc.texcoords[k as usize]) } else { [Vec2::NAN; 3] });
             }
         }
-        if tris.is_empty() {
+        if corners.is_empty() {
             return Err(SceneError::Empty);
         }
         sh.normals = desc.normals.iter().map(|n| n.try_normalize().unwrap_or(Vec3::Z)).collect();
         let used: Vec<bool> = {
             let mut u = vec![false; desc.materials.len()];
-            for &m in &sh.tri_material {
+            for &m in &tri_material {
                 u[m as usize] = true;
             }
             u
         };
+        sh.tri_material = MaterialIndex::new(tri_material, desc.materials.len());
         let mats_used = || desc.materials.iter().zip(&used).filter(|(_, &u)| u).map(|(m, _)| m);
         let features = SceneFeatures {
             lights: !desc.lights.is_empty(),
@@ -216,24 +311,23 @@ impl PreparedScene {
         // The tree's input becomes the shading corners, not a second copy
         // (the same layout, so the collect can reuse the allocation).
         sh.corners = corners.into_iter().map(WatertightTri::from).collect();
+        let triangles = sh.corners.len();
         if opts.leaf_order {
-            let perm = tree.renumber_by_leaves(tris.len());
-            tris = kdtree::permute(&tris, &perm);
+            let perm = tree.renumber_by_leaves(triangles);
             sh.renumber_triangles(&perm);
         }
         let camera = desc.camera.unwrap_or_else(|| auto_camera(&tree));
         let offset_scale = offset_scale(&tree);
         let stats = BuildStats {
             input_triangles,
-            triangles: tris.len(),
-            degenerate_dropped: input_triangles - tris.len(),
+            triangles,
+            degenerate_dropped: input_triangles - triangles,
             tree: tree.stats.clone(),
             prepare_ms,
-            triaccel_bytes: tris.len() * std::mem::size_of::<TriAccel>(),
             shading_bytes: shading_bytes(&sh, &textures),
         };
         Ok(PreparedScene {
-            tris,
+            accel: OnceLock::new(),
             tree,
             shading: sh,
             materials: desc.materials,
@@ -249,16 +343,23 @@ impl PreparedScene {
         })
     }
 
-    /// The watertight test's records, indexed like `tris`: the shading
-    /// data's corners ([`ShadingData::corners`]).
+    /// The watertight test's records, indexed by triangle number: the
+    /// shading data's corners ([`ShadingData::corners`]).
     pub fn watertight_tris(&self) -> &[WatertightTri] {
         &self.shading.corners
+    }
+
+    /// The paper's records, indexed like the corners: made of them on the
+    /// first call ([`TriangleStore::accel`]), 48 bytes per triangle from
+    /// then on.
+    pub fn accel(&self) -> &[TriAccel] {
+        self.triangles().accel()
     }
 
     /// The triangle records every test picks from.
     #[inline(always)]
     pub fn triangles(&self) -> TriangleStore<'_> {
-        TriangleStore { accel: &self.tris, corners: &self.shading.corners }
+        TriangleStore::new(&self.accel, &self.shading.corners)
     }
 
     /// Statistics of the preparation and the build.
@@ -278,7 +379,7 @@ pub(crate) fn shading_bytes(sh: &ShadingData, textures: &[PackedTexture]) -> usi
         + size_of_val(sh.normals.as_slice())
         + size_of_val(sh.tri_normals.as_slice())
         + size_of_val(sh.tri_uv.as_slice())
-        + size_of_val(sh.tri_material.as_slice())
+        + sh.tri_material.bytes()
         + size_of_val(sh.source_index.as_slice())
         + textures.iter().map(PackedTexture::bytes).sum::<usize>()
 }

@@ -17,7 +17,7 @@ use std::collections::HashMap;
 /// misses; a profile of the textured terrain put a sixth of its shaded frame
 /// on them. Nearly every texture comes from 8-bit images, whose channels take
 /// at most 256 distinct values: those are kept as one byte per channel into a
-/// 256-entry table of the exact `f32` values (4 bytes per texel against 12),
+/// 256-entry table of the exact `f32` values (3 bytes per texel against 12),
 /// so every fetch returns the very value the scene held. The smaller levels
 /// are averages, usually of more than 256 values: they are quantised to 256
 /// even steps between their least and greatest channel value (below 8-bit
@@ -44,8 +44,8 @@ pub(crate) struct Level {
 /// A level's texels, compact or whole.
 #[derive(Clone, Debug)]
 pub(crate) enum Texels {
-    /// Channel codes into `values`: RGB and a pad byte, so a texel is one 4-byte load.
-    Table { values: Box<[f32; 256]>, codes: Vec<[u8; 4]> },
+    /// Channel codes into `values`, three per texel (R, G, B), no pad byte.
+    Table { values: Box<[f32; 256]>, codes: Vec<u8> },
     /// Texels as given (more than 256 distinct channel values at level 0, or
     /// a non-finite value).
     Full(Vec<[f32; 3]>),
@@ -74,10 +74,7 @@ impl Texels {
         if !fits {
             return Texels::Full(texels.to_vec());
         }
-        let codes = texels.iter().map(|p| {
-            let [r, g, b] = p.map(|c| code[&c.to_bits()]);
-            [r, g, b, 0]
-        });
+        let codes = texels.iter().flat_map(|p| p.map(|c| code[&c.to_bits()]));
         Texels::Table { values, codes: codes.collect() }
     }
 
@@ -96,20 +93,20 @@ impl Texels {
             *v = lo + step * k as f32;
         }
         let code = |c: f32| ((c - lo) / step).round().clamp(0.0, 255.0) as u8;
-        let codes = texels.iter().map(|p| [code(p[0]), code(p[1]), code(p[2]), 0]).collect();
+        let codes = texels.iter().flat_map(|p| p.map(code)).collect();
         Texels::Table { values, codes }
     }
 
     pub(crate) fn len(&self) -> usize {
         match self {
-            Texels::Table { codes, .. } => codes.len(),
+            Texels::Table { codes, .. } => codes.len() / 3,
             Texels::Full(t) => t.len(),
         }
     }
 
     fn bytes(&self) -> usize {
         match self {
-            Texels::Table { values, codes } => std::mem::size_of_val(values.as_slice()) + codes.len() * 4,
+            Texels::Table { values, codes } => std::mem::size_of_val(values.as_slice()) + codes.len(),
             Texels::Full(t) => std::mem::size_of_val(t.as_slice()),
         }
     }
@@ -118,7 +115,7 @@ impl Texels {
     pub(crate) fn get(&self, i: usize) -> [f32; 3] {
         match self {
             Texels::Table { values, codes } => {
-                let c = codes[i];
+                let c = &codes[3 * i..3 * i + 3];
                 [values[c[0] as usize], values[c[1] as usize], values[c[2] as usize]]
             }
             Texels::Full(t) => t[i],

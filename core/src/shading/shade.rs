@@ -160,7 +160,7 @@ pub fn shade<F: Real, T: RayTracer<F>, const LIGHTS: bool, const TEX: bool, cons
             out.t = F::select(h.mask, h.t, out.t);
             out.normal = V3::select(h.mask, s.n, out.normal);
         }
-        let mat = |i: usize| &scene.materials[scene.shading.tri_material[h.prim[i] as usize] as usize];
+        let mat = |i: usize| &scene.materials[scene.shading.tri_material.get(h.prim[i] as usize)];
         let mut local = gather_tri_v3::<F>(uniform, |i| mat(i).ambient).mul(V3::splat(scene.ambient));
         let need_origin = LIGHTS || REFL;
         let origin = if need_origin { offset_lanes(&s.p, &s.ng, scene.offset_scale) } else { s.p };
@@ -212,7 +212,7 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
     let w0 = F::splat(1.0) - h.u - h.v;
     // From the barycentrics rather than org + t dir: the error does not grow with t.
     let p = a.add(b.sub(a).scale(h.u)).add(c.sub(a).scale(h.v));
-    let ng = gather_tri_v3::<F>(uniform, |i| scene.tris[prim[i] as usize].normal()).normalize();
+    let ng = gather_tri_v3::<F>(uniform, |i| corners(i).normal()).normalize();
     // The ray meets the surface at |cos| = |ng . dir|, whichever way ng faces.
     let cos = ng.dot(*dir);
     let ng = V3::select(cos.gt(zero), ng.neg(), ng);
@@ -238,7 +238,7 @@ fn surface<F: Real, const TEX: bool, const VNORM: bool>(
         let ok = has.and(ni.x.eq(ni.x));
         n = V3::select(ok, ni, ng);
     }
-    let mat = |i: usize| &scene.materials[sh.tri_material[prim[i] as usize] as usize];
+    let mat = |i: usize| &scene.materials[sh.tri_material.get(prim[i] as usize)];
     let mut albedo = gather_tri_v3::<F>(uniform, |i| mat(i).diffuse);
     if TEX {
         // Texcoords interpolated per lane, in SIMD, from the corners'
@@ -296,7 +296,7 @@ fn add_lights<F: Real, T: RayTracer<F>>(
     let zero = F::splat(0.0);
     let view = dir.neg();
     let specular = scene.features.specular;
-    let mat = |i: usize| &scene.materials[scene.shading.tri_material[h.prim[i] as usize] as usize];
+    let mat = |i: usize| &scene.materials[scene.shading.tri_material.get(h.prim[i] as usize)];
     let (ks, ns) = if specular {
         (gather_tri_v3::<F>(uniform, |i| mat(i).specular), gather_tri::<F>(uniform, |i| mat(i).shininess))
     } else {

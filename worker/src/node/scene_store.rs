@@ -373,7 +373,10 @@ mod tests {
         let again = load();
         assert!(again.from_tree_cache, "the second start reads the tree cache");
         assert_eq!(again.stats.build_ms, 0.0);
-        assert_eq!((&again.scene.tris, &again.scene.tree.nodes), (&fresh.scene.tris, &fresh.scene.tree.nodes));
+        assert_eq!(
+            (&again.scene.shading.corners, &again.scene.tree.nodes),
+            (&fresh.scene.shading.corners, &fresh.scene.tree.nodes)
+        );
         // Another hash (other files) is not this entry.
         let other = rtrt_proto::content_hash_builtin("other");
         assert!(matches!(
@@ -386,7 +389,7 @@ mod tests {
         std::fs::OpenOptions::new().write(true).open(&file).unwrap().set_len(len - 3).unwrap();
         let rebuilt = load();
         assert!(!rebuilt.from_tree_cache);
-        assert_eq!(rebuilt.scene.tris, fresh.scene.tris);
+        assert_eq!(rebuilt.scene.shading.corners, fresh.scene.shading.corners);
         save_tree(&trees, &rebuilt);
         assert!(load().from_tree_cache);
         // A tree cache that cannot be written: the scene is still built.

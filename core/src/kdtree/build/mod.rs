@@ -47,11 +47,12 @@ pub use options::BuildOptions;
 pub use tree::{BuildError, KdTree, TreeStats};
 
 use super::aabb::Aabb;
+use super::node::KdNode;
 use super::progress::{BuildProgress, Share};
 use glam::Vec3;
 use std::time::Instant;
 use tree::flatten;
-use types::{BinnedInput, BuildNode, Ctx, NodeInput, TRI_MASK};
+use types::{BinnedInput, BuildNode, Ctx, FlatTree, NodeInput, TRI_MASK};
 
 /// Nodes with fewer triangles are built on the current thread.
 const PARALLEL_MIN_TRIS: usize = 2048;
@@ -120,6 +121,14 @@ fn build_binned(ctx: &Ctx, input: BinnedInput, share: Share) -> BuildNode {
 /// Builds a node by the exact sweep, down to its leaves.
 fn build_node(ctx: &Ctx, input: NodeInput, share: Share) -> BuildNode {
     let n = input.tris.len();
+    if !(ctx.opts.parallel && n >= PARALLEL_MIN_TRIS) {
+        // From here on one thread builds the subtree: straight into arrays.
+        let mut t = FlatTree { nodes: vec![KdNode::leaf(0, 0)], items: Vec::new() };
+        flat_node(ctx, input, share, 0, &mut t);
+        t.nodes.shrink_to_fit();
+        t.items.shrink_to_fit();
+        return BuildNode::Flat(t);
+    }
     let leaf_cost = ctx.opts.intersect_cost as f64 * n as f64;
     if n == 0 || input.depth >= ctx.max_depth {
         share.finish(ctx.progress);
@@ -134,11 +143,36 @@ fn build_node(ctx: &Ctx, input: NodeInput, share: Share) -> BuildNode {
     };
     let (left, right) = sweep::partition(ctx, input, split);
     let (ls, rs, own) = share.split(n, left.tris.len(), right.tris.len());
-    let (l, r) = if ctx.opts.parallel && n >= PARALLEL_MIN_TRIS {
-        rayon::join(|| build_node(ctx, left, ls), || build_node(ctx, right, rs))
-    } else {
-        (build_node(ctx, left, ls), build_node(ctx, right, rs))
-    };
+    let (l, r) = rayon::join(|| build_node(ctx, left, ls), || build_node(ctx, right, rs));
     own.finish(ctx.progress);
     BuildNode::Interior { axis: split.axis as u32, split: split.pos, children: Box::new([l, r]) }
+}
+
+/// As [`build_node`] on one thread, into `t`: the node at `slot`, its
+/// children pair appended, then the left subtree, then the right, as
+/// `flatten` would lay them out.
+fn flat_node(ctx: &Ctx, input: NodeInput, share: Share, slot: usize, t: &mut FlatTree) {
+    let n = input.tris.len();
+    let leaf_cost = ctx.opts.intersect_cost as f64 * n as f64;
+    let split = if n == 0 || input.depth >= ctx.max_depth {
+        None
+    } else {
+        sweep::best_split(ctx, &input).filter(|s| s.cost < leaf_cost)
+    };
+    let Some(split) = split else {
+        share.finish(ctx.progress);
+        t.nodes[slot] = KdNode::leaf(t.items.len() as u32, n as u32);
+        t.items.extend_from_slice(&input.tris);
+        return;
+    };
+    let (left, right) = sweep::partition(ctx, input, split);
+    let (ls, rs, own) = share.split(n, left.tris.len(), right.tris.len());
+    let first = t.nodes.len();
+    t.nodes.extend([KdNode::leaf(0, 0); 2]);
+    flat_node(ctx, left, ls, first, t);
+    flat_node(ctx, right, rs, first + 1, t);
+    own.finish(ctx.progress);
+    let empty = |c: KdNode| c.is_leaf() && c.items_count() == 0;
+    let children = [empty(t.nodes[first]), empty(t.nodes[first + 1])];
+    t.nodes[slot] = KdNode::interior(split.axis as u32, split.pos, first as u32, children);
 }

@@ -23,6 +23,10 @@ pub struct BuildOptions {
     /// ([`KdTree::renumber_by_leaves`](crate::KdTree::renumber_by_leaves), applied by
     /// [`crate::PreparedScene::build_with`]).
     pub leaf_order: bool,
+    /// Keep each triangle's index in the source
+    /// ([`crate::scene::ShadingData::source_index`], 4 bytes per triangle), for
+    /// comparing hits with other tracers; nothing that renders reads it.
+    pub source_index: bool,
 }
 
 impl Default for BuildOptions {
@@ -40,6 +44,7 @@ impl Default for BuildOptions {
             binned_min_tris: 4096,
             parallel: true,
             leaf_order: true,
+            source_index: false,
         }
     }
 }

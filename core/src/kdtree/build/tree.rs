@@ -73,10 +73,53 @@ impl std::fmt::Display for BuildError {
 
 impl std::error::Error for BuildError {}
 
-/// Lays the build tree out as arrays (children pairs adjacent) and gathers statistics.
+/// Nodes and items a build tree lays out into.
+fn sizes(node: &BuildNode) -> (usize, usize) {
+    match node {
+        BuildNode::Leaf(tris) => (1, tris.len()),
+        BuildNode::Interior { children, .. } => {
+            let ((ln, li), (rn, ri)) = (sizes(&children[0]), sizes(&children[1]));
+            (1 + ln + rn, li + ri)
+        }
+        BuildNode::Flat(t) => (t.nodes.len(), t.items.len()),
+    }
+}
+
+/// The statistics of a leaf of `count` items, or an interior node, whose
+/// voxel's surface area is `p` of the root's.
+fn count_node(
+    stats: &mut TreeStats,
+    depth_sum: &mut u64,
+    opts: &BuildOptions,
+    p: f64,
+    depth: u32,
+    leaf: Option<usize>,
+) {
+    match leaf {
+        Some(count) => {
+            stats.leaves += 1;
+            if count == 0 {
+                stats.empty_leaves += 1;
+            }
+            stats.max_depth = stats.max_depth.max(depth);
+            *depth_sum += depth as u64;
+            stats.sah_cost += p * opts.intersect_cost as f64 * count as f64;
+        }
+        None => stats.sah_cost += p * opts.traversal_cost as f64,
+    }
+}
+
+/// Lays the build tree out as arrays (children pairs adjacent) and gathers
+/// statistics. The arrays are allocated once at their final size, and each
+/// part of the build tree is freed as soon as it is laid out.
 pub(super) fn flatten(root: BuildNode, bounds: Aabb, opts: &BuildOptions) -> Result<KdTree, BuildError> {
-    let mut nodes = vec![KdNode::leaf(0, 0)];
-    let mut items = Vec::new();
+    let (n_nodes, n_items) = sizes(&root);
+    if n_nodes > MAX_NODES {
+        return Err(BuildError::TooManyNodes);
+    }
+    let mut nodes = Vec::with_capacity(n_nodes);
+    nodes.push(KdNode::leaf(0, 0));
+    let mut items = Vec::with_capacity(n_items);
     let mut stats = TreeStats::default();
     let root_sa = bounds.surface_area().max(f64::MIN_POSITIVE);
     let mut depth_sum = 0u64;
@@ -86,32 +129,59 @@ pub(super) fn flatten(root: BuildNode, bounds: Aabb, opts: &BuildOptions) -> Res
         let p = voxel.surface_area() / root_sa;
         match node {
             BuildNode::Leaf(tris) => {
-                stats.leaves += 1;
-                if tris.is_empty() {
-                    stats.empty_leaves += 1;
-                }
-                stats.max_depth = stats.max_depth.max(depth);
-                depth_sum += depth as u64;
-                stats.sah_cost += p * opts.intersect_cost as f64 * tris.len() as f64;
+                count_node(&mut stats, &mut depth_sum, opts, p, depth, Some(tris.len()));
                 nodes[slot] = KdNode::leaf(items.len() as u32, tris.len() as u32);
                 items.extend_from_slice(&tris);
             }
             BuildNode::Interior { axis, split, children } => {
-                stats.sah_cost += p * opts.traversal_cost as f64;
+                count_node(&mut stats, &mut depth_sum, opts, p, depth, None);
                 let first = nodes.len();
-                if first + 2 > MAX_NODES {
-                    return Err(BuildError::TooManyNodes);
-                }
                 nodes.push(KdNode::leaf(0, 0));
                 nodes.push(KdNode::leaf(0, 0));
                 let [l, r] = *children;
-                let empty = |c: &BuildNode| matches!(c, BuildNode::Leaf(t) if t.is_empty());
+                let empty = |c: &BuildNode| match c {
+                    BuildNode::Leaf(t) => t.is_empty(),
+                    BuildNode::Flat(t) => t.nodes[0].is_leaf() && t.nodes[0].items_count() == 0,
+                    BuildNode::Interior { .. } => false,
+                };
                 nodes[slot] = KdNode::interior(axis, split, first as u32, [empty(&l), empty(&r)]);
                 let (mut lv, mut rv) = (voxel, voxel);
                 lv.max[axis as usize] = split;
                 rv.min[axis as usize] = split;
                 stack.push((r, first + 1, rv, depth + 1));
                 stack.push((l, first, lv, depth + 1));
+            }
+            BuildNode::Flat(t) => {
+                // Laid out where the walk above would have put it: its root
+                // at `slot`, the rest next; the statistics in the same order.
+                let (node_base, item_base) = (nodes.len() as u32 - 1, items.len() as u32);
+                let rebase = |n: KdNode| {
+                    if n.is_leaf() {
+                        KdNode::leaf(n.items_offset() as u32 + item_base, n.items_count() as u32)
+                    } else {
+                        let empty = [n.child_is_empty(0), n.child_is_empty(1)];
+                        KdNode::interior(n.axis() as u32, n.split(), n.first_child() as u32 + node_base, empty)
+                    }
+                };
+                nodes[slot] = rebase(t.nodes[0]);
+                nodes.extend(t.nodes[1..].iter().map(|&n| rebase(n)));
+                items.extend_from_slice(&t.items);
+                let mut walk = vec![(0usize, voxel, depth)];
+                while let Some((i, voxel, depth)) = walk.pop() {
+                    let n = t.nodes[i];
+                    let p = voxel.surface_area() / root_sa;
+                    if n.is_leaf() {
+                        count_node(&mut stats, &mut depth_sum, opts, p, depth, Some(n.items_count()));
+                        continue;
+                    }
+                    count_node(&mut stats, &mut depth_sum, opts, p, depth, None);
+                    let (k, split, first) = (n.axis(), n.split(), n.first_child());
+                    let (mut lv, mut rv) = (voxel, voxel);
+                    lv.max[k] = split;
+                    rv.min[k] = split;
+                    walk.push((first + 1, rv, depth + 1));
+                    walk.push((first, lv, depth + 1));
+                }
             }
         }
     }

@@ -4,6 +4,7 @@
 //! stages that make and consume them are the files above.
 
 use super::super::aabb::Aabb;
+use super::super::node::KdNode;
 use super::super::progress::BuildProgress;
 use super::options::BuildOptions;
 use glam::Vec3;
@@ -64,10 +65,22 @@ pub(super) struct BinnedInput {
     pub(super) depth: u32,
 }
 
-/// A node of the build tree, before `flatten` lays it out as arrays.
+/// A node of the build tree, before `flatten` lays it out as arrays. The
+/// upper levels, where subtrees are built in parallel, are nodes of their
+/// own; a subtree built on one thread is already laid out ([`FlatTree`]),
+/// so the build never holds a heap node per tree node.
 pub(super) enum BuildNode {
     Leaf(Vec<u32>),
     Interior { axis: u32, split: f32, children: Box<[BuildNode; 2]> },
+    Flat(FlatTree),
+}
+
+/// A subtree laid out as `flatten` lays out the whole tree: its root at 0,
+/// children pairs allocated depth first (left subtree first), item lists in
+/// leaf order; child and item indices are the subtree's own.
+pub(super) struct FlatTree {
+    pub(super) nodes: Vec<KdNode>,
+    pub(super) items: Vec<u32>,
 }
 
 /// The triangles of one node: global indices and per-axis sorted events over local indices.

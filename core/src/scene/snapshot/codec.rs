@@ -3,7 +3,7 @@
 //! pulls pieces from a source within a byte budget. What it is not: the
 //! scene's layout or its checks (`mod.rs`).
 
-use crate::geometry::{TriAccel, WatertightTri};
+use crate::geometry::WatertightTri;
 use crate::kdtree::KdNode;
 use glam::{Vec2, Vec3};
 
@@ -28,27 +28,32 @@ pub(super) fn bad<T>(what: impl Into<String>) -> Result<T, SnapshotError> {
 }
 
 /// A fixed-size element of an array, stored as its own memory: little-endian
-/// 32-bit words (or bytes), so an array is read and written in bulk.
+/// words of 4 bytes (or 2, or bytes), so an array is read and written in bulk.
 ///
 /// # Safety
 ///
 /// An implementing type is `BYTES` bytes with no padding, made only of
-/// `u32`, `f32` and `u8` fields (words are 4-byte aligned), and every bit
-/// pattern is a valid value of it: a read fills it with whatever the bytes are.
+/// fields of `WORD` bytes (`u32` and `f32`, `u16`, or `u8`; aligned to
+/// `WORD`), and every bit pattern is a valid value of it: a read fills it
+/// with whatever the bytes are.
 pub(super) unsafe trait Plain: Copy {
     const BYTES: usize;
-    /// Whether it is made of 4-byte words (swapped on a big-endian machine)
-    /// rather than of bytes.
-    const WORDS: bool = true;
+    /// The size of the words it is made of (each swapped on a big-endian
+    /// machine; bytes are not).
+    const WORD: usize = 4;
 }
 
 // SAFETY (all): sizes are asserted below; each type is `repr(C)` words or bytes.
 unsafe impl Plain for u32 {
     const BYTES: usize = 4;
 }
-unsafe impl Plain for [u8; 4] {
-    const BYTES: usize = 4;
-    const WORDS: bool = false;
+unsafe impl Plain for u16 {
+    const BYTES: usize = 2;
+    const WORD: usize = 2;
+}
+unsafe impl Plain for u8 {
+    const BYTES: usize = 1;
+    const WORD: usize = 1;
 }
 unsafe impl Plain for [u32; 3] {
     const BYTES: usize = 12;
@@ -65,25 +70,22 @@ unsafe impl Plain for [Vec2; 3] {
 unsafe impl Plain for WatertightTri {
     const BYTES: usize = 36;
 }
-unsafe impl Plain for TriAccel {
-    const BYTES: usize = 48;
-}
 unsafe impl Plain for KdNode {
     const BYTES: usize = 8;
 }
 
 const fn exact<T: Plain>() -> bool {
-    std::mem::size_of::<T>() == T::BYTES && std::mem::align_of::<T>() >= if T::WORDS { 4 } else { 1 }
+    std::mem::size_of::<T>() == T::BYTES && std::mem::align_of::<T>() >= T::WORD
 }
 const _: () = assert!(
     exact::<u32>()
-        && exact::<[u8; 4]>()
+        && exact::<u16>()
+        && exact::<u8>()
         && exact::<[u32; 3]>()
         && exact::<[f32; 3]>()
         && exact::<Vec3>()
         && exact::<[Vec2; 3]>()
         && exact::<WatertightTri>()
-        && exact::<TriAccel>()
         && exact::<KdNode>()
 );
 
@@ -129,8 +131,8 @@ fn touch_pages(b: &mut [u8]) {
 /// to do on a little-endian machine).
 fn swap_words<T: Plain>(_b: &mut [u8]) {
     #[cfg(target_endian = "big")]
-    if T::WORDS {
-        for w in _b.chunks_exact_mut(4) {
+    if T::WORD > 1 {
+        for w in _b.chunks_exact_mut(T::WORD) {
             w.reverse();
         }
     }

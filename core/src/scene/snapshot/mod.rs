@@ -2,13 +2,15 @@
 //! scene built once starts again without loading or building.
 //!
 //! What it is: [`PreparedScene::write_snapshot`], which hands the scene's
-//! arrays (triangle records in leaf order, the tree, the shading data,
+//! arrays (triangle corners in leaf order, the tree, the shading data,
 //! materials, packed textures, lights, camera, statistics) to a sink in
 //! pieces of at most [`PIECE`] bytes, and [`PreparedScene::read_snapshot`],
 //! which reads them back from a source in the same pieces and checks them.
 //! All numbers are little-endian; each array is its length (`u64`), then
-//! its elements as they lie in memory (32-bit words), so arrays are read and
-//! written in bulk. What it is not: files, checksums or keys (the caller's,
+//! its elements as they lie in memory (32-bit words, or 16-bit words or
+//! bytes for material numbers and texel codes), so arrays are read and
+//! written in bulk. The paper's records are not stored: they are made of
+//! the corners where a trace asks for them. What it is not: files, checksums or keys (the caller's,
 //! who knows where the bytes live and whether they are whole).
 //!
 //! Reading never trusts the bytes: no array is allocated past the byte
@@ -22,10 +24,11 @@
 
 mod codec;
 
-use crate::geometry::TriAccel;
 use crate::kdtree::{Aabb, KdNode, KdTree, TreeStats, MAX_NODES, MAX_STACK};
 use crate::scene::desc::{CameraDesc, Material, PointLight, NO_INDEX};
-use crate::scene::prepared::{offset_scale, shading_bytes, BuildStats, PreparedScene, SceneFeatures, ShadingData};
+use crate::scene::prepared::{
+    offset_scale, shading_bytes, BuildStats, MaterialIndex, PreparedScene, SceneFeatures, ShadingData,
+};
 use crate::scene::texels::{Level, PackedTexture, Texels, MAX_LEVELS};
 use codec::{bad, Reader, Writer};
 pub use codec::{SnapshotError, PIECE};
@@ -33,7 +36,7 @@ pub use codec::{SnapshotError, PIECE};
 /// The layout version of a snapshot: a reader refuses any other. Bump it
 /// when the layout changes, or when the same scene would build into a
 /// different tree or records.
-pub const SNAPSHOT_VERSION: u32 = 1;
+pub const SNAPSHOT_VERSION: u32 = 2;
 
 const MAGIC: &[u8; 8] = b"rtrtsnap";
 
@@ -97,12 +100,24 @@ impl PreparedScene {
             }
         }
         let sh = &self.shading;
-        w.array(&self.tris)?;
         w.array(&sh.corners)?;
         w.array(&sh.normals)?;
         w.array(&sh.tri_normals)?;
         w.array(&sh.tri_uv)?;
-        w.array(&sh.tri_material)?;
+        match &sh.tri_material {
+            MaterialIndex::U8(v) => {
+                w.u32(1)?;
+                w.array(v)?;
+            }
+            MaterialIndex::U16(v) => {
+                w.u32(2)?;
+                w.array(v)?;
+            }
+            MaterialIndex::U32(v) => {
+                w.u32(4)?;
+                w.array(v)?;
+            }
+        }
         w.array(&sh.source_index)?;
         let tree = &self.tree;
         w.array(&tree.nodes)?;
@@ -202,15 +217,14 @@ impl PreparedScene {
             }
             textures.push(PackedTexture { name, width, height, levels });
         }
-        let tris: Vec<TriAccel> = r.array()?;
-        let shading = ShadingData {
-            corners: r.array()?,
-            normals: r.array()?,
-            tri_normals: r.array()?,
-            tri_uv: r.array()?,
-            tri_material: r.array()?,
-            source_index: r.array()?,
+        let (corners, normals, tri_normals, tri_uv) = (r.array()?, r.array()?, r.array()?, r.array()?);
+        let tri_material = match r.u32()? {
+            1 => MaterialIndex::U8(r.array()?),
+            2 => MaterialIndex::U16(r.array()?),
+            4 => MaterialIndex::U32(r.array()?),
+            _ => return bad("material numbers of no known width"),
         };
+        let shading = ShadingData { corners, normals, tri_normals, tri_uv, tri_material, source_index: r.array()? };
         let nodes: Vec<KdNode> = r.array()?;
         let items: Vec<u32> = r.array()?;
         let bounds = Aabb { min: r.vec3()?, max: r.vec3()? };
@@ -237,16 +251,15 @@ impl PreparedScene {
             return bad("the snapshot does not end where it should");
         }
         let tree = KdTree { nodes, items, bounds, stats: t };
-        check(&tris, &shading, &tree, &materials, &textures, &lights, &features)?;
+        check(&shading, &tree, &materials, &textures, &lights, &features)?;
         stats.tree = tree.stats.clone();
-        stats.triaccel_bytes = std::mem::size_of_val(tris.as_slice());
         stats.shading_bytes = shading_bytes(&shading, &textures);
-        if stats.triangles != tris.len() {
+        if stats.triangles != shading.corners.len() {
             return bad("the statistics do not match the triangles");
         }
         let offset_scale = offset_scale(&tree);
         Ok(PreparedScene {
-            tris,
+            accel: Default::default(),
             tree,
             shading,
             materials,
@@ -265,7 +278,6 @@ impl PreparedScene {
 
 /// Whether the read scene is one traversal and shading can index without a panic.
 fn check(
-    tris: &[TriAccel],
     sh: &ShadingData,
     tree: &KdTree,
     materials: &[Material],
@@ -273,12 +285,16 @@ fn check(
     lights: &[PointLight],
     f: &SceneFeatures,
 ) -> Result<(), SnapshotError> {
-    let n = tris.len();
+    let n = sh.corners.len();
     if n == 0 {
         return bad("no triangles");
     }
-    let per_tri = [sh.corners.len(), sh.tri_material.len(), sh.source_index.len()];
-    let optional = [(sh.tri_normals.len(), f.vertex_normals), (sh.tri_uv.len(), f.textures)];
+    let per_tri = [sh.tri_material.len()];
+    let optional = [
+        (sh.tri_normals.len(), f.vertex_normals),
+        (sh.tri_uv.len(), f.textures),
+        (sh.source_index.len(), !sh.source_index.is_empty()),
+    ];
     if per_tri.iter().any(|&l| l != n) || optional.iter().any(|&(l, used)| l != if used { n } else { 0 }) {
         return bad("the per-triangle arrays differ in length");
     }
@@ -286,7 +302,7 @@ fn check(
         return bad("the features do not match the lights");
     }
     // The per-triangle checks run beside the tree's.
-    let (per_triangle, tree_ok) = rayon::join(|| check_triangles(tris, sh, materials.len()), || check_tree(tree, n));
+    let (per_triangle, tree_ok) = rayon::join(|| check_triangles(sh, materials.len()), || check_tree(tree, n));
     per_triangle?;
     tree_ok?;
     if materials.iter().any(|m| m.diffuse_texture.is_some_and(|t| t as usize >= textures.len())) {
@@ -304,13 +320,11 @@ fn check(
     Ok(())
 }
 
-/// Whether every triangle's projection axis, material and normals are in range.
-fn check_triangles(tris: &[TriAccel], sh: &ShadingData, materials: usize) -> Result<(), SnapshotError> {
+/// Whether every triangle's material and normals are in range. (Corners
+/// can be any numbers: a degenerate one gives a record that no ray hits.)
+fn check_triangles(sh: &ShadingData, materials: usize) -> Result<(), SnapshotError> {
     use rayon::prelude::*;
-    if tris.par_iter().any(|t| t.k > 2) {
-        return bad("a triangle record has no projection axis");
-    }
-    if sh.tri_material.par_iter().any(|&m| m as usize >= materials) {
+    if sh.tri_material.max().is_some_and(|m| m >= materials) {
         return bad("a triangle's material is out of range");
     }
     let normal_ok = |t: &[u32; 3]| *t == [NO_INDEX; 3] || t.iter().all(|&k| (k as usize) < sh.normals.len());

@@ -32,7 +32,8 @@ fn scene() -> PreparedScene {
     d.textures = vec![Texture { name: "checker".into(), width: 4, height: 3, texels }];
     d.lights = vec![PointLight { position: Vec3::splat(20.0), intensity: Vec3::ONE }];
     d.camera = Some(CameraDesc { eye: Vec3::splat(-5.0), look_at: Vec3::ZERO, up: Vec3::Y, fov_y_deg: 50.0 });
-    PreparedScene::build(d).unwrap()
+    let opts = crate::kdtree::BuildOptions { source_index: true, ..Default::default() };
+    PreparedScene::build_with(d, &opts).unwrap()
 }
 
 fn bytes(s: &PreparedScene) -> Vec<u8> {
@@ -65,7 +66,8 @@ fn a_snapshot_reads_back_as_the_same_scene() {
     let s = scene();
     let b = bytes(&s);
     let r = read(&b).unwrap();
-    assert_eq!(r.tris, s.tris);
+    assert!(r.accel.get().is_none(), "the paper's records are made on demand");
+    assert_eq!(r.accel(), s.accel());
     assert_eq!(r.tree.nodes, s.tree.nodes);
     assert_eq!(r.tree.items, s.tree.items);
     assert_eq!(r.tree.bounds, s.tree.bounds);
@@ -78,6 +80,7 @@ fn a_snapshot_reads_back_as_the_same_scene() {
     assert!(uv_bits(&r) == uv_bits(&s), "texcoords differ");
     assert_eq!(r.shading.tri_material, s.shading.tri_material);
     assert_eq!(r.shading.source_index, s.shading.source_index);
+    assert_eq!(r.shading.source_index.len(), 300);
     assert_eq!(r.materials, s.materials);
     assert_eq!((&r.lights, r.ambient, r.background, r.features), (&s.lights, s.ambient, s.background, s.features));
     assert_eq!((r.camera, r.name.as_str(), r.offset_scale), (s.camera, s.name.as_str(), s.offset_scale));
@@ -135,8 +138,8 @@ fn soup(n: u32) -> PreparedScene {
 
 #[test]
 fn the_digest_sees_every_byte_once_in_order_and_long_arrays_read_whole() {
-    let s = soup(50_000);
-    assert!(std::mem::size_of_val(s.tris.as_slice()) > 2 * PIECE, "the records span several pieces");
+    let s = soup(70_000);
+    assert!(std::mem::size_of_val(s.shading.corners.as_slice()) > 2 * PIECE, "the corners span several pieces");
     let b = bytes(&s);
     let mut seen = Vec::new();
     let mut at = 0;
@@ -151,7 +154,7 @@ fn the_digest_sees_every_byte_once_in_order_and_long_arrays_read_whole() {
     )
     .unwrap();
     assert!(seen == b, "the digest saw other bytes than the snapshot's");
-    assert_eq!((r.tris, r.tree.nodes, r.shading.corners), (s.tris, s.tree.nodes, s.shading.corners));
+    assert_eq!((r.tree.nodes, r.shading.corners), (s.tree.nodes, s.shading.corners));
     // Cut inside the long records, or failing there: refused.
     let cut = b.len() / 3;
     assert!(read(&b[..cut]).is_err());
