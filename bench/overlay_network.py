@@ -80,9 +80,10 @@ def make_network(kind):
     return net if r.returncode == 0 else None
 
 
-def container(a, engine, name, network, entry, args, token, mounts=(), ports=()):
-    """Creates, gives the token file to, and starts one container."""
-    cmd = ["docker", "create", "--name", name, "--network", network, "--entrypoint", entry]
+def container(a, engine, name, network, entry, args, token, mounts=(), ports=(), options=()):
+    """Creates, gives the token file to, and starts one container; `options` go to
+    `docker create` as they are (e.g. `--cpus=0.45`)."""
+    cmd = ["docker", "create", "--name", name, "--network", network, "--entrypoint", entry, *options]
     for m in mounts:
         cmd += ["-v", m]
     for p in ports:

@@ -11,6 +11,12 @@ master's once-a-second rate after every worker is ready (on one shared machine t
 scene build takes CPU from the others, which separate hosts would not see). Target: with the
 slow worker, at least 0.95x alone.
 
+Without --worker-cpus all workers share the machine's cores, so the slow worker's renders take CPU
+from the fast ones and the fast workers' own scheduling delays (several render processes per
+core) hide what the link adds. With --worker-cpus each worker is capped as if it had a host of its
+own (the CPU quota throttles in 100 ms periods, so compare only runs of one setting).
+--slow-link 1gbit is the control: a fourth worker whose link is not slow.
+
 Run as root on the Docker host after docker/build-images.sh:
 
   python3 bench/slow_link.py --scenes-dir ../shared/scenes --scenes bunny,conference \\
@@ -46,7 +52,7 @@ def run_one(a, scene, camera, with_slow):
         container(a, None, master, net, "rtrt-master",
                   ["--listen=0.0.0.0:7878", "--token-file=/tmp/token", "--headless", f"--scene={spec}",
                    f"--width={width}", f"--height={height}", f"--frames={a.frames}",
-                   "--stats-json=/out/stats.json", "--compression=lz4", "--no-unchanged-tiles", *path],
+                   "--stats-json=/out/stats.json", "--compression=lz4", "--no-unchanged-tiles", *path, *a.master_arg],
                   token, mounts=[f"{a.scenes_dir}:/scenes:ro", f"{out_dir}:/out"])
         workers = [(f"{PREFIX}-worker{i}", a.fast_link) for i in range(a.fast)]
         if with_slow:
@@ -56,7 +62,8 @@ def run_one(a, scene, camera, with_slow):
             # worker's first bytes (handshake, scene) already go through the cap's queue.
             container(a, None, name, net, "rtrt-worker",
                       [f"--master={master}:7878", "--token-file=/tmp/token", "--threads=1",
-                       "--cache-dir=/tmp/cache", f"--name={name.removeprefix(PREFIX + '-')}"], token)
+                       "--cache-dir=/tmp/cache", f"--name={name.removeprefix(PREFIX + '-')}"], token,
+                      options=[f"--cpus={a.worker_cpus}"] if a.worker_cpus else ())
             shape(name, link)
         r = sh(["timeout", str(a.timeout), "docker", "wait", master], check=False)
         if r.stdout.strip() != "0":
@@ -74,6 +81,7 @@ def run_one(a, scene, camera, with_slow):
         "size": a.size,
         "fast": a.fast,
         "slow_link": a.slow_link if with_slow else None,
+        "worker_cpus": a.worker_cpus,
         "frames": st["frames"],
         "fps_mean": st["fps_mean"],
         "fps_steady": steady,
@@ -98,15 +106,17 @@ def steady_fps(log, workers):
 def table(rows):
     """fps is the steady rate once every worker is ready (fps_mean over the whole run, the slow
     worker's loading included, in brackets)."""
-    out = ["| scene | workers | alone fps | with the slow worker fps | ratio (whole runs) | slow worker's tiles |",
-           "|---|---|---|---|---|---|"]
+    out = ["| scene | workers | CPUs per worker | alone fps | with the slow worker fps | ratio (whole runs) "
+           "| slow worker's tiles |",
+           "|---|---|---|---|---|---|---|"]
     keys = []
     for r in rows:
-        k = (r["scene"], r["fast"])
+        k = (r["scene"], r["fast"], r.get("worker_cpus"))
         if k not in keys:
             keys.append(k)
-    for scene, fast in keys:
-        mine = [r for r in rows if (r["scene"], r["fast"]) == (scene, fast) and r.get("fps_steady")]
+    for scene, fast, cpus in keys:
+        mine = [r for r in rows if (r["scene"], r["fast"], r.get("worker_cpus")) == (scene, fast, cpus)
+                and r.get("fps_steady")]
         alone = [r for r in mine if not r["slow_link"]]
         slow = [r for r in mine if r["slow_link"]]
         if not alone or not slow:
@@ -114,7 +124,7 @@ def table(rows):
         ratio = statistics.mean(r["fps_steady"] for r in slow) / statistics.mean(r["fps_steady"] for r in alone)
         whole = statistics.mean(r["fps_mean"] for r in slow) / statistics.mean(r["fps_mean"] for r in alone)
         share = [f"{r['slow_tiles']}/{r['tiles']}" for r in slow if r.get("slow_tiles") is not None]
-        out.append(f"| {scene} | {fast} (+1 at {slow[0]['slow_link']}) | "
+        out.append(f"| {scene} | {fast} (+1 at {slow[0]['slow_link']}) | {cpus or 'shared'} | "
                    f"{' '.join(format(r['fps_steady'], '.1f') for r in alone)} | "
                    f"{' '.join(format(r['fps_steady'], '.1f') for r in slow)} | "
                    f"**{ratio:.2f}x** ({whole:.2f}x) | {' '.join(share) or '-'} |")
@@ -133,6 +143,13 @@ def main():
     p.add_argument("--pairs", type=int, default=3)
     p.add_argument("--image", default=os.environ.get("RTRT_IMAGE", "rtrt:local"))
     p.add_argument("--timeout", type=int, default=600)
+    p.add_argument("--master-arg", action="append", default=[],
+                   help="one more option for the master (repeatable), e.g. --master-arg=--pipeline=3")
+    p.add_argument("--worker-cpus", type=float, default=None,
+                   help="cap each worker container at this many CPUs (docker --cpus), as if each had a host "
+                        "of its own: the slow worker then brings its own CPU instead of taking the fast "
+                        "workers'. The quota throttles in 100 ms periods, which a real host does not. Keep "
+                        "the sum under the machine's cores, leaving room for the master")
     result_options(p)
     a = parse_args(p, table)
     a.worker_engine = None  # for overlay_network.cleanup: one engine here
