@@ -7,8 +7,8 @@
 
 use crate::error::{ProtoError, Result};
 use crate::hash::pixels_hash_continue;
+use crate::messages::Compression;
 use crate::messages::{PlaneEncoding, TileAovs};
-use crate::pixels::Compression;
 
 /// Bytes of one pixel's depth on the wire.
 pub const DEPTH_BYTES_PER_PIXEL: usize = 4;

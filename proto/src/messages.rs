@@ -28,7 +28,6 @@
 use serde::{Deserialize, Serialize};
 
 use crate::hash::ContentHash;
-use crate::pixels::Compression;
 
 /// The protocol version spoken by this crate. Peers must match exactly.
 ///
@@ -447,6 +446,16 @@ pub struct TileResult {
     pub pixels_hash: u64,
     /// Microseconds the worker spent rendering, for load balancing and display.
     pub render_us: u32,
+}
+
+/// Which compression the sender may try.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+pub enum Compression {
+    /// Always send raw bytes (fastest on loopback or fast LANs).
+    None,
+    /// Try lz4_flex block compression; fall back to raw when it does not pay.
+    #[default]
+    Lz4,
 }
 
 /// How a tile's RGB8 pixels travel. See [`crate::encode_pixels`] / [`crate::decode_pixels`].

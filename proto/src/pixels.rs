@@ -1,21 +1,9 @@
 //! Tile pixel encoding: choose between unchanged, LZ4 and raw on the
 //! sending side; validate lengths exactly on the receiving side.
 
-use serde::{Deserialize, Serialize};
-
 use crate::error::{ProtoError, Result};
 use crate::hash::pixels_hash;
-use crate::messages::{PixelEncoding, TileResult};
-
-/// Which compression the sender may try.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-pub enum Compression {
-    /// Always send raw bytes (fastest on loopback or fast LANs).
-    None,
-    /// Try lz4_flex block compression; fall back to raw when it does not pay.
-    #[default]
-    Lz4,
-}
+use crate::messages::{Compression, PixelEncoding, TileResult};
 
 /// Encodes a tile's RGB8 pixels.
 ///
