@@ -14,67 +14,26 @@
 
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::mpsc::Receiver;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use rtrt_core::{Camera, PreparedScene, RenderSettings, Rgb8, TraceMode};
-use rtrt_master::{CameraChoice, Config, RunSummary, ShownFrame};
+use rtrt_master::{CameraChoice, Config, ShownFrame};
 use serde_json::Value;
-use tokio_util::sync::CancellationToken;
 
-const TOKEN: &str = "test-token-0123456789";
-const SIZE: u32 = 128;
+mod common;
+
+use common::{shut_down, start_master_with, wait_frames_until, Master, SIZE, TOKEN};
+
 const SCENE: &str = "builtin:cornell";
-
-/// The master, run in this process so its frames can be compared.
-struct Master {
-    addr: String,
-    handle: tokio::task::JoinHandle<anyhow::Result<RunSummary>>,
-    shutdown: CancellationToken,
-    frames: Receiver<ShownFrame>,
-}
 
 /// A master of 16 tiles a frame and a static camera, frames until shut down.
 async fn start_master(tweak: impl FnOnce(&mut Config)) -> Master {
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
-        .with_test_writer()
-        .try_init();
-    let mut cfg = Config::new(SCENE, TOKEN);
-    cfg.width = SIZE;
-    cfg.height = SIZE;
-    cfg.tile_size = 32;
-    cfg.camera = CameraChoice::Static;
-    let (tx, rx) = std::sync::mpsc::channel();
-    cfg.frame_sink = Some(tx);
-    tweak(&mut cfg);
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let addr = listener.local_addr().unwrap().to_string();
-    let shutdown = CancellationToken::new();
-    let handle = tokio::spawn(rtrt_master::run(cfg, listener, shutdown.clone()));
-    Master { addr, handle, shutdown, frames: rx }
-}
-
-/// Stops the master and returns its summary and every frame it showed.
-async fn finish(m: Master) -> (RunSummary, Vec<ShownFrame>) {
-    m.shutdown.cancel();
-    let summary = tokio::time::timeout(Duration::from_secs(30), m.handle)
-        .await
-        .expect("the run ends in time")
-        .unwrap()
-        .expect("the run succeeds");
-    (summary, m.frames.try_iter().collect())
-}
-
-/// Waits until `until` holds for the frames shown so far (at most 60 s).
-async fn wait_frames(rx: &Receiver<ShownFrame>, seen: &mut Vec<ShownFrame>, mut until: impl FnMut(usize) -> bool) {
-    let deadline = Instant::now() + Duration::from_secs(60);
-    while !until(seen.len()) {
-        seen.extend(rx.try_iter());
-        assert!(Instant::now() < deadline, "only {} frames in time", seen.len());
-        tokio::time::sleep(Duration::from_millis(5)).await;
-    }
+    start_master_with(SCENE, None, CameraChoice::Static, |c| {
+        c.tile_size = 32;
+        tweak(c)
+    })
+    .await
 }
 
 /// The scene's own camera rendered whole on this machine.
@@ -172,15 +131,16 @@ async fn stopped_worker_costs_only_its_share() {
     // The slow worker first, at full speed, until it has delivered frames alone.
     let slow = Arc::new(WorkerProcess::start(&m.addr, "slow", cache.path()));
     let mut seen = Vec::new();
-    wait_frames(&m.frames, &mut seen, |n| n >= 2).await;
+    wait_frames_until(&m.frames, &mut seen, |n| n >= 2).await;
     let stop = Arc::new(AtomicBool::new(false));
     let cycler = duty_cycle(slow.clone(), stop.clone());
     let _fast = WorkerProcess::start(&m.addr, "fast", cache.path());
     let before = seen.len();
     let throttled = Instant::now();
-    wait_frames(&m.frames, &mut seen, |n| n >= before + 30 && throttled.elapsed() >= Duration::from_millis(1500)).await;
+    wait_frames_until(&m.frames, &mut seen, |n| n >= before + 30 && throttled.elapsed() >= Duration::from_millis(1500))
+        .await;
     // The summary is taken while the worker is still being stopped and continued.
-    let (summary, rest) = finish(m).await;
+    let (summary, rest) = shut_down(m).await;
     stop.store(true, Ordering::Relaxed);
     let cycles = cycler.join().unwrap();
     seen.extend(rest);
@@ -285,8 +245,8 @@ async fn run_with_hoarder(tweak: impl FnOnce(&mut Config), frames: usize, hold: 
     let started = Instant::now();
     let _fast = WorkerProcess::start(&m.addr, "fast", cache.path());
     let mut seen = Vec::new();
-    wait_frames(&m.frames, &mut seen, |n| n >= frames && started.elapsed() >= hold).await;
-    let (summary, rest) = finish(m).await;
+    wait_frames_until(&m.frames, &mut seen, |n| n >= frames && started.elapsed() >= hold).await;
+    let (summary, rest) = shut_down(m).await;
     seen.extend(rest);
     assert_frames_exact(&seen, &reference);
     (summary.stats, received.load(Ordering::Relaxed))

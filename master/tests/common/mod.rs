@@ -72,6 +72,13 @@ pub fn start_worker(cfg: NodeConfig) -> (JoinHandle<Result<(), NodeError>>, Canc
     (tokio::spawn(node::run(cfg, stop.clone())), stop)
 }
 
+/// Stops a master that renders until shut down; see [`finish`].
+pub async fn shut_down(m: Master) -> (RunSummary, Vec<ShownFrame>) {
+    m.shutdown.cancel();
+    finish(m).await
+}
+
+/// Waits for the master's run to end; returns its summary and every frame it showed.
 pub async fn finish(m: Master) -> (RunSummary, Vec<ShownFrame>) {
     let summary = tokio::time::timeout(Duration::from_secs(60), m.handle)
         .await
@@ -83,8 +90,18 @@ pub async fn finish(m: Master) -> (RunSummary, Vec<ShownFrame>) {
 
 /// Waits until `n` frames have been shown, collecting them.
 pub async fn wait_frames(rx: &Receiver<ShownFrame>, seen: &mut Vec<ShownFrame>, n: usize) {
-    let deadline = tokio::time::Instant::now() + Duration::from_secs(30);
-    while seen.len() < n {
+    wait_frames_until(rx, seen, |shown| shown >= n).await
+}
+
+/// Waits until `until` holds for the number of frames shown so far
+/// (at most 60 s), collecting them.
+pub async fn wait_frames_until(
+    rx: &Receiver<ShownFrame>,
+    seen: &mut Vec<ShownFrame>,
+    mut until: impl FnMut(usize) -> bool,
+) {
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(60);
+    while !until(seen.len()) {
         seen.extend(rx.try_iter());
         assert!(tokio::time::Instant::now() < deadline, "only {} frames in time", seen.len());
         tokio::time::sleep(Duration::from_millis(5)).await;
