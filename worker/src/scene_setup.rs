@@ -27,16 +27,15 @@ pub struct SetUp {
 /// scene and options, this program), and saves it there when it was not.
 pub fn load_and_prepare(spec: &str, trees: Option<&Path>) -> Result<SetUp> {
     let t0 = std::time::Instant::now();
+    // The cache key of the scene's files, and the files as read for it.
+    let identify = || -> Result<(Option<TreeKey>, Option<SceneFiles>)> {
+        let (scene, hash, files) =
+            scene_identity(spec).with_context(|| format!("hashing the files of scene '{spec}'"))?;
+        Ok((Some(TreeKey::new(&hash, &scene, &BuildOptions::default())), files))
+    };
     // The files are read once: hashed for the key, then loaded from the
     // same bytes if the cache does not have the scene.
-    let (mut key, mut files) = match trees {
-        Some(_) => {
-            let (scene, hash, files) =
-                scene_identity(spec).with_context(|| format!("hashing the files of scene '{spec}'"))?;
-            (Some(TreeKey::new(&hash, &scene, &BuildOptions::default())), files)
-        }
-        None => (None, None),
-    };
+    let (mut key, mut files) = if trees.is_some() { identify()? } else { (None, None) };
     let mut note = None;
     if let (Some(dir), Some(key)) = (trees, &key) {
         // With a file for the key, the kept bytes are let go before the
@@ -58,10 +57,7 @@ pub fn load_and_prepare(spec: &str, trees: Option<&Path>) -> Result<SetUp> {
         // The kept bytes were let go for a cache file that proved bad: read
         // and hash the files again, so what is saved is keyed by what is
         // loaded even if a file changed in between.
-        let (scene, hash, again) =
-            scene_identity(spec).with_context(|| format!("hashing the files of scene '{spec}'"))?;
-        key = Some(TreeKey::new(&hash, &scene, &BuildOptions::default()));
-        files = again;
+        (key, files) = identify()?;
     }
     let loaded = match files {
         Some(files) => files.load(),

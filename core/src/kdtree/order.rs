@@ -14,7 +14,7 @@ impl KdTree {
     /// (triangles no leaf references come last, in their old order) and
     /// rewrites the item lists, keeping each leaf's list ascending. Returns
     /// the old index of each new one: `perm[new] = old`, for permuting every
-    /// per-triangle array alike (see [`permute`]).
+    /// per-triangle array alike (see [`permute_in_place`]).
     pub fn renumber_by_leaves(&mut self, triangles: usize) -> Vec<u32> {
         let mut new_of = vec![u32::MAX; triangles];
         let mut perm = Vec::with_capacity(triangles);
@@ -44,19 +44,10 @@ impl KdTree {
     }
 }
 
-/// `v` reordered by `perm` (`out[new] = v[perm[new]]`); an empty `v` (an
-/// array the scene does not need) stays empty.
-pub fn permute<T: Copy>(v: &[T], perm: &[u32]) -> Vec<T> {
-    if v.is_empty() {
-        return Vec::new();
-    }
-    perm.iter().map(|&old| v[old as usize]).collect()
-}
-
-/// [`permute`] in place: `v` becomes `permute(v, perm)` without a second
-/// copy of it (one bit per element of scratch), by following each cycle of
-/// the permutation. An empty `v` stays empty; otherwise `perm` must be a
-/// permutation of `0..v.len()`.
+/// Reorders `v` by `perm` (`new v[i] = old v[perm[i]]`) in place, without a
+/// second copy of it (one bit per element of scratch), by following each
+/// cycle of the permutation. An empty `v` (an array the scene does not
+/// need) stays empty; otherwise `perm` must be a permutation of `0..v.len()`.
 pub fn permute_in_place<T: Copy>(v: &mut [T], perm: &[u32]) {
     if v.is_empty() {
         return;
@@ -98,7 +89,8 @@ mod tests {
             let v: Vec<u64> = (0..n as u64).map(|x| x * 7 + 3).collect();
             let mut w = v.clone();
             permute_in_place(&mut w, &perm);
-            assert_eq!(w, permute(&v, &perm), "{n}");
+            let copied: Vec<u64> = perm.iter().map(|&old| v[old as usize]).collect();
+            assert_eq!(w, copied, "{n}");
         }
     }
 }

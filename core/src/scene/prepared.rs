@@ -135,9 +135,9 @@ impl ShadingData {
         self.tri_uv.get(prim).filter(|uv| !uv[0].x.is_nan())
     }
 
-    /// Reorders every per-triangle array by `perm` (`new[i] = old[perm[i]]`,
-    /// [`kdtree::permute`]), each in place: no array is there twice. The
-    /// vertex arrays stay as they are.
+    /// Reorders every per-triangle array by `perm` (`new[i] = old[perm[i]]`),
+    /// each in place ([`kdtree::permute_in_place`]): no array is there
+    /// twice. The vertex arrays stay as they are.
     fn renumber_triangles(&mut self, perm: &[u32]) {
         kdtree::permute_in_place(&mut self.corners, perm);
         kdtree::permute_in_place(&mut self.tri_normals, perm);
