@@ -4,6 +4,8 @@
 //! `RTRT_KD_COSTS=KT,KI,BONUS` builds the kd-tree with other cost constants
 //! (traversal step, triangle test, empty-space factor), for tuning them;
 //! `RTRT_KD_MAX_DEPTH=N` overrides the tree's depth limit;
+//! `RTRT_KD_BINNED_MIN=N` sets the node size from which the build bins
+//! (`max`: the exact sweep everywhere);
 //! `RTRT_TRIANGLE_TEST=watertight` runs the watertight test instead of bary,
 //! `RTRT_TRIANGLE_TEST=bary,watertight` alternates the two pass by pass on
 //! one tree (the fair comparison on a noisy machine); `RTRT_TRI_ORDER=input`
@@ -28,6 +30,9 @@ fn main() {
     }
     if let Ok(d) = std::env::var("RTRT_KD_MAX_DEPTH") {
         opts.max_depth = Some(d.parse().expect("RTRT_KD_MAX_DEPTH=N"));
+    }
+    if let Ok(v) = std::env::var("RTRT_KD_BINNED_MIN") {
+        opts.binned_min_tris = if v == "max" { usize::MAX } else { v.parse().expect("RTRT_KD_BINNED_MIN=N|max") };
     }
     opts.leaf_order = std::env::var("RTRT_TRI_ORDER").map_or(true, |v| v != "input");
     if std::env::var_os("RTRT_NO_LIGHTS").is_some() {

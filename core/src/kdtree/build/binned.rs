@@ -5,7 +5,7 @@
 //! straddlers as the sweep does.
 
 use super::super::aabb::Aabb;
-use super::clip::clipped_bounds;
+use super::clip::clipped_pair;
 use super::types::{BinnedInput, Ctx, Ref, Split};
 use glam::Vec3;
 
@@ -166,7 +166,7 @@ pub(super) fn partition(ctx: &Ctx, input: BinnedInput, s: Split) -> (BinnedInput
             };
             if to_left && to_right {
                 let tri = &ctx.tris[rf.tri as usize];
-                let (bl, br) = (clipped_bounds(tri, &lvox), clipped_bounds(tri, &rvox));
+                let (bl, br) = clipped_pair(tri, &input.voxel, k, s.pos);
                 lc = lc.union(bl);
                 rc = rc.union(br);
                 l.push(Ref { bounds: bl, tri: rf.tri });

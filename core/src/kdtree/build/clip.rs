@@ -4,84 +4,117 @@
 use super::super::aabb::Aabb;
 use glam::{DVec3, Vec3};
 
-/// Bounds of the part of the triangle inside `voxel` (Sutherland-Hodgman in
-/// f64), rounded outward to f32 and kept inside the voxel, so a triangle is
-/// never missing from a cell it touches.
-pub(super) fn clipped_bounds(tri: &[Vec3; 3], voxel: &Aabb) -> Aabb {
-    // A triangle clipped by 6 planes has at most 9 corners: fixed arrays, no allocation.
-    let mut poly = [DVec3::ZERO; 10];
-    let mut n = 3;
-    for (i, p) in tri.iter().enumerate() {
-        poly[i] = p.as_dvec3();
+/// A convex polygon of at most 10 corners (a triangle clipped by 6 planes
+/// has at most 9, one more split adds one): fixed arrays, no allocation.
+#[derive(Clone, Copy)]
+struct Poly {
+    p: [DVec3; 10],
+    n: usize,
+}
+
+impl Poly {
+    fn of(tri: &[Vec3; 3]) -> Poly {
+        let mut p = [DVec3::ZERO; 10];
+        for (i, c) in tri.iter().enumerate() {
+            p[i] = c.as_dvec3();
+        }
+        Poly { p, n: 3 }
     }
-    let (vmin, vmax) = (voxel.min.as_dvec3(), voxel.max.as_dvec3());
-    for k in 0..3 {
-        for (bound, keep_below) in [(vmin[k], false), (vmax[k], true)] {
-            if n == 0 {
-                break;
+
+    /// The part on one side of the plane `x[k] = bound` (Sutherland-Hodgman).
+    fn clip(&self, k: usize, bound: f64, keep_below: bool) -> Poly {
+        let inside = |p: &DVec3| if keep_below { p[k] <= bound } else { p[k] >= bound };
+        // A plane the polygon lies wholly inside would copy it unchanged; most
+        // straddlers cross only the split plane.
+        if self.p[..self.n].iter().all(inside) {
+            return *self;
+        }
+        let mut out = Poly { p: [DVec3::ZERO; 10], n: 0 };
+        for i in 0..self.n {
+            let (a, b) = (self.p[i], self.p[(i + 1) % self.n]);
+            let (ia, ib) = (inside(&a), inside(&b));
+            if ia {
+                out.p[out.n] = a;
+                out.n += 1;
             }
-            let inside = |p: &DVec3| if keep_below { p[k] <= bound } else { p[k] >= bound };
-            // A plane the polygon lies wholly inside would copy it unchanged; most
-            // straddlers cross only the split plane.
-            if poly[..n].iter().all(inside) {
-                continue;
+            if ia != ib {
+                let t = (bound - a[k]) / (b[k] - a[k]);
+                let mut p = a + (b - a) * t;
+                p[k] = bound;
+                out.p[out.n] = p;
+                out.n += 1;
             }
-            let mut out = [DVec3::ZERO; 10];
-            let mut m = 0;
-            for i in 0..n {
-                let (a, b) = (poly[i], poly[(i + 1) % n]);
-                let (ia, ib) = (inside(&a), inside(&b));
-                if ia {
-                    out[m] = a;
-                    m += 1;
+        }
+        out
+    }
+
+    /// The part inside `voxel`.
+    fn clip_to(mut self, voxel: &Aabb) -> Poly {
+        let (vmin, vmax) = (voxel.min.as_dvec3(), voxel.max.as_dvec3());
+        for k in 0..3 {
+            for (bound, keep_below) in [(vmin[k], false), (vmax[k], true)] {
+                if self.n == 0 {
+                    return self;
                 }
-                if ia != ib {
-                    let t = (bound - a[k]) / (b[k] - a[k]);
-                    let mut p = a + (b - a) * t;
-                    p[k] = bound;
-                    out[m] = p;
-                    m += 1;
+                self = self.clip(k, bound, keep_below);
+            }
+        }
+        self
+    }
+
+    /// Its bounds rounded outward to f32 and kept inside `voxel` (the plain
+    /// box of `tri` where rounding lost the whole polygon).
+    fn bounds_in(&self, tri: &[Vec3; 3], voxel: &Aabb) -> Aabb {
+        let b = if self.n == 0 {
+            // Rounding lost a sliver: fall back to the plain box, which is conservative.
+            Aabb::of_points(tri)
+        } else {
+            let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+            for p in &self.p[..self.n] {
+                lo = lo.min(*p);
+                hi = hi.max(*p);
+            }
+            let down = |x: f64| {
+                let f = x as f32;
+                if f as f64 > x {
+                    f.next_down()
+                } else {
+                    f
                 }
-            }
-            poly = out;
-            n = m;
-        }
-    }
-    let b = if n == 0 {
-        // Rounding lost a sliver: fall back to the plain box, which is conservative.
-        Aabb::of_points(tri)
-    } else {
-        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-        for p in &poly[..n] {
-            lo = lo.min(*p);
-            hi = hi.max(*p);
-        }
-        let down = |x: f64| {
-            let f = x as f32;
-            if f as f64 > x {
-                f.next_down()
-            } else {
-                f
-            }
+            };
+            let up = |x: f64| {
+                let f = x as f32;
+                if (f as f64) < x {
+                    f.next_up()
+                } else {
+                    f
+                }
+            };
+            Aabb { min: Vec3::new(down(lo.x), down(lo.y), down(lo.z)), max: Vec3::new(up(hi.x), up(hi.y), up(hi.z)) }
         };
-        let up = |x: f64| {
-            let f = x as f32;
-            if (f as f64) < x {
-                f.next_up()
-            } else {
-                f
+        let mut c = b.intersection(*voxel);
+        // Keep the box non-empty (a straddler belongs to both children).
+        for k in 0..3 {
+            if c.min[k] > c.max[k] {
+                let m = c.min[k].clamp(voxel.min[k], voxel.max[k]);
+                c.min[k] = m;
+                c.max[k] = m;
             }
-        };
-        Aabb { min: Vec3::new(down(lo.x), down(lo.y), down(lo.z)), max: Vec3::new(up(hi.x), up(hi.y), up(hi.z)) }
-    };
-    let mut c = b.intersection(*voxel);
-    // Keep the box non-empty (a straddler belongs to both children).
-    for k in 0..3 {
-        if c.min[k] > c.max[k] {
-            let m = c.min[k].clamp(voxel.min[k], voxel.max[k]);
-            c.min[k] = m;
-            c.max[k] = m;
         }
+        c
     }
-    c
+}
+
+/// Bounds of the parts of the triangle inside the two children of `voxel`
+/// split at `x[k] = pos` (Sutherland-Hodgman in f64: one clip to the parent,
+/// cut in two at the plane), each rounded outward to f32 and kept inside its
+/// child, so a triangle is never missing from a cell it touches.
+pub(super) fn clipped_pair(tri: &[Vec3; 3], voxel: &Aabb, k: usize, pos: f32) -> (Aabb, Aabb) {
+    let (mut lvox, mut rvox) = (*voxel, *voxel);
+    lvox.max[k] = pos;
+    rvox.min[k] = pos;
+    let whole = Poly::of(tri).clip_to(voxel);
+    let (l, r) =
+        if whole.n == 0 { (whole, whole) } else { (whole.clip(k, pos as f64, true), whole.clip(k, pos as f64, false)) };
+    (l.bounds_in(tri, &lvox), r.bounds_in(tri, &rvox))
 }

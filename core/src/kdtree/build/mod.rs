@@ -124,7 +124,7 @@ fn build_node(ctx: &Ctx, input: NodeInput, share: Share) -> BuildNode {
     if !(ctx.opts.parallel && n >= PARALLEL_MIN_TRIS) {
         // From here on one thread builds the subtree: straight into arrays.
         let mut t = FlatTree { nodes: vec![KdNode::leaf(0, 0)], items: Vec::new() };
-        flat_node(ctx, input, share, 0, &mut t);
+        flat_node(ctx, input, share, 0, &mut t, &mut sweep::Scratch::default());
         t.nodes.shrink_to_fit();
         t.items.shrink_to_fit();
         return BuildNode::Flat(t);
@@ -141,7 +141,7 @@ fn build_node(ctx: &Ctx, input: NodeInput, share: Share) -> BuildNode {
             return BuildNode::Leaf(input.tris);
         }
     };
-    let (left, right) = sweep::partition(ctx, input, split);
+    let (left, right) = sweep::partition(ctx, input, split, &mut sweep::Scratch::default());
     let (ls, rs, own) = share.split(n, left.tris.len(), right.tris.len());
     let (l, r) = rayon::join(|| build_node(ctx, left, ls), || build_node(ctx, right, rs));
     own.finish(ctx.progress);
@@ -150,8 +150,8 @@ fn build_node(ctx: &Ctx, input: NodeInput, share: Share) -> BuildNode {
 
 /// As [`build_node`] on one thread, into `t`: the node at `slot`, its
 /// children pair appended, then the left subtree, then the right, as
-/// `flatten` would lay them out.
-fn flat_node(ctx: &Ctx, input: NodeInput, share: Share, slot: usize, t: &mut FlatTree) {
+/// `flatten` would lay them out. Consumed lists go back to `scratch`.
+fn flat_node(ctx: &Ctx, input: NodeInput, share: Share, slot: usize, t: &mut FlatTree, scratch: &mut sweep::Scratch) {
     let n = input.tris.len();
     let leaf_cost = ctx.opts.intersect_cost as f64 * n as f64;
     let split = if n == 0 || input.depth >= ctx.max_depth {
@@ -163,14 +163,15 @@ fn flat_node(ctx: &Ctx, input: NodeInput, share: Share, slot: usize, t: &mut Fla
         share.finish(ctx.progress);
         t.nodes[slot] = KdNode::leaf(t.items.len() as u32, n as u32);
         t.items.extend_from_slice(&input.tris);
+        scratch.recycle(input);
         return;
     };
-    let (left, right) = sweep::partition(ctx, input, split);
+    let (left, right) = sweep::partition(ctx, input, split, scratch);
     let (ls, rs, own) = share.split(n, left.tris.len(), right.tris.len());
     let first = t.nodes.len();
     t.nodes.extend([KdNode::leaf(0, 0); 2]);
-    flat_node(ctx, left, ls, first, t);
-    flat_node(ctx, right, rs, first + 1, t);
+    flat_node(ctx, left, ls, first, t, scratch);
+    flat_node(ctx, right, rs, first + 1, t, scratch);
     own.finish(ctx.progress);
     let empty = |c: KdNode| c.is_leaf() && c.items_count() == 0;
     let children = [empty(t.nodes[first]), empty(t.nodes[first + 1])];

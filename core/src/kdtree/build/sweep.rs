@@ -4,7 +4,7 @@
 //! re-sorting, with fresh events only for the clipped straddlers.
 
 use super::super::aabb::Aabb;
-use super::clip::clipped_bounds;
+use super::clip::clipped_pair;
 use super::types::{BinnedInput, Ctx, Event, NodeInput, Split, END, PLANAR, START};
 
 /// Nodes with at least this many triangles also sweep and partition their three axes in parallel.
@@ -139,10 +139,73 @@ const BOTH: u8 = 0;
 const LEFT: u8 = 1;
 const RIGHT: u8 = 2;
 
-/// Splits a node's triangles and events between its children.
-pub(super) fn partition(ctx: &Ctx, input: NodeInput, s: Split) -> (NodeInput, NodeInput) {
+/// Buffers that one thread's partitions reuse from node to node: the
+/// per-triangle sides and new indices, the straddlers' fresh events, and the
+/// lists of consumed nodes, so that a subtree built on one thread rarely
+/// calls the allocator (per-node buffers made the build allocation-bound).
+#[derive(Default)]
+pub(super) struct Scratch {
+    side: Vec<u8>,
+    left_idx: Vec<u32>,
+    right_idx: Vec<u32>,
+    lnew: [Vec<Event>; 3],
+    rnew: [Vec<Event>; 3],
+    events: Vec<Vec<Event>>,
+    tris: Vec<Vec<u32>>,
+}
+
+/// A recycled list is reused only up to this many times the length asked
+/// for (plus a page's worth), so that reuse never holds much more than tight lists would.
+const REUSE_SLACK: usize = 4;
+
+/// A list from `pool` with room for `cap` items, empty.
+fn take<T>(pool: &mut Vec<Vec<T>>, cap: usize) -> Vec<T> {
+    match pool.pop() {
+        Some(mut v) if v.capacity() <= REUSE_SLACK * cap + 1024 => {
+            v.clear();
+            v.reserve(cap);
+            v
+        }
+        _ => Vec::with_capacity(cap),
+    }
+}
+
+impl Scratch {
+    /// Keeps a consumed node's lists for the next partitions.
+    pub(super) fn recycle(&mut self, input: NodeInput) {
+        self.tris.push(input.tris);
+        self.events.extend(input.events);
+    }
+}
+
+/// Merges the sorted `fresh` events into the sorted `list`, from the back
+/// (in place; no two events are equal, as no two share a triangle and kind).
+fn merge_in(list: &mut Vec<Event>, fresh: &[Event]) {
+    if fresh.is_empty() {
+        return;
+    }
+    let (mut i, mut j) = (list.len(), fresh.len());
+    list.resize(i + j, Event(0));
+    let mut w = i + j;
+    while j > 0 {
+        w -= 1;
+        if i > 0 && list[i - 1] > fresh[j - 1] {
+            list[w] = list[i - 1];
+            i -= 1;
+        } else {
+            list[w] = fresh[j - 1];
+            j -= 1;
+        }
+    }
+}
+
+/// Splits a node's triangles and events between its children, reusing
+/// `scratch`'s buffers (the children's lists are the caller's to recycle).
+pub(super) fn partition(ctx: &Ctx, input: NodeInput, s: Split, scratch: &mut Scratch) -> (NodeInput, NodeInput) {
     let n = input.tris.len();
-    let mut side = vec![BOTH; n];
+    let side = &mut scratch.side;
+    side.clear();
+    side.resize(n, BOTH);
     for e in &input.events[s.axis] {
         let t = e.tri();
         match e.kind() {
@@ -155,13 +218,17 @@ pub(super) fn partition(ctx: &Ctx, input: NodeInput, s: Split) -> (NodeInput, No
         }
     }
     // New local indices in each child; u32::MAX = not there.
-    let mut left_idx = vec![u32::MAX; n];
-    let mut right_idx = vec![u32::MAX; n];
+    let (left_idx, right_idx) = (&mut scratch.left_idx, &mut scratch.right_idx);
+    left_idx.clear();
+    left_idx.resize(n, u32::MAX);
+    right_idx.clear();
+    right_idx.resize(n, u32::MAX);
     // Tight capacities (at most two events per axis per one-sided triangle):
     // sizing both children like the parent made the build page-fault-bound.
     let left_only = side.iter().filter(|&&sd| sd == LEFT).count();
     let right_only = side.iter().filter(|&&sd| sd == RIGHT).count();
-    let (mut ltris, mut rtris) = (Vec::with_capacity(n - right_only), Vec::with_capacity(n - left_only));
+    let mut ltris = take(&mut scratch.tris, n - right_only);
+    let mut rtris = take(&mut scratch.tris, n - left_only);
     for (t, &sd) in side.iter().enumerate() {
         if sd != RIGHT {
             left_idx[t] = ltris.len() as u32;
@@ -178,62 +245,71 @@ pub(super) fn partition(ctx: &Ctx, input: NodeInput, s: Split) -> (NodeInput, No
     rvox.min[s.axis] = s.pos;
 
     // Fresh events for straddling triangles, clipped to each child voxel.
-    let mut lnew: [Vec<Event>; 3] = Default::default();
-    let mut rnew: [Vec<Event>; 3] = Default::default();
+    let (lnew, rnew) = (&mut scratch.lnew, &mut scratch.rnew);
+    for list in lnew.iter_mut().chain(rnew.iter_mut()) {
+        list.clear();
+    }
     for (t, &sd) in side.iter().enumerate() {
         if sd == BOTH {
             let tri = &ctx.tris[input.tris[t] as usize];
-            push_box_events(&mut lnew, &clipped_bounds(tri, &lvox), left_idx[t]);
-            push_box_events(&mut rnew, &clipped_bounds(tri, &rvox), right_idx[t]);
+            let (lb, rb) = clipped_pair(tri, &input.voxel, s.axis, s.pos);
+            push_box_events(lnew, &lb, left_idx[t]);
+            push_box_events(rnew, &rb, right_idx[t]);
         }
     }
     for k in 0..3 {
         lnew[k].sort_unstable();
         rnew[k].sort_unstable();
     }
-    // One pass per axis: the one-sided events, renumbered, merged with the
-    // children's fresh (sorted) events as they go.
-    let split_axis = |k: usize| {
-        let (ln, rn) = (&lnew[k], &rnew[k]);
-        let mut lk = Vec::with_capacity(2 * left_only + ln.len());
-        let mut rk = Vec::with_capacity(2 * right_only + rn.len());
-        let (mut i, mut j) = (0, 0);
-        for &e in &input.events[k] {
-            let t = e.tri();
-            match side[t] {
-                LEFT => {
-                    let e = e.with_tri(left_idx[t]);
-                    while i < ln.len() && ln[i] < e {
-                        lk.push(ln[i]);
-                        i += 1;
-                    }
-                    lk.push(e);
-                }
-                RIGHT => {
-                    let e = e.with_tri(right_idx[t]);
-                    while j < rn.len() && rn[j] < e {
-                        rk.push(rn[j]);
-                        j += 1;
-                    }
-                    rk.push(e);
-                }
-                _ => {}
+    // Per axis: the one-sided events, renumbered, kept in order, then the
+    // children's fresh (sorted) events merged in.
+    let (side, left_idx, right_idx) = (&scratch.side, &scratch.left_idx, &scratch.right_idx);
+    let (lnew, rnew) = (&scratch.lnew, &scratch.rnew);
+    let split_axis = |k: usize, mut lk: Vec<Event>, mut rk: Vec<Event>| {
+        let events = &input.events[k];
+        {
+            // Both lists are written at every event and only the one whose
+            // side it is advances: no branch on a side, which is random on
+            // the other axes. The buffers have room for one write past the end.
+            let (lbuf, rbuf) = (lk.spare_capacity_mut(), rk.spare_capacity_mut());
+            let (mut li, mut ri) = (0, 0);
+            for &e in events {
+                let t = e.tri();
+                let sd = side[t];
+                lbuf[li].write(e.with_tri(left_idx[t]));
+                rbuf[ri].write(e.with_tri(right_idx[t]));
+                li += (sd == LEFT) as usize;
+                ri += (sd == RIGHT) as usize;
+            }
+            // SAFETY: the first `li` (`ri`) slots were written above.
+            unsafe {
+                lk.set_len(li);
+                rk.set_len(ri);
             }
         }
-        lk.extend_from_slice(&ln[i..]);
-        rk.extend_from_slice(&rn[j..]);
+        merge_in(&mut lk, &lnew[k]);
+        merge_in(&mut rk, &rnew[k]);
         (lk, rk)
     };
+    let mut bufs: [(Vec<Event>, Vec<Event>); 3] = Default::default();
+    for (k, b) in bufs.iter_mut().enumerate() {
+        b.0 = take(&mut scratch.events, 2 * left_only + lnew[k].len() + 1);
+        b.1 = take(&mut scratch.events, 2 * right_only + rnew[k].len() + 1);
+    }
+    let [b0, b1, b2] = bufs;
     let [(l0, r0), (l1, r1), (l2, r2)]: [(Vec<Event>, Vec<Event>); 3] =
         if ctx.opts.parallel && n >= PARALLEL_AXES_MIN_TRIS {
-            let (a, (b, c)) = rayon::join(|| split_axis(0), || rayon::join(|| split_axis(1), || split_axis(2)));
+            let (a, (b, c)) = rayon::join(
+                || split_axis(0, b0.0, b0.1),
+                || rayon::join(|| split_axis(1, b1.0, b1.1), || split_axis(2, b2.0, b2.1)),
+            );
             [a, b, c]
         } else {
-            [split_axis(0), split_axis(1), split_axis(2)]
+            [split_axis(0, b0.0, b0.1), split_axis(1, b1.0, b1.1), split_axis(2, b2.0, b2.1)]
         };
     let (levents, revents) = ([l0, l1, l2], [r0, r1, r2]);
-    drop(input.events);
     let depth = input.depth + 1;
+    scratch.recycle(input);
     (
         NodeInput { tris: ltris, events: levents, voxel: lvox, depth },
         NodeInput { tris: rtris, events: revents, voxel: rvox, depth },
