@@ -180,7 +180,8 @@ pub struct Args {
     /// Milliseconds a worker may go without delivering any result before its jobs are given to others.
     #[arg(long, default_value_t = 10_000)]
     pub lease_ms: u64,
-    /// Pixel compression workers use: lz4 or none.
+    /// Compression of tile pixels (by the workers) and of scene files sent to
+    /// workers: lz4 or none.
     #[arg(long, default_value = "lz4", value_parser = parse_compression)]
     pub compression: Compression,
     /// Always send a tile's pixels, even when they equal what the worker sent

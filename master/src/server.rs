@@ -21,8 +21,8 @@ use std::time::Instant;
 use futures::{SinkExt, StreamExt};
 use rtrt_proto::aovs::{DEPTH_BYTES_PER_PIXEL, NORMAL_BYTES_PER_PIXEL};
 use rtrt_proto::{
-    chunk_scene_files, frame_len, server_handshake_with, ChannelMode, FrameCodec, MasterMsg, PixelEncoding, ProtoError,
-    TileAovs, TileRect, TileResult, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT,
+    chunk_scene_files, frame_len, server_handshake_with, ChannelMode, Compression, FrameCodec, MasterMsg,
+    PixelEncoding, ProtoError, TileAovs, TileRect, TileResult, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT,
 };
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{mpsc, watch};
@@ -202,12 +202,15 @@ async fn serve(mut stream: TcpStream, peer: SocketAddr, pass: Pass, shared: Arc<
 
     let (mut sink, mut source) = Framed::new(stream, FrameCodec::<WorkerMsg, MasterMsg>::with_channel(channel)).split();
     let (tx, mut rx) = mpsc::channel::<Outgoing>(SEND_QUEUE);
-    let write_timeout = shared.lock().cfg.write_timeout;
+    let (write_timeout, compression) = {
+        let hub = shared.lock();
+        (hub.cfg.write_timeout, hub.cfg.compression)
+    };
     let files = shared.scene.files.clone();
     let writer_gone = CancellationToken::new();
     let gone = writer_gone.clone();
     let writer = tokio::spawn(async move {
-        let r = write_loop(&mut sink, &mut rx, &files, write_timeout).await;
+        let r = write_loop(&mut sink, &mut rx, &files, compression, write_timeout).await;
         gone.cancel();
         r
     });
@@ -285,6 +288,7 @@ async fn write_loop(
     sink: &mut futures::stream::SplitSink<Framed<TcpStream, FrameCodec<WorkerMsg, MasterMsg>>, MasterMsg>,
     rx: &mut mpsc::Receiver<Outgoing>,
     files: &[rtrt_proto::SceneFile],
+    compression: Compression,
     timeout: std::time::Duration,
 ) -> Result<(), String> {
     async fn timed(
@@ -308,9 +312,13 @@ async fn write_loop(
                     timed(timeout, sink.feed(msg)).await?;
                 }
                 Outgoing::SceneFiles => {
-                    for chunk in chunk_scene_files(SCENE_ID, files) {
+                    let (started, mut wire) = (Instant::now(), 0usize);
+                    for chunk in chunk_scene_files(SCENE_ID, files, compression) {
+                        wire += chunk.data.wire_len();
                         timed(timeout, sink.send(MasterMsg::SceneFileChunk(chunk))).await?;
                     }
+                    let ms = started.elapsed().as_millis() as u64;
+                    info!(wire_bytes = wire, ms, "scene files sent");
                 }
             }
             if last {

@@ -32,8 +32,9 @@ use crate::hash::ContentHash;
 /// The protocol version spoken by this crate. Peers must match exactly.
 ///
 /// History: 2 added [`FrameStart::aovs`] and [`WorkerMsg::TileResultWithAovs`];
-/// 4 added [`FrameStart::sample`]; 5 added [`WorkerMsg::LoadProgress`].
-pub const PROTOCOL_VERSION: u32 = 5;
+/// 4 added [`FrameStart::sample`]; 5 added [`WorkerMsg::LoadProgress`];
+/// 6 added [`ChunkData`], scene files packed with lz4.
+pub const PROTOCOL_VERSION: u32 = 6;
 
 /// Most pixels a [`MasterMsg::TileJob`] rect may cover (4 Mi pixels, 12 MiB
 /// of RGB8), so that even a `Raw` [`TileResult`] always fits in a frame of
@@ -305,10 +306,49 @@ pub struct SceneFileChunk {
     pub offset: u64,
     /// The file's full length, so the receiver can check and pre-size.
     pub total_len: u64,
-    /// The bytes at `offset..offset + data.len()`.
-    pub data: Vec<u8>,
+    /// The file's bytes at `offset..`, raw or packed.
+    pub data: ChunkData,
     /// True on the final chunk of the final file: the transfer is complete.
     pub last: bool,
+}
+
+/// How a [`SceneFileChunk`]'s bytes travel.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ChunkData {
+    /// The bytes themselves.
+    Raw(Vec<u8>),
+    /// An lz4_flex block (no size prefix) that unpacks to exactly `len`
+    /// bytes; `len` is a claim the receiver checks against the file's rest
+    /// and the chunk size before it sizes anything by it.
+    Lz4 {
+        /// The unpacked length.
+        len: u32,
+        /// The packed block.
+        packed: Vec<u8>,
+    },
+}
+
+impl ChunkData {
+    /// The length of the file bytes it stands for (the claim, when packed).
+    pub fn len(&self) -> u64 {
+        match self {
+            ChunkData::Raw(b) => b.len() as u64,
+            ChunkData::Lz4 { len, .. } => u64::from(*len),
+        }
+    }
+
+    /// Whether it stands for no bytes.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Bytes on the wire.
+    pub fn wire_len(&self) -> usize {
+        match self {
+            ChunkData::Raw(b) => b.len(),
+            ChunkData::Lz4 { packed, .. } => packed.len(),
+        }
+    }
 }
 
 /// Facts about a built scene, reported by [`WorkerMsg::SceneReady`].

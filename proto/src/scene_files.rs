@@ -9,7 +9,7 @@
 use std::collections::HashSet;
 
 use crate::error::{ProtoError, Result};
-use crate::messages::{SceneFile, SceneFileChunk};
+use crate::messages::{ChunkData, Compression, SceneFile, SceneFileChunk};
 
 /// Data bytes per chunk (1 MiB): far below [`crate::MAX_FRAME_BYTES`], small
 /// enough that tile traffic is not stalled behind one chunk for long.
@@ -19,10 +19,17 @@ pub const SCENE_CHUNK_BYTES: usize = 1024 * 1024;
 /// [`SceneFileAssembler::new`].
 pub const MAX_SCENE_BYTES: u64 = 4 * 1024 * 1024 * 1024;
 
-/// Splits files into chunks of at most [`SCENE_CHUNK_BYTES`] data bytes,
-/// lazily (so the master holds the files once, not twice). Yields nothing
-/// for an empty slice.
-pub fn chunk_scene_files(scene_id: u32, files: &[SceneFile]) -> impl Iterator<Item = SceneFileChunk> + '_ {
+/// Splits files into chunks of at most [`SCENE_CHUNK_BYTES`] file bytes,
+/// lazily (so the master holds the files once, not twice). With
+/// [`Compression::Lz4`] each chunk is packed where that makes it smaller:
+/// OBJ text packs to about half, which halves a fresh worker's wait on a
+/// slow link; PNG and JPEG textures stay raw. Yields nothing for an empty
+/// slice.
+pub fn chunk_scene_files(
+    scene_id: u32,
+    files: &[SceneFile],
+    compression: Compression,
+) -> impl Iterator<Item = SceneFileChunk> + '_ {
     let n_files = files.len();
     files.iter().enumerate().flat_map(move |(i, file)| {
         let len = file.bytes.len();
@@ -35,11 +42,22 @@ pub fn chunk_scene_files(scene_id: u32, files: &[SceneFile]) -> impl Iterator<It
                 rel_path: file.rel_path.clone(),
                 offset: start as u64,
                 total_len: len as u64,
-                data: file.bytes[start..end].to_vec(),
+                data: pack(&file.bytes[start..end], compression),
                 last: i + 1 == n_files && p + 1 == pieces,
             }
         })
     })
+}
+
+/// One chunk's bytes, packed if asked and strictly smaller.
+fn pack(bytes: &[u8], compression: Compression) -> ChunkData {
+    if compression == Compression::Lz4 && !bytes.is_empty() {
+        let packed = lz4_flex::block::compress(bytes);
+        if packed.len() < bytes.len() {
+            return ChunkData::Lz4 { len: bytes.len() as u32, packed };
+        }
+    }
+    ChunkData::Raw(bytes.to_vec())
 }
 
 /// Checks that a path from the wire is a safe relative path: non-empty,
@@ -148,10 +166,28 @@ impl SceneFileAssembler {
                 file.bytes.len()
             ));
         }
-        if chunk.offset + chunk.data.len() as u64 > *total {
+        if chunk.offset + chunk.data.len() > *total {
             return fail(format!("{:?}: data beyond its length {total}", file.rel_path));
         }
-        file.bytes.extend_from_slice(&chunk.data);
+        match &chunk.data {
+            ChunkData::Raw(bytes) => file.bytes.extend_from_slice(bytes),
+            ChunkData::Lz4 { len, packed } => {
+                // The claimed length is checked before anything is sized by it.
+                let len = *len as usize;
+                if len > SCENE_CHUNK_BYTES {
+                    return fail(format!("{:?}: a packed chunk of {len} bytes, more than a chunk", file.rel_path));
+                }
+                let at = file.bytes.len();
+                file.bytes.resize(at + len, 0);
+                match lz4_flex::block::decompress_into(packed, &mut file.bytes[at..]) {
+                    Ok(n) if n == len => {}
+                    Ok(n) => {
+                        return fail(format!("{:?}: a packed chunk unpacked to {n} of {len} bytes", file.rel_path))
+                    }
+                    Err(e) => return fail(format!("{:?}: a packed chunk does not unpack: {e}", file.rel_path)),
+                }
+            }
+        }
         if !chunk.last {
             return Ok(None);
         }
@@ -181,26 +217,79 @@ mod tests {
         ]
     }
 
-    #[test]
-    fn round_trip() {
-        let files = files();
-        let chunks: Vec<_> = chunk_scene_files(3, &files).collect();
-        assert_eq!(chunks.len(), 5);
-        assert!(chunks.iter().all(|c| c.data.len() <= SCENE_CHUNK_BYTES));
-        assert_eq!(chunks.iter().filter(|c| c.last).count(), 1);
+    fn reassemble(chunks: Vec<SceneFileChunk>) -> Option<Vec<SceneFile>> {
         let mut asm = SceneFileAssembler::new(3, MAX_SCENE_BYTES);
         let mut out = None;
         for c in chunks {
             assert!(out.is_none());
             out = asm.push(c).expect("valid chunk");
         }
-        assert_eq!(out, Some(files));
+        out
+    }
+
+    #[test]
+    fn round_trip() {
+        let files = files();
+        for compression in [Compression::None, Compression::Lz4] {
+            let chunks: Vec<_> = chunk_scene_files(3, &files, compression).collect();
+            assert_eq!(chunks.len(), 5);
+            assert!(chunks.iter().all(|c| c.data.len() <= SCENE_CHUNK_BYTES as u64));
+            assert_eq!(chunks.iter().filter(|c| c.last).count(), 1);
+            assert_eq!(reassemble(chunks), Some(files.clone()), "{compression:?}");
+        }
+    }
+
+    #[test]
+    fn text_is_packed_and_noise_is_not() {
+        let obj: Vec<u8> = (0..SCENE_CHUNK_BYTES + 5000).map(|i| b"v 0.125 1.5 -2\n"[i % 15]).collect();
+        let mut noise = vec![0u8; 4096];
+        let mut x = 0x9e37_79b9_u32;
+        for b in &mut noise {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            *b = x as u8;
+        }
+        let files = vec![
+            SceneFile { rel_path: "m.obj".into(), bytes: obj },
+            SceneFile { rel_path: "t.png".into(), bytes: noise },
+        ];
+        let chunks: Vec<_> = chunk_scene_files(3, &files, Compression::Lz4).collect();
+        let wire: usize = chunks.iter().map(|c| c.data.wire_len()).sum();
+        assert!(matches!(chunks[0].data, ChunkData::Lz4 { .. }));
+        assert!(matches!(chunks[2].data, ChunkData::Raw(_)), "incompressible bytes stay raw");
+        assert!(wire < files[0].bytes.len() / 4, "{wire} bytes on the wire");
+        assert_eq!(reassemble(chunks), Some(files));
+    }
+
+    #[test]
+    fn bad_packed_chunks_rejected() {
+        let files = vec![SceneFile { rel_path: "m.obj".into(), bytes: vec![b'v'; 3000] }];
+        let good = chunk_scene_files(3, &files, Compression::Lz4).next().expect("one chunk");
+        let ChunkData::Lz4 { packed, .. } = good.data.clone() else { panic!("packed") };
+        let with = |data| SceneFileChunk { data, ..good.clone() };
+        for (bad, why) in [
+            (ChunkData::Lz4 { len: 2999, packed: packed.clone() }, "claims less than it unpacks to"),
+            (ChunkData::Lz4 { len: 3000, packed: packed[..packed.len() / 2].to_vec() }, "truncated"),
+            (ChunkData::Lz4 { len: u32::MAX, packed: packed.clone() }, "claims more than the file"),
+            (ChunkData::Lz4 { len: 3000, packed: vec![0xff; 40] }, "garbage"),
+        ] {
+            let mut asm = SceneFileAssembler::new(3, MAX_SCENE_BYTES);
+            assert!(asm.push(with(bad)).is_err(), "{why}");
+        }
+        // A claim over the chunk size, inside a file that is long enough.
+        let big = vec![SceneFile { rel_path: "m.obj".into(), bytes: vec![b'v'; SCENE_CHUNK_BYTES * 3] }];
+        let first = chunk_scene_files(3, &big, Compression::Lz4).next().expect("chunk");
+        let ChunkData::Lz4 { packed, .. } = first.data.clone() else { panic!("packed") };
+        let over = SceneFileChunk { data: ChunkData::Lz4 { len: SCENE_CHUNK_BYTES as u32 * 2, packed }, ..first };
+        let mut asm = SceneFileAssembler::new(3, MAX_SCENE_BYTES);
+        assert!(asm.push(over).is_err());
     }
 
     #[test]
     fn violations_rejected() {
         let files = files();
-        let chunks: Vec<_> = chunk_scene_files(3, &files).collect();
+        let chunks: Vec<_> = chunk_scene_files(3, &files, Compression::None).collect();
         // Wrong scene.
         let mut asm = SceneFileAssembler::new(4, MAX_SCENE_BYTES);
         assert!(asm.push(chunks[0].clone()).is_err());

@@ -108,7 +108,7 @@ fn master_msgs() -> Vec<MasterMsg> {
             rel_path: "bunny/bunny.obj".into(),
             offset: 1 << 20,
             total_len: 3 << 20,
-            data: vec![b'v'; 100],
+            data: ChunkData::Raw(vec![b'v'; 100]),
             last: false,
         }),
         MasterMsg::FrameStart(FrameStart {

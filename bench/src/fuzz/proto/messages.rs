@@ -124,7 +124,11 @@ pub(super) fn master_msg(rng: &mut Rng) -> MasterMsg {
                 rel_path: small_string(rng),
                 offset: if rng.one_in(4) { *rng.pick(&HUGE) } else { 0 },
                 total_len: total,
-                data: rng.bytes(n),
+                data: if rng.one_in(2) {
+                    ChunkData::Raw(rng.bytes(n))
+                } else {
+                    ChunkData::Lz4 { len: rng.u64() as u32 % 5000, packed: rng.bytes(n) }
+                },
                 last: rng.one_in(2),
             })
         }
