@@ -5,8 +5,8 @@
 //! manifests and images, fed to the real decoding functions.
 //!
 //! Each input runs under `catch_unwind` with a panic hook that counts
-//! every panic, also those a loader catches itself (`tobj` and `image`
-//! run under `catch_unwind` in `rtrt-scenes`), and saves the input for
+//! every panic, also those a loader catches itself (`image`
+//! runs under `catch_unwind` in `rtrt-scenes`), and saves the input for
 //! [`replay`]. Targets also check what a decoder promises beyond not
 //! panicking (a forged record is never accepted, a handshake never
 //! succeeds without the token's proof, a decoded message re-encodes to
@@ -566,7 +566,7 @@ mod tests {
         let (outcome, _, panicked) = feed_with(|| panic!("escapes"));
         assert!(outcome.is_none() && panicked);
         assert!(LAST_PANIC.with(|l| l.borrow().contains("escapes")));
-        // As `rtrt-scenes` does around `tobj` and `image`.
+        // As `rtrt-scenes` does around `image`.
         let (outcome, _, panicked) = feed_with(|| {
             let caught = catch_unwind(|| panic!("caught inside"));
             Outcome::ok(caught.is_err())

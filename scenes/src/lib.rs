@@ -12,8 +12,8 @@
 //! triangles are left in; the core removes them.
 //!
 //! Where to start reading: [`load_scene`] in this file, then `obj.rs` (the
-//! OBJ path and why `tobj` is driven the way it is) and `objscan.rs` (how
-//! errors get their line numbers).
+//! OBJ path: the file read as a stream, twice) and `objparse.rs` (the
+//! grammar, and how errors get their line numbers).
 //!
 //! Failure never panics: every problem is a [`LoadError`] naming the file
 //! and, where known, the line.
@@ -42,7 +42,7 @@ pub mod image_size;
 pub mod manifest;
 mod mtl;
 mod obj;
-mod objscan;
+mod objparse;
 mod placement;
 mod procedural;
 pub use procedural::closed;
@@ -88,10 +88,8 @@ pub struct LoadedScene {
 /// `bench` print).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct LoadStats {
-    /// Vertex positions in the scene. For OBJ files this is after `tobj`'s
-    /// per-object compaction: unused vertices are dropped, and a vertex used
-    /// by several objects or materials appears once per object, so it can
-    /// differ from the file's `v` count.
+    /// Vertex positions in the scene: for an OBJ file its `v` lines, unused
+    /// ones included.
     pub vertices: usize,
     /// Triangles in the scene (after fan triangulation, before the core drops degenerate ones).
     pub triangles: usize,

@@ -5,7 +5,7 @@
 
 use std::borrow::Cow;
 use std::fmt;
-use std::io::{self, Read};
+use std::io::{self, BufRead, Cursor, Read, Seek};
 use std::path::{Component, Path, PathBuf};
 
 /// Cap on the size of any one scene file read from disk (2 GiB): a model
@@ -35,10 +35,19 @@ impl fmt::Display for ReadError {
     }
 }
 
+/// A file open for reading a piece at a time, which can start again from
+/// its beginning (a second pass over a model costs no copy of it).
+pub(crate) trait Stream: BufRead + Seek {}
+
+impl<T: BufRead + Seek> Stream for T {}
+
 /// A read-only file system.
 pub(crate) trait FileSource {
     /// The whole file.
     fn read(&self, path: &Path) -> Result<Cow<'static, [u8]>, ReadError>;
+    /// The file as a stream, with its length in bytes: for a model, whose
+    /// loader never needs the whole file at once.
+    fn open(&self, path: &Path) -> Result<(Box<dyn Stream + '_>, u64), ReadError>;
     /// The path to record in `LoadedScene::files` for a file that was used
     /// (none for embedded files).
     fn recorded(&self, path: &Path) -> Option<PathBuf>;
@@ -82,26 +91,38 @@ pub fn relative_path(root: &Path, file: &Path) -> Option<String> {
 /// nothing blocks; a file that grows past `max_bytes` while being read is
 /// refused too.
 pub fn read_regular_file(path: &Path, max_bytes: u64) -> io::Result<Vec<u8>> {
+    let (file, len) = open_regular_file(path, max_bytes)?;
+    let mut bytes = Vec::with_capacity(usize::try_from(len).unwrap_or(0));
+    file.take(max_bytes.saturating_add(1)).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > max_bytes {
+        return Err(too_big(max_bytes));
+    }
+    Ok(bytes)
+}
+
+fn too_big(max_bytes: u64) -> io::Error {
+    io::Error::new(io::ErrorKind::InvalidData, format!("larger than the limit of {max_bytes} bytes"))
+}
+
+/// Opens a file that must be a regular file (a symbolic link to one is
+/// fine) of at most `max_bytes` when opened, with its length; as
+/// [`read_regular_file`], nothing is opened that is not a regular file.
+/// A reader must still stop at `max_bytes`: the file may grow.
+fn open_regular_file(path: &Path, max_bytes: u64) -> io::Result<(std::fs::File, u64)> {
     let not_regular = || io::Error::new(io::ErrorKind::InvalidInput, "not a regular file");
-    let too_big = || io::Error::new(io::ErrorKind::InvalidData, format!("larger than the limit of {max_bytes} bytes"));
     let meta = std::fs::metadata(path)?;
     if !meta.is_file() {
         return Err(not_regular());
     }
     if meta.len() > max_bytes {
-        return Err(too_big());
+        return Err(too_big(max_bytes));
     }
     let file = std::fs::File::open(path)?;
     // The path may have been replaced between the check and the open.
     if !file.metadata()?.is_file() {
         return Err(not_regular());
     }
-    let mut bytes = Vec::with_capacity(usize::try_from(meta.len()).unwrap_or(0));
-    file.take(max_bytes.saturating_add(1)).read_to_end(&mut bytes)?;
-    if bytes.len() as u64 > max_bytes {
-        return Err(too_big());
-    }
-    Ok(bytes)
+    Ok((file, meta.len()))
 }
 
 /// The real file system, confined to a scene root: a path outside it, by
@@ -146,6 +167,11 @@ impl FileSource for Disk {
         self.confine(path)?;
         read_regular_file(path, MAX_FILE_BYTES).map(Cow::Owned).map_err(ReadError::Io)
     }
+    fn open(&self, path: &Path) -> Result<(Box<dyn Stream + '_>, u64), ReadError> {
+        self.confine(path)?;
+        let (file, len) = open_regular_file(path, MAX_FILE_BYTES).map_err(ReadError::Io)?;
+        Ok((Box::new(io::BufReader::with_capacity(1 << 16, file)), len))
+    }
     fn recorded(&self, path: &Path) -> Option<PathBuf> {
         Some(path.to_path_buf())
     }
@@ -166,6 +192,11 @@ impl FileSource for Embedded {
             .find(|(n, _)| *n == name)
             .map(|(_, b)| Cow::Borrowed(*b))
             .ok_or_else(|| ReadError::Io(io::Error::new(io::ErrorKind::NotFound, "not among the embedded files")))
+    }
+    fn open(&self, path: &Path) -> Result<(Box<dyn Stream + '_>, u64), ReadError> {
+        let bytes = self.read(path)?;
+        let len = bytes.len() as u64;
+        Ok((Box::new(Cursor::new(bytes)), len))
     }
     fn recorded(&self, _path: &Path) -> Option<PathBuf> {
         None
@@ -191,6 +222,12 @@ impl FileSource for Memory<'_> {
         self.find(path)
             .map(|b| Cow::Owned(b.to_vec()))
             .ok_or_else(|| ReadError::Io(io::Error::new(io::ErrorKind::NotFound, "not among the files in memory")))
+    }
+    fn open(&self, path: &Path) -> Result<(Box<dyn Stream + '_>, u64), ReadError> {
+        let bytes = self
+            .find(path)
+            .ok_or_else(|| ReadError::Io(io::Error::new(io::ErrorKind::NotFound, "not among the files in memory")))?;
+        Ok((Box::new(Cursor::new(bytes)), bytes.len() as u64))
     }
     fn recorded(&self, path: &Path) -> Option<PathBuf> {
         Some(path.to_path_buf())
@@ -258,6 +295,20 @@ impl FileSource for Kept<'_> {
         match files.iter().position(|(p, _)| p == path) {
             Some(i) => Ok(Cow::Owned(files.swap_remove(i).1)),
             None => self.disk.read(path),
+        }
+    }
+    fn open(&self, path: &Path) -> Result<(Box<dyn Stream + '_>, u64), ReadError> {
+        let kept = {
+            let mut files = self.files.borrow_mut();
+            files.iter().position(|(p, _)| p == path).map(|i| files.swap_remove(i).1)
+        };
+        match kept {
+            // The stream owns the bytes: they are freed when it is dropped.
+            Some(bytes) => {
+                let len = bytes.len() as u64;
+                Ok((Box::new(Cursor::new(bytes)), len))
+            }
+            None => self.disk.open(path),
         }
     }
     fn recorded(&self, path: &Path) -> Option<PathBuf> {

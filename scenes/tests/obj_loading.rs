@@ -522,3 +522,71 @@ fn files_in_memory_load_as_the_same_files_on_disk() {
     let outside = rtrt_scenes::load_scene_from_memory(on_disk.files[1].to_str().unwrap(), &files);
     assert!(outside.is_err());
 }
+
+#[test]
+fn arrays_are_allocated_once_at_their_final_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = write(dir.path(), "m.obj", SQUARE_AND_PENTAGON);
+    let d = load(&obj).unwrap().desc;
+    // The first pass counted them: no array grew by doubling past its length.
+    assert_eq!(d.triangles.capacity(), d.triangles.len());
+    assert_eq!(d.positions.capacity(), d.positions.len());
+    assert_eq!(d.texcoords.capacity(), d.texcoords.len());
+    assert_eq!(d.normals.capacity(), d.normals.len());
+}
+
+#[test]
+fn w_divides_and_indices_are_the_files_own() {
+    let dir = tempfile::tempdir().unwrap();
+    // An unused vertex first and objects in between: nothing is compacted.
+    let obj = write(dir.path(), "w.obj", "v 7 7 7\no a\nv 0 0 0\nv 2 0 0 2\nv 0 3 0 0.5\ng b\nf 2 3 4\n");
+    let d = load(&obj).unwrap().desc;
+    assert_eq!(d.positions.len(), 4);
+    assert_eq!(d.triangles[0].positions, [1, 2, 3]);
+    assert_eq!(d.positions[2], Vec3::new(1.0, 0.0, 0.0));
+    assert_eq!(d.positions[3], Vec3::new(0.0, 6.0, 0.0));
+}
+
+#[test]
+fn usemtl_sees_only_the_libraries_read_before_it_and_the_last_of_a_name_wins() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "a.mtl", "newmtl red\nKd 1 0 0\n");
+    write(dir.path(), "b.mtl", "newmtl red\nKd 0 0 1\n");
+    let obj = write(
+        dir.path(),
+        "m.obj",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl red\nf 1 2 3\nmtllib a.mtl\nusemtl red\nf 1 2 3\n\
+         mtllib b.mtl\nf 1 2 3\nusemtl red\nf 1 2 3\n",
+    );
+    let d = load(&obj).unwrap().desc;
+    let diffuse: Vec<Vec3> = d.triangles.iter().map(|t| d.materials[t.material as usize].diffuse).collect();
+    let default = rtrt_core::Material::default().diffuse;
+    // Before any library: the default; the third face keeps the material it was given.
+    assert_eq!(diffuse, [default, Vec3::X, Vec3::X, Vec3::Z]);
+}
+
+#[test]
+fn the_obj_files_own_errors_come_before_its_libraries() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "m.mtl", "newmtl a\nKs 0.5 0.5\n");
+    let obj = write(dir.path(), "bad.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
+    let e = load(&obj).unwrap_err().to_string();
+    assert!(e.contains("bad.obj:5:"), "{e}");
+    // Without faces the file is empty, whatever its library holds.
+    let obj = write(dir.path(), "bad.obj", "mtllib m.mtl\nv 0 0 0\n");
+    assert!(matches!(load(&obj), Err(LoadError::Empty { .. })));
+    let obj = write(dir.path(), "bad.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    let e = load(&obj).unwrap_err().to_string();
+    assert!(e.contains("m.mtl:2:"), "{e}");
+}
+
+#[test]
+fn latin1_bytes_and_crlf_lines_stream_as_text() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("l.obj");
+    std::fs::write(&p, b"# caf\xe9\r\nv 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\nv 0 0 x\r\n").unwrap();
+    let e = load(&p).unwrap_err().to_string();
+    assert!(e.contains("l.obj:6:"), "{e}");
+    std::fs::write(&p, b"# caf\xe9\r\nv 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3").unwrap();
+    assert_eq!(load(&p).unwrap().desc.triangles.len(), 1);
+}
