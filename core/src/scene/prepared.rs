@@ -28,13 +28,15 @@ pub struct ShadingData {
     /// Corner normal indices per triangle (`NO_INDEX` where it has none);
     /// empty when no triangle has vertex normals.
     pub tri_normals: Vec<[u32; 3]>,
-    /// The corners' texture coordinates per triangle, stored with the
-    /// triangle rather than indexed (NaN where it has none, which the scene
-    /// check rules out for real ones); empty when no textured material is
-    /// used. Per triangle, in the leaves' order, so a textured hit reads one
-    /// cache line instead of an index line and three texcoord lines: those
-    /// loads were the top of a textured frame's shading profile.
-    pub tri_uv: Vec<[Vec2; 3]>,
+    /// Texture coordinates, shared by the triangles that index them; empty
+    /// when no textured material is used.
+    pub texcoords: Vec<Vec2>,
+    /// Corner texcoord indices per triangle (`NO_INDEX` where it has none
+    /// or its material has no texture); empty when no textured material is
+    /// used. Indexed rather than stored per corner: 12 bytes a triangle
+    /// instead of 24, the shared coordinates a few more (a vertex is shared
+    /// by about six triangles of a mesh).
+    pub tri_texcoords: Vec<[u32; 3]>,
     /// Material per triangle.
     pub tri_material: MaterialIndex,
     /// The triangle's index in the source file (its primID for other
@@ -131,8 +133,9 @@ impl ShadingData {
     /// Triangle `prim`'s corner texcoords, where it has them (and the scene
     /// keeps texcoords at all).
     #[inline(always)]
-    pub fn uv(&self, prim: usize) -> Option<&[Vec2; 3]> {
-        self.tri_uv.get(prim).filter(|uv| !uv[0].x.is_nan())
+    pub fn uv(&self, prim: usize) -> Option<[Vec2; 3]> {
+        let k = self.tri_texcoords.get(prim).filter(|k| k[0] != NO_INDEX)?;
+        Some(k.map(|k| self.texcoords[k as usize]))
     }
 
     /// Reorders every per-triangle array by `perm` (`new[i] = old[perm[i]]`),
@@ -141,7 +144,7 @@ impl ShadingData {
     fn renumber_triangles(&mut self, perm: &[u32]) {
         kdtree::permute_in_place(&mut self.corners, perm);
         kdtree::permute_in_place(&mut self.tri_normals, perm);
-        kdtree::permute_in_place(&mut self.tri_uv, perm);
+        kdtree::permute_in_place(&mut self.tri_texcoords, perm);
         self.tri_material.permute_in_place(perm);
         kdtree::permute_in_place(&mut self.source_index, perm);
     }
@@ -253,6 +256,11 @@ impl PreparedScene {
         if desc.materials.is_empty() {
             desc.materials.push(Material::default());
         }
+        // Each texture packed as the loaded one is let go, before the
+        // triangles' arrays are made: the loaded texels (12 bytes each) are
+        // not kept beside the triangles in two forms.
+        let textures: Vec<PackedTexture> =
+            std::mem::take(&mut desc.textures).into_iter().map(|t| PackedTexture::new(&t)).collect();
         let mut corners = Vec::with_capacity(desc.triangles.len());
         let mut tri_material = Vec::with_capacity(desc.triangles.len());
         let mut sh = ShadingData::default();
@@ -276,13 +284,21 @@ impl PreparedScene {
             }
             if any_textured {
                 let use_tc = t.has_texcoords() && textured_mats[t.material as usize];
-                sh.tri_uv.push(if use_tc { t.texcoords.map(|k| desc.texcoords[k as usize]) } else { [Vec2::NAN; 3] });
+                sh.tri_texcoords.push(if use_tc { t.texcoords } else { [NO_INDEX; 3] });
             }
         }
         if corners.is_empty() {
             return Err(SceneError::Empty);
         }
-        sh.normals = desc.normals.iter().map(|n| n.try_normalize().unwrap_or(Vec3::Z)).collect();
+        // Normalised where they lie: the loaded array is the kept one.
+        sh.normals = std::mem::take(&mut desc.normals);
+        for n in &mut sh.normals {
+            *n = n.try_normalize().unwrap_or(Vec3::Z);
+        }
+        if any_textured {
+            // The loaded array itself: no copy.
+            sh.texcoords = std::mem::take(&mut desc.texcoords);
+        }
         let used: Vec<bool> = {
             let mut u = vec![false; desc.materials.len()];
             for &m in &tri_material {
@@ -299,13 +315,11 @@ impl PreparedScene {
             vertex_normals: any_normals,
             specular: mats_used().any(|m| m.specular != Vec3::ZERO) && !desc.lights.is_empty(),
         };
-        let textures: Vec<PackedTexture> = desc.textures.iter().map(PackedTexture::new).collect();
         // The loaded geometry is in the records and shading data now: free
         // it before the tree build, whose scratch is the peak of the whole
         // preparation, rather than after.
         let input_triangles = desc.triangles.len();
-        (desc.positions, desc.normals, desc.texcoords) = (Vec::new(), Vec::new(), Vec::new());
-        (desc.triangles, desc.textures) = (Vec::new(), Vec::new());
+        (desc.positions, desc.texcoords, desc.triangles) = (Vec::new(), Vec::new(), Vec::new());
         let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
         let mut tree = kdtree::build_with_progress(&corners, opts, progress).map_err(SceneError::TooLarge)?;
         // The tree's input becomes the shading corners, not a second copy
@@ -378,7 +392,8 @@ pub(crate) fn shading_bytes(sh: &ShadingData, textures: &[PackedTexture]) -> usi
     size_of_val(sh.corners.as_slice())
         + size_of_val(sh.normals.as_slice())
         + size_of_val(sh.tri_normals.as_slice())
-        + size_of_val(sh.tri_uv.as_slice())
+        + size_of_val(sh.texcoords.as_slice())
+        + size_of_val(sh.tri_texcoords.as_slice())
         + sh.tri_material.bytes()
         + size_of_val(sh.source_index.as_slice())
         + textures.iter().map(PackedTexture::bytes).sum::<usize>()

@@ -64,8 +64,8 @@ unsafe impl Plain for [f32; 3] {
 unsafe impl Plain for Vec3 {
     const BYTES: usize = 12;
 }
-unsafe impl Plain for [Vec2; 3] {
-    const BYTES: usize = 24;
+unsafe impl Plain for Vec2 {
+    const BYTES: usize = 8;
 }
 unsafe impl Plain for WatertightTri {
     const BYTES: usize = 36;
@@ -84,7 +84,7 @@ const _: () = assert!(
         && exact::<[u32; 3]>()
         && exact::<[f32; 3]>()
         && exact::<Vec3>()
-        && exact::<[Vec2; 3]>()
+        && exact::<Vec2>()
         && exact::<WatertightTri>()
         && exact::<KdNode>()
 );

@@ -36,7 +36,7 @@ pub use codec::{SnapshotError, PIECE};
 /// The layout version of a snapshot: a reader refuses any other. Bump it
 /// when the layout changes, or when the same scene would build into a
 /// different tree or records.
-pub const SNAPSHOT_VERSION: u32 = 2;
+pub const SNAPSHOT_VERSION: u32 = 3;
 
 const MAGIC: &[u8; 8] = b"rtrtsnap";
 
@@ -103,7 +103,8 @@ impl PreparedScene {
         w.array(&sh.corners)?;
         w.array(&sh.normals)?;
         w.array(&sh.tri_normals)?;
-        w.array(&sh.tri_uv)?;
+        w.array(&sh.texcoords)?;
+        w.array(&sh.tri_texcoords)?;
         match &sh.tri_material {
             MaterialIndex::U8(v) => {
                 w.u32(1)?;
@@ -217,14 +218,23 @@ impl PreparedScene {
             }
             textures.push(PackedTexture { name, width, height, levels });
         }
-        let (corners, normals, tri_normals, tri_uv) = (r.array()?, r.array()?, r.array()?, r.array()?);
+        let (corners, normals, tri_normals) = (r.array()?, r.array()?, r.array()?);
+        let (texcoords, tri_texcoords) = (r.array()?, r.array()?);
         let tri_material = match r.u32()? {
             1 => MaterialIndex::U8(r.array()?),
             2 => MaterialIndex::U16(r.array()?),
             4 => MaterialIndex::U32(r.array()?),
             _ => return bad("material numbers of no known width"),
         };
-        let shading = ShadingData { corners, normals, tri_normals, tri_uv, tri_material, source_index: r.array()? };
+        let shading = ShadingData {
+            corners,
+            normals,
+            tri_normals,
+            texcoords,
+            tri_texcoords,
+            tri_material,
+            source_index: r.array()?,
+        };
         let nodes: Vec<KdNode> = r.array()?;
         let items: Vec<u32> = r.array()?;
         let bounds = Aabb { min: r.vec3()?, max: r.vec3()? };
@@ -292,7 +302,7 @@ fn check(
     let per_tri = [sh.tri_material.len()];
     let optional = [
         (sh.tri_normals.len(), f.vertex_normals),
-        (sh.tri_uv.len(), f.textures),
+        (sh.tri_texcoords.len(), f.textures),
         (sh.source_index.len(), !sh.source_index.is_empty()),
     ];
     if per_tri.iter().any(|&l| l != n) || optional.iter().any(|&(l, used)| l != if used { n } else { 0 }) {
@@ -330,6 +340,10 @@ fn check_triangles(sh: &ShadingData, materials: usize) -> Result<(), SnapshotErr
     let normal_ok = |t: &[u32; 3]| *t == [NO_INDEX; 3] || t.iter().all(|&k| (k as usize) < sh.normals.len());
     if !sh.tri_normals.par_iter().all(normal_ok) {
         return bad("a triangle's normal is out of range");
+    }
+    let texcoord_ok = |t: &[u32; 3]| *t == [NO_INDEX; 3] || t.iter().all(|&k| (k as usize) < sh.texcoords.len());
+    if !sh.tri_texcoords.par_iter().all(texcoord_ok) {
+        return bad("a triangle's texture coordinate is out of range");
     }
     Ok(())
 }

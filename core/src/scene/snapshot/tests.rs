@@ -74,10 +74,10 @@ fn a_snapshot_reads_back_as_the_same_scene() {
     assert_eq!(r.shading.corners, s.shading.corners);
     assert_eq!(r.shading.normals, s.shading.normals);
     assert_eq!(r.shading.tri_normals, s.shading.tri_normals);
-    let uv_bits = |s: &PreparedScene| {
-        s.shading.tri_uv.iter().flatten().map(|v| [v.x.to_bits(), v.y.to_bits()]).collect::<Vec<_>>()
-    };
+    let uv_bits =
+        |s: &PreparedScene| s.shading.texcoords.iter().map(|v| [v.x.to_bits(), v.y.to_bits()]).collect::<Vec<_>>();
     assert!(uv_bits(&r) == uv_bits(&s), "texcoords differ");
+    assert_eq!(r.shading.tri_texcoords, s.shading.tri_texcoords);
     assert_eq!(r.shading.tri_material, s.shading.tri_material);
     assert_eq!(r.shading.source_index, s.shading.source_index);
     assert_eq!(r.shading.source_index.len(), 300);
