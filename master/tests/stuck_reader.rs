@@ -12,12 +12,21 @@ use tokio_util::sync::CancellationToken;
 const TOKEN: &str = "test-token-0123456789";
 
 /// A bare OBJ of two triangles behind `pad` bytes of comment lines: a scene
-/// file bigger than loopback's socket buffers, cheap to parse.
+/// file bigger than loopback's socket buffers, cheap to parse. The comments
+/// are random letters, so that lz4 packs them little and the upload stays
+/// that big on the wire too.
 fn big_obj(dir: &std::path::Path, pad: usize) -> std::path::PathBuf {
-    let line = format!("# {}\n", "x".repeat(1000));
-    let mut text = String::with_capacity(pad + 200);
+    let mut text = String::with_capacity(pad + 1200);
+    let mut x = 0x2545_f491_u32;
     while text.len() < pad {
-        text.push_str(&line);
+        text.push_str("# ");
+        for _ in 0..1000 {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            text.push(char::from(b'a' + (x % 26) as u8));
+        }
+        text.push('\n');
     }
     text.push_str("v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nf 1 2 3\nf 1 3 4\n");
     let path = dir.join("big.obj");

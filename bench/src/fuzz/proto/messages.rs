@@ -225,7 +225,7 @@ fn receive_master_msg(m: MasterMsg) -> Result<()> {
             let mut next = c.clone();
             asm.push(c)?;
             // The same file continued, as a transfer would.
-            next.offset = next.offset.wrapping_add(next.data.len() as u64);
+            next.offset = next.offset.wrapping_add(next.data.len());
             next.scene_id = scene;
             asm.push(next).map(drop)
         }
