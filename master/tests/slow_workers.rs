@@ -23,7 +23,7 @@ use serde_json::Value;
 
 mod common;
 
-use common::{shut_down, start_master_with, wait_frames_until, Master, SIZE, TOKEN};
+use common::{join_as, shut_down, start_master_with, wait_frames_until, Master, SIZE, TOKEN};
 
 const SCENE: &str = "builtin:cornell";
 
@@ -172,17 +172,7 @@ async fn hoarder(addr: &str, every: Duration, reference: Arc<Vec<Rgb8>>) -> Arc<
     use rtrt_proto::*;
     let received = Arc::new(AtomicUsize::new(0));
     let count = received.clone();
-    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
-    s.set_nodelay(true).unwrap();
-    let hello = WorkerHello {
-        version: PROTOCOL_VERSION,
-        name: "hoarder".into(),
-        threads: 64,
-        simd: "none".into(),
-        cached_scenes: vec![],
-    };
-    let joined = client_handshake(&mut s, &hello, TOKEN, Duration::from_secs(5)).await.unwrap();
-    let mut f = tokio_util::codec::Framed::new(s, FrameCodec::<MasterMsg, WorkerMsg>::with_channel(joined.channel));
+    let mut f = join_as(addr, "hoarder", 64).await;
     tokio::spawn(async move {
         let mut held = std::collections::VecDeque::new();
         let mut tick = tokio::time::interval(every);

@@ -154,9 +154,16 @@ pub enum Fake {
     BadProgress,
 }
 
-/// A worker written directly against rtrt-proto, to misbehave on purpose.
-pub async fn fake_worker(addr: &str, name: &str, how: Fake) -> JoinHandle<()> {
-    use futures::{SinkExt, StreamExt};
+/// A peer's connection to the master at `addr`, through the handshake, as a
+/// worker called `name` that claims `threads` threads.
+pub async fn join_as(
+    addr: &str,
+    name: &str,
+    threads: u32,
+) -> tokio_util::codec::Framed<
+    tokio::net::TcpStream,
+    rtrt_proto::FrameCodec<rtrt_proto::MasterMsg, rtrt_proto::WorkerMsg>,
+> {
     use rtrt_proto::*;
     let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
     // As real workers do: without it Nagle holds small results for a delayed ACK.
@@ -164,12 +171,19 @@ pub async fn fake_worker(addr: &str, name: &str, how: Fake) -> JoinHandle<()> {
     let hello = WorkerHello {
         version: PROTOCOL_VERSION,
         name: name.into(),
-        threads: 1,
+        threads,
         simd: "none".into(),
         cached_scenes: vec![],
     };
     let joined = client_handshake(&mut s, &hello, TOKEN, Duration::from_secs(5)).await.unwrap();
-    let mut f = tokio_util::codec::Framed::new(s, FrameCodec::<MasterMsg, WorkerMsg>::with_channel(joined.channel));
+    tokio_util::codec::Framed::new(s, FrameCodec::<MasterMsg, WorkerMsg>::with_channel(joined.channel))
+}
+
+/// A worker written directly against rtrt-proto, to misbehave on purpose.
+pub async fn fake_worker(addr: &str, name: &str, how: Fake) -> JoinHandle<()> {
+    use futures::{SinkExt, StreamExt};
+    use rtrt_proto::*;
+    let mut f = join_as(addr, name, 1).await;
     tokio::spawn(async move {
         while let Some(Ok(msg)) = f.next().await {
             let reply = match msg {
