@@ -52,37 +52,17 @@ case "$encoding" in
     *) echo "channel_link: --encoding is lz4 or raw" >&2; exit 2 ;;
 esac
 
+. bench/netns_link.sh
 ns_m=rtrt-link-m ns_w=rtrt-link-w addr_m=10.231.0.1 addr_w=10.231.0.2 port=7878
 work="$(mktemp -d)"
 pids=()
 cleanup() {
     for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
-    ip netns del "$ns_m" 2>/dev/null || true
-    ip netns del "$ns_w" 2>/dev/null || true
+    netns_unlink "$ns_m" "$ns_w"
     rm -rf "$work"
 }
 trap cleanup EXIT
-cleanup_ns() { ip netns del "$ns_m" 2>/dev/null || true; ip netns del "$ns_w" 2>/dev/null || true; }
-cleanup_ns
-ip netns add "$ns_m"
-ip netns add "$ns_w"
-ip link add rtrt-vm netns "$ns_m" type veth peer name rtrt-vw netns "$ns_w"
-ip -n "$ns_m" addr add "$addr_m/24" dev rtrt-vm
-ip -n "$ns_w" addr add "$addr_w/24" dev rtrt-vw
-for ns in "$ns_m" "$ns_w"; do ip -n "$ns" link set lo up; done
-ip -n "$ns_m" link set rtrt-vm up
-ip -n "$ns_w" link set rtrt-vw up
-# As docker/shape-link.sh: a bucket of 2 ms of the rate (at least 64 KiB)
-# and a queue of 100 ms, on each end's sending side.
-case "$rate" in
-    *gbit) bits=$(( ${rate%gbit} * 1000000000 )) ;;
-    *mbit) bits=$(( ${rate%mbit} * 1000000 )) ;;
-    *) echo "channel_link: --rate looks like 100mbit or 1gbit" >&2; exit 2 ;;
-esac
-burst=$(( bits / 8 / 500 ))
-[ "$burst" -lt 65536 ] && burst=65536
-ip netns exec "$ns_m" tc qdisc add dev rtrt-vm root tbf rate "$rate" burst "$burst" latency 100ms
-ip netns exec "$ns_w" tc qdisc add dev rtrt-vw root tbf rate "$rate" burst "$burst" latency 100ms
+netns_link "$ns_m" "$ns_w" rtrt-vm rtrt-vw "$addr_m" "$addr_w" "$rate"
 
 head -c 32 /dev/urandom | od -An -tx1 | tr -d ' \n' > "$work/token"
 chmod 600 "$work/token"

@@ -43,34 +43,17 @@ for b in rtrt-master rtrt-worker; do
 done
 master_bin="$(realpath "$bin/rtrt-master")" worker_bin="$(realpath "$bin/rtrt-worker")"
 
+. bench/netns_link.sh
 ns_m=rtrt-fresh-m ns_w=rtrt-fresh-w addr_m=10.232.0.1 addr_w=10.232.0.2 port=7878
 work="$(mktemp -d)"
 pids=()
-cleanup_ns() { ip netns del "$ns_m" 2>/dev/null || true; ip netns del "$ns_w" 2>/dev/null || true; }
 cleanup() {
     for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
-    cleanup_ns
+    netns_unlink "$ns_m" "$ns_w"
     rm -rf "$work"
 }
 trap cleanup EXIT
-cleanup_ns
-ip netns add "$ns_m"
-ip netns add "$ns_w"
-ip link add rtrt-fm netns "$ns_m" type veth peer name rtrt-fw netns "$ns_w"
-ip -n "$ns_m" addr add "$addr_m/24" dev rtrt-fm
-ip -n "$ns_w" addr add "$addr_w/24" dev rtrt-fw
-for ns in "$ns_m" "$ns_w"; do ip -n "$ns" link set lo up; done
-ip -n "$ns_m" link set rtrt-fm up
-ip -n "$ns_w" link set rtrt-fw up
-case "$rate" in
-    *gbit) bits=$(( ${rate%gbit} * 1000000000 )) ;;
-    *mbit) bits=$(( ${rate%mbit} * 1000000 )) ;;
-    *) echo "fresh_worker: --rate looks like 100mbit or 1gbit" >&2; exit 2 ;;
-esac
-burst=$(( bits / 8 / 500 ))
-[ "$burst" -lt 65536 ] && burst=65536
-ip netns exec "$ns_m" tc qdisc add dev rtrt-fm root tbf rate "$rate" burst "$burst" latency 100ms
-ip netns exec "$ns_w" tc qdisc add dev rtrt-fw root tbf rate "$rate" burst "$burst" latency 100ms
+netns_link "$ns_m" "$ns_w" rtrt-fm rtrt-fw "$addr_m" "$addr_w" "$rate"
 
 head -c 32 /dev/urandom | od -An -tx1 | tr -d ' \n' > "$work/token"
 chmod 600 "$work/token"
