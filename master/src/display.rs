@@ -208,8 +208,24 @@ impl Display {
             return Err("no DISPLAY set".into());
         }
         let (w, h) = (width as usize, height as usize);
-        let mut window = Window::new("rtrt - loading the scene", w, h, WindowOptions::default())
-            .map_err(|e| format!("cannot open a window: {e}"))?;
+        let title = "rtrt - loading the scene";
+        let mut window = match Window::new(title, w, h, WindowOptions::default()) {
+            // XMODIFIERS naming an input method that is not running (ibus
+            // stopped, say) makes minifb's XOpenIM fail; the window's keys need
+            // no input method, so it opens with Xlib's own. Still before any
+            // thread of ours starts, so changing the environment races nothing.
+            Err(minifb::Error::WindowCreate(why))
+                if why.contains("XOpenIM") && std::env::var_os("XMODIFIERS").is_some() =>
+            {
+                std::env::set_var("XMODIFIERS", "@im=none");
+                Window::new(title, w, h, WindowOptions::default())
+            }
+            other => other,
+        }
+        .map_err(|e| match e {
+            minifb::Error::WindowCreate(why) => format!("cannot open a window: {why}"),
+            other => format!("cannot open a window: {other}"),
+        })?;
         window.set_target_fps(120);
         Ok(Display {
             window,

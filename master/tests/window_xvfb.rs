@@ -131,6 +131,17 @@ fn window_shows_the_scene_moves_with_keys_and_toggles_the_hud() {
     assert!(display.len() > 1, "Xvfb named no display");
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("master.log");
+    // The master opens its window once and runs headless if that fails, so
+    // it starts only when the display serves a client.
+    wait_for("the display to answer", Duration::from_secs(30), &log, || {
+        Command::new("xdotool")
+            .arg("getdisplaygeometry")
+            .env("DISPLAY", &display)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    });
     let master = Command::new(master_bin())
         .args(["--scene", "builtin:default", "--width", "320", "--height", "240", "--max-spp", "4"])
         .args(["--local-workers", "2", "--worker-threads", "1"])
@@ -139,6 +150,8 @@ fn window_shows_the_scene_moves_with_keys_and_toggles_the_hud() {
         .env("DISPLAY", &display)
         .env_remove("WAYLAND_DISPLAY")
         .env_remove("RTRT_TOKEN")
+        // A desktop whose input method is not running still gets the window.
+        .env("XMODIFIERS", "@im=not-running")
         .env("XDG_CACHE_HOME", dir.path().join("cache"))
         .stdin(Stdio::null())
         .stdout(Stdio::null())
