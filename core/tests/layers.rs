@@ -52,12 +52,13 @@ fn no_layer_uses_a_higher_one() {
 
 /// The kd-tree build's files, bottom to top, each with the files it may use;
 /// `mod.rs`, the driver on top, may use them all.
-const BUILD_FILES: [(&str, &[&str]); 6] = [
+const BUILD_FILES: [(&str, &[&str]); 7] = [
     ("options", &[]),
     ("types", &["options"]),
     ("clip", &[]),
     ("sweep", &["types", "clip"]),
     ("binned", &["types", "clip"]),
+    ("small", &["types", "clip"]),
     ("tree", &["types", "options"]),
 ];
 

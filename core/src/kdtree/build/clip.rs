@@ -21,13 +21,13 @@ impl Poly {
         Poly { p, n: 3 }
     }
 
-    /// The part on one side of the plane `x[k] = bound` (Sutherland-Hodgman).
-    fn clip(&self, k: usize, bound: f64, keep_below: bool) -> Poly {
+    /// The part on one side of the plane `x[k] = bound` (Sutherland-Hodgman),
+    /// or `None` where the polygon lies wholly on that side.
+    fn clip(&self, k: usize, bound: f64, keep_below: bool) -> Option<Poly> {
         let inside = |p: &DVec3| if keep_below { p[k] <= bound } else { p[k] >= bound };
-        // A plane the polygon lies wholly inside would copy it unchanged; most
-        // straddlers cross only the split plane.
+        // Most straddlers cross only the split plane: no copy for the others.
         if self.p[..self.n].iter().all(inside) {
-            return *self;
+            return None;
         }
         let mut out = Poly { p: [DVec3::ZERO; 10], n: 0 };
         for i in 0..self.n {
@@ -45,7 +45,7 @@ impl Poly {
                 out.n += 1;
             }
         }
-        out
+        Some(out)
     }
 
     /// The part inside `voxel`.
@@ -56,24 +56,70 @@ impl Poly {
                 if self.n == 0 {
                     return self;
                 }
-                self = self.clip(k, bound, keep_below);
+                if let Some(c) = self.clip(k, bound, keep_below) {
+                    self = c;
+                }
             }
         }
         self
     }
 
-    /// Its bounds rounded outward to f32 and kept inside `voxel` (the plain
+    /// The bounds of the parts below and above `x[k] = bound`, as
+    /// [`Poly::clip`] on either side would make them (the same corners, the
+    /// crossings computed once), each as corners' low, high and count.
+    fn split_bounds(&self, k: usize, bound: f64) -> [Corners; 2] {
+        let mut out = [Corners::EMPTY; 2];
+        for i in 0..self.n {
+            let (a, b) = (self.p[i], self.p[(i + 1) % self.n]);
+            let (ba, bb) = (a[k] <= bound, b[k] <= bound);
+            let (aa, ab) = (a[k] >= bound, b[k] >= bound);
+            if ba {
+                out[0].add(a);
+            }
+            if aa {
+                out[1].add(a);
+            }
+            if ba != bb || aa != ab {
+                let t = (bound - a[k]) / (b[k] - a[k]);
+                let mut p = a + (b - a) * t;
+                p[k] = bound;
+                if ba != bb {
+                    out[0].add(p);
+                }
+                if aa != ab {
+                    out[1].add(p);
+                }
+            }
+        }
+        out
+    }
+}
+
+/// The bounds of some corners of a clipped polygon, and how many there are.
+#[derive(Clone, Copy)]
+struct Corners {
+    lo: DVec3,
+    hi: DVec3,
+    n: usize,
+}
+
+impl Corners {
+    const EMPTY: Corners = Corners { lo: DVec3::splat(f64::INFINITY), hi: DVec3::splat(f64::NEG_INFINITY), n: 0 };
+
+    fn add(&mut self, p: DVec3) {
+        self.lo = self.lo.min(p);
+        self.hi = self.hi.max(p);
+        self.n += 1;
+    }
+
+    /// Their bounds rounded outward to f32 and kept inside `voxel` (the plain
     /// box of `tri` where rounding lost the whole polygon).
     fn bounds_in(&self, tri: &[Vec3; 3], voxel: &Aabb) -> Aabb {
         let b = if self.n == 0 {
             // Rounding lost a sliver: fall back to the plain box, which is conservative.
             Aabb::of_points(tri)
         } else {
-            let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-            for p in &self.p[..self.n] {
-                lo = lo.min(*p);
-                hi = hi.max(*p);
-            }
+            let (lo, hi) = (self.lo, self.hi);
             let down = |x: f64| {
                 let f = x as f32;
                 if f as f64 > x {
@@ -114,7 +160,6 @@ pub(super) fn clipped_pair(tri: &[Vec3; 3], voxel: &Aabb, k: usize, pos: f32) ->
     lvox.max[k] = pos;
     rvox.min[k] = pos;
     let whole = Poly::of(tri).clip_to(voxel);
-    let (l, r) =
-        if whole.n == 0 { (whole, whole) } else { (whole.clip(k, pos as f64, true), whole.clip(k, pos as f64, false)) };
+    let [l, r] = whole.split_bounds(k, pos as f64);
     (l.bounds_in(tri, &lvox), r.bounds_in(tri, &rvox))
 }

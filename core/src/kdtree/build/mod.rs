@@ -21,7 +21,9 @@
 //! off the empty space around the content, exactly. One pass per node, no
 //! sort; straddlers are clipped as in the sweep. A node below the threshold
 //! sorts its references' events once and is swept exactly from there, so
-//! every leaf is decided by the exact cost. Everything is a function of the
+//! every leaf is decided by the exact cost. The smallest nodes (at most
+//! 32 references) make the sweep's choices without event lists: every box
+//! bound is a candidate, counted by compares over the node's boxes. Everything is a function of the
 //! node's input alone (parallel counts are integer sums, parallel chunks are
 //! joined in order): the tree does not depend on the number of threads.
 //!
@@ -32,13 +34,15 @@
 //! (the cost model a caller chooses), `types.rs` (what the stages share:
 //! context, events, references, node inputs, splits, the build tree),
 //! `clip.rs` (a triangle clipped to a voxel), `sweep.rs` (the exact event
-//! sweep and its partition) and `binned.rs` (the binned choice and its
-//! partition), `tree.rs` (the built arrays and their statistics); this file
+//! sweep and its partition), `binned.rs` (the binned choice and its
+//! partition) and `small.rs` (the smallest nodes' exact choice and
+//! partition, the sweep's without events), `tree.rs` (the built arrays and their statistics); this file
 //! is the driver, which decides per node which stage runs and recurses.
 
 mod binned;
 mod clip;
 mod options;
+mod small;
 mod sweep;
 mod tree;
 mod types;
@@ -124,7 +128,7 @@ fn build_node(ctx: &Ctx, input: NodeInput, share: Share) -> BuildNode {
     if !(ctx.opts.parallel && n >= PARALLEL_MIN_TRIS) {
         // From here on one thread builds the subtree: straight into arrays.
         let mut t = FlatTree { nodes: vec![KdNode::leaf(0, 0)], items: Vec::new() };
-        flat_node(ctx, input, share, 0, &mut t, &mut sweep::Scratch::default());
+        flat_node(ctx, input, share, 0, &mut t, &mut Scratch::default());
         t.nodes.shrink_to_fit();
         t.items.shrink_to_fit();
         return BuildNode::Flat(t);
@@ -148,11 +152,26 @@ fn build_node(ctx: &Ctx, input: NodeInput, share: Share) -> BuildNode {
     BuildNode::Interior { axis: split.axis as u32, split: split.pos, children: Box::new([l, r]) }
 }
 
+/// One thread's buffers, reused from node to node: the sweep's and the small stage's.
+#[derive(Default)]
+struct Scratch {
+    sweep: sweep::Scratch,
+    small: small::Stack,
+}
+
 /// As [`build_node`] on one thread, into `t`: the node at `slot`, its
 /// children pair appended, then the left subtree, then the right, as
 /// `flatten` would lay them out. Consumed lists go back to `scratch`.
-fn flat_node(ctx: &Ctx, input: NodeInput, share: Share, slot: usize, t: &mut FlatTree, scratch: &mut sweep::Scratch) {
+fn flat_node(ctx: &Ctx, input: NodeInput, share: Share, slot: usize, t: &mut FlatTree, scratch: &mut Scratch) {
     let n = input.tris.len();
+    if n <= small::SMALL_MAX {
+        // The same choices without event lists (a small subtree is below
+        // the progress grain: its share is finished once, at its end).
+        small::build(ctx, &input, slot, t, &mut scratch.small);
+        scratch.sweep.recycle(input);
+        share.finish(ctx.progress);
+        return;
+    }
     let leaf_cost = ctx.opts.intersect_cost as f64 * n as f64;
     let split = if n == 0 || input.depth >= ctx.max_depth {
         None
@@ -163,10 +182,10 @@ fn flat_node(ctx: &Ctx, input: NodeInput, share: Share, slot: usize, t: &mut Fla
         share.finish(ctx.progress);
         t.nodes[slot] = KdNode::leaf(t.items.len() as u32, n as u32);
         t.items.extend_from_slice(&input.tris);
-        scratch.recycle(input);
+        scratch.sweep.recycle(input);
         return;
     };
-    let (left, right) = sweep::partition(ctx, input, split, scratch);
+    let (left, right) = sweep::partition(ctx, input, split, &mut scratch.sweep);
     let (ls, rs, own) = share.split(n, left.tris.len(), right.tris.len());
     let first = t.nodes.len();
     t.nodes.extend([KdNode::leaf(0, 0); 2]);
@@ -176,4 +195,52 @@ fn flat_node(ctx: &Ctx, input: NodeInput, share: Share, slot: usize, t: &mut Fla
     let empty = |c: KdNode| c.is_leaf() && c.items_count() == 0;
     let children = [empty(t.nodes[first]), empty(t.nodes[first + 1])];
     t.nodes[slot] = KdNode::interior(split.axis as u32, split.pos, first as u32, children);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::small::{self, Small, SMALL_MAX};
+    use super::types::{Ref, Split};
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Random small nodes (with flat boxes, shared corners and boxes
+    /// reaching past the voxel): the small stage picks the sweep's plane.
+    #[test]
+    fn small_nodes_choose_the_sweeps_plane() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let grid = |rng: &mut rand::rngs::StdRng| rng.gen_range(0..9) as f32 * 0.25;
+        for round in 0..3000 {
+            let n = rng.gen_range(1..=SMALL_MAX);
+            let tris: Vec<[Vec3; 3]> = (0..n)
+                .map(|_| {
+                    let a = Vec3::new(grid(&mut rng), grid(&mut rng), grid(&mut rng));
+                    let mut t = [a, a + Vec3::new(0.3, 0.0, 0.5), a + Vec3::new(0.0, 0.7, 0.25)];
+                    if rng.gen_bool(0.3) {
+                        // Flat on one axis.
+                        let k = rng.gen_range(0..3);
+                        for c in &mut t {
+                            c[k] = a[k];
+                        }
+                    }
+                    t
+                })
+                .collect();
+            let voxel = Aabb { min: Vec3::splat(0.1), max: Vec3::new(2.0, 1.7 + round as f32 * 1e-4, 2.1) };
+            let refs: Vec<Ref> = tris
+                .iter()
+                .enumerate()
+                .map(|(i, t)| Ref { bounds: Aabb::of_points(t).intersection(voxel), tri: i as u32 })
+                .filter(|r| !r.bounds.is_empty())
+                .collect();
+            let content = refs.iter().fold(Aabb::EMPTY, |b, r| b.union(r.bounds));
+            let opts = BuildOptions { empty_bonus: if round % 2 == 0 { 0.8 } else { 1.0 }, ..BuildOptions::default() };
+            let ctx = Ctx { tris: &tris, opts, max_depth: 40, progress: None };
+            let input = sweep::input(BinnedInput { refs, content, voxel, depth: 0 }, false);
+            let mut s = Small::empty(voxel, 0);
+            s.fill_from(&input);
+            let key = |sp: Option<Split>| sp.map(|sp| (sp.axis, sp.pos.to_bits(), sp.planar_left, sp.cost.to_bits()));
+            assert_eq!(key(small::best_split(&ctx, &s)), key(sweep::best_split(&ctx, &input)), "round {round}");
+        }
+    }
 }
