@@ -242,6 +242,12 @@ impl TileQueue {
         self.paces.get(&worker).and_then(|p| p.speed(now))
     }
 
+    /// `worker`'s moving average of the time between its results while it
+    /// held work (`None` before its first result).
+    pub fn result_gap(&self, worker: WorkerId) -> Option<Duration> {
+        self.paces.get(&worker)?.interval_s.map(Duration::from_secs_f64)
+    }
+
     /// `worker`'s pace and fault counters.
     pub fn pace_report(&self, worker: WorkerId, now: Instant) -> Option<PaceReport> {
         let p = self.paces.get(&worker)?;

@@ -33,7 +33,7 @@ use tracing::{debug, info, warn};
 
 use crate::gate::{accept_error_pause, Gate, Pass};
 use crate::hub::{ConnJobs, Hub, SentKind, SCENE_ID};
-use crate::liveness::AnswerClock;
+use crate::liveness::{link_wait, AnswerClock};
 use crate::queue::WorkerId;
 use crate::scene::ServedScene;
 use crate::stats::{LoadNote, ResultBytes};
@@ -416,7 +416,8 @@ async fn connection_loop(
                     None => {
                         let mut hub = shared.lock();
                         if hub.queue.probe_due(id, now) {
-                            let answer = answers.answer_time(conn.window.round_trip());
+                            let link = link_wait(hub.queue.result_gap(id), conn.window.tile_time());
+                            let answer = answers.answer_time(conn.window.round_trip(), link);
                             hub.stats.probe_sent(id, answer);
                             drop(hub);
                             seq += 1;

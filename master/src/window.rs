@@ -66,6 +66,12 @@ impl JobWindow {
         });
     }
 
+    /// The connection's render time per tile, all its threads together
+    /// (the smoothed tile time over the thread count), once a result said.
+    pub fn tile_time(&self) -> Option<Duration> {
+        self.tile_us.map(|us| Duration::from_secs_f64(us * 1e-6 / self.threads as f64))
+    }
+
     /// The round-trip estimate, once there is one.
     pub fn round_trip(&self) -> Option<Duration> {
         self.rtts.iter().flatten().min().copied()
