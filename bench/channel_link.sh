@@ -40,11 +40,8 @@ while [ $# -gt 0 ]; do
     esac
     shift 2
 done
-[ "$(id -u)" = 0 ] || { echo "channel_link: needs root (ip netns, tc)" >&2; exit 1; }
-for b in rtrt-master rtrt-worker; do
-    [ -x "$bin/$b" ] || { echo "channel_link: no $bin/$b (cargo build --release -p $b)" >&2; exit 1; }
-done
-master_bin="$(realpath "$bin/rtrt-master")" worker_bin="$(realpath "$bin/rtrt-worker")"
+. bench/netns_link.sh
+netns_preflight channel_link "$bin"
 width="${size%x*}" height="${size#*x}"
 case "$encoding" in
     lz4) enc_args=() ;;
@@ -52,7 +49,6 @@ case "$encoding" in
     *) echo "channel_link: --encoding is lz4 or raw" >&2; exit 2 ;;
 esac
 
-. bench/netns_link.sh
 ns_m=rtrt-link-m ns_w=rtrt-link-w addr_m=10.231.0.1 addr_w=10.231.0.2 port=7878
 work="$(mktemp -d)"
 pids=()

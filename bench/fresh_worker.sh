@@ -37,13 +37,9 @@ while [ $# -gt 0 ]; do
     esac
     shift 2
 done
-[ "$(id -u)" = 0 ] || { echo "fresh_worker: needs root (ip netns, tc)" >&2; exit 1; }
-for b in rtrt-master rtrt-worker; do
-    [ -x "$bin/$b" ] || { echo "fresh_worker: no $bin/$b (cargo build --release -p $b)" >&2; exit 1; }
-done
-master_bin="$(realpath "$bin/rtrt-master")" worker_bin="$(realpath "$bin/rtrt-worker")"
-
 . bench/netns_link.sh
+netns_preflight fresh_worker "$bin"
+
 ns_m=rtrt-fresh-m ns_w=rtrt-fresh-w addr_m=10.232.0.1 addr_w=10.232.0.2 port=7878
 work="$(mktemp -d)"
 pids=()

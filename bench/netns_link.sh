@@ -8,6 +8,18 @@
 # (100mbit, 1gbit) by `tc tbf` as docker/shape-link.sh caps a container:
 # a bucket of 2 ms of the rate (at least 64 KiB) and a queue of 100 ms, on
 # each end's sending side. `netns_unlink NS_A NS_B` removes them.
+# `netns_preflight NAME BIN_DIR` stops NAME unless it runs as root and BIN_DIR
+# holds the release rtrt-master and rtrt-worker, then sets master_bin and
+# worker_bin to their absolute paths.
+
+netns_preflight() {
+    local name="$1" dir="$2" b
+    [ "$(id -u)" = 0 ] || { echo "$name: needs root (ip netns, tc)" >&2; exit 1; }
+    for b in rtrt-master rtrt-worker; do
+        [ -x "$dir/$b" ] || { echo "$name: no $dir/$b (cargo build --release -p $b)" >&2; exit 1; }
+    done
+    master_bin="$(realpath "$dir/rtrt-master")" worker_bin="$(realpath "$dir/rtrt-worker")"
+}
 
 netns_unlink() {
     ip netns del "$1" 2>/dev/null || true

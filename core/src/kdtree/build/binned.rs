@@ -113,6 +113,8 @@ pub(super) fn best_split(ctx: &Ctx, input: &BinnedInput) -> Option<Split> {
         }
         let d = (v.max - v.min).as_dvec3();
         let (a, b) = (d[(k + 1) % 3], d[(k + 2) % 3]);
+        // The formula of `AxisSah`, rounded in its own order: the trees built
+        // above the sweep are fixed by it.
         let (cap, perim) = (a * b, a + b);
         let mut consider = |p: f32, nl: usize, nr: usize, planar_left: bool| {
             if !(p > lo && p < hi) {

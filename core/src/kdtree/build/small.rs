@@ -9,7 +9,7 @@
 use super::super::aabb::Aabb;
 use super::super::node::KdNode;
 use super::clip::clipped_pair;
-use super::types::{Ctx, FlatTree, NodeInput, Split, END, START};
+use super::types::{AxisSah, Ctx, FlatTree, NodeInput, Split, END, START};
 use glam::Vec3;
 
 /// Nodes of at most this many references are built here.
@@ -93,24 +93,13 @@ unsafe fn best_split_avx2(ctx: &Ctx, s: &Small) -> Option<Split> {
 
 #[inline(always)]
 fn best_split_in(ctx: &Ctx, s: &Small) -> Option<Split> {
-    let v = &s.voxel;
-    let sa = v.surface_area();
-    if sa <= 0.0 {
-        return None;
-    }
-    let (kt, ki, bonus) = (ctx.opts.traversal_cost as f64, ctx.opts.intersect_cost as f64, ctx.opts.empty_bonus as f64);
     let n = s.n;
     let m = 2 * n;
     let chunks = m.div_ceil(LANES);
     let mut best: Option<Split> = None;
     for k in 0..3 {
-        let (lo, hi) = (v.min[k], v.max[k]);
-        if !(lo < hi) {
-            continue;
-        }
-        let d = (v.max - v.min).as_dvec3();
-        let (a, b) = (d[(k + 1) % 3], d[(k + 2) % 3]);
-        let (c0, c1) = (2.0 * a * b / sa, 2.0 * (a + b) / sa);
+        let Some(sah) = AxisSah::new(ctx, &s.voxel, k) else { continue };
+        let (lo, hi) = (sah.lo, sah.hi);
         let (mins, maxs) = (&s.lo[k][..n], &s.hi[k][..n]);
         // Candidates (+0.0 for -0.0, as events store them); NaN past the
         // end, which no compare counts and the range test drops.
@@ -147,16 +136,10 @@ fn best_split_in(ctx: &Ctx, s: &Small) -> Option<Split> {
         }
         // Every candidate's cost, without a branch (a dropped one costs
         // infinity), then the cheapest, the lower position on a tie.
-        let (lo64, hi64) = (lo as f64, hi as f64);
         let cost_at = |c: usize| -> (f64, bool) {
-            let p = cand[c];
             let (nl, nr, pp) = (before[c] as i32 as f64, (n as i32 - ended[c] as i32) as f64, flat[c] as i32 as f64);
-            let pl = c0 + (p as f64 - lo64).max(0.0) * c1;
-            let pr = c0 + (hi64 - p as f64).max(0.0) * c1;
-            let cost = |nl: f64, nr: f64| -> f64 {
-                let lambda = if nl == 0.0 || nr == 0.0 { bonus } else { 1.0 };
-                lambda * (kt + ki * (pl * nl + pr * nr))
-            };
+            let areas = sah.areas(cand[c]);
+            let cost = |nl: f64, nr: f64| sah.cost(areas, nl, nr);
             // Without planar boxes both are the same cost, and left wins.
             let (c_left, c_right) = (cost(nl + pp, nr), cost(nl, nr + pp));
             if c_left <= c_right {

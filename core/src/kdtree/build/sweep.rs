@@ -5,7 +5,7 @@
 
 use super::super::aabb::Aabb;
 use super::clip::clipped_pair;
-use super::types::{BinnedInput, Ctx, Event, NodeInput, Split, END, PLANAR, START};
+use super::types::{AxisSah, BinnedInput, Ctx, Event, NodeInput, Split, END, PLANAR, START};
 
 /// Nodes with at least this many triangles also sweep and partition their three axes in parallel.
 const PARALLEL_AXES_MIN_TRIS: usize = 32 * 1024;
@@ -74,22 +74,8 @@ pub(super) fn best_split(ctx: &Ctx, input: &NodeInput) -> Option<Split> {
 
 /// The cheapest plane on axis `k` by one sweep over its sorted events.
 fn best_split_on_axis(ctx: &Ctx, input: &NodeInput, k: usize) -> Option<Split> {
-    let v = &input.voxel;
-    let (lo, hi) = (v.min[k], v.max[k]);
-    if !(lo < hi) {
-        return None;
-    }
-    let sa = v.surface_area();
-    if sa <= 0.0 {
-        return None;
-    }
-    let d = (v.max - v.min).as_dvec3();
-    let (a, b) = (d[(k + 1) % 3], d[(k + 2) % 3]);
-    let cap = a * b; // area of the cut face
-    let perim = a + b;
-    let (kt, ki, bonus) = (ctx.opts.traversal_cost as f64, ctx.opts.intersect_cost as f64, ctx.opts.empty_bonus as f64);
-    // pl = 2 (cap + wl perim) / sa, and likewise pr: the factors once per axis, not per plane.
-    let (c0, c1) = (2.0 * cap / sa, 2.0 * perim / sa);
+    let sah = AxisSah::new(ctx, &input.voxel, k)?;
+    let (lo, hi) = (sah.lo, sah.hi);
     let ev = &input.events[k];
     let n = input.tris.len();
     let (mut nl, mut nr) = (0usize, n);
@@ -109,12 +95,8 @@ fn best_split_on_axis(ctx: &Ctx, input: &NodeInput, k: usize) -> Option<Split> {
         }
         nr -= pp + pe;
         if p > lo && p < hi {
-            let pl = c0 + (p as f64 - lo as f64).max(0.0) * c1;
-            let pr = c0 + (hi as f64 - p as f64).max(0.0) * c1;
-            let cost = |nl: usize, nr: usize| -> f64 {
-                let lambda = if nl == 0 || nr == 0 { bonus } else { 1.0 };
-                lambda * (kt + ki * (pl * nl as f64 + pr * nr as f64))
-            };
+            let areas = sah.areas(p);
+            let cost = |nl: usize, nr: usize| sah.cost(areas, nl as f64, nr as f64);
             let c_left = cost(nl + pp, nr);
             let (c, planar_left) = if pp == 0 {
                 (c_left, true)

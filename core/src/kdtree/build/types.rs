@@ -1,7 +1,7 @@
 //! What every stage of the build shares: the context of one build, a
 //! node's input to the binned stage (references) and to the exact sweep
-//! (sorted events), the chosen split and the build tree. Types only; the
-//! stages that make and consume them are the files above.
+//! (sorted events), the SAH's cost of a cut, the chosen split and the build
+//! tree. The stages that make and consume them are the files above.
 
 use super::super::aabb::Aabb;
 use super::super::node::KdNode;
@@ -97,6 +97,65 @@ pub(super) struct Ctx<'a> {
     pub(super) opts: BuildOptions,
     pub(super) max_depth: u32,
     pub(super) progress: Option<&'a BuildProgress>,
+}
+
+/// The surface-area heuristic for cuts of one voxel across one axis, the
+/// same arithmetic for every stage: a cut at `p` gives children whose area
+/// ratios to the voxel are `c0 + w c1` (`w` the child's length along the
+/// axis; the factors once per axis, not per plane), and with `nl` and `nr`
+/// references it costs `lambda (kt + ki (pl nl + pr nr))`, lambda the empty
+/// bonus where a side is empty.
+pub(super) struct AxisSah {
+    /// The voxel's extent along the axis; only cuts strictly inside count.
+    pub(super) lo: f32,
+    pub(super) hi: f32,
+    c0: f64,
+    c1: f64,
+    kt: f64,
+    ki: f64,
+    bonus: f64,
+}
+
+impl AxisSah {
+    /// `None` where the voxel is flat along axis `k` or has no area.
+    pub(super) fn new(ctx: &Ctx, v: &Aabb, k: usize) -> Option<AxisSah> {
+        let (lo, hi) = (v.min[k], v.max[k]);
+        if !(lo < hi) {
+            return None;
+        }
+        let sa = v.surface_area();
+        if sa <= 0.0 {
+            return None;
+        }
+        let d = (v.max - v.min).as_dvec3();
+        let (a, b) = (d[(k + 1) % 3], d[(k + 2) % 3]);
+        let o = &ctx.opts;
+        Some(AxisSah {
+            lo,
+            hi,
+            c0: 2.0 * (a * b) / sa,
+            c1: 2.0 * (a + b) / sa,
+            kt: o.traversal_cost as f64,
+            ki: o.intersect_cost as f64,
+            bonus: o.empty_bonus as f64,
+        })
+    }
+
+    /// The left and right children's area ratios for a cut at `p`.
+    #[inline]
+    pub(super) fn areas(&self, p: f32) -> (f64, f64) {
+        let pl = self.c0 + (p as f64 - self.lo as f64).max(0.0) * self.c1;
+        let pr = self.c0 + (self.hi as f64 - p as f64).max(0.0) * self.c1;
+        (pl, pr)
+    }
+
+    /// The cost of a cut with children's area ratios `(pl, pr)` holding `nl`
+    /// and `nr` references.
+    #[inline]
+    pub(super) fn cost(&self, (pl, pr): (f64, f64), nl: f64, nr: f64) -> f64 {
+        let lambda = if nl == 0.0 || nr == 0.0 { self.bonus } else { 1.0 };
+        lambda * (self.kt + self.ki * (pl * nl + pr * nr))
+    }
 }
 
 /// A chosen plane: its axis and position, which side takes the triangles
