@@ -14,7 +14,7 @@ impl KdTree {
     /// (triangles no leaf references come last, in their old order) and
     /// rewrites the item lists, keeping each leaf's list ascending. Returns
     /// the old index of each new one: `perm[new] = old`, for permuting every
-    /// per-triangle array alike (see [`permute_in_place`]).
+    /// per-triangle array alike (see [`Cycles`]).
     pub fn renumber_by_leaves(&mut self, triangles: usize) -> Vec<u32> {
         let mut new_of = vec![u32::MAX; triangles];
         let mut perm = Vec::with_capacity(triangles);
@@ -44,32 +44,71 @@ impl KdTree {
     }
 }
 
-/// Reorders `v` by `perm` (`new v[i] = old v[perm[i]]`) in place, without a
-/// second copy of it (one bit per element of scratch), by following each
-/// cycle of the permutation. An empty `v` (an array the scene does not
-/// need) stays empty; otherwise `perm` must be a permutation of `0..v.len()`.
-pub fn permute_in_place<T: Copy>(v: &mut [T], perm: &[u32]) {
-    if v.is_empty() {
-        return;
-    }
-    assert_eq!(v.len(), perm.len(), "a permutation of the whole array");
-    let mut done = vec![0u64; v.len().div_ceil(64)];
-    for start in 0..v.len() {
-        if done[start / 64] >> (start % 64) & 1 != 0 {
-            continue;
-        }
-        let first = v[start];
-        let mut at = start;
-        loop {
-            done[at / 64] |= 1 << (at % 64);
-            let from = perm[at] as usize;
-            if from == start {
-                v[at] = first;
-                break;
+/// A permutation as the walk along its cycles, for applying it to several
+/// arrays in place: [`Cycles::apply`] moves each element once and needs no
+/// second copy of an array.
+///
+/// Why the walk is kept: following a cycle through `perm` waits at each step
+/// for the load before it (a cache miss per element once the arrays outgrow
+/// the caches: 1.5 s per array for 8M triangles). Walked once and written
+/// down, the steps read their indices in sequence, so the core overlaps the
+/// array's loads, and each array is a pass of its own.
+pub struct Cycles {
+    /// Each cycle of length at least 2 as the indices it visits, its first
+    /// index marked with [`CYCLE_START`]; fixed points are left out.
+    walk: Vec<u32>,
+    len: usize,
+}
+
+/// Marks the first index of a cycle in [`Cycles::walk`] (arrays stay below
+/// 2^31 elements: the tree numbers triangles below that).
+const CYCLE_START: u32 = 1 << 31;
+
+impl Cycles {
+    /// The cycles of `perm` (`new v[i] = old v[perm[i]]`), which must be a
+    /// permutation of `0..perm.len()` with fewer than 2^31 elements.
+    pub fn of(perm: &[u32]) -> Cycles {
+        assert!(perm.len() < CYCLE_START as usize, "too many elements to permute");
+        let mut done = vec![0u64; perm.len().div_ceil(64)];
+        let mut walk = Vec::with_capacity(perm.len());
+        for start in 0..perm.len() {
+            if done[start / 64] >> (start % 64) & 1 != 0 || perm[start] as usize == start {
+                continue;
             }
-            v[at] = v[from];
+            walk.push(start as u32 | CYCLE_START);
+            done[start / 64] |= 1 << (start % 64);
+            let mut at = perm[start] as usize;
+            while at != start {
+                done[at / 64] |= 1 << (at % 64);
+                walk.push(at as u32);
+                at = perm[at] as usize;
+            }
+        }
+        Cycles { walk, len: perm.len() }
+    }
+
+    /// Reorders `v` by the permutation (`new v[i] = old v[perm[i]]`) in
+    /// place. An empty `v` (an array the scene does not need) stays empty;
+    /// otherwise it must have the permutation's length.
+    pub fn apply<T: Copy>(&self, v: &mut [T]) {
+        if v.is_empty() {
+            return;
+        }
+        assert_eq!(v.len(), self.len, "a permutation of the whole array");
+        let mut steps = self.walk.iter().map(|&i| (i & CYCLE_START != 0, (i & !CYCLE_START) as usize));
+        let Some((_, mut at)) = steps.next() else { return };
+        let mut first = v[at];
+        for (starts, from) in steps {
+            if starts {
+                // The cycle closes where it began.
+                v[at] = first;
+                first = v[from];
+            } else {
+                v[at] = v[from];
+            }
             at = from;
         }
+        v[at] = first;
     }
 }
 
@@ -78,9 +117,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn permuting_in_place_gives_the_permuted_copy() {
+    fn permuting_gives_the_permuted_copy() {
         let mut seed = 12345u32;
         for n in [0usize, 1, 2, 3, 63, 64, 65, 1000] {
+            // Shuffled, with some fixed points left (they are not walked).
             let mut perm: Vec<u32> = (0..n as u32).collect();
             for i in (1..n).rev() {
                 seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
@@ -88,7 +128,7 @@ mod tests {
             }
             let v: Vec<u64> = (0..n as u64).map(|x| x * 7 + 3).collect();
             let mut w = v.clone();
-            permute_in_place(&mut w, &perm);
+            Cycles::of(&perm).apply(&mut w);
             let copied: Vec<u64> = perm.iter().map(|&old| v[old as usize]).collect();
             assert_eq!(w, copied, "{n}");
         }

@@ -120,11 +120,11 @@ impl MaterialIndex {
         }
     }
 
-    fn permute_in_place(&mut self, perm: &[u32]) {
+    fn permute(&mut self, cycles: &kdtree::Cycles) {
         match self {
-            MaterialIndex::U8(v) => kdtree::permute_in_place(v, perm),
-            MaterialIndex::U16(v) => kdtree::permute_in_place(v, perm),
-            MaterialIndex::U32(v) => kdtree::permute_in_place(v, perm),
+            MaterialIndex::U8(v) => cycles.apply(v),
+            MaterialIndex::U16(v) => cycles.apply(v),
+            MaterialIndex::U32(v) => cycles.apply(v),
         }
     }
 }
@@ -139,14 +139,21 @@ impl ShadingData {
     }
 
     /// Reorders every per-triangle array by `perm` (`new[i] = old[perm[i]]`),
-    /// each in place ([`kdtree::permute_in_place`]): no array is there
-    /// twice. The vertex arrays stay as they are.
+    /// each in place ([`kdtree::Cycles`]): no array is there twice. The
+    /// arrays are independent, so they go two at a time. The vertex arrays
+    /// stay as they are.
     fn renumber_triangles(&mut self, perm: &[u32]) {
-        kdtree::permute_in_place(&mut self.corners, perm);
-        kdtree::permute_in_place(&mut self.tri_normals, perm);
-        kdtree::permute_in_place(&mut self.tri_texcoords, perm);
-        self.tri_material.permute_in_place(perm);
-        kdtree::permute_in_place(&mut self.source_index, perm);
+        let cycles = kdtree::Cycles::of(perm);
+        let c = &cycles;
+        let (corners, normals, texcoords) = (&mut self.corners, &mut self.tri_normals, &mut self.tri_texcoords);
+        let (material, source) = (&mut self.tri_material, &mut self.source_index);
+        rayon::join(
+            || c.apply(corners),
+            || {
+                rayon::join(|| c.apply(normals), || c.apply(texcoords));
+                rayon::join(|| material.permute(c), || c.apply(source));
+            },
+        );
     }
 }
 
