@@ -192,6 +192,18 @@ pub struct Args {
     /// which a worker's connection is dropped; it may connect again.
     #[arg(long, default_value_t = 15_000)]
     pub worker_timeout_ms: u64,
+    /// A worker's tree cache to take built scenes from: a worker that has
+    /// neither the scene's files nor its tree gets the tree found here for
+    /// the scene, if an rtrt-worker of its very build wrote it, instead of
+    /// the files to build it from [default: the folder rtrt-worker uses by
+    /// default on this machine, $XDG_CACHE_HOME/rtrt/scenes/trees or
+    /// ~/.cache/rtrt/scenes/trees, where local workers and `rtrt-worker
+    /// render` keep what they built].
+    #[arg(long, value_name = "DIR", conflicts_with = "no_tree_cache")]
+    pub tree_cache: Option<PathBuf>,
+    /// Never send a built scene: fresh workers get the files and build.
+    #[arg(long)]
+    pub no_tree_cache: bool,
 }
 
 /// Default tile edge of the cluster's jobs, in pixels. Every result costs
@@ -297,8 +309,11 @@ pub struct Config {
     pub policy: QueuePolicy,
     /// Tile order within a frame.
     pub tile_order: TileOrder,
-    /// Pixel compression.
+    /// Pixel compression (and of scene files and trees sent).
     pub compression: Compression,
+    /// Where built scenes to send to fresh workers are found (a worker's
+    /// tree cache), if anywhere.
+    pub tree_cache: Option<PathBuf>,
     /// Whether workers may send "unchanged" instead of a tile's pixels.
     pub allow_unchanged: bool,
     /// Verify one accepted tile in this many.
@@ -351,6 +366,7 @@ impl Config {
             policy: QueuePolicy::default(),
             tile_order: TileOrder::Morton,
             compression: Compression::Lz4,
+            tree_cache: None,
             allow_unchanged: true,
             verify_every: None,
             heartbeat: Duration::from_secs(1),
@@ -432,6 +448,13 @@ impl Config {
         c.jobs_per_thread = args.jobs_per_thread.max(1);
         c.policy.lease_timeout = Duration::from_millis(args.lease_ms.max(1));
         c.compression = args.compression;
+        c.tree_cache = match (&args.tree_cache, args.no_tree_cache) {
+            (_, true) => None,
+            (Some(d), false) => Some(d.clone()),
+            (None, false) => {
+                Some(rtrt_worker::tree_cache::beside(&rtrt_worker::node::scene_store::default_cache_dir()))
+            }
+        };
         c.allow_unchanged = !args.no_unchanged_tiles;
         c.worker_timeout = Duration::from_millis(args.worker_timeout_ms.max(1));
         c.verify_every = args.verify.then_some(args.verify_every.max(1));

@@ -16,6 +16,7 @@ use rtrt_proto::{
     MAX_SCENE_BYTES,
 };
 use rtrt_scenes::{read_regular_file, relative_path, Builtin, Spec, MAX_FILE_BYTES};
+use rtrt_worker::tree_cache::TreeKey;
 
 /// A scene ready to be served.
 #[derive(Clone, Debug)]
@@ -36,6 +37,9 @@ pub struct ServedScene {
     pub triangles: usize,
     /// The box holding every vertex, (min, max).
     pub bounds: (glam::Vec3, glam::Vec3),
+    /// What names the scene built in a worker's tree cache (none for
+    /// builtins, which workers always build).
+    pub tree_key: Option<TreeKey>,
 }
 
 /// `path` relative to `root`, with forward slashes, checked as a worker will
@@ -100,5 +104,17 @@ pub fn prepare(spec: &str) -> Result<ServedScene, String> {
             (scene_ref, hash, files, Some(root))
         }
     };
-    Ok(ServedScene { spec: spec.to_string(), scene_ref, hash, files: Arc::new(files), root, camera, triangles, bounds })
+    // The key a worker's node gives the scene it built from these files.
+    let tree_key = root.as_ref().map(|_| TreeKey::new(&hash, &scene_ref, &rtrt_core::BuildOptions::default()));
+    Ok(ServedScene {
+        spec: spec.to_string(),
+        scene_ref,
+        hash,
+        files: Arc::new(files),
+        root,
+        camera,
+        triangles,
+        bounds,
+        tree_key,
+    })
 }

@@ -21,8 +21,8 @@ use std::time::Instant;
 use futures::{SinkExt, StreamExt};
 use rtrt_proto::aovs::{DEPTH_BYTES_PER_PIXEL, NORMAL_BYTES_PER_PIXEL};
 use rtrt_proto::{
-    chunk_scene_files, frame_len, server_handshake_with, ChannelMode, Compression, FrameCodec, MasterMsg,
-    PixelEncoding, ProtoError, TileAovs, TileRect, TileResult, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT,
+    chunk_scene_files, frame_len, server_handshake_with, tree_chunk, ChannelMode, Compression, FrameCodec, MasterMsg,
+    PixelEncoding, ProtoError, TileAovs, TileRect, TileResult, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT, SCENE_CHUNK_BYTES,
 };
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{mpsc, watch};
@@ -277,6 +277,9 @@ enum Outgoing {
     Msg(MasterMsg),
     /// Every file of the served scene, chunk by chunk as the socket drains.
     SceneFiles,
+    /// A built scene (a tree-cache file, open, and its length), chunk by
+    /// chunk as the socket drains.
+    SceneTree(std::fs::File, u64),
 }
 
 /// Writes what the connection queues until the queue closes or a
@@ -320,6 +323,31 @@ async fn write_loop(
                     let ms = started.elapsed().as_millis() as u64;
                     info!(wire_bytes = wire, ms, "scene files sent");
                 }
+                Outgoing::SceneTree(file, len) => {
+                    let (started, mut wire) = (Instant::now(), 0usize);
+                    let (mut file, mut offset) = (Some(file), 0u64);
+                    while offset < len {
+                        let Some(f) = file.take() else { break };
+                        let chunk = next_tree_chunk(f, offset, len, compression).await;
+                        let (f, chunk) = match chunk {
+                            Ok(r) => r,
+                            Err(e) => {
+                                // A last chunk short of the length: the worker
+                                // refuses the tree and asks for the files.
+                                warn!("cannot read the built scene to send it: {e}");
+                                let end = tree_chunk(SCENE_ID, offset, len, &[], Compression::None, true);
+                                timed(timeout, sink.send(MasterMsg::SceneTreeChunk(end))).await?;
+                                break;
+                            }
+                        };
+                        offset += chunk.data.len();
+                        wire += chunk.data.wire_len();
+                        file = Some(f);
+                        timed(timeout, sink.send(MasterMsg::SceneTreeChunk(chunk))).await?;
+                    }
+                    let ms = started.elapsed().as_millis() as u64;
+                    info!(wire_bytes = wire, ms, "scene tree sent");
+                }
             }
             if last {
                 break;
@@ -332,6 +360,25 @@ async fn write_loop(
         }
     }
     Ok(())
+}
+
+/// The chunk of the built scene in `file` (of `len` bytes) at `offset`,
+/// read and packed on a blocking thread; the file comes back with it.
+async fn next_tree_chunk(
+    mut file: std::fs::File,
+    offset: u64,
+    len: u64,
+    compression: Compression,
+) -> Result<(std::fs::File, rtrt_proto::SceneFileChunk), String> {
+    let task = tokio::task::spawn_blocking(move || {
+        use std::io::Read;
+        let n = (len - offset).min(SCENE_CHUNK_BYTES as u64) as usize;
+        let mut buf = vec![0u8; n];
+        file.read_exact(&mut buf).map_err(|e| e.to_string())?;
+        let chunk = tree_chunk(SCENE_ID, offset, len, &buf, compression, offset + n as u64 == len);
+        Ok((file, chunk))
+    });
+    task.await.map_err(|e| e.to_string())?
 }
 
 /// Queues `msg` for the connection's writer. A full queue means the peer
@@ -368,6 +415,7 @@ async fn connection_loop(
     let mut mirror: HashMap<TileRect, Vec<u8>> = HashMap::new();
     let mut ready = false;
     let mut files_sent = false;
+    let mut tree_asked = false;
     let mut work = shared.work.subscribe();
     let mut tick = tokio::time::interval(heartbeat);
     let mut seq = 0u64;
@@ -481,11 +529,45 @@ async fn connection_loop(
                     return ConnEnd::Failed("asked for scene files it cannot have".into());
                 }
                 files_sent = true;
-                shared.lock().stats.scene_uploads += 1;
-                let bytes: usize = scene.files.iter().map(|f| f.bytes.len()).sum();
-                info!(worker = id, name, "sending scene files ({} files, {bytes} bytes)", scene.files.len());
-                if tx.try_send(Outgoing::SceneFiles).is_err() {
-                    return ConnEnd::Failed(format!("{SEND_QUEUE} messages queued for it: it does not read"));
+                if let Err(end) = send_files(shared, id, name, tx) {
+                    return end;
+                }
+            }
+            WorkerMsg::NeedSceneTree { scene_id, program } => {
+                if scene_id != SCENE_ID || files_sent || tree_asked || scene.files.is_empty() {
+                    return ConnEnd::Failed("asked for a built scene it cannot have".into());
+                }
+                tree_asked = true;
+                let dir = shared.lock().cfg.tree_cache.clone();
+                let found = match (dir, scene.tree_key) {
+                    (Some(dir), Some(key)) => {
+                        let look = move || rtrt_worker::tree_cache::open_to_ship(&dir, &key, &program);
+                        match tokio::task::spawn_blocking(look).await {
+                            Ok(Ok(found)) => found,
+                            Ok(Err(e)) => {
+                                warn!("cannot read the tree cache: {e}");
+                                None
+                            }
+                            Err(_) => None,
+                        }
+                    }
+                    _ => None,
+                };
+                match found {
+                    Some((file, len)) => {
+                        shared.lock().stats.tree_uploads += 1;
+                        info!(worker = id, name, "sending the built scene ({len} bytes)");
+                        if tx.try_send(Outgoing::SceneTree(file, len)).is_err() {
+                            return ConnEnd::Failed(format!("{SEND_QUEUE} messages queued for it: it does not read"));
+                        }
+                    }
+                    None => {
+                        // No tree of its build here: the files, as if it had asked for them.
+                        files_sent = true;
+                        if let Err(end) = send_files(shared, id, name, tx) {
+                            return end;
+                        }
+                    }
                 }
             }
             WorkerMsg::SceneReady { scene_id, stats } => {
@@ -524,6 +606,16 @@ async fn connection_loop(
             }
         }
     }
+}
+
+/// Queues the served scene's files for `id`'s writer.
+fn send_files(shared: &Shared, id: WorkerId, name: &str, tx: &mpsc::Sender<Outgoing>) -> Result<(), ConnEnd> {
+    let scene = &shared.scene;
+    shared.lock().stats.scene_uploads += 1;
+    let bytes: usize = scene.files.iter().map(|f| f.bytes.len()).sum();
+    info!(worker = id, name, "sending scene files ({} files, {bytes} bytes)", scene.files.len());
+    tx.try_send(Outgoing::SceneFiles)
+        .map_err(|_| ConnEnd::Failed(format!("{SEND_QUEUE} messages queued for it: it does not read")))
 }
 
 /// Checks, decodes and records one tile result of `conn` (outside the hub's

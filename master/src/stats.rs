@@ -113,6 +113,8 @@ pub struct Stats {
     pub rejected_peers: u64,
     /// Workers that were sent the scene's files (they had no matching copy).
     pub scene_uploads: u64,
+    /// Workers that were sent the built scene instead of its files.
+    pub tree_uploads: u64,
     /// Per worker connection.
     workers: BTreeMap<WorkerId, WorkerStats>,
     /// State at the previous [`Stats::tick`].
@@ -177,6 +179,7 @@ impl Stats {
             verify_mismatches: 0,
             rejected_peers: 0,
             scene_uploads: 0,
+            tree_uploads: 0,
             workers: BTreeMap::new(),
             last_tick: Mark { at: now, frames: 0, wire: 0, raw: 0, message: 0 },
         }

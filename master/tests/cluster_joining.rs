@@ -5,6 +5,7 @@
 //! Tests:
 //! * `worker_joining_mid_run_gets_work`
 //! * `file_scene_is_uploaded_once_then_cached`
+//! * `a_fresh_worker_takes_the_built_scene_and_refuses_a_bad_one`
 //! * `worker_still_loading_does_not_hold_back_others`
 //! * `loading_workers_tell_the_master_how_far_they_are`
 //! * `load_progress_out_of_range_costs_only_that_connection`
@@ -94,6 +95,66 @@ async fn file_scene_is_uploaded_once_then_cached() {
     assert_frames_exact(&spec, &frames);
     assert_eq!(summary.stats["scene_uploads"], 1, "a corrupted cache entry is replaced");
     tokio::time::timeout(Duration::from_secs(10), w).await.unwrap().unwrap().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_fresh_worker_takes_the_built_scene_and_refuses_a_bad_one() {
+    use rtrt_worker::tree_cache::{self, TreeKey};
+    let dir = tempfile::tempdir().unwrap();
+    let obj = dir.path().join("room.obj");
+    std::fs::write(
+        &obj,
+        "mtllib room.mtl\nv -1 0 -1\nv 1 0 -1\nv 1 0 1\nv -1 0 1\nv 0 1 0\nv 0 0.5 -2\n\
+         usemtl red\nf 1 2 3 4\nf 1 2 5\nf 2 3 5\nf 4 1 6\n",
+    )
+    .unwrap();
+    std::fs::write(obj.with_extension("mtl"), "newmtl red\nKd 0.8 0.2 0.2\nKa 0.1 0.1 0.1\n").unwrap();
+    let spec = obj.display().to_string();
+    // The master's tree cache holds the scene as this program built it
+    // (the workers below run in this process: the same program).
+    let trees = tempfile::tempdir().unwrap();
+    let (scene_ref, hash, _) = rtrt_worker::scene_setup::scene_identity(&spec).unwrap();
+    let key = TreeKey::new(&hash, &scene_ref, &rtrt_core::BuildOptions::default());
+    let built = rtrt_core::PreparedScene::build(rtrt_scenes::load_scene(&spec).unwrap().desc).unwrap();
+    let (file, _) = tree_cache::save(trees.path(), &key, &built).unwrap();
+    let good = std::fs::read(&file).unwrap();
+    let mut garbled = good.clone();
+    let mid = garbled.len() / 2;
+    garbled[mid] ^= 0x40;
+    let mut foreign = good.clone();
+    foreign[60] ^= 1; // inside the writing program's digest
+                      // (tree file, built scenes sent, file uploads)
+    let rounds = [("good", good.clone(), 1, 0), ("garbled", garbled, 1, 1), ("foreign", foreign, 0, 1)];
+    for (what, bytes, trees_sent, uploads) in rounds {
+        std::fs::write(&file, &bytes).unwrap();
+        let m =
+            start_master_with(&spec, Some(2), CameraChoice::Static, |c| c.tree_cache = Some(trees.path().into())).await;
+        let cache = tempfile::tempdir().unwrap();
+        let (w, _) = start_worker(worker_config(&m.addr, TOKEN, 2, cache.path()));
+        let (summary, frames) = finish(m).await;
+        // The pixels of a worker that built the scene itself.
+        assert_frames_exact(&spec, &frames);
+        assert_eq!(
+            (summary.stats["tree_uploads"].as_u64(), summary.stats["scene_uploads"].as_u64()),
+            (Some(trees_sent), Some(uploads)),
+            "{what}"
+        );
+        tokio::time::timeout(Duration::from_secs(10), w).await.unwrap().unwrap().unwrap();
+        // The worker keeps a sound tree, the one sent or its own, and nothing half received.
+        // (A worker that built the scene saves it while it renders: wait for that.)
+        let (worker_trees, deadline) =
+            (cache.path().join("trees"), std::time::Instant::now() + Duration::from_secs(20));
+        let listing = || -> Vec<_> { std::fs::read_dir(&worker_trees).unwrap().flatten().map(|e| e.path()).collect() };
+        while listing() != vec![key.path_in(&worker_trees)] && std::time::Instant::now() < deadline {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        let kept = listing();
+        assert_eq!(kept, vec![key.path_in(&worker_trees)], "{what}");
+        assert!(tree_cache::load(&worker_trees, &key).unwrap().is_some(), "{what}");
+        if what == "good" {
+            assert_eq!(std::fs::read(&kept[0]).unwrap(), good, "the tree sent is kept as it came");
+        }
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -45,4 +45,7 @@ pub use handshake::{
 pub use hash::{content_hash_builtin, content_hash_files, content_hash_scene_files, pixels_hash, ContentHash};
 pub use messages::*;
 pub use pixels::{decode_pixels, decode_pixels_into, encode_pixels};
-pub use scene_files::{chunk_scene_files, validate_rel_path, SceneFileAssembler, MAX_SCENE_BYTES, SCENE_CHUNK_BYTES};
+pub use scene_files::{
+    chunk_scene_files, tree_chunk, validate_rel_path, SceneFileAssembler, TreeAssembler, MAX_SCENE_BYTES,
+    MAX_TREE_BYTES, SCENE_CHUNK_BYTES, TREE_REL_PATH,
+};

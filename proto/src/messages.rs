@@ -11,7 +11,12 @@
 //! 2. master [`MasterMsg::LoadScene`]; a worker without the scene cached
 //!    answers [`WorkerMsg::NeedSceneFiles`] and receives a run of
 //!    [`MasterMsg::SceneFileChunk`]s (see [`crate::scene_files`]); then
-//!    [`WorkerMsg::SceneReady`] or [`WorkerMsg::SceneError`]. Until then the
+//!    [`WorkerMsg::SceneReady`] or [`WorkerMsg::SceneError`]. A worker that
+//!    keeps built scenes asks [`WorkerMsg::NeedSceneTree`] instead; the
+//!    master then sends the built scene as [`MasterMsg::SceneTreeChunk`]s
+//!    if it holds one written by the same program, else the files. A
+//!    worker that cannot use the tree it got asks
+//!    [`WorkerMsg::NeedSceneFiles`] after it. Until it is ready the
 //!    worker says how far it has got with [`WorkerMsg::LoadProgress`].
 //! 3. per frame: [`MasterMsg::FrameStart`], then any number of
 //!    [`MasterMsg::TileJob`]s, each answered by a [`WorkerMsg::TileResult`]
@@ -33,8 +38,9 @@ use crate::hash::ContentHash;
 ///
 /// History: 2 added [`FrameStart::aovs`] and [`WorkerMsg::TileResultWithAovs`];
 /// 4 added [`FrameStart::sample`]; 5 added [`WorkerMsg::LoadProgress`];
-/// 6 added [`ChunkData`], scene files packed with lz4.
-pub const PROTOCOL_VERSION: u32 = 6;
+/// 6 added [`ChunkData`], scene files packed with lz4; 7 added
+/// [`WorkerMsg::NeedSceneTree`] and [`MasterMsg::SceneTreeChunk`].
+pub const PROTOCOL_VERSION: u32 = 7;
 
 /// Most pixels a [`MasterMsg::TileJob`] rect may cover (4 Mi pixels, 12 MiB
 /// of RGB8), so that even a `Raw` [`TileResult`] always fits in a frame of
@@ -106,6 +112,19 @@ pub enum WorkerMsg {
     /// [`MasterMsg::LoadScene`] and [`WorkerMsg::SceneReady`] when it changes,
     /// at most a few times a second. Only for display: nothing waits for it.
     LoadProgress(LoadProgress),
+    /// The worker lacks the files of a scene it was told to load and would
+    /// rather take the scene built, as its tree cache keeps it: the master
+    /// answers with [`MasterMsg::SceneTreeChunk`]s when it holds such a
+    /// file written by the program `program` names, else with the files
+    /// ([`MasterMsg::SceneFileChunk`]s), as for
+    /// [`WorkerMsg::NeedSceneFiles`].
+    NeedSceneTree {
+        /// The [`MasterMsg::LoadScene::scene_id`] being loaded.
+        scene_id: u32,
+        /// Which program the worker is (the digest its tree-cache files
+        /// carry): only a tree it wrote itself can be used.
+        program: [u8; 32],
+    },
 }
 
 /// What a loading worker is doing, and how much of it is done.
@@ -263,6 +282,11 @@ pub enum MasterMsg {
         /// Why, for the worker's log.
         reason: String,
     },
+    /// One piece of the built scene (a tree-cache file, as one file named
+    /// [`crate::scene_files::TREE_REL_PATH`]), sent after
+    /// [`WorkerMsg::NeedSceneTree`], by the rules of the scene files'
+    /// chunks. Reassemble with [`crate::scene_files::TreeAssembler`].
+    SceneTreeChunk(SceneFileChunk),
 }
 
 /// How a scene is named. The worker resolves relative paths against its copy
@@ -567,7 +591,7 @@ impl std::fmt::Debug for PixelEncoding {
 impl WorkerMsg {
     /// The variants' names in declaration order: bincode names a variant by
     /// this index, so a message can be named before its fields are read.
-    pub const KINDS: [&'static str; 11] = [
+    pub const KINDS: [&'static str; 12] = [
         "Hello",
         "Proof",
         "NeedSceneFiles",
@@ -579,6 +603,7 @@ impl WorkerMsg {
         "Goodbye",
         "TileResultWithAovs",
         "LoadProgress",
+        "NeedSceneTree",
     ];
 
     /// The variant's name, for logs and [`crate::ProtoError::Unexpected`].
@@ -595,13 +620,14 @@ impl WorkerMsg {
             WorkerMsg::Goodbye => "Goodbye",
             WorkerMsg::TileResultWithAovs(..) => "TileResultWithAovs",
             WorkerMsg::LoadProgress(_) => "LoadProgress",
+            WorkerMsg::NeedSceneTree { .. } => "NeedSceneTree",
         }
     }
 }
 
 impl MasterMsg {
     /// The variants' names in declaration order, as [`WorkerMsg::KINDS`].
-    pub const KINDS: [&'static str; 10] = [
+    pub const KINDS: [&'static str; 11] = [
         "Challenge",
         "Accept",
         "Reject",
@@ -612,6 +638,7 @@ impl MasterMsg {
         "CancelFrame",
         "Heartbeat",
         "Shutdown",
+        "SceneTreeChunk",
     ];
 
     /// The variant's name, for logs and [`crate::ProtoError::Unexpected`].
@@ -627,6 +654,7 @@ impl MasterMsg {
             MasterMsg::CancelFrame { .. } => "CancelFrame",
             MasterMsg::Heartbeat { .. } => "Heartbeat",
             MasterMsg::Shutdown { .. } => "Shutdown",
+            MasterMsg::SceneTreeChunk(_) => "SceneTreeChunk",
         }
     }
 }

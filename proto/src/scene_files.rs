@@ -5,6 +5,11 @@
 //! more chunks in offset order (an empty file is one empty chunk); a path
 //! appears once; the final chunk of the final file has `last` set. A scene
 //! transfer carries at least one file.
+//!
+//! A built scene (a worker's tree-cache file) travels by the same rules as
+//! one file named [`TREE_REL_PATH`] ([`tree_chunk`], [`TreeAssembler`]),
+//! but is not held whole: each chunk's bytes go on to the receiver's file
+//! as they arrive.
 
 use std::collections::HashSet;
 
@@ -18,6 +23,14 @@ pub const SCENE_CHUNK_BYTES: usize = 1024 * 1024;
 /// Default cap on the total size of one scene's files (4 GiB), for
 /// [`SceneFileAssembler::new`].
 pub const MAX_SCENE_BYTES: u64 = 4 * 1024 * 1024 * 1024;
+
+/// The path a built scene's chunks name.
+pub const TREE_REL_PATH: &str = "scene.tree";
+
+/// Default cap on the size of one built scene (16 GiB, for
+/// [`TreeAssembler::new`]): a tree-cache file holds about 55 bytes per
+/// triangle, more than its files.
+pub const MAX_TREE_BYTES: u64 = 4 * MAX_SCENE_BYTES;
 
 /// Splits files into chunks of at most [`SCENE_CHUNK_BYTES`] file bytes,
 /// lazily (so the master holds the files once, not twice). With
@@ -47,6 +60,20 @@ pub fn chunk_scene_files(
             }
         })
     })
+}
+
+/// The chunk of a built scene of `total_len` bytes holding `bytes` at
+/// `offset` (at most [`SCENE_CHUNK_BYTES`] of them), packed as
+/// [`chunk_scene_files`] packs files; `last` on the final one.
+pub fn tree_chunk(
+    scene_id: u32,
+    offset: u64,
+    total_len: u64,
+    bytes: &[u8],
+    compression: Compression,
+    last: bool,
+) -> SceneFileChunk {
+    SceneFileChunk { scene_id, rel_path: TREE_REL_PATH.into(), offset, total_len, data: pack(bytes, compression), last }
 }
 
 /// One chunk's bytes, packed if asked and strictly smaller.
@@ -202,6 +229,95 @@ impl SceneFileAssembler {
     }
 }
 
+/// Checks the chunks of one built scene and hands each one's bytes on, in
+/// order, so the receiver holds one chunk at a time (plus one unpacking
+/// buffer), never the whole file.
+#[derive(Debug)]
+pub struct TreeAssembler {
+    scene_id: u32,
+    max_total: u64,
+    /// The length the first chunk announced.
+    total: Option<u64>,
+    received: u64,
+    finished: bool,
+    unpacked: Vec<u8>,
+}
+
+impl TreeAssembler {
+    /// An assembler for `scene_id` that refuses a tree of more than
+    /// `max_total_bytes` (use [`MAX_TREE_BYTES`] by default).
+    pub fn new(scene_id: u32, max_total_bytes: u64) -> Self {
+        TreeAssembler {
+            scene_id,
+            max_total: max_total_bytes,
+            total: None,
+            received: 0,
+            finished: false,
+            unpacked: Vec::new(),
+        }
+    }
+
+    /// Accepts the next chunk and passes its bytes to `sink`. Returns
+    /// `true` once the tree is complete (the chunk had `last` set and every
+    /// byte announced has come), `false` while more is expected, and
+    /// [`ProtoError::SceneTransfer`] on any rule violation or when `sink`
+    /// fails (after which the assembler and what `sink` kept should be
+    /// dropped).
+    pub fn push(&mut self, chunk: SceneFileChunk, sink: &mut dyn FnMut(&[u8]) -> std::io::Result<()>) -> Result<bool> {
+        let fail = |why: String| Err(ProtoError::SceneTransfer(format!("built scene: {why}")));
+        if chunk.scene_id != self.scene_id {
+            return fail(format!("chunk for scene {} while receiving scene {}", chunk.scene_id, self.scene_id));
+        }
+        if self.finished {
+            return fail("chunk after the last one".into());
+        }
+        if chunk.rel_path != TREE_REL_PATH {
+            return fail(format!("a chunk of {:?}", chunk.rel_path));
+        }
+        let total = *self.total.get_or_insert(chunk.total_len);
+        if total != chunk.total_len {
+            return fail("changed its length mid-transfer".into());
+        }
+        if total == 0 || total > self.max_total {
+            return fail(format!("{total} bytes, not within 1..={}", self.max_total));
+        }
+        if chunk.offset != self.received {
+            return fail(format!("chunk at offset {}, expected {}", chunk.offset, self.received));
+        }
+        let len = chunk.data.len();
+        if len > SCENE_CHUNK_BYTES as u64 {
+            return fail(format!("a chunk of {len} bytes, more than a chunk"));
+        }
+        if self.received + len > total {
+            return fail(format!("data beyond its length {total}"));
+        }
+        let io = |e: std::io::Error| ProtoError::SceneTransfer(format!("built scene: cannot keep it: {e}"));
+        match &chunk.data {
+            ChunkData::Raw(bytes) => sink(bytes).map_err(io)?,
+            ChunkData::Lz4 { packed, .. } => {
+                // `len` is at most a chunk: checked above.
+                self.unpacked.resize(len as usize, 0);
+                match lz4_flex::block::decompress_into(packed, &mut self.unpacked) {
+                    Ok(n) if n as u64 == len => {}
+                    Ok(n) => return fail(format!("a packed chunk unpacked to {n} of {len} bytes")),
+                    Err(e) => return fail(format!("a packed chunk does not unpack: {e}")),
+                }
+                sink(&self.unpacked).map_err(io)?;
+            }
+        }
+        self.received += len;
+        if !chunk.last {
+            return Ok(false);
+        }
+        if self.received != total {
+            return fail(format!("last chunk but only {} of {total} bytes", self.received));
+        }
+        self.finished = true;
+        self.unpacked = Vec::new();
+        Ok(true)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -316,6 +432,65 @@ mod tests {
         evil.rel_path = "../../etc/passwd".into();
         let mut asm = SceneFileAssembler::new(3, MAX_SCENE_BYTES);
         assert!(asm.push(evil).is_err());
+    }
+
+    fn tree_chunks(bytes: &[u8], compression: Compression) -> Vec<SceneFileChunk> {
+        let n = bytes.len().div_ceil(SCENE_CHUNK_BYTES);
+        (0..n)
+            .map(|i| {
+                let (a, b) = (i * SCENE_CHUNK_BYTES, ((i + 1) * SCENE_CHUNK_BYTES).min(bytes.len()));
+                tree_chunk(3, a as u64, bytes.len() as u64, &bytes[a..b], compression, i + 1 == n)
+            })
+            .collect()
+    }
+
+    fn take_tree(chunks: Vec<SceneFileChunk>, max: u64) -> Result<Vec<u8>> {
+        let (mut asm, mut got, mut done) = (TreeAssembler::new(3, max), Vec::new(), false);
+        for c in chunks {
+            assert!(!done, "nothing after the last chunk");
+            done = asm.push(c, &mut |b: &[u8]| {
+                got.extend_from_slice(b);
+                Ok(())
+            })?;
+        }
+        assert!(done, "complete");
+        Ok(got)
+    }
+
+    #[test]
+    fn trees_round_trip_and_bad_tree_chunks_are_refused() {
+        let tree: Vec<u8> = (0..SCENE_CHUNK_BYTES * 2 + 99).map(|i| (i / 7) as u8).collect();
+        for compression in [Compression::None, Compression::Lz4] {
+            let chunks = tree_chunks(&tree, compression);
+            assert_eq!(chunks.len(), 3);
+            assert_eq!(take_tree(chunks, MAX_TREE_BYTES).unwrap(), tree, "{compression:?}");
+        }
+        let good = tree_chunks(&tree, Compression::Lz4);
+        let bad: Vec<(&str, Vec<SceneFileChunk>)> = vec![
+            ("a chunk skipped", vec![good[0].clone(), good[2].clone()]),
+            (
+                "cut short",
+                good[..2].iter().cloned().chain([SceneFileChunk { last: true, ..good[1].clone() }]).collect(),
+            ),
+            ("another length", vec![good[0].clone(), SceneFileChunk { total_len: 5 << 20, ..good[1].clone() }]),
+            ("another path", vec![SceneFileChunk { rel_path: "x.obj".into(), ..good[0].clone() }]),
+            ("another scene", vec![SceneFileChunk { scene_id: 4, ..good[0].clone() }]),
+            (
+                "garbage packed",
+                vec![SceneFileChunk { data: ChunkData::Lz4 { len: 4096, packed: vec![0xff; 9] }, ..good[0].clone() }],
+            ),
+            ("after the last", good.iter().cloned().chain([good[2].clone()]).collect()),
+        ];
+        for (why, chunks) in bad {
+            let mut asm = TreeAssembler::new(3, MAX_TREE_BYTES);
+            let r = chunks.into_iter().try_for_each(|c| asm.push(c, &mut |_| Ok(())).map(|_| ()));
+            let done_ok = r.is_ok() && asm.finished;
+            assert!(!done_ok, "{why}: accepted");
+        }
+        assert!(take_tree(good.clone(), 1000).is_err(), "over the cap");
+        let mut asm = TreeAssembler::new(3, MAX_TREE_BYTES);
+        let err = asm.push(good[0].clone(), &mut |_| Err(std::io::Error::other("disk full"))).unwrap_err();
+        assert!(err.to_string().contains("disk full"), "{err}");
     }
 
     #[test]

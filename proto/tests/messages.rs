@@ -24,6 +24,7 @@ fn worker_msgs() -> Vec<WorkerMsg> {
         ),
         WorkerMsg::Proof { mac: [9; 32] },
         WorkerMsg::NeedSceneFiles { scene_id: 7 },
+        WorkerMsg::NeedSceneTree { scene_id: 7, program: [5; 32] },
         WorkerMsg::SceneReady {
             scene_id: 7,
             stats: BuildStatsMsg {
@@ -111,6 +112,7 @@ fn master_msgs() -> Vec<MasterMsg> {
             data: ChunkData::Raw(vec![b'v'; 100]),
             last: false,
         }),
+        MasterMsg::SceneTreeChunk(tree_chunk(3, 0, 3 << 20, &[1; 1000], Compression::Lz4, false)),
         MasterMsg::FrameStart(FrameStart {
             frame_id: 10,
             scene_id: 3,
@@ -179,7 +181,7 @@ fn every_master_variant_round_trips() {
     let mut kinds: Vec<_> = msgs.iter().map(MasterMsg::kind).collect();
     kinds.sort();
     kinds.dedup();
-    assert_eq!(kinds.len(), 10);
+    assert_eq!(kinds.len(), MasterMsg::KINDS.len());
     for msg in msgs {
         let payload = encode_payload(&msg).expect("encodes");
         let back: MasterMsg = decode_payload(&payload).expect("decodes");

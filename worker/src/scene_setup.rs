@@ -27,6 +27,10 @@ pub struct SetUp {
 /// scene and options, this program), and saves it there when it was not.
 pub fn load_and_prepare(spec: &str, trees: Option<&Path>) -> Result<SetUp> {
     let t0 = std::time::Instant::now();
+    if trees.is_some() {
+        // Digesting the executable runs while the scene's files are hashed.
+        tree_cache::start_program_identity();
+    }
     // The cache key of the scene's files, and the files as read for it.
     let identify = || -> Result<(Option<TreeKey>, Option<SceneFiles>)> {
         let (scene, hash, files) =

@@ -5,9 +5,11 @@
 //! A file is named by its [`TreeKey`]: the scene's content hash, which
 //! scene of those files it is, and the build options. Inside, a header
 //! repeats the key and says which layout ([`FILE_VERSION`],
-//! [`rtrt_core::SNAPSHOT_VERSION`]) and which program wrote it (its
-//! executable's size and time: another build of the program may build
-//! another tree, and every worker of a cluster must trace the same one);
+//! [`rtrt_core::SNAPSHOT_VERSION`]) and which program wrote it
+//! ([`program_identity`], a digest of its executable: another build of the
+//! program may build another tree, and every worker of a cluster must
+//! trace the same one, so a file is shared only between copies of one
+//! build, on any machine);
 //! then the snapshot ([`PreparedScene::write_snapshot`]) and its CRC-32
 //! (corruption is what it must catch: the key is in the header, and the
 //! snapshot's checks keep even a crafted file from making an unsound
@@ -15,6 +17,10 @@
 //! header says, whose checksum does not match, or whose scene does not pass
 //! the snapshot's checks is never used: [`load`] says why and the caller
 //! builds the scene again (and overwrites the file).
+//!
+//! A master ships such a file to a fresh worker of the same build
+//! ([`open_to_ship`]); the worker checks what it received as it checks its
+//! own files before it keeps it ([`adopt`]).
 //!
 //! Writes go to a temporary file in the same folder, renamed into place
 //! when complete, so a reader never sees half a file; nodes sharing the
@@ -96,33 +102,57 @@ impl TreeKey {
     }
 }
 
-/// Which program this is, as far as the tree it builds goes: its version
-/// and its executable's size and modification time (zeros where those
-/// cannot be read). Computed once.
-fn program_identity() -> [u8; 32] {
+/// Which program this is, as far as the tree it builds goes: the SHA-256
+/// of its version and its executable's bytes, the same for copies of one
+/// build on every machine (a rebuild of the same source may differ, and
+/// then shares nothing). Where the executable cannot be read, a digest
+/// of fresh random bytes: that process then shares no file with any other.
+/// Computed once, on first use (about 0.1 s for a 63 MB release executable
+/// with its line tables; [`start_program_identity`] hides it).
+pub fn program_identity() -> [u8; 32] {
     static ID: OnceLock<[u8; 32]> = OnceLock::new();
     *ID.get_or_init(|| {
         let mut h = Sha256::new();
+        h.update(b"rtrt program v2\0");
         h.update(env!("CARGO_PKG_VERSION").as_bytes());
-        let meta = std::env::current_exe().and_then(std::fs::metadata).ok();
-        let len = meta.as_ref().map_or(0, |m| m.len());
-        let time = meta
-            .and_then(|m| m.modified().ok())
-            .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
-            .map_or(0, |d| d.as_nanos());
-        h.update(len.to_le_bytes());
-        h.update(time.to_le_bytes());
+        let hashed = std::env::current_exe().and_then(std::fs::File::open).and_then(|mut f| {
+            let mut buf = vec![0u8; 1 << 20];
+            loop {
+                match f.read(&mut buf)? {
+                    0 => return Ok(()),
+                    n => h.update(&buf[..n]),
+                }
+            }
+        });
+        if let Err(e) = hashed {
+            tracing::warn!("cannot read this program's executable ({e}): its tree cache files are its own");
+            use std::hash::BuildHasher;
+            let state = std::collections::hash_map::RandomState::new();
+            h.update(state.hash_one(unique_suffix()).to_le_bytes());
+            h.update(std::collections::hash_map::RandomState::new().hash_one(0u8).to_le_bytes());
+        }
         h.finalize().into()
     })
 }
 
+/// Starts computing [`program_identity`] on a thread of its own, so that
+/// it is ready (or nearly) when the tree cache is first used: reading the
+/// executable takes as long as reading a mid-sized scene's files.
+pub fn start_program_identity() {
+    let _ = std::thread::Builder::new().name("rtrt-identity".into()).spawn(program_identity);
+}
+
 fn header(key: &TreeKey, body_len: u64) -> [u8; HEADER] {
+    header_of(key, &program_identity(), body_len)
+}
+
+fn header_of(key: &TreeKey, program: &[u8; 32], body_len: u64) -> [u8; HEADER] {
     let mut b = [0u8; HEADER];
     b[..16].copy_from_slice(MAGIC);
     b[16..20].copy_from_slice(&FILE_VERSION.to_le_bytes());
     b[20..24].copy_from_slice(&rtrt_core::SNAPSHOT_VERSION.to_le_bytes());
     b[24..56].copy_from_slice(&key.0);
-    b[56..88].copy_from_slice(&program_identity());
+    b[56..88].copy_from_slice(program);
     b[88..96].copy_from_slice(&body_len.to_le_bytes());
     b
 }
@@ -142,13 +172,18 @@ pub struct Cached {
 /// The scene kept for `key` in `dir`: `Ok(None)` when there is no such
 /// file, `Err` (why) when there is one that cannot be used.
 pub fn load(dir: &Path, key: &TreeKey) -> Result<Option<Cached>, String> {
-    let t0 = Instant::now();
     let path = key.path_in(dir);
     let file = match std::fs::File::open(&path) {
         Ok(f) => f,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(format!("{}: {e}", path.display())),
     };
+    load_from(file, path, key).map(Some)
+}
+
+/// The scene in `file` (at `path`), checked as [`load`] checks it.
+fn load_from(file: std::fs::File, path: PathBuf, key: &TreeKey) -> Result<Cached, String> {
+    let t0 = Instant::now();
     let fail = |why: &str| format!("{}: {why}", path.display());
     let meta = file.metadata().map_err(|e| fail(&e.to_string()))?;
     if !meta.is_file() {
@@ -185,7 +220,67 @@ pub fn load(dir: &Path, key: &TreeKey) -> Result<Option<Cached>, String> {
     if sum != crc.finalize().to_le_bytes() {
         return Err(fail("checksum mismatch"));
     }
-    Ok(Some(Cached { scene, path, read_ms: t0.elapsed().as_secs_f64() * 1e3, bytes: meta.len() }))
+    Ok(Cached { scene, path, read_ms: t0.elapsed().as_secs_f64() * 1e3, bytes: meta.len() })
+}
+
+/// The entry for `key` in `dir`, opened to be sent to a worker whose
+/// [`program_identity`] is `program`, with its length: `Ok(None)` when
+/// there is none, or the one there names another scene, build options,
+/// layout or program, or is not as long as its header says (the worker
+/// checks the rest). The open file stays the one checked even if the entry
+/// is replaced meanwhile.
+pub fn open_to_ship(dir: &Path, key: &TreeKey, program: &[u8; 32]) -> Result<Option<(std::fs::File, u64)>, String> {
+    let path = key.path_in(dir);
+    let mut file = match std::fs::File::open(&path) {
+        Ok(f) => f,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(format!("{}: {e}", path.display())),
+    };
+    let meta = file.metadata().map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut head = [0u8; HEADER];
+    if !meta.is_file() || file.read_exact(&mut head).is_err() {
+        return Ok(None);
+    }
+    let body_len = u64::from_le_bytes(head[88..96].try_into().expect("eight bytes"));
+    let fits = head[..HEADER - 8] == header_of(key, program, 0)[..HEADER - 8]
+        && body_len.checked_add((HEADER + TRAILER) as u64) == Some(meta.len());
+    if !fits {
+        return Ok(None);
+    }
+    file.seek(SeekFrom::Start(0)).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(Some((file, meta.len())))
+}
+
+/// Checks the file `received` (in `dir`, e.g. a tree a master sent) as
+/// [`load`] checks an entry and, when it passes, makes it the entry for
+/// `key`; a file that fails is removed. Returns the scene.
+pub fn adopt(dir: &Path, received: &Path, key: &TreeKey) -> Result<Cached, String> {
+    let checked = std::fs::File::open(received)
+        .map_err(|e| format!("{}: {e}", received.display()))
+        .and_then(|f| load_from(f, received.to_path_buf(), key));
+    let mut cached = match checked {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = std::fs::remove_file(received);
+            return Err(e);
+        }
+    };
+    let path = key.path_in(dir);
+    if let Err(e) = std::fs::rename(received, &path) {
+        // The scene is sound; only keeping it failed.
+        let _ = std::fs::remove_file(received);
+        tracing::warn!("cannot keep the received tree at {}: {e}", path.display());
+    }
+    cached.path = path;
+    Ok(cached)
+}
+
+/// A temporary file in `dir` (made if missing) to receive a tree into,
+/// for [`adopt`].
+pub fn receiving_file(dir: &Path) -> std::io::Result<(std::fs::File, PathBuf)> {
+    std::fs::create_dir_all(dir)?;
+    let tmp = dir.join(format!(".tmp-{}", unique_suffix()));
+    Ok((std::fs::File::create(&tmp)?, tmp))
 }
 
 /// Writes `scene` as the entry for `key` in `dir` (made if missing),
@@ -285,6 +380,40 @@ mod tests {
         let names: Vec<String> =
             std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into()).collect();
         assert!(names.iter().all(|n| n.ends_with(".tree")), "{names:?}");
+    }
+
+    #[test]
+    fn only_an_entry_of_the_askers_program_is_shipped_and_only_a_sound_one_adopted() {
+        let (from, to) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        let (s, k) = (scene(), key("cornell"));
+        assert!(open_to_ship(from.path(), &k, &program_identity()).unwrap().is_none(), "no entry");
+        let (path, n) = save(from.path(), &k, &s).unwrap();
+        let mut other = program_identity();
+        other[0] ^= 1;
+        assert!(open_to_ship(from.path(), &k, &other).unwrap().is_none(), "another program's");
+        assert!(open_to_ship(from.path(), &key("default"), &program_identity()).unwrap().is_none(), "another key's");
+        let (mut f, len) = open_to_ship(from.path(), &k, &program_identity()).unwrap().expect("shipped");
+        assert_eq!(len, n);
+        let mut bytes = Vec::new();
+        f.read_to_end(&mut bytes).unwrap();
+        assert_eq!(bytes, std::fs::read(&path).unwrap(), "from its first byte");
+        // A file shorter or longer than its header says is not shipped.
+        std::fs::write(&path, &bytes[..bytes.len() - 1]).unwrap();
+        assert!(open_to_ship(from.path(), &k, &program_identity()).unwrap().is_none());
+        // Received: a flipped byte is refused and removed, a sound file becomes the entry.
+        let (mut rx, tmp) = receiving_file(to.path()).unwrap();
+        let mut flipped = bytes.clone();
+        flipped[HEADER + 64] ^= 0x10;
+        rx.write_all(&flipped).unwrap();
+        drop(rx);
+        assert!(adopt(to.path(), &tmp, &k).is_err());
+        assert!(!tmp.exists() && load(to.path(), &k).unwrap().is_none());
+        let (mut rx, tmp) = receiving_file(to.path()).unwrap();
+        rx.write_all(&bytes).unwrap();
+        drop(rx);
+        let got = adopt(to.path(), &tmp, &k).unwrap();
+        assert_eq!((got.path.clone(), got.scene.tree.nodes), (k.path_in(to.path()), s.tree.nodes.clone()));
+        assert!(!tmp.exists() && load(to.path(), &k).unwrap().is_some());
     }
 
     #[test]

@@ -98,6 +98,7 @@ impl Stats {
             "verify_mismatches": self.verify_mismatches,
             "rejected_peers": self.rejected_peers,
             "scene_uploads": self.scene_uploads,
+            "tree_uploads": self.tree_uploads,
             "workers": workers,
         })
     }

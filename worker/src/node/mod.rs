@@ -31,8 +31,8 @@ use futures::{SinkExt, StreamExt};
 use rtrt_core::{Camera, TraceMode};
 use rtrt_proto::{
     client_handshake_with, ChannelMode, ContentHash, FrameCodec, FrameStart, LoadProgress, LoadStage, MasterMsg,
-    ProtoError, SceneFileAssembler, SceneRef, WorkerHello, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT, MAX_SCENE_BYTES,
-    PROTECTED_MODES, PROTOCOL_VERSION,
+    ProtoError, SceneFileAssembler, SceneRef, TreeAssembler, WorkerHello, WorkerMsg, DEFAULT_HANDSHAKE_TIMEOUT,
+    MAX_SCENE_BYTES, MAX_TREE_BYTES, PROTECTED_MODES, PROTOCOL_VERSION,
 };
 use tokio::net::TcpStream;
 use tokio::sync::mpsc;
@@ -103,6 +103,10 @@ impl ConnEnd {
 /// Serves the master at `config.master` until dismissed, stopped, or the
 /// master is gone; see the module docs.
 pub async fn run(config: NodeConfig, shutdown: CancellationToken) -> Result<(), NodeError> {
+    if config.tree_dir().is_some() {
+        // Ready by the time the scene is looked up, or asked for built.
+        crate::tree_cache::start_program_identity();
+    }
     let pool = Arc::new(
         rayon::ThreadPoolBuilder::new()
             .num_threads(config.threads.max(1))
@@ -200,10 +204,45 @@ struct Lost {
 enum SceneOutcome {
     /// Built (from a local copy or received files).
     Built(u32, BuiltScene),
-    /// No local copy: the master must send the files.
-    NeedFiles(u32),
+    /// No local copy: the master must send the files, or the built scene
+    /// when this node keeps built scenes (the program identity is then
+    /// given).
+    NeedFiles(u32, Option<[u8; 32]>),
+    /// The built scene the master sent cannot be used (why): ask for the files.
+    TreeRefused(u32, String),
     /// Could not load or build.
     Failed(u32, String),
+}
+
+/// A built scene being received from the master, after `NeedSceneTree`.
+enum TreeRx {
+    /// Its chunks go to a temporary file in the tree cache (made at the
+    /// first chunk).
+    Receiving(TreeAssembler, Option<TreeFile>),
+    /// It was given up (a bad chunk, a file that cannot be written): the
+    /// rest of its chunks are dropped, the files have been asked for.
+    Dropping,
+}
+
+/// A temporary file receiving a built scene, removed unless it was handed on.
+struct TreeFile {
+    file: std::fs::File,
+    path: Option<std::path::PathBuf>,
+}
+
+impl TreeFile {
+    /// The file's path, no longer removed on drop.
+    fn keep(mut self) -> std::path::PathBuf {
+        self.path.take().expect("a path until kept")
+    }
+}
+
+impl Drop for TreeFile {
+    fn drop(&mut self) {
+        if let Some(p) = &self.path {
+            let _ = std::fs::remove_file(p);
+        }
+    }
 }
 
 /// The scene a connection is working with.
@@ -214,8 +253,11 @@ struct ConnScene {
     spec: SceneRef,
     /// Its content hash.
     hash: ContentHash,
-    /// The transfer in progress, after `NeedSceneFiles`.
+    /// The transfer in progress, after `NeedSceneFiles` (or `NeedSceneTree`,
+    /// which the master may answer with the files).
     transfer: Option<SceneFileAssembler>,
+    /// The built scene in transfer, after `NeedSceneTree`.
+    tree: Option<TreeRx>,
     /// Built and ready, once it is.
     ready: Option<BuiltScene>,
     /// How far the load has got, while it runs.
@@ -225,6 +267,16 @@ struct ConnScene {
 }
 
 impl ConnScene {
+    /// Gives up the built scene and asks the master for the files.
+    fn ask_for_files(&mut self, tx: &mpsc::UnboundedSender<WorkerMsg>, why: &str) {
+        warn!("the built scene the master sent is not used ({why}); asking for the scene files");
+        let watch = LoadWatch::new();
+        watch.set_stage(LoadStage::Receiving);
+        self.watch = Some(Arc::new(watch));
+        self.said = None;
+        let _ = tx.send(WorkerMsg::NeedSceneFiles { scene_id: self.scene_id });
+    }
+
     /// The load's progress, if it runs and has moved since it was last told.
     fn progress_news(&mut self) -> Option<LoadProgress> {
         let p = self.watch.as_ref()?.progress();
@@ -331,14 +383,24 @@ async fn connection(
                         *built = Some(b.clone());
                         s.ready = Some(b);
                     }
-                    SceneOutcome::NeedFiles(id) if id == s.scene_id => {
-                        info!("scene not available locally; asking the master for its files");
+                    SceneOutcome::NeedFiles(id, program) if id == s.scene_id => {
                         s.transfer = Some(SceneFileAssembler::new(id, MAX_SCENE_BYTES));
                         let watch = LoadWatch::new();
                         watch.set_stage(LoadStage::Receiving);
                         s.watch = Some(Arc::new(watch));
-                        let _ = tx.send(WorkerMsg::NeedSceneFiles { scene_id: id });
+                        match program {
+                            Some(program) => {
+                                info!("scene not available locally; asking the master for it built, or its files");
+                                s.tree = Some(TreeRx::Receiving(TreeAssembler::new(id, MAX_TREE_BYTES), None));
+                                let _ = tx.send(WorkerMsg::NeedSceneTree { scene_id: id, program });
+                            }
+                            None => {
+                                info!("scene not available locally; asking the master for its files");
+                                let _ = tx.send(WorkerMsg::NeedSceneFiles { scene_id: id });
+                            }
+                        }
                     }
+                    SceneOutcome::TreeRefused(id, why) if id == s.scene_id => s.ask_for_files(&tx, &why),
                     SceneOutcome::Failed(id, message) if id == s.scene_id => {
                         warn!("scene failed: {message}");
                         s.watch = None;
@@ -371,6 +433,7 @@ async fn connection(
                             spec: spec.clone(),
                             hash,
                             transfer: None,
+                            tree: None,
                             ready: None,
                             watch: None,
                             said: None,
@@ -402,7 +465,8 @@ async fn connection(
                                         }
                                     }
                                     Ok(LocalLoad::Missing) => {
-                                        let _ = stx.send(SceneOutcome::NeedFiles(scene_id));
+                                        let program = trees.as_ref().map(|_| crate::tree_cache::program_identity());
+                                        let _ = stx.send(SceneOutcome::NeedFiles(scene_id, program));
                                     }
                                     Err(e) => {
                                         let _ = stx.send(SceneOutcome::Failed(scene_id, e));
@@ -419,6 +483,8 @@ async fn connection(
                         let Some(transfer) = s.transfer.as_mut() else {
                             break ConnEnd::lost("scene file chunk that was not asked for");
                         };
+                        // The master sends the files instead of, or after, a built scene.
+                        s.tree = None;
                         match transfer.push(chunk) {
                             Ok(None) => {}
                             Ok(Some(files)) => {
@@ -447,6 +513,57 @@ async fn connection(
                                 s.transfer = None;
                                 s.watch = None;
                             }
+                        }
+                    }
+                    MasterMsg::SceneTreeChunk(chunk) => {
+                        let Some(s) = scene.as_mut() else {
+                            break ConnEnd::lost("scene tree chunk without a scene");
+                        };
+                        let (last, dir) = (chunk.last, config.tree_dir());
+                        match (s.tree.as_mut(), dir) {
+                            (Some(TreeRx::Receiving(asm, file)), Some(dir)) => {
+                                if file.is_none() {
+                                    match crate::tree_cache::receiving_file(&dir) {
+                                        Ok((f, path)) => *file = Some(TreeFile { file: f, path: Some(path) }),
+                                        Err(e) => {
+                                            s.tree = (!last).then_some(TreeRx::Dropping);
+                                            s.ask_for_files(&tx, &format!("cannot write into {}: {e}", dir.display()));
+                                            continue;
+                                        }
+                                    }
+                                }
+                                let Some(f) = file.as_mut() else { continue };
+                                // Written here, on the connection's thread: a chunk at a
+                                // time, and nothing renders before the scene is ready.
+                                let mut sink = |b: &[u8]| std::io::Write::write_all(&mut f.file, b);
+                                match asm.push(chunk, &mut sink) {
+                                    Ok(false) => {}
+                                    Ok(true) => {
+                                        let Some(TreeRx::Receiving(_, Some(f))) = s.tree.take() else { continue };
+                                        let path = f.keep();
+                                        let (spec, hash, id, stx) = (s.spec.clone(), s.hash, s.scene_id, scene_tx.clone());
+                                        let watch = s.watch.clone().unwrap_or_default();
+                                        watch.set_stage(LoadStage::Reading);
+                                        tokio::task::spawn_blocking(move || {
+                                            let outcome = match scene_store::adopt_tree(&dir, &path, &spec, hash) {
+                                                Ok(b) => SceneOutcome::Built(id, b),
+                                                Err(e) => SceneOutcome::TreeRefused(id, e),
+                                            };
+                                            let _ = stx.send(outcome);
+                                        });
+                                    }
+                                    Err(e) => {
+                                        s.tree = (!last).then_some(TreeRx::Dropping);
+                                        s.ask_for_files(&tx, &e.to_string());
+                                    }
+                                }
+                            }
+                            (Some(TreeRx::Dropping), _) => {
+                                if last {
+                                    s.tree = None;
+                                }
+                            }
+                            _ => break ConnEnd::lost("scene tree chunk that was not asked for"),
                         }
                     }
                     MasterMsg::FrameStart(fs) => {

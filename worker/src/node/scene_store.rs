@@ -12,7 +12,9 @@
 //! `--tree-cache`): a scene built before under the same content hash,
 //! scene and build options is read from there instead of being loaded and
 //! built; a scene built afresh is saved there ([`save_tree`]) once it is
-//! ready.
+//! ready. A node without the files asks the master for the scene built
+//! first: a tree it receives is checked as its own files are
+//! ([`adopt_tree`]) and kept there.
 //!
 //! Everything here blocks (file I/O, parsing, kd-tree builds): call it from
 //! `spawn_blocking`, never on the reactor.
@@ -183,6 +185,18 @@ fn from_tree_cache(trees: &Path, spec: &SceneRef, hash: ContentHash, watch: &Loa
             None
         }
     }
+}
+
+/// Checks the built scene `received` (a file in the tree cache `trees`, as
+/// a master sent it) for `spec` and `hash` as an entry of the tree cache is
+/// checked, and keeps it there as the entry; a file that fails is removed
+/// and the error says why.
+pub fn adopt_tree(trees: &Path, received: &Path, spec: &SceneRef, hash: ContentHash) -> Result<BuiltScene, String> {
+    let key = TreeKey::new(&hash, spec, &BuildOptions::default());
+    let c = tree_cache::adopt(trees, received, &key)?;
+    tracing::info!(file = %c.path.display(), read_ms = c.read_ms, bytes = c.bytes, "scene read from the tree the master sent");
+    let stats = build_stats_to_wire(c.scene.stats(), c.read_ms, 0.0);
+    Ok(BuiltScene { hash, scene: Arc::new(c.scene), stats, key, from_tree_cache: true })
 }
 
 /// Saves a freshly built scene into the tree cache `trees` (nothing for
