@@ -67,6 +67,7 @@ pub(super) fn worker_msg(rng: &mut Rng) -> WorkerMsg {
             [rng.u64() as u8; 32],
         ),
         1 => WorkerMsg::Proof { mac: [rng.u64() as u8; 32] },
+        2 if rng.one_in(2) => WorkerMsg::NeedSceneTree { scene_id: rng.u64() as u32, program: [rng.u64() as u8; 32] },
         2 => WorkerMsg::NeedSceneFiles { scene_id: rng.u64() as u32 },
         3 => WorkerMsg::SceneReady {
             scene_id: 1,
@@ -119,9 +120,10 @@ pub(super) fn master_msg(rng: &mut Rng) -> MasterMsg {
         4 | 5 => {
             let n = rng.below(300);
             let total = if rng.one_in(3) { rng.u64() % 1000 } else { n as u64 };
-            MasterMsg::SceneFileChunk(SceneFileChunk {
+            let tree = rng.one_in(3);
+            let chunk = SceneFileChunk {
                 scene_id: rng.below(3) as u32,
-                rel_path: small_string(rng),
+                rel_path: if tree && rng.one_in(2) { TREE_REL_PATH.into() } else { small_string(rng) },
                 offset: if rng.one_in(4) { *rng.pick(&HUGE) } else { 0 },
                 total_len: total,
                 data: if rng.one_in(2) {
@@ -130,7 +132,12 @@ pub(super) fn master_msg(rng: &mut Rng) -> MasterMsg {
                     ChunkData::Lz4 { len: rng.u64() as u32 % 5000, packed: rng.bytes(n) }
                 },
                 last: rng.one_in(2),
-            })
+            };
+            if tree {
+                MasterMsg::SceneTreeChunk(chunk)
+            } else {
+                MasterMsg::SceneFileChunk(chunk)
+            }
         }
         6 => MasterMsg::FrameStart(FrameStart {
             frame_id: rng.u64(),
@@ -228,6 +235,15 @@ fn receive_master_msg(m: MasterMsg) -> Result<()> {
             next.offset = next.offset.wrapping_add(next.data.len());
             next.scene_id = scene;
             asm.push(next).map(drop)
+        }
+        MasterMsg::SceneTreeChunk(c) => {
+            let mut asm = TreeAssembler::new(c.scene_id, 1 << 20);
+            let scene = c.scene_id;
+            let mut next = c.clone();
+            asm.push(c, &mut |_| Ok(()))?;
+            next.offset = next.offset.wrapping_add(next.data.len());
+            next.scene_id = scene;
+            asm.push(next, &mut |_| Ok(())).map(drop)
         }
         MasterMsg::LoadScene { spec, bundle, .. } => {
             if let Some(b) = bundle {
