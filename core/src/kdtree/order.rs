@@ -16,20 +16,20 @@ impl KdTree {
     /// the old index of each new one: `perm[new] = old`, for permuting every
     /// per-triangle array alike (see [`Cycles`]).
     pub fn renumber_by_leaves(&mut self, triangles: usize) -> Vec<u32> {
+        // One array: each old triangle's new number, then turned in place
+        // into its inverse, the returned `perm` (not both at once).
         let mut new_of = vec![u32::MAX; triangles];
-        let mut perm = Vec::with_capacity(triangles);
+        let mut next = 0u32;
         for &old in &self.items {
             let slot = &mut new_of[old as usize];
             if *slot == u32::MAX {
-                *slot = perm.len() as u32;
-                perm.push(old);
+                *slot = next;
+                next += 1;
             }
         }
-        for (old, slot) in new_of.iter_mut().enumerate() {
-            if *slot == u32::MAX {
-                *slot = perm.len() as u32;
-                perm.push(old as u32);
-            }
+        for slot in new_of.iter_mut().filter(|s| **s == u32::MAX) {
+            *slot = next;
+            next += 1;
         }
         for item in &mut self.items {
             *item = new_of[*item as usize];
@@ -40,7 +40,30 @@ impl KdTree {
                 self.items[o..o + c].sort_unstable();
             }
         }
-        perm
+        invert_in_place(&mut new_of);
+        new_of
+    }
+}
+
+/// Turns the permutation `p` of `0..p.len()` (below 2^31) into its inverse
+/// in place, cycle by cycle; the top bit marks the entries already written.
+fn invert_in_place(p: &mut [u32]) {
+    const DONE: u32 = 1 << 31;
+    for start in 0..p.len() {
+        if p[start] & DONE != 0 {
+            continue;
+        }
+        // Along the cycle start -> p[start] -> ...: inverse[p[i]] = i.
+        let (mut prev, mut cur) = (start as u32, p[start]);
+        while cur as usize != start {
+            let next = p[cur as usize];
+            p[cur as usize] = prev | DONE;
+            (prev, cur) = (cur, next);
+        }
+        p[start] = prev | DONE;
+    }
+    for v in p {
+        *v &= !DONE;
     }
 }
 
@@ -115,6 +138,23 @@ impl Cycles {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn inverting_in_place_gives_the_inverse() {
+        let mut seed = 99u32;
+        for n in [0usize, 1, 2, 3, 64, 1000] {
+            let mut p: Vec<u32> = (0..n as u32).collect();
+            for i in (1..n).rev() {
+                seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+                p.swap(i, (seed >> 8) as usize % (i + 1));
+            }
+            let mut inv = p.clone();
+            invert_in_place(&mut inv);
+            for (i, &x) in p.iter().enumerate() {
+                assert_eq!(inv[x as usize], i as u32, "{n}");
+            }
+        }
+    }
 
     #[test]
     fn permuting_gives_the_permuted_copy() {

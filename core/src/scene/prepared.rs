@@ -6,13 +6,17 @@
 //! indices, normals, texture coordinates, materials) lives in
 //! [`ShadingData`], touched once per hit.
 
-use super::desc::{CameraDesc, Material, PointLight, SceneDesc, SceneError, NO_INDEX};
+use super::desc::{CameraDesc, Material, PointLight, SceneDesc, SceneError, TriangleDesc, NO_INDEX};
 use super::texels::PackedTexture;
 use crate::geometry::{TriAccel, TriangleStore, WatertightTri};
 use crate::kdtree::{self, BuildOptions, BuildProgress, KdTree, TreeStats};
 use glam::{Vec2, Vec3};
 use std::sync::OnceLock;
 use std::time::Instant;
+
+/// Triangles made into records per shrink of the loaded list: a small
+/// part of a large scene's list, many pages long.
+const PREPARE_CHUNK: usize = 1 << 16;
 
 /// Per-triangle data a shader needs, indexed by triangle number (in leaf order).
 #[derive(Clone, Debug, Default)]
@@ -268,32 +272,71 @@ impl PreparedScene {
         // not kept beside the triangles in two forms.
         let textures: Vec<PackedTexture> =
             std::mem::take(&mut desc.textures).into_iter().map(|t| PackedTexture::new(&t)).collect();
-        let mut corners = Vec::with_capacity(desc.triangles.len());
-        let mut tri_material = Vec::with_capacity(desc.triangles.len());
         let mut sh = ShadingData::default();
         let textured_mats: Vec<bool> = desc.materials.iter().map(|m| m.diffuse_texture.is_some()).collect();
         let any_normals = desc.triangles.iter().any(|t| t.has_normals());
         let any_textured = desc.triangles.iter().any(|t| t.has_texcoords() && textured_mats[t.material as usize]);
-        for (i, t) in desc.triangles.iter().enumerate() {
-            let p = t.positions.map(|k| desc.positions[k as usize]);
-            // The paper's record is the degeneracy filter; it is made
-            // again from the corners where a trace asks for it.
-            if TriAccel::new(p[0], p[1], p[2]).is_none() {
-                continue;
+        let input_triangles = desc.triangles.len();
+        let positions = &desc.positions;
+        let corners_of = |t: &TriangleDesc| t.positions.map(|k| positions[k as usize]);
+        // The paper's record is the degeneracy filter; it is made again
+        // from the corners where a trace asks for it.
+        let keep: Vec<bool> = {
+            use rayon::prelude::*;
+            let keeps = |t: &TriangleDesc| {
+                let p = corners_of(t);
+                TriAccel::new(p[0], p[1], p[2]).is_some()
+            };
+            // In parallel only where it pays: a small scene starts no threads for it.
+            if input_triangles >= PREPARE_CHUNK {
+                desc.triangles.par_iter().map(keeps).collect()
+            } else {
+                desc.triangles.iter().map(keeps).collect()
             }
-            corners.push(p);
-            tri_material.push(t.material);
-            if opts.source_index {
-                sh.source_index.push(i as u32);
-            }
-            if any_normals {
-                sh.tri_normals.push(if t.has_normals() { t.normals } else { [NO_INDEX; 3] });
-            }
-            if any_textured {
-                let use_tc = t.has_texcoords() && textured_mats[t.material as usize];
-                sh.tri_texcoords.push(if use_tc { t.texcoords } else { [NO_INDEX; 3] });
-            }
+        };
+        let kept = keep.iter().filter(|&&k| k).count();
+        let mut corners = Vec::with_capacity(kept);
+        let mut tri_material = Vec::with_capacity(kept);
+        if any_normals {
+            sh.tri_normals.reserve_exact(kept);
         }
+        if any_textured {
+            sh.tri_texcoords.reserve_exact(kept);
+        }
+        if opts.source_index {
+            sh.source_index.reserve_exact(kept);
+        }
+        // Made from the last triangle back, the loaded list shrinking a
+        // chunk at a time behind: its 40 bytes a triangle and the records
+        // made of it are not there whole at once. Reversed after.
+        let mut end = input_triangles;
+        while end > 0 {
+            let start = end.saturating_sub(PREPARE_CHUNK);
+            for i in (start..end).rev().filter(|&i| keep[i]) {
+                let t = &desc.triangles[i];
+                corners.push(corners_of(t));
+                tri_material.push(t.material);
+                if opts.source_index {
+                    sh.source_index.push(i as u32);
+                }
+                if any_normals {
+                    sh.tri_normals.push(if t.has_normals() { t.normals } else { [NO_INDEX; 3] });
+                }
+                if any_textured {
+                    let use_tc = t.has_texcoords() && textured_mats[t.material as usize];
+                    sh.tri_texcoords.push(if use_tc { t.texcoords } else { [NO_INDEX; 3] });
+                }
+            }
+            desc.triangles.truncate(start);
+            desc.triangles.shrink_to_fit();
+            end = start;
+        }
+        drop(keep);
+        corners.reverse();
+        tri_material.reverse();
+        sh.source_index.reverse();
+        sh.tri_normals.reverse();
+        sh.tri_texcoords.reverse();
         if corners.is_empty() {
             return Err(SceneError::Empty);
         }
@@ -325,7 +368,6 @@ impl PreparedScene {
         // The loaded geometry is in the records and shading data now: free
         // it before the tree build, whose scratch is the peak of the whole
         // preparation, rather than after.
-        let input_triangles = desc.triangles.len();
         (desc.positions, desc.texcoords, desc.triangles) = (Vec::new(), Vec::new(), Vec::new());
         let prepare_ms = t0.elapsed().as_secs_f64() * 1e3;
         let mut tree = kdtree::build_with_progress(&corners, opts, progress).map_err(SceneError::TooLarge)?;

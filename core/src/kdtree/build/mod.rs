@@ -56,7 +56,7 @@ use super::progress::{BuildProgress, Share};
 use glam::Vec3;
 use std::time::Instant;
 use tree::flatten;
-use types::{BinnedInput, BuildNode, Ctx, FlatTree, NodeInput, TRI_MASK};
+use types::{BinnedInput, BuildNode, Ctx, FlatTree, NodeInput, Split, TRI_MASK};
 
 /// Nodes with fewer triangles are built on the current thread.
 const PARALLEL_MIN_TRIS: usize = 2048;
@@ -87,8 +87,7 @@ pub fn build_with_progress(
         Share::WHOLE.finish(progress);
         BuildNode::Leaf(Vec::new())
     } else {
-        let refs = binned::root_refs(tris, opts.parallel);
-        build_binned(&ctx, BinnedInput { refs, content: bounds, voxel: bounds, depth: 0 }, Share::WHOLE)
+        build_root(&ctx, bounds)
     };
     let mut tree = flatten(root, bounds, opts)?;
     tree.stats.build_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -112,6 +111,28 @@ fn build_binned(ctx: &Ctx, input: BinnedInput, share: Share) -> BuildNode {
         _ => return build_node(ctx, sweep::input(input, ctx.opts.parallel), share),
     };
     let (left, right) = binned::partition(ctx, input, split);
+    build_children(ctx, n, split, left, right, share)
+}
+
+/// The root: as [`build_binned`], but where it bins, its references are
+/// made from the triangles as each pass reads them, and the first partition
+/// makes both children's lists (the root's list would be the largest of the build).
+fn build_root(ctx: &Ctx, bounds: Aabb) -> BuildNode {
+    let n = ctx.tris.len();
+    if ctx.max_depth > 0 && n >= ctx.opts.binned_min_tris.max(2) {
+        let leaf_cost = ctx.opts.intersect_cost as f64 * n as f64;
+        if let Some(split) = binned::best_root_split(ctx, &bounds).filter(|s| s.cost < leaf_cost) {
+            let (left, right) = binned::partition_root(ctx, &bounds, split);
+            return build_children(ctx, n, split, left, right, Share::WHOLE);
+        }
+    }
+    // A leaf, the exact sweep, or no cheaper binned plane: as any other node.
+    let refs = binned::root_refs(ctx.tris, ctx.opts.parallel);
+    build_binned(ctx, BinnedInput { refs, content: bounds, voxel: bounds, depth: 0 }, Share::WHOLE)
+}
+
+/// A binned node of `n` references split by `split` into `left` and `right`: both built, then the node.
+fn build_children(ctx: &Ctx, n: usize, split: Split, left: BinnedInput, right: BinnedInput, share: Share) -> BuildNode {
     let (ls, rs, own) = share.split(n, left.refs.len(), right.refs.len());
     let (l, r) = if ctx.opts.parallel {
         rayon::join(|| build_binned(ctx, left, ls), || build_binned(ctx, right, rs))
@@ -199,8 +220,9 @@ fn flat_node(ctx: &Ctx, input: NodeInput, share: Share, slot: usize, t: &mut Fla
 
 #[cfg(test)]
 mod tests {
+    use super::clip::clipped_pair;
     use super::small::{self, Small, SMALL_MAX};
-    use super::types::{Ref, Split};
+    use super::types::Ref;
     use super::*;
     use rand::{Rng, SeedableRng};
 
@@ -241,6 +263,88 @@ mod tests {
             s.fill_from(&input);
             let key = |sp: Option<Split>| sp.map(|sp| (sp.axis, sp.pos.to_bits(), sp.planar_left, sp.cost.to_bits()));
             assert_eq!(key(small::best_split(&ctx, &s)), key(sweep::best_split(&ctx, &input)), "round {round}");
+        }
+    }
+
+    /// Both children's lists made anew, reference by reference: what the
+    /// in-place and chunked partitions must give.
+    fn plain(ctx: &Ctx, refs: &[Ref], voxel: &Aabb, s: &Split) -> [(Vec<Ref>, Aabb); 2] {
+        let (mut l, mut r) = (Vec::new(), Vec::new());
+        for &rf in refs {
+            let (lo, hi) = (rf.bounds.min[s.axis], rf.bounds.max[s.axis]);
+            let (to_left, to_right) = if lo == hi {
+                let left = lo < s.pos || (lo == s.pos && s.planar_left);
+                (left, !left)
+            } else {
+                (lo < s.pos, hi > s.pos)
+            };
+            if to_left && to_right {
+                let (bl, br) = clipped_pair(&ctx.tris[rf.tri as usize], voxel, s.axis, s.pos);
+                l.push(Ref { bounds: bl, tri: rf.tri });
+                r.push(Ref { bounds: br, tri: rf.tri });
+            } else if to_left {
+                l.push(rf);
+            } else {
+                r.push(rf);
+            }
+        }
+        let content = |v: &[Ref]| v.iter().fold(Aabb::EMPTY, |b, r| b.union(r.bounds));
+        let (lc, rc) = (content(&l), content(&r));
+        [(l, lc), (r, rc)]
+    }
+
+    fn box_bits(a: &Aabb) -> [u32; 6] {
+        [a.min.x, a.min.y, a.min.z, a.max.x, a.max.y, a.max.z].map(f32::to_bits)
+    }
+
+    fn same(got: &BinnedInput, want: &(Vec<Ref>, Aabb), what: &str) {
+        let bits = |v: &[Ref]| v.iter().map(|r| (r.tri, box_bits(&r.bounds))).collect::<Vec<_>>();
+        assert_eq!(bits(&got.refs), bits(&want.0), "{what}: references");
+        assert_eq!(box_bits(&got.content), box_bits(&want.1), "{what}: content");
+    }
+
+    /// Triangles on a coarse grid (many boxes end, start or lie flat on a
+    /// plane), partitioned at a grid plane, in one chunk and in several
+    /// (the last one partial): the lists, their order and content are
+    /// those of the plain partition, for the root as for any other node.
+    #[test]
+    fn partitions_give_the_plain_lists() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        let grid = |rng: &mut rand::rngs::StdRng| rng.gen_range(0..16) as f32 * 0.5;
+        for (n, parallel) in
+            [(1, true), (300, false), (2 * binned::PARALLEL_CHUNK + 777, true), (2 * binned::PARALLEL_CHUNK + 5, false)]
+        {
+            let tris: Vec<[Vec3; 3]> = (0..n)
+                .map(|_| {
+                    let a = Vec3::new(grid(&mut rng), grid(&mut rng), grid(&mut rng));
+                    let flat = rng.gen_range(0..4);
+                    let mut t = [a, a + Vec3::new(1.0, 0.5, 0.0), a + Vec3::new(0.0, 1.5, 2.0)];
+                    if flat < 3 {
+                        for c in &mut t {
+                            c[flat] = a[flat];
+                        }
+                    }
+                    t
+                })
+                .collect();
+            let opts = BuildOptions { parallel, ..BuildOptions::default() };
+            let ctx = Ctx { tris: &tris, opts, max_depth: 40, progress: None };
+            let bounds = tris.iter().fold(Aabb::EMPTY, |b, t| b.union(Aabb::of_points(t)));
+            for round in 0..6 {
+                let axis = round % 3;
+                let s =
+                    Split { axis, pos: grid(&mut rng) + 0.5 * (round % 2) as f32, planar_left: round < 3, cost: 0.0 };
+                let want = plain(&ctx, &binned::root_refs(&tris, parallel), &bounds, &s);
+                let (l, r) = binned::partition_root(&ctx, &bounds, s);
+                same(&l, &want[0], &format!("root left, {n} {round}"));
+                same(&r, &want[1], &format!("root right, {n} {round}"));
+                // A node below the root: the root's left child, split again.
+                let s2 = Split { axis: (axis + 1) % 3, pos: grid(&mut rng), planar_left: round % 2 == 0, cost: 0.0 };
+                let want = plain(&ctx, &l.refs, &l.voxel, &s2);
+                let (ll, lr) = binned::partition(&ctx, l, s2);
+                same(&ll, &want[0], &format!("left, {n} {round}"));
+                same(&lr, &want[1], &format!("right, {n} {round}"));
+            }
         }
     }
 }
