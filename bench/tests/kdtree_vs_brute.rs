@@ -90,7 +90,10 @@ fn tree_statistics_are_consistent() {
     assert!(s.avg_leaf_tris > 0.5 && s.avg_leaf_tris < 20.0, "{s:?}");
     assert!(s.sah_cost > 0.0 && s.sah_cost < 20.0 * 3000.0);
     assert!(s.item_refs >= 3000);
-    assert_eq!(s.memory_bytes, s.nodes * 8 + s.item_refs * 4);
+    // Run leaves keep no item list: the array holds the other leaves' lists.
+    let listed = scene.tree.items.len();
+    assert!(listed < s.item_refs, "some leaves are runs");
+    assert_eq!(s.memory_bytes, s.nodes * 8 + listed * 4);
 }
 
 #[test]

@@ -183,12 +183,11 @@ impl KdTree {
                     continue;
                 }
             } else {
-                let (o, c) = (n.items_offset(), n.items_count());
                 let mut bits = 0u64;
                 for (s, a) in alive.iter().enumerate() {
                     bits |= (a.bits() as u64) << (s * F::LANES);
                 }
-                for &prim in &self.items[o..o + c] {
+                for prim in self.leaf_prims(n) {
                     if mb.check_and_mark(prim, bits) {
                         continue;
                     }

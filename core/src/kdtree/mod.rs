@@ -22,7 +22,7 @@ pub use aabb::Aabb;
 pub use build::{build, build_with_progress, BuildError, BuildOptions, KdTree, TreeStats};
 pub use large::Frustum;
 pub use node::{KdNode, MAX_NODES};
-pub use order::Cycles;
+pub use order::{Cycles, LeafPrims};
 pub use packet::{OctantGroups, PacketHit, PacketMailbox};
 pub use progress::BuildProgress;
 pub use traverse::{Mailbox, MAX_STACK};

@@ -8,7 +8,11 @@
 /// leaf (so traversal need not step into one), and above those (shifted
 /// left by 4) the index of the first child: the second child is at
 /// `first + 1`, so a pair shares a cache line. `value` is the split
-/// position (interior) or the number of items (leaf, as `u32` bits).
+/// position (interior) or the number of items (leaf, as `u32` bits). A
+/// leaf whose triangles are numbered one after the other (a "run", which
+/// the leaf-order numbering makes common) keeps its first triangle in
+/// place of an item offset, flagged by the top bit of `value`: its walk
+/// skips the item list's load.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C)]
 pub struct KdNode {
@@ -19,6 +23,8 @@ pub struct KdNode {
 const _: () = assert!(std::mem::size_of::<KdNode>() == 8);
 
 const LEAF: u32 = 3;
+/// In a leaf's `value`: the leaf is a run (see [`KdNode`]).
+const RUN: u32 = 1 << 31;
 
 /// Nodes a tree may have: interior nodes index their children in 28 bits.
 pub const MAX_NODES: usize = 1 << 28;
@@ -35,8 +41,14 @@ impl KdNode {
 
     /// A leaf whose `count` items start at `offset` in the item list.
     pub fn leaf(offset: u32, count: u32) -> KdNode {
-        debug_assert!(offset < (1 << 30));
+        debug_assert!(offset < (1 << 30) && count < RUN);
         KdNode { value: count, word: (offset << 2) | LEAF }
+    }
+
+    /// A leaf of the `count` triangles `first..first + count`, with no item list.
+    pub fn run_leaf(first: u32, count: u32) -> KdNode {
+        debug_assert!(first < (1 << 30) && count < RUN);
+        KdNode { value: count | RUN, word: (first << 2) | LEAF }
     }
 
     /// Whether this is a leaf.
@@ -79,7 +91,7 @@ impl KdNode {
         [(first + n, self.child_is_empty(n)), (first + 1 - n, self.child_is_empty(1 - n))]
     }
 
-    /// Offset of the item list (leaves).
+    /// Offset of the item list (leaves), or the first triangle (runs).
     #[inline(always)]
     pub fn items_offset(self) -> usize {
         (self.word >> 2) as usize
@@ -88,7 +100,14 @@ impl KdNode {
     /// Number of items (leaves).
     #[inline(always)]
     pub fn items_count(self) -> usize {
-        self.value as usize
+        (self.value & !RUN) as usize
+    }
+
+    /// Whether this leaf is a run: its triangles are
+    /// `items_offset()..items_offset() + items_count()`, with no item list.
+    #[inline(always)]
+    pub fn is_run(self) -> bool {
+        self.value & RUN != 0
     }
 
     /// The node's two words, `[value, word]`, as a saved tree stores them.
@@ -120,7 +139,10 @@ mod tests {
             }
         }
         let l = KdNode::leaf((1 << 30) - 1, 7);
-        assert!(l.is_leaf());
+        assert!(l.is_leaf() && !l.is_run());
         assert_eq!((l.items_offset(), l.items_count()), ((1 << 30) - 1, 7));
+        let r = KdNode::run_leaf((1 << 30) - 1, 7);
+        assert!(r.is_leaf() && r.is_run());
+        assert_eq!((r.items_offset(), r.items_count()), ((1 << 30) - 1, 7));
     }
 }

@@ -5,14 +5,17 @@
 //! input file put their triangles. Numbered by first reference in the
 //! depth-first item lists, which is also the order the near-first traversal
 //! tends to visit leaves in, neighbouring leaves' records share cache lines
-//! and pages. Measured in BENCHMARKS.md ("Triangle order").
+//! and pages. Measured in BENCHMARKS.md ("Triangle order"). A leaf whose
+//! triangles the numbering made consecutive becomes a run (see
+//! [`KdNode`](super::KdNode)), and its list leaves the item array.
 
-use super::KdTree;
+use super::{KdNode, KdTree};
 
 impl KdTree {
     /// Renumbers the triangles by their first reference in the item lists
     /// (triangles no leaf references come last, in their old order) and
-    /// rewrites the item lists, keeping each leaf's list ascending. Returns
+    /// rewrites the item lists, keeping each leaf's list ascending; a leaf
+    /// whose triangles are then consecutive becomes a run. Returns
     /// the old index of each new one: `perm[new] = old`, for permuting every
     /// per-triangle array alike (see [`Cycles`]).
     pub fn renumber_by_leaves(&mut self, triangles: usize) -> Vec<u32> {
@@ -34,14 +37,40 @@ impl KdTree {
         for item in &mut self.items {
             *item = new_of[*item as usize];
         }
-        for n in &self.nodes {
-            if n.is_leaf() {
-                let (o, c) = (n.items_offset(), n.items_count());
-                self.items[o..o + c].sort_unstable();
+        // Lists are moved down over the runs' (in the order the nodes hold
+        // them, so a list is never overwritten before it is read).
+        let mut kept = 0;
+        let mut leaves: Vec<usize> = (0..self.nodes.len()).filter(|&i| self.nodes[i].is_leaf()).collect();
+        leaves.sort_unstable_by_key(|&i| self.nodes[i].items_offset());
+        for i in leaves {
+            let n = self.nodes[i];
+            let (o, c) = (n.items_offset(), n.items_count());
+            let list = &mut self.items[o..o + c];
+            list.sort_unstable();
+            if c > 0 && list.windows(2).all(|w| w[1] == w[0] + 1) {
+                self.nodes[i] = KdNode::run_leaf(list[0], c as u32);
+            } else {
+                self.items.copy_within(o..o + c, kept);
+                self.nodes[i] = KdNode::leaf(kept as u32, c as u32);
+                kept += c;
             }
         }
+        self.items.truncate(kept);
+        self.items.shrink_to_fit();
+        self.stats.memory_bytes = KdTree::arrays_bytes(&self.nodes, &self.items);
         invert_in_place(&mut new_of);
         new_of
+    }
+
+    /// The triangles of leaf `n`, ascending.
+    #[inline(always)]
+    pub fn leaf_prims(&self, n: KdNode) -> LeafPrims<'_> {
+        let (o, c) = (n.items_offset(), n.items_count());
+        if n.is_run() {
+            LeafPrims::Run(o as u32..(o + c) as u32)
+        } else {
+            LeafPrims::List(self.items[o..o + c].iter())
+        }
     }
 }
 
@@ -64,6 +93,26 @@ fn invert_in_place(p: &mut [u32]) {
     }
     for v in p {
         *v &= !DONE;
+    }
+}
+
+/// A leaf's triangles ([`KdTree::leaf_prims`]).
+pub enum LeafPrims<'a> {
+    /// A run: consecutive triangles.
+    Run(std::ops::Range<u32>),
+    /// An item list.
+    List(std::slice::Iter<'a, u32>),
+}
+
+impl Iterator for LeafPrims<'_> {
+    type Item = u32;
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<u32> {
+        match self {
+            LeafPrims::Run(r) => r.next(),
+            LeafPrims::List(l) => l.next().copied(),
+        }
     }
 }
 
@@ -138,6 +187,54 @@ impl Cycles {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kdtree::{build, BuildOptions};
+    use glam::Vec3;
+
+    /// After renumbering, each leaf holds the same triangles under their new
+    /// numbers, whether it became a run or kept a list; some of each exist.
+    #[test]
+    fn renumbered_leaves_hold_the_same_triangles_as_runs_or_lists() {
+        let mut seed = 99u32;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+            (seed >> 8) as f32 / (1 << 24) as f32
+        };
+        let tris: Vec<[Vec3; 3]> = (0..3000)
+            .map(|_| {
+                let a = Vec3::new(rnd(), rnd(), rnd()) * 10.0;
+                let s = if rnd() < 0.2 { 3.0 } else { 0.3 };
+                [a, a + Vec3::new(rnd(), rnd(), 0.0) * s, a + Vec3::new(0.0, rnd(), rnd()) * s]
+            })
+            .collect();
+        let mut tree = build(&tris, &BuildOptions::default()).expect("builds");
+        let before: Vec<Vec<u32>> = tree
+            .nodes
+            .iter()
+            .map(|n| if n.is_leaf() { tree.items[n.items_offset()..][..n.items_count()].to_vec() } else { Vec::new() })
+            .collect();
+        let perm = tree.renumber_by_leaves(tris.len());
+        let mut new_of = vec![0u32; tris.len()];
+        for (new, &old) in perm.iter().enumerate() {
+            new_of[old as usize] = new as u32;
+        }
+        let (mut runs, mut lists) = (0, 0);
+        for (n, old) in tree.nodes.iter().zip(&before) {
+            if !n.is_leaf() || old.is_empty() {
+                continue;
+            }
+            if n.is_run() {
+                runs += 1
+            } else {
+                lists += 1
+            }
+            let mut want: Vec<u32> = old.iter().map(|&o| new_of[o as usize]).collect();
+            want.sort_unstable();
+            assert_eq!(tree.leaf_prims(*n).collect::<Vec<_>>(), want);
+        }
+        assert!(runs > 0 && lists > 0, "runs {runs}, lists {lists}");
+        let listed: usize = tree.nodes.iter().filter(|n| n.is_leaf() && !n.is_run()).map(|n| n.items_count()).sum();
+        assert_eq!(tree.items.len(), listed, "the item array holds the lists only");
+    }
 
     #[test]
     fn inverting_in_place_gives_the_inverse() {

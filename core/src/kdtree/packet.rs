@@ -167,9 +167,8 @@ impl KdTree {
                     continue;
                 }
             } else {
-                let (o, c) = (n.items_offset(), n.items_count());
                 let bits = alive.bits();
-                for &prim in &self.items[o..o + c] {
+                for prim in self.leaf_prims(n) {
                     if mb.check_and_mark(prim, bits as u64) {
                         continue;
                     }
@@ -289,8 +288,7 @@ impl KdTree {
                     continue;
                 }
             } else {
-                let (o, c) = (n.items_offset(), n.items_count());
-                for &prim in &self.items[o..o + c] {
+                for prim in self.leaf_prims(n) {
                     if mb.check_and_mark(prim, alive.bits() as u64) {
                         continue;
                     }

@@ -263,8 +263,7 @@ impl KdTree {
                     continue;
                 }
             } else {
-                let (o, c) = (n.items_offset(), n.items_count());
-                for &prim in &self.items[o..o + c] {
+                for prim in self.leaf_prims(n) {
                     if mb.check_and_mark(prim) {
                         continue;
                     }
@@ -345,8 +344,7 @@ impl KdTree {
                     continue;
                 }
             } else {
-                let (o, c) = (n.items_offset(), n.items_count());
-                for &prim in &self.items[o..o + c] {
+                for prim in self.leaf_prims(n) {
                     if mb.check_and_mark(prim) {
                         continue;
                     }

@@ -36,7 +36,7 @@ pub use codec::{SnapshotError, PIECE};
 /// The layout version of a snapshot: a reader refuses any other. Bump it
 /// when the layout changes, or when the same scene would build into a
 /// different tree or records.
-pub const SNAPSHOT_VERSION: u32 = 3;
+pub const SNAPSHOT_VERSION: u32 = 4;
 
 const MAGIC: &[u8; 8] = b"rtrtsnap";
 
@@ -360,7 +360,8 @@ fn check_tree(tree: &KdTree, n: usize) -> Result<(), SnapshotError> {
     for (i, node) in nodes.iter().enumerate() {
         if node.is_leaf() {
             let (o, c) = (node.items_offset(), node.items_count());
-            if o.checked_add(c).is_none_or(|end| end > items.len()) {
+            let end = if node.is_run() { n } else { items.len() };
+            if o.checked_add(c).is_none_or(|e| e > end) {
                 return bad("a leaf's items are out of range");
             }
             continue;
