@@ -16,11 +16,9 @@ impl KdTree {
     /// (triangles no leaf references come last, in their old order) and
     /// rewrites the item lists, keeping each leaf's list ascending; a leaf
     /// whose triangles are then consecutive becomes a run. Returns
-    /// the old index of each new one: `perm[new] = old`, for permuting every
-    /// per-triangle array alike (see [`Cycles`]).
+    /// the new number of each old triangle, `new_of[old] = new`, for
+    /// permuting every per-triangle array alike (see [`Cycles`]).
     pub fn renumber_by_leaves(&mut self, triangles: usize) -> Vec<u32> {
-        // One array: each old triangle's new number, then turned in place
-        // into its inverse, the returned `perm` (not both at once).
         let mut new_of = vec![u32::MAX; triangles];
         let mut next = 0u32;
         for &old in &self.items {
@@ -58,7 +56,6 @@ impl KdTree {
         self.items.truncate(kept);
         self.items.shrink_to_fit();
         self.stats.memory_bytes = KdTree::arrays_bytes(&self.nodes, &self.items);
-        invert_in_place(&mut new_of);
         new_of
     }
 
@@ -71,28 +68,6 @@ impl KdTree {
         } else {
             LeafPrims::List(self.items[o..o + c].iter())
         }
-    }
-}
-
-/// Turns the permutation `p` of `0..p.len()` (below 2^31) into its inverse
-/// in place, cycle by cycle; the top bit marks the entries already written.
-fn invert_in_place(p: &mut [u32]) {
-    const DONE: u32 = 1 << 31;
-    for start in 0..p.len() {
-        if p[start] & DONE != 0 {
-            continue;
-        }
-        // Along the cycle start -> p[start] -> ...: inverse[p[i]] = i.
-        let (mut prev, mut cur) = (start as u32, p[start]);
-        while cur as usize != start {
-            let next = p[cur as usize];
-            p[cur as usize] = prev | DONE;
-            (prev, cur) = (cur, next);
-        }
-        p[start] = prev | DONE;
-    }
-    for v in p {
-        *v &= !DONE;
     }
 }
 
@@ -120,7 +95,7 @@ impl Iterator for LeafPrims<'_> {
 /// arrays in place: [`Cycles::apply`] moves each element once and needs no
 /// second copy of an array.
 ///
-/// Why the walk is kept: following a cycle through `perm` waits at each step
+/// Why the walk is kept: following a cycle through `new_of` waits at each step
 /// for the load before it (a cache miss per element once the arrays outgrow
 /// the caches: 1.5 s per array for 8M triangles). Walked once and written
 /// down, the steps read their indices in sequence, so the core overlaps the
@@ -137,50 +112,52 @@ pub struct Cycles {
 const CYCLE_START: u32 = 1 << 31;
 
 impl Cycles {
-    /// The cycles of `perm` (`new v[i] = old v[perm[i]]`), which must be a
-    /// permutation of `0..perm.len()` with fewer than 2^31 elements.
-    pub fn of(perm: &[u32]) -> Cycles {
-        assert!(perm.len() < CYCLE_START as usize, "too many elements to permute");
-        let mut done = vec![0u64; perm.len().div_ceil(64)];
-        let mut walk = Vec::with_capacity(perm.len());
-        for start in 0..perm.len() {
-            if done[start / 64] >> (start % 64) & 1 != 0 || perm[start] as usize == start {
+    /// The cycles of `new_of` (element `i` moves to `new_of[i]`), which
+    /// must be a permutation of `0..new_of.len()` with fewer than 2^31
+    /// elements.
+    pub fn of(new_of: &[u32]) -> Cycles {
+        assert!(new_of.len() < CYCLE_START as usize, "too many elements to permute");
+        let mut done = vec![0u64; new_of.len().div_ceil(64)];
+        let mut walk = Vec::with_capacity(new_of.len());
+        for start in 0..new_of.len() {
+            if done[start / 64] >> (start % 64) & 1 != 0 || new_of[start] as usize == start {
                 continue;
             }
             walk.push(start as u32 | CYCLE_START);
             done[start / 64] |= 1 << (start % 64);
-            let mut at = perm[start] as usize;
+            let mut at = new_of[start] as usize;
             while at != start {
                 done[at / 64] |= 1 << (at % 64);
                 walk.push(at as u32);
-                at = perm[at] as usize;
+                at = new_of[at] as usize;
             }
         }
-        Cycles { walk, len: perm.len() }
+        Cycles { walk, len: new_of.len() }
     }
 
-    /// Reorders `v` by the permutation (`new v[i] = old v[perm[i]]`) in
-    /// place. An empty `v` (an array the scene does not need) stays empty;
-    /// otherwise it must have the permutation's length.
+    /// Moves each element of `v` to its new place (`new v[new_of[i]] = old
+    /// v[i]`) in place. An empty `v` (an array the scene does not need)
+    /// stays empty; otherwise it must have the permutation's length.
     pub fn apply<T: Copy>(&self, v: &mut [T]) {
         if v.is_empty() {
             return;
         }
         assert_eq!(v.len(), self.len, "a permutation of the whole array");
-        let mut steps = self.walk.iter().map(|&i| (i & CYCLE_START != 0, (i & !CYCLE_START) as usize));
-        let Some((_, mut at)) = steps.next() else { return };
-        let mut first = v[at];
-        for (starts, from) in steps {
-            if starts {
+        let Some(&first) = self.walk.first() else { return };
+        // The element in hand moves on to the next place of its cycle.
+        let mut start = (first & !CYCLE_START) as usize;
+        let mut carried = v[start];
+        for &step in &self.walk[1..] {
+            let at = (step & !CYCLE_START) as usize;
+            if step & CYCLE_START != 0 {
                 // The cycle closes where it began.
-                v[at] = first;
-                first = v[from];
+                v[start] = carried;
+                (start, carried) = (at, v[at]);
             } else {
-                v[at] = v[from];
+                carried = std::mem::replace(&mut v[at], carried);
             }
-            at = from;
         }
-        v[at] = first;
+        v[start] = carried;
     }
 }
 
@@ -212,11 +189,7 @@ mod tests {
             .iter()
             .map(|n| if n.is_leaf() { tree.items[n.items_offset()..][..n.items_count()].to_vec() } else { Vec::new() })
             .collect();
-        let perm = tree.renumber_by_leaves(tris.len());
-        let mut new_of = vec![0u32; tris.len()];
-        for (new, &old) in perm.iter().enumerate() {
-            new_of[old as usize] = new as u32;
-        }
+        let new_of = tree.renumber_by_leaves(tris.len());
         let (mut runs, mut lists) = (0, 0);
         for (n, old) in tree.nodes.iter().zip(&before) {
             if !n.is_leaf() || old.is_empty() {
@@ -237,37 +210,23 @@ mod tests {
     }
 
     #[test]
-    fn inverting_in_place_gives_the_inverse() {
-        let mut seed = 99u32;
-        for n in [0usize, 1, 2, 3, 64, 1000] {
-            let mut p: Vec<u32> = (0..n as u32).collect();
-            for i in (1..n).rev() {
-                seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
-                p.swap(i, (seed >> 8) as usize % (i + 1));
-            }
-            let mut inv = p.clone();
-            invert_in_place(&mut inv);
-            for (i, &x) in p.iter().enumerate() {
-                assert_eq!(inv[x as usize], i as u32, "{n}");
-            }
-        }
-    }
-
-    #[test]
     fn permuting_gives_the_permuted_copy() {
         let mut seed = 12345u32;
         for n in [0usize, 1, 2, 3, 63, 64, 65, 1000] {
             // Shuffled, with some fixed points left (they are not walked).
-            let mut perm: Vec<u32> = (0..n as u32).collect();
+            let mut new_of: Vec<u32> = (0..n as u32).collect();
             for i in (1..n).rev() {
                 seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
-                perm.swap(i, (seed >> 8) as usize % (i + 1));
+                new_of.swap(i, (seed >> 8) as usize % (i + 1));
             }
             let v: Vec<u64> = (0..n as u64).map(|x| x * 7 + 3).collect();
             let mut w = v.clone();
-            Cycles::of(&perm).apply(&mut w);
-            let copied: Vec<u64> = perm.iter().map(|&old| v[old as usize]).collect();
-            assert_eq!(w, copied, "{n}");
+            Cycles::of(&new_of).apply(&mut w);
+            let mut moved = vec![0u64; n];
+            for (old, &new) in new_of.iter().enumerate() {
+                moved[new as usize] = v[old];
+            }
+            assert_eq!(w, moved, "{n}");
         }
     }
 }

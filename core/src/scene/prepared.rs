@@ -142,12 +142,13 @@ impl ShadingData {
         Some(k.map(|k| self.texcoords[k as usize]))
     }
 
-    /// Reorders every per-triangle array by `perm` (`new[i] = old[perm[i]]`),
-    /// each in place ([`kdtree::Cycles`]): no array is there twice. The
-    /// arrays are independent, so they go two at a time. The vertex arrays
-    /// stay as they are.
-    fn renumber_triangles(&mut self, perm: &[u32]) {
-        let cycles = kdtree::Cycles::of(perm);
+    /// Moves every per-triangle array's entries to their triangles' new
+    /// numbers (`new[new_of[i]] = old[i]`), each in place
+    /// ([`kdtree::Cycles`]): no array is there twice. The arrays are
+    /// independent, so they go two at a time. The vertex arrays stay as they
+    /// are.
+    fn renumber_triangles(&mut self, new_of: &[u32]) {
+        let cycles = kdtree::Cycles::of(new_of);
         let c = &cycles;
         let (corners, normals, texcoords) = (&mut self.corners, &mut self.tri_normals, &mut self.tri_texcoords);
         let (material, source) = (&mut self.tri_material, &mut self.source_index);
@@ -376,8 +377,8 @@ impl PreparedScene {
         sh.corners = corners.into_iter().map(WatertightTri::from).collect();
         let triangles = sh.corners.len();
         if opts.leaf_order {
-            let perm = tree.renumber_by_leaves(triangles);
-            sh.renumber_triangles(&perm);
+            let new_of = tree.renumber_by_leaves(triangles);
+            sh.renumber_triangles(&new_of);
         }
         let camera = desc.camera.unwrap_or_else(|| auto_camera(&tree));
         let offset_scale = offset_scale(&tree);
