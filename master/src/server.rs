@@ -384,7 +384,12 @@ async fn next_tree_chunk(
 /// Queues `msg` for the connection's writer. A full queue means the peer
 /// has not taken what it was sent for long: the connection ends.
 fn queue_msg(tx: &mpsc::Sender<Outgoing>, msg: MasterMsg) -> Result<(), ConnEnd> {
-    tx.try_send(Outgoing::Msg(msg)).map_err(|e| match e {
+    queue(tx, Outgoing::Msg(msg))
+}
+
+/// Queues `out` for the connection's writer, as [`queue_msg`] does a message.
+fn queue(tx: &mpsc::Sender<Outgoing>, out: Outgoing) -> Result<(), ConnEnd> {
+    tx.try_send(out).map_err(|e| match e {
         mpsc::error::TrySendError::Full(_) => {
             ConnEnd::Failed(format!("{SEND_QUEUE} messages queued for it: it does not read"))
         }
@@ -557,8 +562,8 @@ async fn connection_loop(
                     Some((file, len)) => {
                         shared.lock().stats.tree_uploads += 1;
                         info!(worker = id, name, "sending the built scene ({len} bytes)");
-                        if tx.try_send(Outgoing::SceneTree(file, len)).is_err() {
-                            return ConnEnd::Failed(format!("{SEND_QUEUE} messages queued for it: it does not read"));
+                        if let Err(end) = queue(tx, Outgoing::SceneTree(file, len)) {
+                            return end;
                         }
                     }
                     None => {
@@ -614,8 +619,7 @@ fn send_files(shared: &Shared, id: WorkerId, name: &str, tx: &mpsc::Sender<Outgo
     shared.lock().stats.scene_uploads += 1;
     let bytes: usize = scene.files.iter().map(|f| f.bytes.len()).sum();
     info!(worker = id, name, "sending scene files ({} files, {bytes} bytes)", scene.files.len());
-    tx.try_send(Outgoing::SceneFiles)
-        .map_err(|_| ConnEnd::Failed(format!("{SEND_QUEUE} messages queued for it: it does not read")))
+    queue(tx, Outgoing::SceneFiles)
 }
 
 /// Checks, decodes and records one tile result of `conn` (outside the hub's

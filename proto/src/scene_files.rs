@@ -76,6 +76,23 @@ pub fn tree_chunk(
     SceneFileChunk { scene_id, rel_path: TREE_REL_PATH.into(), offset, total_len, data: pack(bytes, compression), last }
 }
 
+/// Appends a packed chunk's bytes to `out`, its claimed length (at most a
+/// chunk) checked before anything is sized by it and against what it
+/// unpacks to; the error says why.
+fn unpack_onto(len: u32, packed: &[u8], out: &mut Vec<u8>) -> std::result::Result<(), String> {
+    let len = len as usize;
+    if len > SCENE_CHUNK_BYTES {
+        return Err(format!("a packed chunk of {len} bytes, more than a chunk"));
+    }
+    let at = out.len();
+    out.resize(at + len, 0);
+    match lz4_flex::block::decompress_into(packed, &mut out[at..]) {
+        Ok(n) if n == len => Ok(()),
+        Ok(n) => Err(format!("a packed chunk unpacked to {n} of {len} bytes")),
+        Err(e) => Err(format!("a packed chunk does not unpack: {e}")),
+    }
+}
+
 /// One chunk's bytes, packed if asked and strictly smaller.
 fn pack(bytes: &[u8], compression: Compression) -> ChunkData {
     if compression == Compression::Lz4 && !bytes.is_empty() {
@@ -199,19 +216,8 @@ impl SceneFileAssembler {
         match &chunk.data {
             ChunkData::Raw(bytes) => file.bytes.extend_from_slice(bytes),
             ChunkData::Lz4 { len, packed } => {
-                // The claimed length is checked before anything is sized by it.
-                let len = *len as usize;
-                if len > SCENE_CHUNK_BYTES {
-                    return fail(format!("{:?}: a packed chunk of {len} bytes, more than a chunk", file.rel_path));
-                }
-                let at = file.bytes.len();
-                file.bytes.resize(at + len, 0);
-                match lz4_flex::block::decompress_into(packed, &mut file.bytes[at..]) {
-                    Ok(n) if n == len => {}
-                    Ok(n) => {
-                        return fail(format!("{:?}: a packed chunk unpacked to {n} of {len} bytes", file.rel_path))
-                    }
-                    Err(e) => return fail(format!("{:?}: a packed chunk does not unpack: {e}", file.rel_path)),
+                if let Err(why) = unpack_onto(*len, packed, &mut file.bytes) {
+                    return fail(format!("{:?}: {why}", file.rel_path));
                 }
             }
         }
@@ -294,13 +300,10 @@ impl TreeAssembler {
         let io = |e: std::io::Error| ProtoError::SceneTransfer(format!("built scene: cannot keep it: {e}"));
         match &chunk.data {
             ChunkData::Raw(bytes) => sink(bytes).map_err(io)?,
-            ChunkData::Lz4 { packed, .. } => {
-                // `len` is at most a chunk: checked above.
-                self.unpacked.resize(len as usize, 0);
-                match lz4_flex::block::decompress_into(packed, &mut self.unpacked) {
-                    Ok(n) if n as u64 == len => {}
-                    Ok(n) => return fail(format!("a packed chunk unpacked to {n} of {len} bytes")),
-                    Err(e) => return fail(format!("a packed chunk does not unpack: {e}")),
+            ChunkData::Lz4 { len, packed } => {
+                self.unpacked.clear();
+                if let Err(why) = unpack_onto(*len, packed, &mut self.unpacked) {
+                    return fail(why);
                 }
                 sink(&self.unpacked).map_err(io)?;
             }

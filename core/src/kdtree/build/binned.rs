@@ -190,17 +190,10 @@ fn split_of(ctx: &Ctx, src: Source, content: &Aabb, v: &Aabb) -> Option<Split> {
     best
 }
 
-/// Which children a reference goes to: the sweep's rules (an end on the
-/// plane is left, a start on it right, a flat box goes where the split says).
+/// Which children a reference goes to ([`Split::sides`]).
 #[inline]
 fn sides(rf: &Ref, s: &Split) -> (bool, bool) {
-    let (lo, hi) = (rf.bounds.min[s.axis], rf.bounds.max[s.axis]);
-    if lo == hi {
-        let left = lo < s.pos || (lo == s.pos && s.planar_left);
-        (left, !left)
-    } else {
-        (lo < s.pos, hi > s.pos)
-    }
+    s.sides(rf.bounds.min[s.axis], rf.bounds.max[s.axis])
 }
 
 /// How many references of `range` go left and how many right.

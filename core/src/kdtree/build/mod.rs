@@ -271,13 +271,7 @@ mod tests {
     fn plain(ctx: &Ctx, refs: &[Ref], voxel: &Aabb, s: &Split) -> [(Vec<Ref>, Aabb); 2] {
         let (mut l, mut r) = (Vec::new(), Vec::new());
         for &rf in refs {
-            let (lo, hi) = (rf.bounds.min[s.axis], rf.bounds.max[s.axis]);
-            let (to_left, to_right) = if lo == hi {
-                let left = lo < s.pos || (lo == s.pos && s.planar_left);
-                (left, !left)
-            } else {
-                (lo < s.pos, hi > s.pos)
-            };
+            let (to_left, to_right) = s.sides(rf.bounds.min[s.axis], rf.bounds.max[s.axis]);
             if to_left && to_right {
                 let (bl, br) = clipped_pair(&ctx.tris[rf.tri as usize], voxel, s.axis, s.pos);
                 l.push(Ref { bounds: bl, tri: rf.tri });

@@ -187,15 +187,7 @@ fn partition(ctx: &Ctx, s: &mut Small, left: &mut Small, sp: Split) {
             min: Vec3::new(s.lo[0][j], s.lo[1][j], s.lo[2][j]),
             max: Vec3::new(s.hi[0][j], s.hi[1][j], s.hi[2][j]),
         };
-        let (lo, hi) = (b.min[k], b.max[k]);
-        // An end on the plane is left, a start on it right, a flat box goes
-        // where the split says.
-        let (to_left, to_right) = if lo == hi {
-            let l = lo < sp.pos || (lo == sp.pos && sp.planar_left);
-            (l, !l)
-        } else {
-            (lo < sp.pos, hi > sp.pos)
-        };
+        let (to_left, to_right) = sp.sides(b.min[k], b.max[k]);
         if to_left && to_right {
             let (lb, rb) = clipped_pair(&ctx.tris[tri as usize], &s.voxel, k, sp.pos);
             left.push(tri, &lb);

@@ -167,3 +167,18 @@ pub(super) struct Split {
     pub(super) planar_left: bool,
     pub(super) cost: f64,
 }
+
+impl Split {
+    /// Which children a box spanning `lo..=hi` on the split axis goes to,
+    /// `(left, right)`: an end on the plane is left, a start on it right,
+    /// a flat box goes where the split says.
+    #[inline]
+    pub(super) fn sides(&self, lo: f32, hi: f32) -> (bool, bool) {
+        if lo == hi {
+            let left = lo < self.pos || (lo == self.pos && self.planar_left);
+            (left, !left)
+        } else {
+            (lo < self.pos, hi > self.pos)
+        }
+    }
+}
